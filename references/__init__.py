@@ -1,0 +1,1 @@
+"""Reference solutions (exact, FEM and FVM) for the SPH-FDM verification suite."""

@@ -1,0 +1,27 @@
+"""The ``exact`` method: the case's exact solution sampled on the particle lattice at t_end."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from solver.kernels import SUPPORT
+from solver.particles import Lattice
+from solver.problem import Problem, ProblemError
+from solver.registry import register
+from solver.solution import Solution
+
+
+@register("exact", {"kappa": 1.2}, "the exact solution sampled on the lattice (no time stepping)")
+def solve_exact(problem: Problem, n: int, kappa: float) -> Solution:
+    """Sample ``problem.exact`` at the lattice nodes; ``kappa`` only sets the reported band."""
+    if problem.exact is None:
+        raise ProblemError(f"case {problem.name!r} has no exact solution")
+    start = time.perf_counter()
+    lattice = Lattice.for_problem(problem, n)
+    y = lattice.nodes[:, 1] if lattice.dim == 2 else np.zeros(lattice.size)
+    values = np.asarray(problem.exact(lattice.nodes[:, 0], y, problem.t_end), dtype=float)
+    return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
+                    t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
+                    wall_s=time.perf_counter() - start, options={"kappa": kappa},
+                    band=lattice.near_boundary(SUPPORT * kappa * lattice.dx), volumes=lattice.volumes)

@@ -1,0 +1,168 @@
+"""User-defined cases from TOML (format of SPEC §4) into a ``Problem``.
+
+Every error is a ``CaseFileError`` with one line "FILE: KEY: problem". Expressions go through the
+whitelist parser of ``solver.expressions``; each field is also evaluated on a sample of the
+domain (and its edges) at t_start and t_end so that non-finite values are caught before a run.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .expressions import ExpressionError
+from .problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
+
+TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
+            "exact", "materials", "interface", "phase_change"}
+BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"}}
+SAMPLES = 17
+
+
+class CaseFileError(ValueError):
+    """A bad user case file; the message names the file, the key and the problem."""
+
+
+class _Reader:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, problem: str) -> CaseFileError:
+        return CaseFileError(f"{self.path}: {key}: {problem}")
+
+    def table(self, data: dict, key: str, allowed: set[str]) -> dict:
+        value = data.get(key)
+        if not isinstance(value, dict):
+            raise self.fail(key, "missing table" if value is None else "must be a table")
+        unknown = sorted(set(value) - allowed)
+        if unknown:
+            raise self.fail(f"{key}.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        return value
+
+    def number(self, data: dict, key: str, where: str, positive: bool = False) -> float:
+        value = data.get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(where, "missing number" if value is None else f"must be a number, got {value!r}")
+        if not math.isfinite(value) or (positive and value <= 0):
+            raise self.fail(where, f"must be a {'positive ' if positive else ''}finite number, got {value!r}")
+        return float(value)
+
+    def field(self, data: dict, key: str, where: str) -> Field:
+        value = data.get(key)
+        if value is None:
+            raise self.fail(where, "missing value")
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise self.fail(where, f"must be a number or an expression string, got {value!r}")
+        if not isinstance(value, str) and not math.isfinite(value):
+            raise self.fail(where, f"non-finite value {value!r}")
+        try:
+            return Field.coerce(value)
+        except ExpressionError as err:
+            raise self.fail(where, str(err)) from None
+
+
+def _sample_points(extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    axes = [np.linspace(0.0, L, SAMPLES) for L in extent]
+    if len(extent) == 1:
+        return axes[0], np.zeros(SAMPLES)
+    gx, gy = np.meshgrid(*axes)
+    return gx.ravel(), gy.ravel()
+
+
+def _check_finite(reader: _Reader, f: Field, where: str, x, y, times) -> None:
+    for t in times:
+        values = f(x, y, t)
+        if not np.all(np.isfinite(values)):
+            bad = int(np.flatnonzero(~np.isfinite(values))[0])
+            point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
+            raise reader.fail(where, f"non-finite value at {point}, t={t:.4g}")
+
+
+def _edge_points(edge: str, extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    if len(extent) == 1:
+        return np.array([0.0 if edge == "left" else extent[0]]), np.zeros(1)
+    s = np.linspace(0.0, 1.0, SAMPLES)
+    Lx, Ly = extent
+    return {"left": (0 * s, s * Ly), "right": (0 * s + Lx, s * Ly),
+            "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
+
+
+def load_case_file(path: str | Path) -> Problem:
+    """Read a SPEC §4 TOML case; raises ``CaseFileError`` naming file, key and problem."""
+    path = Path(path)
+    reader = _Reader(path)
+    try:
+        data: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CaseFileError(f"{path}: no such case file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise CaseFileError(f"{path}: invalid TOML: {err}") from None
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise reader.fail(unknown[0], "unknown key")
+    for later in ("materials", "interface", "phase_change"):
+        if later in data:
+            raise reader.fail(later, "interfaces and phase change are not supported by this version yet")
+    dim = data.get("dim")
+    if dim not in (1, 2) or isinstance(dim, bool):
+        raise reader.fail("dim", f"must be 1 or 2, got {dim!r}")
+    extent = data.get("extent")
+    if not isinstance(extent, list) or len(extent) != dim:
+        raise reader.fail("extent", f"must be a list of {dim} length(s), got {extent!r}")
+    extent_t = tuple(reader.number({"L": L}, "L", "extent", positive=True) for L in extent)
+    t_end = reader.number(data, "t_end", "t_end")
+    t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
+    if t_end <= t_start:
+        raise reader.fail("t_end", f"must be greater than t_start ({t_start})")
+    mat = reader.table(data, "material", {"k", "rho_c"})
+    material = Material(reader.number(mat, "k", "material.k", positive=True),
+                        reader.number(mat, "rho_c", "material.rho_c", positive=True))
+    edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
+    btable = reader.table(data, "boundary", set(edges))
+    times = (t_start, t_end)
+    boundaries = {}
+    for edge in edges:
+        where = f"boundary.{edge}"
+        spec = btable.get(edge)
+        if not isinstance(spec, dict):
+            raise reader.fail(where, "missing table" if spec is None else "must be a table")
+        kind = spec.get("type")
+        if kind not in BOUNDARY_KEYS:
+            raise reader.fail(f"{where}.type", f"unknown boundary type {kind!r} (dirichlet, neumann, robin)")
+        extra = sorted(set(spec) - BOUNDARY_KEYS[kind] - {"type"})
+        if extra:
+            raise reader.fail(f"{where}.{extra[0]}", f"not a key of a {kind} boundary "
+                                                      f"(expected {', '.join(sorted(BOUNDARY_KEYS[kind]))})")
+        fields = {key: reader.field(spec, key, f"{where}.{key}") for key in sorted(BOUNDARY_KEYS[kind])}
+        ex, ey = _edge_points(edge, extent_t)
+        for key, f in fields.items():
+            _check_finite(reader, f, f"{where}.{key}", ex, ey, times)
+        try:
+            boundaries[edge] = {"dirichlet": lambda: Dirichlet(fields["value"]),
+                                "neumann": lambda: Neumann(fields["flux"]),
+                                "robin": lambda: Robin(fields["h"], fields["T_inf"])}[kind]()
+        except ProblemError as err:
+            raise reader.fail(where, str(err)) from None
+    x, y = _sample_points(extent_t)
+    initial = reader.field(reader.table(data, "initial", {"T"}), "T", "initial.T")
+    _check_finite(reader, initial, "initial.T", x, y, (t_start,))
+    source = None
+    if "source" in data:
+        source = reader.field(reader.table(data, "source", {"q"}), "q", "source.q")
+        _check_finite(reader, source, "source.q", x, y, times)
+    exact = None
+    if "exact" in data:
+        exact = reader.field(reader.table(data, "exact", {"T"}), "T", "exact.T")
+        _check_finite(reader, exact, "exact.T", x, y, times)
+    name = data.get("name", path.stem)
+    if not isinstance(name, str):
+        raise reader.fail("name", "must be a string")
+    try:
+        return Problem(name=name, extent=extent_t, material=material, boundaries=boundaries,
+                       initial=initial, t_end=t_end, t_start=t_start, source=source, exact=exact,
+                       description=f"user case from {path.name}")
+    except ProblemError as err:
+        raise reader.fail("case", str(err)) from None

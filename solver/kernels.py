@@ -1,0 +1,49 @@
+"""Cubic B-spline smoothing kernel (paper Eq. 6) and its radial derivative.
+
+With R = r/h::
+
+    W(r, h) = a_d * (2/3 - R**2 + R**3/2)   0 <= R < 1
+            = a_d * (2 - R)**3 / 6          1 <= R < 2
+            = 0                             R >= 2
+
+a_d = 1/h in 1D and 15/(7 pi h**2) in 2D, so that W integrates to 1. The support radius is 2h.
+Units: W in 1/m**d, dW/dr in 1/m**(d+1).
+"""
+from __future__ import annotations
+
+import math
+
+from ._jit import jit
+
+SUPPORT = 2.0
+"""Support radius in units of h."""
+
+
+@jit
+def normalisation(h: float, dim: int) -> float:
+    """a_d of Eq. 6: 1/h (1D) or 15/(7 pi h^2) (2D)."""
+    if dim == 1:
+        return 1.0 / h
+    return 15.0 / (7.0 * math.pi * h * h)
+
+
+@jit
+def cubic_w(r: float, h: float, dim: int) -> float:
+    """W(r, h) of Eq. 6."""
+    q = r / h
+    if q < 1.0:
+        return normalisation(h, dim) * (2.0 / 3.0 - q * q + 0.5 * q * q * q)
+    if q < 2.0:
+        return normalisation(h, dim) * (2.0 - q) ** 3 / 6.0
+    return 0.0
+
+
+@jit
+def cubic_dw(r: float, h: float, dim: int) -> float:
+    """dW/dr: a_d/h * (-2R + 3R^2/2) for R < 1, a_d/h * (-(2 - R)^2/2) for 1 <= R < 2."""
+    q = r / h
+    if q < 1.0:
+        return normalisation(h, dim) / h * (-2.0 * q + 1.5 * q * q)
+    if q < 2.0:
+        return normalisation(h, dim) / h * (-0.5 * (2.0 - q) ** 2)
+    return 0.0

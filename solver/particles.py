@@ -1,0 +1,91 @@
+"""The uniform particle lattice: x_i = i dx (1D) or the tensor lattice (2D), x index fastest."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .problem import Problem, lattice_spacing
+
+
+@dataclass(frozen=True, eq=False)
+class Lattice:
+    """Nodes of spacing dx on [0, Lx] (x [0, Ly]); boundary particles sit on the boundary.
+
+    Flat index of node (i, j) is i + nx * j. ``volumes`` are trapezoid weights (dx^d, halved on
+    edges, quartered at corners) so that they sum to the domain size.
+    """
+
+    dx: float
+    shape: tuple[int, ...]
+    extent: tuple[float, ...]
+    nodes: np.ndarray
+
+    @classmethod
+    def for_problem(cls, problem: Problem, n: int) -> "Lattice":
+        dx = lattice_spacing(problem, n)
+        shape = tuple(int(round(L / dx)) + 1 for L in problem.extent)
+        axes = [np.arange(m) * dx for m in shape]
+        if len(shape) == 1:
+            nodes = axes[0][:, None]
+        else:
+            gx, gy = np.meshgrid(axes[0], axes[1], indexing="xy")
+            nodes = np.column_stack([gx.ravel(), gy.ravel()])
+        return cls(dx, shape, tuple(problem.extent), nodes)
+
+    @property
+    def dim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def volume(self) -> float:
+        """Particle volume V = dx^d."""
+        return self.dx ** self.dim
+
+    def index(self, i: int, j: int = 0) -> int:
+        return i + self.shape[0] * j
+
+    def ij(self, flat: int) -> tuple[int, int]:
+        return flat % self.shape[0], flat // self.shape[0]
+
+    def wall_distance(self, points: np.ndarray | None = None) -> np.ndarray:
+        """Distance (m) from each point to the nearest edge of the box."""
+        pts = self.nodes if points is None else points
+        dist = np.minimum(pts[:, 0], self.extent[0] - pts[:, 0])
+        if self.dim == 2:
+            dist = np.minimum(dist, np.minimum(pts[:, 1], self.extent[1] - pts[:, 1]))
+        return dist
+
+    def on_boundary(self) -> np.ndarray:
+        return self.wall_distance() < 1e-9 * self.dx
+
+    def near_boundary(self, radius: float) -> np.ndarray:
+        """Nodes whose distance to the boundary is < radius (support of radius crosses it)."""
+        return self.wall_distance() < radius - 1e-9 * self.dx
+
+    @property
+    def volumes(self) -> np.ndarray:
+        weights = np.ones(self.size) * self.volume
+        for axis, m in enumerate(self.shape):
+            idx = np.rint(self.nodes[:, axis] / self.dx).astype(int)
+            weights[(idx == 0) | (idx == m - 1)] *= 0.5
+        return weights
+
+    def edge_nodes(self, edge: str) -> np.ndarray:
+        """Flat indices of the nodes on ``edge`` (corners included), ordered along the edge."""
+        nx = self.shape[0]
+        if self.dim == 1:
+            return np.array([0 if edge == "left" else nx - 1])
+        ny = self.shape[1]
+        i = np.arange(nx)
+        j = np.arange(ny)
+        return {"left": self.index(0, j), "right": self.index(nx - 1, j),
+                "bottom": self.index(i, 0), "top": self.index(i, ny - 1)}[edge]
+
+
+INWARD = {"left": (0, +1), "right": (0, -1), "bottom": (1, +1), "top": (1, -1)}
+"""Edge -> (axis, sign of the inward direction along that axis)."""

@@ -1,0 +1,203 @@
+"""Solver-agnostic description of a heat-conduction problem.
+
+    rho_c dT/dt = div(k grad T) + q        on [0, Lx] (1D) or [0, Lx] x [0, Ly] (2D)
+
+Units: lengths in m, k in W/(m K), rho_c in J/(m^3 K), q in W/m^3, fluxes in W/m^2, T in K
+(or any consistent temperature unit). Every method receives the same frozen ``Problem``; none
+of them is imported here.
+
+Boundary sign conventions (n is the outward normal):
+  * ``Dirichlet(value)``:   T = value
+  * ``Neumann(flux_in)``:   k dT/dn = flux_in   (heat flux *into* the body, W/m^2)
+  * ``Robin(h, T_inf)``:    -k dT/dn = h (T - T_inf)
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Union
+
+import numpy as np
+
+from .expressions import Expression, parse_expression
+
+ArrayFn = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+EDGES_1D = ("left", "right")
+EDGES_2D = ("left", "right", "bottom", "top")
+
+
+class ProblemError(ValueError):
+    """An inconsistent or unsupported problem definition (one-line message)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Field:
+    """A scalar field f(x, y, t), vectorised over x and y.
+
+    ``source`` is a stable text description (used to hash a case definition); ``time_dependent``
+    lets solvers evaluate constant-in-time data once.
+    """
+
+    fn: ArrayFn
+    source: str
+    time_dependent: bool = True
+
+    def __call__(self, x, y, t: float) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        shape = np.broadcast_shapes(x.shape, y.shape)
+        return np.broadcast_to(np.asarray(self.fn(x, y, t), dtype=float), shape).copy()
+
+    @classmethod
+    def constant(cls, value: float) -> "Field":
+        value = float(value)
+        return cls(lambda x, y, t: np.full(np.broadcast_shapes(np.shape(x), np.shape(y)), value),
+                   repr(value), time_dependent=False)
+
+    @classmethod
+    def expression(cls, text: str) -> "Field":
+        """Parse a whitelisted expression in x, y, t (see ``solver.expressions``)."""
+        expr: Expression = parse_expression(text)
+        return cls(expr, expr.text, time_dependent=expr.depends_on_time)
+
+    @classmethod
+    def function(cls, fn: ArrayFn, source: str, time_dependent: bool = True) -> "Field":
+        return cls(fn, source, time_dependent)
+
+    @classmethod
+    def coerce(cls, value: Union["Field", float, int, str]) -> "Field":
+        if isinstance(value, Field):
+            return value
+        if isinstance(value, str):
+            return cls.expression(value)
+        return cls.constant(value)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Conductivity k (W/(m K)) and volumetric heat capacity rho_c (J/(m^3 K))."""
+
+    k: float
+    rho_c: float
+
+    def __post_init__(self) -> None:
+        for name in ("k", "rho_c"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ProblemError(f"material {name} must be a positive number, got {value!r}")
+
+    @property
+    def alpha(self) -> float:
+        """Diffusivity k / rho_c in m^2/s."""
+        return self.k / self.rho_c
+
+
+@dataclass(frozen=True)
+class Dirichlet:
+    """T = value on the edge."""
+
+    value: Field
+    kind = "dirichlet"
+
+
+@dataclass(frozen=True)
+class Neumann:
+    """k dT/dn = flux_in (W/m^2 into the body; n outward)."""
+
+    flux_in: Field
+    kind = "neumann"
+
+
+@dataclass(frozen=True)
+class Robin:
+    """-k dT/dn = h (T - T_inf); h in W/(m^2 K) must not depend on t."""
+
+    h: Field
+    T_inf: Field
+    kind = "robin"
+
+    def __post_init__(self) -> None:
+        if self.h.time_dependent:
+            raise ProblemError("Robin h must not depend on t (the operator is assembled once)")
+
+
+Condition = Union[Dirichlet, Neumann, Robin]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A heat-conduction problem on a box with one material and per-edge conditions.
+
+    ``exact`` (optional) is T(x, y, t); ``interface`` and ``phase_change`` are reserved for
+    the interface and solidification cases.
+    """
+
+    name: str
+    extent: tuple[float, ...]
+    material: Material
+    boundaries: Mapping[str, Condition]
+    initial: Field
+    t_end: float
+    t_start: float = 0.0
+    source: Field | None = None
+    exact: ArrayFn | None = None
+    description: str = ""
+    metadata: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(self.extent) not in (1, 2):
+            raise ProblemError(f"extent must have 1 or 2 entries, got {len(self.extent)}")
+        if not all(math.isfinite(L) and L > 0 for L in self.extent):
+            raise ProblemError(f"extent must be positive, got {list(self.extent)}")
+        expected = set(self.edges)
+        given = set(self.boundaries)
+        if given != expected:
+            missing = sorted(expected - given)
+            extra = sorted(given - expected)
+            detail = "; ".join(p for p in (missing and f"missing {missing}", extra and f"unknown {extra}") if p)
+            raise ProblemError(f"boundary edges for dim {self.dim} must be {list(self.edges)}: {detail}")
+        if not (math.isfinite(self.t_end) and math.isfinite(self.t_start) and self.t_end > self.t_start):
+            raise ProblemError(f"t_end ({self.t_end}) must be greater than t_start ({self.t_start})")
+
+    @property
+    def dim(self) -> int:
+        return len(self.extent)
+
+    @property
+    def edges(self) -> tuple[str, ...]:
+        return EDGES_1D if self.dim == 1 else EDGES_2D
+
+    @property
+    def has_exact(self) -> bool:
+        return self.exact is not None
+
+    def describe(self) -> str:
+        """Stable one-line text of the whole definition (hashed by the results store)."""
+        parts = [f"name={self.name}", f"extent={list(self.extent)}", f"k={self.material.k!r}",
+                 f"rho_c={self.material.rho_c!r}", f"t=[{self.t_start!r},{self.t_end!r}]",
+                 f"T0={self.initial.source}"]
+        for edge in self.edges:
+            cond = self.boundaries[edge]
+            data = ",".join(f"{name}={getattr(cond, name).source}"
+                            for name in ("value", "flux_in", "h", "T_inf") if hasattr(cond, name))
+            parts.append(f"{edge}={cond.kind}({data})")
+        if self.source is not None:
+            parts.append(f"q={self.source.source}")
+        return ";".join(parts)
+
+    def conditions_summary(self) -> str:
+        """Short text of the edge conditions, e.g. 'left=dirichlet right=robin'."""
+        return " ".join(f"{edge}={self.boundaries[edge].kind}" for edge in self.edges)
+
+
+def lattice_spacing(problem: Problem, n: int) -> float:
+    """dx = 1/(n - 1) m, checked to divide every extent into a whole number of cells."""
+    if not isinstance(n, (int, np.integer)) or n < 2:
+        raise ProblemError(f"n must be an integer >= 2, got {n!r}")
+    dx = 1.0 / (n - 1)
+    for L in problem.extent:
+        cells = L / dx
+        if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
+            raise ProblemError(f"extent {L} is not a whole number of dx = 1/(n-1) = {dx:.6g} (n = {n})")
+    return dx

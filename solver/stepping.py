@@ -1,0 +1,113 @@
+"""Time schemes for the reduced linear system dT/dt = A T + b(t), registered by name.
+
+* ``explicit``: forward Euler, T += dt (A T + b(t_n)); dt = C * dt_stable with the stability
+  limit computed from the assembled A (``stable_dt``), C = ``dt_factor`` <= 1.
+* ``be`` (theta = 1) and ``cn`` (theta = 1/2): (I - theta dt A) T+ = (I + (1-theta) dt A) T
+  + dt (theta b+ + (1-theta) b), factorised once (splu). dt = C * dx * L / alpha_max, i.e.
+  dt proportional to dx (L the largest extent, so C is dimensionless).
+
+The number of steps is ceil((t_end - t_start)/dt) and dt is shrunk to land on t_end exactly.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ._jit import jit
+from .problem import ProblemError
+
+DEFAULT_DT_FACTOR = {"explicit": 0.5, "be": 0.05, "cn": 0.05}
+THETA = {"be": 1.0, "cn": 0.5}
+SCHEMES = ("explicit", "be", "cn")
+
+
+def stable_dt(A: sp.csr_matrix) -> float:
+    """Largest forward-Euler step (s) for dT/dt = A T.
+
+    Gershgorin: when every row has A_ii < 0 and sum_{j != i} |A_ij| <= |A_ii|, all eigenvalues
+    lie in discs that fit in |1 + dt z| <= 1 for dt <= 2 / max_i(|A_ii| + R_i). Otherwise the
+    largest-magnitude eigenvalues (ARPACK) give dt = min 2 Re(-z)/|z|^2.
+    """
+    diag = A.diagonal()
+    radius = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(diag)
+    if len(diag) == 0:
+        return math.inf
+    if np.all(diag < 0) and np.all(radius <= -diag * (1 + 1e-12)):
+        return 2.0 / float(np.max(-diag + radius))
+    k = min(6, A.shape[0] - 2)
+    if k < 1:
+        z = np.linalg.eigvals(A.toarray())
+    else:
+        z = spla.eigs(A.astype(float), k=k, which="LM", return_eigenvectors=False, tol=1e-6)
+    scale = float(np.max(np.abs(z)))
+    if scale == 0.0 or np.any(z.real > 1e-9 * scale):
+        raise ProblemError("the assembled operator has growing or neutral stiff modes; no stable explicit step")
+    return float(np.min(2.0 * (-z.real) / np.abs(z) ** 2))
+
+
+@jit
+def _euler_steps(indptr, indices, data, T, b, dt, steps):
+    """``steps`` forward-Euler steps with constant forcing b (CSR matrix-vector, in place)."""
+    n = T.size
+    nxt = np.empty_like(T)
+    for _ in range(steps):
+        for i in range(n):
+            acc = b[i]
+            for p in range(indptr[i], indptr[i + 1]):
+                acc += data[p] * T[indices[p]]
+            nxt[i] = T[i] + dt * acc
+        T[:] = nxt
+    return T
+
+
+@dataclass(frozen=True)
+class StepResult:
+    T: np.ndarray
+    dt: float
+    steps: int
+
+
+def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float, length: float,
+              alpha_max: float, span: float) -> tuple[float, int]:
+    """(dt, steps) for ``scheme`` with the rules in the module doc."""
+    if scheme not in SCHEMES:
+        raise ProblemError(f"unknown time scheme {scheme!r}; choose one of {list(SCHEMES)}")
+    C = DEFAULT_DT_FACTOR[scheme] if dt_factor is None else float(dt_factor)
+    if not (math.isfinite(C) and C > 0):
+        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    if scheme == "explicit":
+        if C > 1.0:
+            raise ProblemError(f"dt factor {C} exceeds the explicit stability limit (must be <= 1)")
+        target = C * stable_dt(A)
+    else:
+        target = C * dx * length / alpha_max
+    steps = max(1, math.ceil(span / target * (1 - 1e-12)))
+    return span / steps, steps
+
+
+def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
+              T0: np.ndarray, t0: float, dt: float, steps: int, scheme: str) -> np.ndarray:
+    """Advance T0 from t0 by ``steps`` steps of size dt; returns T at t0 + steps*dt."""
+    T = np.array(T0, dtype=float)
+    A = sp.csr_matrix(A)
+    if scheme == "explicit":
+        if not forcing_varies:
+            return _euler_steps(A.indptr, A.indices, A.data, T, forcing(t0), dt, steps)
+        for k in range(steps):
+            T = _euler_steps(A.indptr, A.indices, A.data, T, forcing(t0 + k * dt), dt, 1)
+        return T
+    theta = THETA[scheme]
+    I = sp.identity(A.shape[0], format="csc")
+    lu = spla.splu(sp.csc_matrix(I - theta * dt * A))
+    B = sp.csr_matrix(I + (1.0 - theta) * dt * A)
+    b_old = forcing(t0)
+    for k in range(steps):
+        b_new = forcing(t0 + (k + 1) * dt) if forcing_varies else b_old
+        T = lu.solve(B @ T + dt * (theta * b_new + (1.0 - theta) * b_old))
+        b_old = b_new
+    return T

@@ -1,0 +1,1 @@
+"""Studies layer: builtin cases, norms, convergence studies and the command line."""

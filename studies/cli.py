@@ -1,0 +1,169 @@
+"""The ``sphfdm`` command line (also ``python -m studies``).
+
+Bad arguments or cases exit with status 2 and one line on stderr, no traceback, nothing written.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from solver import registry
+from solver.case_file import CaseFileError
+from solver.expressions import ExpressionError
+from solver.problem import Problem, ProblemError
+from solver.solution import Solution
+
+from .cases import BUILTIN, UnknownCase, get_case, load_case
+from .norms import error_norms, reference_values
+
+USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError)
+
+
+class UsageError(Exception):
+    """Reported as one line with exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line instead of argparse's usage block
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sphfdm", description="SPH-FDM verification and benchmark suite")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="solve one case with one method and print its errors")
+    where = run.add_mutually_exclusive_group(required=True)
+    where.add_argument("case", nargs="?", help="builtin case name (see 'sphfdm cases')")
+    where.add_argument("--case-file", type=Path, help="user case in TOML (SPEC §4)")
+    run.add_argument("--method", default="sph-fdm", help="registered method (default sph-fdm)")
+    run.add_argument("--n", type=int, required=True, help="particles per unit length: dx = 1/(n-1)")
+    run.add_argument("--kappa", type=float, help="h/dx (SPH methods; default 1.2)")
+    run.add_argument("--normalize", action=argparse.BooleanOptionalAction, default=None,
+                     help="moment-normalise the interior SPH Laplacian")
+    run.add_argument("--scheme", choices=("explicit", "be", "cn"), help="time scheme")
+    run.add_argument("--dt-factor", type=float, help="explicit: fraction of the stable step; be/cn: dt/(dx L/alpha)")
+    run.add_argument("--save", type=Path, help="write one CSV row per node")
+    run.add_argument("--json", action="store_true", help="print one JSON object")
+
+    sub.add_parser("cases", help="list the builtin cases")
+    sub.add_parser("methods", help="list the registered methods")
+    paper = sub.add_parser("paper", help="the main job: convergence of sph-fdm on the paper's cases")
+    paper.add_argument("--levels", type=int, nargs="+", default=[21, 41, 81, 161])
+    return parser
+
+
+def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:
+    given = {"kappa": args.kappa, "normalize": args.normalize, "scheme": args.scheme,
+             "dt_factor": args.dt_factor}
+    given = {k: v for k, v in given.items() if v is not None}
+    unsupported = sorted(set(given) - set(method.defaults))
+    if unsupported:
+        flag = "--" + unsupported[0].replace("_", "-")
+        raise UsageError(f"method {method.name!r} does not take {flag}")
+    return given
+
+
+def run_record(problem: Problem, solution: Solution) -> dict:
+    """The JSON/record of one run: identifiers, resolution, cost and norms."""
+    norms = error_norms(solution, problem.exact)
+    finite = bool(np.all(np.isfinite(solution.values)))
+    return {"case": problem.name, "method": solution.method, "n": solution.n,
+            "options": dict(solution.options), "dx": solution.dx, "dt": solution.dt,
+            "steps": solution.steps, "dofs": solution.dofs, "wall_s": solution.wall_s,
+            **{k: (v if v is None or math.isfinite(v) else None) for k, v in norms.items()},
+            "status": "ok" if finite else "non-finite"}
+
+
+def _save_csv(path: Path, problem: Problem, solution: Solution) -> None:
+    columns = [solution.x] + ([solution.y] if solution.dim == 2 else []) + [solution.values]
+    header = ["x"] + (["y"] if solution.dim == 2 else []) + ["T"]
+    if problem.exact is not None:
+        columns.append(reference_values(solution, problem.exact))
+        header.append("T_exact")
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows(np.column_stack(columns).tolist())
+    tmp.replace(path)
+
+
+def _fmt(value) -> str:
+    return "n/a" if value is None else f"{value:.4e}"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    method = registry.get(args.method)
+    options = _method_options(args, method)
+    if args.save is not None and not args.save.parent.exists():
+        raise UsageError(f"--save: directory {args.save.parent} does not exist")
+    problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
+    solution = registry.solve(problem, args.n, args.method, **options)
+    record = run_record(problem, solution)
+    if args.save is not None:
+        _save_csv(args.save, problem, solution)
+    if args.json:
+        print(json.dumps(record))
+    else:
+        opts = " ".join(f"{k}={v}" for k, v in record["options"].items())
+        print(f"case {record['case']}  method {record['method']}  n {record['n']}  ({opts})")
+        print(f"dx {record['dx']:.4e}  dt {record['dt']:.4e}  steps {record['steps']}  "
+              f"dofs {record['dofs']}  wall {record['wall_s']:.3f} s")
+        if problem.exact is None:
+            print("no exact solution: errors not available")
+        else:
+            print("  ".join(f"{k} {_fmt(record[k])}" for k in ("linf", "l2", "l2_rel", "band_linf")))
+    if record["status"] != "ok":
+        print("sphfdm: the solution has non-finite values", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_cases(args: argparse.Namespace) -> int:
+    print(f"{'name':<20} {'dim':>3}  {'exact':<5}  conditions")
+    for name in BUILTIN:
+        p = get_case(name)
+        print(f"{name:<20} {p.dim:>3}  {'yes' if p.has_exact else 'no':<5}  {p.conditions_summary()}")
+    return 0
+
+
+def cmd_methods(args: argparse.Namespace) -> int:
+    for name, m in sorted(registry.methods().items()):
+        print(f"{name:<10} {m.summary}")
+    return 0
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .convergence import print_demo
+    print_demo(args.levels)
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "paper": cmd_paper}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = _build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except UsageError as err:
+        print(f"{err}", file=sys.stderr)
+        return 2
+    except USAGE_ERRORS as err:
+        print(f"sphfdm: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sphfdm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,327 @@
+"""Tests for solver.expressions: the whitelist expression parser and evaluator."""
+
+from __future__ import annotations
+
+import builtins
+import warnings
+
+import numpy as np
+import pytest
+from scipy import special
+
+from solver.expressions import Expression, ExpressionError, check_finite, parse_expression
+
+X = np.linspace(-1.0, 2.0, 7)
+
+
+def value(text: str) -> float:
+    """Evaluate an expression without variables to a Python float."""
+    result = parse_expression(text)(0.0, 0.0, 0.0)
+    assert result.shape == ()
+    return float(result)
+
+
+# --- values ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("0.3 + cos(1.1*x)", 0.3 + np.cos(1.1 * X)),
+        ("where(x < 0.5, 1, 0) * exp(-t)", np.where(X < 0.5, 1.0, 0.0) * np.exp(-0.7)),
+        ("sin(pi*x) * exp(-pi**2 * t)", np.sin(np.pi * X) * np.exp(-np.pi**2 * 0.7)),
+        ("sqrt(abs(x)) + log(1 + x*x)", np.sqrt(np.abs(X)) + np.log(1 + X * X)),
+        ("tan(x/4) - sinh(x) + cosh(x) * tanh(x)", np.tan(X / 4) - np.sinh(X) + np.cosh(X) * np.tanh(X)),
+        ("erf(x) + 2*erfc(x/2)", special.erf(X) + 2 * special.erfc(X / 2)),
+        ("e**x", np.exp(X)),
+        ("x*y - t", X * 3.0 - 0.7),
+        ("-x**2", -(X**2)),
+        ("(x + 3)**-1", 1.0 / (X + 3)),
+    ],
+)
+def test_values_match_numpy(text: str, expected: np.ndarray) -> None:
+    result = parse_expression(text)(X, 3.0, 0.7)
+    assert result.dtype == np.float64
+    assert result.shape == X.shape
+    np.testing.assert_allclose(result, expected, rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("2**3**2", 512.0),
+        ("(2**3)**2", 64.0),
+        ("-2**2", -4.0),
+        ("(-2)**2", 4.0),
+        ("2**-1", 0.5),
+        ("-2**-2", -0.25),
+        ("1-2-3", -4.0),
+        ("2*3+4", 10.0),
+        ("2+3*4", 14.0),
+        ("8/4/2", 1.0),
+        ("2*-3", -6.0),
+        ("--3", 3.0),
+        ("+-+3", -3.0),
+        ("-3*2", -6.0),
+        ("1 + 2 < 4", 1.0),
+        ("1 < 2 + 0", 1.0),
+        ("-(1 < 2)", -1.0),
+        ("(1 < 2) + (2 < 1)", 1.0),
+    ],
+)
+def test_precedence_and_associativity(text: str, expected: float) -> None:
+    assert value(text) == expected
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [("3", 3.0), ("3.", 3.0), (".5", 0.5), ("1e-3", 1e-3), ("2.5E+4", 2.5e4), ("1.e2", 100.0),
+     ("007", 7.0), ("pi", np.pi), ("e", np.e)],
+)
+def test_numbers_and_constants(text: str, expected: float) -> None:
+    assert value(text) == expected
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [("x < 0", [1, 0, 0]), ("x <= 0", [1, 1, 0]), ("x > 0", [0, 0, 1]), ("x >= 0", [0, 1, 1])],
+)
+def test_comparisons_give_zero_or_one(text: str, expected: list[int]) -> None:
+    result = parse_expression(text)(np.array([-1.0, 0.0, 1.0]), 0, 0)
+    assert result.dtype == np.float64
+    np.testing.assert_array_equal(result, expected)
+
+
+def test_where_uses_nonzero_condition() -> None:
+    x = np.array([0.0, 1.0, 2.0, -3.0])
+    result = parse_expression("where(x - 1, 10*x, -5)")(x, 0, 0)
+    np.testing.assert_array_equal(result, [0.0, -5.0, 20.0, -30.0])
+
+
+def test_min_max_with_three_arguments() -> None:
+    x, y, t = np.array([0.0, 5.0, 2.0]), np.array([3.0, 1.0, 2.5]), 1.5
+    np.testing.assert_array_equal(parse_expression("min(x, y, t)")(x, y, t), [0.0, 1.0, 1.5])
+    np.testing.assert_array_equal(parse_expression("max(x, y, t)")(x, y, t), [3.0, 5.0, 2.5])
+    np.testing.assert_array_equal(parse_expression("max(x, 1)")(x, y, t), [1.0, 5.0, 2.0])
+
+
+def test_erf_erfc_values() -> None:
+    assert value("erf(0)") == 0.0
+    assert value("erfc(0)") == 1.0
+    assert value("erf(1)") == pytest.approx(0.8427007929497149, rel=1e-15)
+    assert value("erfc(1)") == pytest.approx(0.15729920705028513, rel=1e-15)
+    assert value("erf(0.3) + erfc(0.3)") == pytest.approx(1.0, rel=1e-15)
+
+
+# --- shapes and broadcasting -------------------------------------------------------
+
+
+def test_broadcasting_array_x_with_scalar_y_and_t() -> None:
+    x = np.linspace(0.0, 1.0, 5)
+    result = parse_expression("x + 10*y + 100*t")(x, 2.0, 3.0)
+    assert result.shape == (5,)
+    np.testing.assert_allclose(result, x + 320.0)
+
+
+def test_broadcasting_to_full_grid_even_when_some_variables_unused() -> None:
+    x, y = np.arange(3.0)[:, None], np.arange(4.0)[None, :]
+    assert parse_expression("x")(x, y, 0.0).shape == (3, 4)
+    np.testing.assert_array_equal(parse_expression("x*y")(x, y, 0.0), x * y)
+
+
+def test_constant_expression_returns_full_shape_array() -> None:
+    result = parse_expression("2")(np.zeros((2, 3)), 0.0, 0.0)
+    assert result.shape == (2, 3)
+    assert result.dtype == np.float64
+    np.testing.assert_array_equal(result, np.full((2, 3), 2.0))
+    assert parse_expression("2*pi")(1.0, 2.0, 3.0).shape == ()
+
+
+def test_result_is_a_new_writable_float_array() -> None:
+    x = np.array([1, 2, 3])  # integers are accepted and converted
+    result = parse_expression("x")(x, 0, 0)
+    assert result.dtype == np.float64
+    result[0] = 99.0
+    assert x[0] == 1
+    constant = parse_expression("1")(np.zeros(4), 0, 0)
+    constant[0] = 5.0  # a broadcast view would be read-only
+    np.testing.assert_array_equal(constant, [5.0, 1.0, 1.0, 1.0])
+
+
+def test_domain_errors_give_nan_inf_without_warnings() -> None:
+    x = np.array([-1.0, 0.0, 4.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        logs = parse_expression("log(x)")(x, 0, 0)
+        inverse = parse_expression("1/x")(x, 0, 0)
+        roots = parse_expression("sqrt(x) + (-8)**(1/3)")(x, 0, 0)
+        assert value("1/0") == np.inf
+        assert value("10**400") == np.inf
+    assert np.isnan(logs[0]) and logs[1] == -np.inf and logs[2] == pytest.approx(np.log(4.0))
+    np.testing.assert_array_equal(inverse, [-1.0, np.inf, 0.25])
+    assert np.isnan(roots).all()
+
+
+# --- metadata ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "names", "time", "constant"),
+    [
+        ("2*pi + e", set(), False, True),
+        ("x + sin(x)", {"x"}, False, False),
+        ("x*y", {"x", "y"}, False, False),
+        ("exp(-t)", {"t"}, True, False),
+        ("where(y < 0.5, x, t)", {"x", "y", "t"}, True, False),
+    ],
+)
+def test_names_and_flags(text: str, names: set[str], time: bool, constant: bool) -> None:
+    expr = parse_expression(text)
+    assert expr.text == text
+    assert expr.names == frozenset(names)
+    assert expr.depends_on_time is time
+    assert expr.is_constant is constant
+
+
+def test_expression_is_frozen_and_compares_by_text() -> None:
+    a, b = parse_expression(" x + 1 "), parse_expression(" x + 1 ")
+    assert isinstance(a, Expression)
+    assert a.text == " x + 1 "
+    assert a == b and hash(a) == hash(b)
+    assert a != parse_expression("x+1")
+    with pytest.raises(AttributeError):
+        a.text = "y"  # type: ignore[misc]
+
+
+def test_never_uses_eval_exec_or_compile(monkeypatch: pytest.MonkeyPatch) -> None:
+    def forbidden(*args: object, **kwargs: object) -> None:
+        raise AssertionError("user text reached eval/exec/compile")
+
+    for name in ("eval", "exec", "compile"):
+        monkeypatch.setattr(builtins, name, forbidden)
+    expr = parse_expression("where(x < 0.5, 1, 0) * exp(-t) + max(x, y, 0.1)")
+    np.testing.assert_allclose(expr(np.array([0.0, 1.0]), 0.0, 0.0), [1.1, 1.0])
+
+
+# --- rejection ---------------------------------------------------------------------
+
+BAD = [
+    # (text, fragment the message must contain)
+    ("", "empty expression"),
+    ("   ", "empty expression"),
+    ("import", "'import'"),
+    ("import os", "'import'"),
+    ("__class__", "'__class__'"),
+    ("os", "'os'"),
+    ("X", "'X'"),
+    ("__import__('os')", "'__import__'"),
+    ("x.real", "'.'"),
+    ("(1).real", "'.'"),
+    ("1.5.2", "'1.5.2'"),
+    ("x[0]", "'['"),
+    ('"x"', "'\"'"),
+    ("'os'", "\"'\""),
+    ("1, 2", "','"),
+    ("x = 1", "'='"),
+    ("x == 1", "'='"),
+    ("!x", "'!'"),
+    ("x != 1", "'!'"),
+    ("x & y", "'&'"),
+    ("x % 2", "'%'"),
+    ("x // 2", "'/'"),
+    ("2***3", "'*'"),
+    ("lambda: 0", "'lambda'"),
+    ("sin()", "function 'sin' takes 1 argument, got 0"),
+    ("sin(x, y)", "function 'sin' takes 1 argument, got 2"),
+    ("where(x, 1)", "function 'where' takes 3 arguments, got 2"),
+    ("min(x)", "function 'min' takes at least 2 arguments, got 1"),
+    ("max()", "function 'max' takes at least 2 arguments, got 0"),
+    ("sin(x,)", "')'"),
+    ("max(x,,y)", "','"),
+    ("sin", "'sin'"),
+    ("sin x", "'sin'"),
+    ("x(2)", "'('"),
+    ("pi(2)", "'('"),
+    ("1 +", "end of expression"),
+    ("(x", "end of expression"),
+    ("x)", "')'"),
+    ("()", "')'"),
+    ("3 x", "'x'"),
+    ("2x", "'2x'"),
+    ("x < y < t", "'<'"),
+    ("1 < 2 >= 0", "'>='"),
+    ("1e", "'1e'"),
+    ("1e-", "'1e'"),
+    ("é", "'é'"),
+    ("\u0661", "'\u0661'"),  # ARABIC-INDIC DIGIT ONE is not an ASCII number
+    ("1 +\n", "end of expression"),
+    ("(" * 60 + "x" + ")" * 60, "nested too deeply"),
+    ("-" * 60 + "x", "nested too deeply"),
+]
+
+
+@pytest.mark.parametrize(("text", "fragment"), BAD)
+def test_rejected(text: str, fragment: str) -> None:
+    with pytest.raises(ExpressionError) as info:
+        parse_expression(text)
+    message = str(info.value)
+    assert "\n" not in message
+    assert fragment in message
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("1 + foo", "unknown name 'foo' at column 5"),
+        ("sin(x))", "unexpected token ')' at column 7"),
+        ("(x", "unexpected end of expression at column 3, expected ')'"),
+        ("x < y < t", "comparisons cannot be chained: unexpected token '<' at column 7"),
+        ("x +\t#", "unexpected character '#' at column 5"),
+        ("  sin(x, y)", "function 'sin' takes 1 argument, got 2 (at column 3)"),
+        ("1 + 1e", "malformed number '1e' at column 5"),
+    ],
+)
+def test_exact_messages_and_columns(text: str, message: str) -> None:
+    with pytest.raises(ExpressionError) as info:
+        parse_expression(text)
+    assert str(info.value) == message
+
+
+def test_moderate_nesting_and_long_chains_are_fine() -> None:
+    assert value("(" * 20 + "1" + ")" * 20) == 1.0
+    assert value(" + ".join(["1"] * 5000)) == 5000.0
+    assert value(" * ".join(["sin(0.5)"] * 2000)) == pytest.approx(np.sin(0.5) ** 2000)
+
+
+def test_non_string_is_rejected() -> None:
+    with pytest.raises(ExpressionError, match="must be a string, got float"):
+        parse_expression(0.5)  # type: ignore[arg-type]
+
+
+# --- check_finite ------------------------------------------------------------------
+
+
+def test_check_finite_accepts_finite_values() -> None:
+    check_finite(np.array([0.0, -1e300, 1e300]), "initial temperature")
+    check_finite(3.0, "boundary value")
+
+
+@pytest.mark.parametrize(
+    ("values", "location"),
+    [
+        (np.array([0.0, 1.0, np.nan, np.inf]), "(nan at index 2)"),
+        (np.array([[0.0, 1.0], [-np.inf, 2.0]]), "(-inf at index (1, 0))"),
+        (np.float64(np.inf), "(inf)"),
+    ],
+)
+def test_check_finite_reports_first_bad_value(values: np.ndarray, location: str) -> None:
+    with pytest.raises(ExpressionError) as info:
+        check_finite(values, "initial temperature 'log(x)'")
+    assert str(info.value) == f"initial temperature 'log(x)' gives a non-finite value {location}"
+
+
+def test_check_finite_on_evaluated_expression() -> None:
+    expr = parse_expression("log(x)")
+    with pytest.raises(ExpressionError, match="non-finite value"):
+        check_finite(expr(np.array([1.0, 0.0]), 0, 0), "temperature")
