@@ -50,19 +50,71 @@ def stable_dt(A: sp.csr_matrix) -> float:
     return float(np.min(2.0 * (-z.real) / np.abs(z) ** 2))
 
 
+@dataclass(frozen=True)
+class StencilSplit:
+    """A split into rows that share one stencil (same column offsets and weights, the interior
+    of a static lattice) and the remaining rows in CSR. Stepping the stencil rows reads no
+    matrix data, and the sums run in the same order as the CSR rows (bitwise identical)."""
+
+    stencil_rows: np.ndarray
+    offsets: np.ndarray
+    weights: np.ndarray
+    rest_rows: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+    @classmethod
+    def of(cls, A: sp.csr_matrix) -> "StencilSplit":
+        A = sp.csr_matrix(A)
+        A.sort_indices()
+        lengths = np.diff(A.indptr)
+        is_stencil = np.zeros(A.shape[0], dtype=bool)
+        offsets = weights = np.zeros(0)
+        if A.nnz:
+            modal = np.bincount(lengths).argmax()
+            cand = np.flatnonzero(lengths == modal)
+            pos = A.indptr[cand][:, None] + np.arange(modal)[None, :]
+            offs = A.indices[pos] - cand[:, None]
+            vals = A.data[pos]
+            ref = len(cand) // 2
+            same = np.all(offs == offs[ref], axis=1) & np.all(vals == vals[ref], axis=1)
+            is_stencil[cand[same]] = True
+            offsets, weights = offs[ref], vals[ref]
+        rest = np.flatnonzero(~is_stencil)
+        R = A[rest]
+        return cls(np.flatnonzero(is_stencil).astype(np.int64), offsets.astype(np.int64),
+                   weights.astype(float), rest.astype(np.int64), R.indptr.astype(np.int64),
+                   R.indices.astype(np.int64), R.data.astype(float))
+
+
 @jit
-def _euler_steps(indptr, indices, data, T, b, dt, steps):
-    """``steps`` forward-Euler steps with constant forcing b (CSR matrix-vector, in place)."""
-    n = T.size
+def _euler_steps(st_rows, offsets, weights, rest_rows, indptr, indices, data, T, b, dt, steps):
+    """``steps`` forward-Euler steps with constant forcing b; returns the new T."""
     nxt = np.empty_like(T)
+    cur = T.copy()
     for _ in range(steps):
-        for i in range(n):
+        for p in range(st_rows.size):
+            i = st_rows[p]
             acc = b[i]
-            for p in range(indptr[i], indptr[i + 1]):
-                acc += data[p] * T[indices[p]]
-            nxt[i] = T[i] + dt * acc
-        T[:] = nxt
-    return T
+            for k in range(offsets.size):
+                acc += weights[k] * cur[i + offsets[k]]
+            nxt[i] = cur[i] + dt * acc
+        for p in range(rest_rows.size):
+            i = rest_rows[p]
+            acc = b[i]
+            for q in range(indptr[p], indptr[p + 1]):
+                acc += data[q] * cur[indices[q]]
+            nxt[i] = cur[i] + dt * acc
+        cur, nxt = nxt, cur
+    return cur
+
+
+def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, steps: int) -> np.ndarray:
+    """Forward Euler T <- T + dt (A T + b), ``steps`` times, A given by its stencil split."""
+    return _euler_steps(split.stencil_rows, split.offsets, split.weights, split.rest_rows,
+                        split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
+                        np.asarray(b, dtype=float), float(dt), int(steps))
 
 
 @dataclass(frozen=True)
@@ -96,10 +148,11 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
     T = np.array(T0, dtype=float)
     A = sp.csr_matrix(A)
     if scheme == "explicit":
+        split = StencilSplit.of(A)
         if not forcing_varies:
-            return _euler_steps(A.indptr, A.indices, A.data, T, forcing(t0), dt, steps)
+            return euler_steps(split, T, forcing(t0), dt, steps)
         for k in range(steps):
-            T = _euler_steps(A.indptr, A.indices, A.data, T, forcing(t0 + k * dt), dt, 1)
+            T = euler_steps(split, T, forcing(t0 + k * dt), dt, 1)
         return T
     theta = THETA[scheme]
     I = sp.identity(A.shape[0], format="csc")

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from scipy.special import erf, erfc
 
 from references import exact
 from references.exact import (
@@ -34,7 +35,6 @@ from references.exact import (
     stefan_one_phase_lambda,
     stefan_two_phase,
 )
-from scipy.special import erf, erfc
 
 RNG_SEED = 20180517
 PI = math.pi
