@@ -126,6 +126,41 @@ Condition = Union[Dirichlet, Neumann, Robin]
 
 
 @dataclass(frozen=True)
+class Interface:
+    """A straight interface x = ``x`` (m; a vertical line in 2D) between ``Problem.material``
+    (x < a) and ``right`` (x > a): perfect contact, or imperfect contact with conductance
+    ``h_c`` (W/(m^2 K)): -k1 dT/dx(a-) = h_c (T(a-) - T(a+)) = -k2 dT/dx(a+)."""
+
+    x: float
+    right: Material
+    h_c: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.h_c is not None and not (math.isfinite(self.h_c) and self.h_c > 0):
+            raise ProblemError(f"interface h_c must be a positive number, got {self.h_c!r}")
+
+
+@dataclass(frozen=True)
+class PhaseChange:
+    """Solidification with a sharp front x = s(t): solid for x < s, liquid for x > s.
+
+    ``T_m`` melting temperature, ``latent`` latent heat per unit volume (J/m^3), ``front`` the
+    initial front position s(t_start) (m). Stefan condition: latent ds/dt = k_s dT_s/dx -
+    k_l dT_l/dx at x = s.
+    """
+
+    T_m: float
+    latent: float
+    front: float
+    solid: Material
+    liquid: Material
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.latent) and self.latent > 0):
+            raise ProblemError(f"latent heat must be positive, got {self.latent!r}")
+
+
+@dataclass(frozen=True)
 class Problem:
     """A heat-conduction problem on a box with one material and per-edge conditions.
 
@@ -144,6 +179,10 @@ class Problem:
     exact: ArrayFn | None = None
     description: str = ""
     metadata: Mapping[str, object] = field(default_factory=dict)
+    interface: Interface | None = None
+    phase_change: PhaseChange | None = None
+    exact_front: Callable[[float], float] | None = None
+    exact_right: ArrayFn | None = None
 
     def __post_init__(self) -> None:
         if len(self.extent) not in (1, 2):
@@ -159,6 +198,13 @@ class Problem:
             raise ProblemError(f"boundary edges for dim {self.dim} must be {list(self.edges)}: {detail}")
         if not (math.isfinite(self.t_end) and math.isfinite(self.t_start) and self.t_end > self.t_start):
             raise ProblemError(f"t_end ({self.t_end}) must be greater than t_start ({self.t_start})")
+        if self.interface is not None and not 0 < self.interface.x < self.extent[0]:
+            raise ProblemError(f"interface x = {self.interface.x} is outside the domain (0, {self.extent[0]})")
+        if self.phase_change is not None:
+            if self.dim != 1:
+                raise ProblemError("phase change is supported in 1D only")
+            if not 0 < self.phase_change.front < self.extent[0]:
+                raise ProblemError(f"initial front {self.phase_change.front} is outside the domain")
 
     @property
     def dim(self) -> int:
@@ -184,7 +230,22 @@ class Problem:
             parts.append(f"{edge}={cond.kind}({data})")
         if self.source is not None:
             parts.append(f"q={self.source.source}")
+        if self.interface is not None:
+            parts.append(f"interface={self.interface!r}")
+        if self.phase_change is not None:
+            parts.append(f"phase_change={self.phase_change!r}")
         return ";".join(parts)
+
+    def materials_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(k, rho_c) at positions x (left material at x <= a for an interface)."""
+        x = np.asarray(x, dtype=float)
+        k = np.full(x.shape, self.material.k)
+        rc = np.full(x.shape, self.material.rho_c)
+        if self.interface is not None:
+            right = x > self.interface.x
+            k[right] = self.interface.right.k
+            rc[right] = self.interface.right.rho_c
+        return k, rc
 
     def conditions_summary(self) -> str:
         """Short text of the edge conditions, e.g. 'left=dirichlet right=robin'."""

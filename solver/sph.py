@@ -138,10 +138,25 @@ def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize
                     band=lattice.near_boundary(SUPPORT * kappa * lattice.dx), volumes=lattice.volumes)
 
 
+def _solve_phase_change(problem: Problem, n: int, name: str, options: dict) -> Solution:
+    """Moving fronts: front tracking for sph-fdm, the enthalpy baseline for sph."""
+    if name == "sph-fdm":
+        from .stefan import solve_front_tracking
+        return solve_front_tracking(problem, n, **options)
+    if name == "sph":
+        from .enthalpy import solve_enthalpy
+        return solve_enthalpy(problem, n, **options)
+    raise ProblemError(f"method {name!r} does not support phase change (use sph-fdm or sph)")
+
+
 def _register(name: str, normalize: bool, summary: str) -> None:
     defaults = {"kappa": 1.2, "normalize": normalize, "scheme": "explicit", "dt_factor": None}
 
     def solve(problem: Problem, n: int, **options) -> Solution:
+        if problem.phase_change is not None:
+            return _solve_phase_change(problem, n, name, options)
+        if problem.interface is not None:
+            raise ProblemError(f"method {name!r} does not support interfaces yet")
         return solve_particles(problem, n, name, **options)
 
     register(name, defaults, summary)(solve)

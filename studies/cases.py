@@ -13,7 +13,8 @@ import numpy as np
 
 from references import exact
 from solver.case_file import load_case_file
-from solver.problem import Condition, Dirichlet, Field, Material, Neumann, Problem, Robin
+from solver.problem import (Condition, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
+                            Robin)
 
 UNIT = Material(k=1.0, rho_c=1.0)
 
@@ -90,6 +91,71 @@ def mixed_2d() -> Problem:
     return _problem("mixed-2d", sol, [1.0, 1.0], {"left": Dirichlet(_const(0)), "bottom": Neumann(_const(0)),
                                                    "right": robin, "top": robin},
                     0.05, "T=0 at x=0; Robin (Bi=1, T_inf=0) at x=1, y=1; insulated y=0")
+
+
+def composite_1d() -> Problem:
+    sol = exact.composite_1d()
+    return Problem(name="composite-1d", extent=(1.0,), material=UNIT,
+                   boundaries={"left": Dirichlet(_const(0.0)), "right": Dirichlet(_const(1.0))},
+                   initial=_initial(sol, "composite-1d"), t_end=0.05, exact=sol,
+                   interface=Interface(0.5, Material(10.0, 1.0)),
+                   description="k = 1 | 10 split at x = 0.5, T(0)=0, T(1)=1; steady + first mode")
+
+
+def contact_1d() -> Problem:
+    sol = exact.contact_1d()
+    return Problem(name="contact-1d", extent=(1.0,), material=UNIT,
+                   boundaries={"left": Dirichlet(_const(1.0)), "right": Dirichlet(_const(0.0))},
+                   initial=_initial(sol, "contact-1d"), t_end=0.1, exact=sol, exact_right=sol.right,
+                   interface=Interface(0.4, UNIT, h_c=2.0),
+                   description="imperfect contact h_c = 2 at x = 0.4, T(0)=1, T(1)=0; steady + first mode")
+
+
+def composite_2d() -> Problem:
+    """No exact solution: compared against a FEM P2 reference with its own error estimate."""
+    sol = exact.composite_1d()
+    initial = Field.function(lambda x, y, t: sol.steady(x) + sol.mode(x) * np.cos(np.pi * y),
+                             "composite-2d:T_s(x)+X1(x)cos(pi y)", time_dependent=False)
+    insulated = Neumann(_const(0.0))
+    return Problem(name="composite-2d", extent=(1.0, 1.0), material=UNIT,
+                   boundaries={"left": Dirichlet(_const(0.0)), "right": Dirichlet(_const(1.0)),
+                               "bottom": insulated, "top": insulated},
+                   initial=initial, t_end=0.05, interface=Interface(0.5, Material(10.0, 1.0)),
+                   description="k = 1 | 10 split at x = 0.5, T(0,y)=0, T(1,y)=1, insulated y = 0, 1")
+
+
+def _stefan(name: str, sol, solid: Material, liquid: Material, latent: float, T_m: float, text: str) -> Problem:
+    t0, t1, length = 0.01, 1.01, 2.0
+    far = Field.function(lambda x, y, t: sol(x, y, t), f"exact:{name}:far-field")
+    return Problem(name=name, extent=(length,), material=solid,
+                   boundaries={"left": Dirichlet(_const(-1.0)), "right": Dirichlet(far)},
+                   initial=Field.function(lambda x, y, t: sol(x, y, t0), f"exact:{name}@t0", False),
+                   t_end=t1, t_start=t0, exact=sol, exact_front=sol.front,
+                   phase_change=PhaseChange(T_m=T_m, latent=latent, front=sol.front(t0), solid=solid, liquid=liquid),
+                   description=text)
+
+
+def stefan_1d() -> Problem:
+    sol = exact.stefan_two_phase()
+    return _stefan("stefan-1d", sol, Material(2.0, 1.0), Material(1.0, 1.0), 2.0, 0.0,
+                   "two-phase Neumann solidification: wall T=-1, T_m=0, T_i=0.5, k_s=2, k_l=1, L=2")
+
+
+def stefan_1phase_1d() -> Problem:
+    sol = exact.stefan_one_phase()
+    return _stefan("stefan-1phase-1d", sol, UNIT, UNIT, 1.0, 0.0,
+                   "one-phase Neumann solidification: wall T=-1, T_m=T_i=0, k=1, L=1")
+
+
+# Cases of the interface/solidification issue: registered in BUILTIN once every method handles
+# them (until then a solver would silently ignore the interface or the front).
+PENDING: dict[str, Callable[[], Problem]] = {
+    "composite-1d": composite_1d,
+    "contact-1d": contact_1d,
+    "composite-2d": composite_2d,
+    "stefan-1d": stefan_1d,
+    "stefan-1phase-1d": stefan_1phase_1d,
+}
 
 
 BUILTIN: dict[str, Callable[[], Problem]] = {

@@ -8,6 +8,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -21,9 +22,16 @@ from solver.problem import Problem, ProblemError
 from solver.solution import Solution
 
 from .cases import BUILTIN, UnknownCase, get_case, load_case
+from .export import write_field
+from .manifest import write_manifest
 from .norms import error_norms, reference_values
+from .store import ResultStore
+from .suites import SUITES, Study, StudyError, load_study_file
+from .sweep import run_study, study_records
+from .tables import format_study
 
-USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError)
+USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError)
+DEFAULT_STORE = "results/store"
 
 
 class UsageError(Exception):
@@ -55,9 +63,43 @@ def _build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("cases", help="list the builtin cases")
     sub.add_parser("methods", help="list the registered methods")
-    paper = sub.add_parser("paper", help="the main job: convergence of sph-fdm on the paper's cases")
-    paper.add_argument("--levels", type=int, nargs="+", default=[21, 41, 81, 161])
+
+    study = sub.add_parser("study", help="run a convergence study into the results store")
+    which = study.add_mutually_exclusive_group(required=True)
+    which.add_argument("--suite", choices=sorted(SUITES), help="a named suite")
+    which.add_argument("--study-file", type=Path, help="a study described in TOML")
+    _add_store(study)
+    _add_executor(study)
+
+    paper = sub.add_parser("paper", help="the main job: run the paper suite into the store")
+    _add_store(paper)
+    _add_executor(paper)
+
+    results = sub.add_parser("results", help="print the stored results")
+    _add_store(results)
+    results.add_argument("--format", choices=("table", "csv", "json"), default="table")
+
+    export = sub.add_parser("export", help="export a stored field for ParaView (meshio)")
+    _add_store(export)
+    export.add_argument("--case", required=True)
+    export.add_argument("--method", required=True)
+    export.add_argument("--level", type=int, required=True, help="the n of the run")
+    export.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="pick one family when several match (e.g. kappa=1.5)")
+    export.add_argument("--format", choices=("vtu", "xdmf"), default="vtu")
+    export.add_argument("--out", type=Path, help="output file (default CASE_METHOD_nN.FORMAT)")
     return parser
+
+
+def _add_store(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--store", type=Path, default=Path(os.environ.get("SPHFDM_STORE", DEFAULT_STORE)),
+                   help=f"results store directory (default $SPHFDM_STORE or {DEFAULT_STORE})")
+
+
+def _add_executor(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=1, help="processes (local pool or LocalCluster)")
 
 
 def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:
@@ -141,13 +183,87 @@ def cmd_methods(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_paper(args: argparse.Namespace) -> int:
-    from .convergence import print_demo
-    print_demo(args.levels)
+def _run_study(study: Study, args: argparse.Namespace) -> int:
+    if args.workers < 1:
+        raise UsageError("--workers must be at least 1")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler needs --executor dask")
+    store = ResultStore(args.store)
+    print(f"study {study.name}: {len(study.runs)} runs, store {args.store}", file=sys.stderr)
+    keys = run_study(study, store, args.executor, args.workers, args.scheduler)
+    records = study_records(study, store, keys)
+    write_manifest(store, study, keys)
+    print(format_study(records))
+    failed = sum(r["status"] != "ok" for r in records)
+    if failed:
+        print(f"sphfdm: {failed} of {len(records)} runs failed or went non-finite (listed above)", file=sys.stderr)
     return 0
 
 
-COMMANDS = {"run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "paper": cmd_paper}
+def cmd_study(args: argparse.Namespace) -> int:
+    study = SUITES[args.suite]() if args.suite else load_study_file(args.study_file)
+    return _run_study(study, args)
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    return _run_study(SUITES["paper"](), args)
+
+
+def _store_or_fail(path: Path) -> ResultStore:
+    if not (path / "records").is_dir():
+        raise UsageError(f"no results store at {path}")
+    return ResultStore(path)
+
+
+RESULT_COLUMNS = ("case", "method", "n", "options", "dx", "dt", "steps", "dofs", "linf", "l2", "l2_rel",
+                  "band_linf", "front_error", "energy_error", "wall_s", "status", "reason", "key")
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    store = _store_or_fail(args.store)
+    records = sorted(store.records(), key=lambda r: (r["case"], r["method"], json.dumps(r["options"], sort_keys=True), r["n"]))
+    rows = [{k: r.get(k) for k in RESULT_COLUMNS} for r in records]
+    if args.format == "json":
+        print(json.dumps(rows, allow_nan=False, default=str))
+    elif args.format == "csv":
+        writer = csv.DictWriter(sys.stdout, fieldnames=RESULT_COLUMNS)
+        writer.writeheader()
+        writer.writerows({**r, "options": json.dumps(r["options"], sort_keys=True)} for r in rows)
+    else:
+        print(format_study(records))
+    return 0
+
+
+def _parse_option(text: str) -> tuple[str, object]:
+    if "=" not in text:
+        raise UsageError(f"--option {text!r}: expected KEY=VALUE")
+    key, value = text.split("=", 1)
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    store = _store_or_fail(args.store)
+    wanted = dict(_parse_option(o) for o in args.option)
+    matches = [r for r in store.records() if r["case"] == args.case and r["method"] == args.method
+               and r["n"] == args.level and all(r["options"].get(k) == v for k, v in wanted.items())]
+    if not matches:
+        raise UsageError(f"no stored run {args.case} {args.method} n={args.level} {wanted or ''}".rstrip())
+    if len(matches) > 1:
+        choices = "; ".join(json.dumps(r["options"], sort_keys=True) for r in matches)
+        raise UsageError(f"{len(matches)} runs match, pick one with --option KEY=VALUE: {choices}")
+    field = store.load_field(matches[0]["key"])
+    if field is None:
+        raise UsageError(f"no field stored for n={args.level}: fields are kept for the finest level of each run family")
+    out = args.out or Path(f"{args.case}_{args.method}_n{args.level}.{args.format}")
+    print(write_field(out, field, args.format))
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+            "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -155,7 +271,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except UsageError as err:
-        print(f"{err}", file=sys.stderr)
+        message = str(err)
+        print(message if message.startswith("sphfdm") else f"sphfdm: error: {message}", file=sys.stderr)
         return 2
     except USAGE_ERRORS as err:
         print(f"sphfdm: error: {err}", file=sys.stderr)

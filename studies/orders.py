@@ -1,7 +1,35 @@
-"""Observed orders of convergence (SPEC §5)."""
+"""Observed orders of convergence (SPEC §5).
+
+* Pairwise order between levels k-1, k:  p_k = ln(e_{k-1}/e_k) / ln(dx_{k-1}/dx_k).
+* Study order: least-squares slope of ln e against ln dx, e ≈ C dx^p, with a 95 % confidence
+  interval p ± t_{0.975, n-2} · SE(p), SE(p) = sqrt(SSR / (n-2) / Σ (ln dx_i - mean)^2).
+  With exactly two points the slope is the pairwise order and the CI is undefined (nan).
+* Asymptotic range (``asymptotic_fit``), applied in this order to the finite, positive errors
+  sorted coarse → fine (non-finite, missing or non-positive errors are excluded first):
+
+  1. fine end — let T be the longest run of *trailing* pairwise orders below ``stall``
+     (0.3): the error has stopped falling there. If the median of T is below ``-grow``
+     (-0.1) the error grows under refinement → status "diverging"; otherwise → "floor",
+     with floor value = the smallest error on the levels of T. The fit is over the levels up
+     to and including the first level of T (all levels if T is every pair: the fit then shows
+     the stalled slope), and step 2 is skipped.
+  2. coarse end — while more than ``min_levels`` (3) levels remain, drop the coarsest level
+     if its pairwise order differs from the median of the finer pairwise orders by more than
+     ``tol`` (0.25).
+  3. status: "floor"/"diverging" from step 1; else "insufficient" with fewer than 3 levels;
+     else "asymptotic" if every remaining pairwise order is within ``tol`` of their median,
+     otherwise "pre-asymptotic" (the orders have not settled on the levels available).
+
+Everything accepts lists or arrays and is deterministic.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
+from scipy import stats
+
+STATUSES = ("asymptotic", "pre-asymptotic", "floor", "diverging", "insufficient")
 
 
 def pairwise_orders(dx: np.ndarray, errors: np.ndarray) -> np.ndarray:
@@ -10,3 +38,177 @@ def pairwise_orders(dx: np.ndarray, errors: np.ndarray) -> np.ndarray:
     errors = np.asarray(errors, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.log(errors[:-1] / errors[1:]) / np.log(dx[:-1] / dx[1:])
+
+
+@dataclass(frozen=True)
+class OrderFit:
+    """e ≈ constant · dx^order fitted over ``levels_used`` (indices into the input)."""
+
+    order: float
+    ci_low: float
+    ci_high: float
+    half_width: float
+    constant: float
+    levels_used: tuple[int, ...]
+    n_points: int
+    note: str = ""
+
+    def __str__(self) -> str:
+        if np.isnan(self.half_width):
+            return f"{self.order:.2f} (CI n/a: {self.n_points} points)"
+        return f"{self.order:.2f} [{self.ci_low:.2f}, {self.ci_high:.2f}]"
+
+
+def _as_float(values) -> np.ndarray:
+    """Lists with None become nan; anything else through numpy."""
+    return np.array([np.nan if v is None else v for v in values], dtype=float).ravel()
+
+
+def _valid(dx: np.ndarray, errors: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(dx) & (dx > 0) & np.isfinite(errors) & (errors > 0)
+
+
+def fit_order(dx, errors, levels=None, confidence: float = 0.95) -> OrderFit:
+    """Least-squares ln e = ln C + p ln dx over ``levels`` (default all); invalid points skipped.
+
+    Raises ValueError when fewer than two valid points with distinct dx remain.
+    """
+    dx, errors = _as_float(dx), _as_float(errors)
+    if dx.shape != errors.shape:
+        raise ValueError(f"dx and errors differ in length ({dx.size} vs {errors.size})")
+    idx = np.arange(dx.size) if levels is None else np.asarray(levels, dtype=int).ravel()
+    idx = np.array([i for i in idx if _valid(dx[i:i + 1], errors[i:i + 1])[0]], dtype=int)
+    if idx.size < 2 or np.unique(dx[idx]).size < 2:
+        raise ValueError(f"need two valid levels with distinct dx to fit an order, got {idx.size}")
+    x, y = np.log(dx[idx]), np.log(errors[idx])
+    xm = x - x.mean()
+    sxx = float(xm @ xm)
+    slope = float(xm @ (y - y.mean()) / sxx)
+    intercept = float(y.mean() - slope * x.mean())
+    n = idx.size
+    if n == 2:
+        half, note = np.nan, "confidence interval undefined with 2 points (0 degrees of freedom)"
+    else:
+        ssr = float(np.sum((y - intercept - slope * x) ** 2))
+        se = np.sqrt(ssr / (n - 2) / sxx)
+        half, note = float(stats.t.ppf(0.5 + confidence / 2, n - 2) * se), ""
+    return OrderFit(slope, slope - half, slope + half, half, float(np.exp(intercept)),
+                    tuple(int(i) for i in idx), n, note)
+
+
+@dataclass(frozen=True)
+class AsymptoticFit:
+    """Result of ``asymptotic_fit``; ``reason`` is meant to be shown verbatim in a report."""
+
+    fit: OrderFit | None
+    status: str
+    reason: str
+    levels_used: tuple[int, ...]
+    dropped: tuple[int, ...]
+    excluded: tuple[int, ...]
+    floor: bool
+    floor_value: float | None
+    pairwise: np.ndarray = field(repr=False)  # between consecutive valid levels, coarse → fine
+    expected: float | None = None
+
+    @property
+    def order(self) -> float:
+        return self.fit.order if self.fit is not None else np.nan
+
+
+def _why(dx: float, err: float) -> str:
+    if not (np.isfinite(dx) and dx > 0):
+        return f"dx {dx} not finite and positive"
+    if np.isnan(err):
+        return "error missing or nan"
+    return f"error {err} not finite" if not np.isfinite(err) else f"error {err} not positive"
+
+
+def _fmt_orders(p) -> str:
+    return ", ".join(f"{v:.2f}" for v in p)
+
+
+def asymptotic_fit(dx, errors, expected: float | None = None, labels=None, *, stall: float = 0.3,
+                   grow: float = 0.1, tol: float = 0.25, min_levels: int = 3) -> AsymptoticFit:
+    """Detect the asymptotic range (rules in the module docstring) and fit the order over it.
+
+    ``labels`` (e.g. the level n values) name levels in ``reason``; default "dx=…". Indices in
+    ``levels_used``/``dropped``/``excluded`` refer to the input order. ``expected`` only adds a
+    comparison to ``reason``; it does not change which levels are used.
+    """
+    dx, errors = _as_float(dx), _as_float(errors)
+    if dx.shape != errors.shape:
+        raise ValueError(f"dx and errors differ in length ({dx.size} vs {errors.size})")
+    names = [f"n={lab}" for lab in labels] if labels is not None else [f"dx={d:.3g}" for d in dx]
+    notes: list[str] = []
+    ok = _valid(dx, errors)
+    excluded = tuple(int(i) for i in np.flatnonzero(~ok))
+    if excluded:
+        notes.append("excluded " + ", ".join(f"{names[i]} ({_why(dx[i], errors[i])})"
+                                             for i in excluded))
+    order = sorted(np.flatnonzero(ok), key=lambda i: (-dx[i], i))  # coarse -> fine, stable
+    idx = np.array(order, dtype=int)
+    if np.unique(dx[idx]).size < idx.size:
+        raise ValueError(f"repeated dx among the levels: {dx[idx].tolist()}")
+    p = pairwise_orders(dx[idx], errors[idx])
+
+    def result(status, used, dropped=(), floor_value=None, fit="auto"):
+        used = tuple(int(i) for i in used)
+        if fit == "auto":
+            fit = fit_order(dx, errors, used) if len(used) >= 2 else None
+        if fit is not None and status not in ("floor", "diverging"):
+            notes.append(f"order {fit} over {names[used[0]]}..{names[used[-1]]}")
+        if expected is not None and fit is not None:
+            notes.append(f"expected {expected:g}, fit deviates by {fit.order - expected:+.2f}")
+        return AsymptoticFit(fit, status, "; ".join(notes), used, tuple(int(i) for i in dropped),
+                             excluded, floor_value is not None, floor_value, p, expected)
+
+    if idx.size < 2:
+        notes.append(f"insufficient: {idx.size} valid level(s), need at least 2")
+        return result("insufficient", idx, fit=None)
+
+    # 1. fine end: trailing run of stalled pairs
+    j = p.size
+    while j > 0 and p[j - 1] < stall:
+        j -= 1
+    if j < p.size:
+        tail = p[j:]
+        floor_levels = idx[j:]
+        used = idx if j == 0 else idx[: j + 1]
+        if np.median(tail) < -grow:
+            k = int(floor_levels[np.argmin(errors[floor_levels])])
+            notes.append(f"error grows under refinement from {names[idx[j]]}: pairwise orders "
+                         f"{_fmt_orders(tail)} (smallest error {errors[k]:.2e} at {names[k]})")
+            status, floor_value = "diverging", None
+        else:
+            floor_value = float(np.min(errors[floor_levels]))
+            notes.append(f"error floor at {floor_value:.2e}: pairwise orders {_fmt_orders(tail)}")
+            status = "floor"
+        fit = fit_order(dx, errors, used)
+        notes.append(f"order {fit} over {names[used[0]]}..{names[used[-1]]}"
+                     + (" (no falling range)" if j == 0 else " (before the floor)"))
+        return result(status, used, floor_value=floor_value, fit=fit)
+
+    # 2. coarse end: drop pre-asymptotic levels, keeping at least min_levels
+    start, dropped = 0, []
+    while idx.size - start > min_levels:
+        ref = float(np.median(p[start + 1:]))
+        if abs(p[start] - ref) <= tol:
+            break
+        notes.append(f"dropped {names[idx[start]]} (pairwise order {p[start]:.2f} vs "
+                     f"{ref:.2f} on finer pairs)")
+        dropped.append(idx[start])
+        start += 1
+    used, q = idx[start:], p[start:]
+
+    # 3. status
+    if used.size < 3:
+        notes.append(f"insufficient: {used.size} levels, need 3 to check the asymptotic range")
+        return result("insufficient", used, dropped)
+    med = float(np.median(q))
+    if np.all(np.abs(q - med) <= tol):
+        return result("asymptotic", used, dropped)
+    notes.append(f"pre-asymptotic: pairwise orders {_fmt_orders(q)} not within {tol:g} of "
+                 f"their median {med:.2f}")
+    return result("pre-asymptotic", used, dropped)

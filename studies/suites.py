@@ -1,0 +1,188 @@
+"""Study definitions: cases x methods x options x levels, the named suites, and study TOML files.
+
+A study is a flat list of ``RunSpec``; runs with the same (case, method, options) form a *run
+family* (one convergence curve over its levels).
+
+Study file format (TOML)::
+
+    name = "my-study"
+    cases = ["robin-1d", "cases/slab.toml"]   # builtin names, or case files relative to this file
+    methods = ["sph-fdm", "fem-p1"]
+    levels = [21, 41, 81]                     # or levels_1d = [...] and levels_2d = [...]
+    [options]                                 # scalar or list; lists are swept as a product
+    kappa = [1.2, 1.5]
+    normalize = [true, false]
+
+An option is only given to the methods that take it (``kappa`` is not a FEM option).
+"""
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from solver import registry
+from solver.problem import Problem
+
+from .cases import BUILTIN, load_case
+
+PARTICLE_METHODS = ("sph-fdm", "sph", "sph-ghost", "cspm")
+REFERENCE_METHODS = ("fem-p1", "fem-p2", "fvm")
+
+
+class StudyError(ValueError):
+    """A bad study definition (one line)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: a case (builtin name or case-file path), a method, its options and the level n."""
+
+    case: str
+    method: str
+    options: tuple[tuple[str, Any], ...]
+    n: int
+    keep_field: bool = False
+
+    @property
+    def options_dict(self) -> dict[str, Any]:
+        return dict(self.options)
+
+    @property
+    def family(self) -> tuple[str, str, tuple]:
+        return (self.case, self.method, self.options)
+
+    def label(self) -> str:
+        opts = " ".join(f"{k}={v}" for k, v in self.options)
+        return f"{Path(self.case).stem if self.case.endswith('.toml') else self.case} {self.method} n={self.n}" + (
+            f" ({opts})" if opts else "")
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    runs: tuple[RunSpec, ...]
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def families(self) -> dict[tuple, list[RunSpec]]:
+        out: dict[tuple, list[RunSpec]] = {}
+        for run in self.runs:
+            out.setdefault(run.family, []).append(run)
+        return out
+
+
+def applicable(method: str, problem: Problem) -> bool:
+    """Whether ``method`` handles the physics of ``problem`` (interfaces, moving fronts)."""
+    if problem.phase_change is not None:
+        return method in ("sph-fdm", "sph", "fem-p1", "fvm")
+    if problem.interface is not None:
+        return method != "sph-ghost"
+    return True
+
+
+def _accepted(method: str, options: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
+    defaults = registry.get(method).defaults
+    return tuple(sorted((k, v) for k, v in options.items() if k in defaults))
+
+
+def build_study(name: str, cases: Iterable[str], methods: Iterable[str], levels_1d, levels_2d,
+                option_grid: Mapping[str, list] | None = None, notes: Iterable[str] = (),
+                problems: Mapping[str, Problem] | None = None) -> Study:
+    """All (case, method, options, n) combinations; the finest level of each family keeps fields."""
+    runs: list[RunSpec] = []
+    grid = option_grid or {}
+    combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] or [{}]
+    seen: set = set()
+    for case in cases:
+        problem = (problems or {}).get(case) or load_case(case)
+        levels = list(levels_1d if problem.dim == 1 else levels_2d)
+        for method in methods:
+            registry.get(method)
+            if not applicable(method, problem):
+                continue
+            for combo in combos:
+                opts = _accepted(method, combo)
+                if (case, method, opts) in seen:
+                    continue
+                seen.add((case, method, opts))
+                for n in sorted(levels):
+                    runs.append(RunSpec(case, method, opts, int(n), keep_field=(n == max(levels))))
+    if not runs:
+        raise StudyError(f"study {name!r} has no runs")
+    return Study(name, tuple(runs), tuple(notes))
+
+
+def _merge(name: str, parts: list[Study], notes: Iterable[str]) -> Study:
+    runs: dict[tuple, RunSpec] = {}
+    for part in parts:
+        for run in part.runs:
+            runs.setdefault((run.case, run.method, run.options, run.n), run)
+    return Study(name, tuple(runs.values()), tuple(notes))
+
+
+def quick_suite() -> Study:
+    """A subset for CI: every fixed-boundary 1D case, two 2D cases, raw vs normalised sph-fdm."""
+    main = build_study("quick", ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"],
+                       ["sph-fdm", "sph", "fem-p1", "fvm"], [21, 41, 81, 161], [])
+    raw = build_study("quick", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [],
+                      {"normalize": [False]})
+    two_d = build_study("quick", ["robin-2d", "mixed-2d"], ["sph-fdm"], [], [17, 33, 65])
+    return _merge("quick", [main, raw, two_d],
+                  ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM"])
+
+
+def paper_suite() -> Study:
+    """Every builtin case x every applicable method, a kappa sweep and a time-scheme comparison."""
+    cases = list(BUILTIN)
+    methods = list(PARTICLE_METHODS + REFERENCE_METHODS)
+    main = build_study("paper", cases, methods, [21, 41, 81, 161, 321], [17, 33, 65, 129])
+    kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161, 321], [],
+                        {"kappa": [1.0, 1.2, 1.5, 2.0], "normalize": [True, False]})
+    schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], [21, 41, 81, 161, 321], [17, 33, 65, 129],
+                          {"scheme": ["explicit", "cn"]})
+    return _merge("paper", [main, kappa, schemes], [
+        "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
+        "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
+        "FEM/FVM references: their default Crank-Nicolson steps (see their docstrings)",
+    ])
+
+
+SUITES = {"quick": quick_suite, "paper": paper_suite}
+
+
+def load_study_file(path: str | Path) -> Study:
+    """A study TOML file (format in the module docstring); errors name the file and key."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise StudyError(f"{path}: no such study file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise StudyError(f"{path}: invalid TOML: {err}") from None
+    allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "options"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise StudyError(f"{path}: {unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
+    for key in ("cases", "methods"):
+        if not isinstance(data.get(key), list) or not data[key] or not all(isinstance(v, str) for v in data[key]):
+            raise StudyError(f"{path}: {key}: must be a non-empty list of strings")
+    levels = data.get("levels")
+    l1, l2 = data.get("levels_1d", levels), data.get("levels_2d", levels)
+    for key, value in (("levels_1d", l1), ("levels_2d", l2)):
+        if value is not None and (not isinstance(value, list) or not all(isinstance(n, int) and n >= 2 for n in value)):
+            raise StudyError(f"{path}: {key}: must be a list of integers >= 2")
+    options = data.get("options", {})
+    if not isinstance(options, dict):
+        raise StudyError(f"{path}: options: must be a table")
+    grid = {k: (v if isinstance(v, list) else [v]) for k, v in options.items()}
+    cases = [c if c in BUILTIN else str((path.parent / c).resolve()) for c in data["cases"]]
+    problems = {}
+    for case in cases:
+        problem = load_case(case)
+        if (l1 if problem.dim == 1 else l2) is None:
+            raise StudyError(f"{path}: levels: no levels given for the {problem.dim}D case {case!r}")
+        problems[case] = problem
+    return build_study(str(data.get("name", path.stem)), cases, data["methods"], l1 or [], l2 or [], grid,
+                       problems=problems)

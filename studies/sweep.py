@@ -1,0 +1,186 @@
+"""Run a study: every RunSpec as an independent task, results written to the store as they come.
+
+Executors:
+  * ``local``: in-process with ``workers=1`` (default), a process pool otherwise;
+  * ``dask``: a Dask distributed cluster (``scheduler`` address, or a LocalCluster on loopback
+    with ``workers`` processes).
+Workers only compute (``run_one``); the coordinator alone writes the store, one atomic record
+per finished run, so an interrupted study loses at most the runs in flight. Runs whose valid
+record is already stored are skipped; a corrupt record is reported and recomputed.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, TextIO
+
+import numpy as np
+
+from solver import registry
+
+from .cases import load_case
+from .norms import error_norms, reference_values
+from .store import ResultStore
+from .suites import RunSpec, Study
+
+EXTRA_METRICS = ("front_error", "energy_error")
+
+
+@dataclass
+class RunOutput:
+    """What a worker sends back: the record and, for the finest level of a family, the field."""
+
+    record: dict
+    field: dict | None = None
+
+
+def run_one(spec: RunSpec) -> RunOutput:
+    """Solve one run and compute its norms; any exception becomes a 'failed' record."""
+    base = {"case": spec.case, "method": spec.method, "n": spec.n, "options": spec.options_dict}
+    try:
+        problem = load_case(spec.case)
+        base["case"] = problem.name
+        base["case_text"] = problem.describe()
+        solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
+        norms = error_norms(solution, problem.exact)
+        record = {**base, "resolved_options": dict(solution.options),
+                  "dx": solution.dx, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
+                  "wall_s": solution.wall_s, **norms,
+                  **{k: solution.extra.get(k) for k in EXTRA_METRICS if k in solution.extra}}
+        finite = bool(np.all(np.isfinite(solution.values)))
+        record["status"] = "ok" if finite else "non-finite"
+        record["reason"] = None if finite else "the solution has non-finite values"
+        field = None
+        if spec.keep_field:
+            exact = reference_values(solution, problem.exact) if problem.exact is not None else None
+            extra = {k: np.asarray(v) for k, v in solution.extra.items()
+                     if k in ("T_right",) and v is not None}
+            if "front_history" in solution.extra:
+                t, s = solution.extra["front_history"]
+                extra["front_t"], extra["front_s"] = np.asarray(t), np.asarray(s)
+            field = {"nodes": solution.nodes, "values": solution.values, "exact": exact, "extra": extra}
+        return RunOutput(record, field)
+    except Exception as err:  # recorded, and the study goes on
+        base.setdefault("case_text", base["case"])
+        reason = f"{type(err).__name__}: {err}".splitlines()[0]
+        return RunOutput({**base, "status": "failed", "reason": reason,
+                          "traceback": traceback.format_exc(limit=8)})
+
+
+def _store_key(store: ResultStore, spec: RunSpec, case_text: str) -> str:
+    return store.key_for(case_text, spec.method, spec.options_dict, spec.n)
+
+
+class Progress:
+    """Runs done/total, the current run and an ETA from the mean wall time so far (stderr)."""
+
+    def __init__(self, total: int, stream: TextIO = sys.stderr):
+        self.total, self.done, self.start, self.stream = total, 0, time.perf_counter(), stream
+        self.tty = stream.isatty()
+
+    def update(self, label: str, status: str) -> None:
+        self.done += 1
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / self.done * (self.total - self.done)
+        line = f"[{self.done:>4}/{self.total}] {label:<48} {status:<10} ETA {_clock(eta)}"
+        if self.tty:
+            self.stream.write("\r" + line[:120].ljust(120) + ("\n" if self.done == self.total else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(math.ceil(seconds))
+    return f"{seconds // 60}m{seconds % 60:02d}s"
+
+
+def pending_runs(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str]]:
+    """Runs without a valid stored record, and the store key of every run."""
+    keys: dict[RunSpec, str] = {}
+    texts: dict[str, str] = {}
+    todo = []
+    for spec in study.runs:
+        if spec.case not in texts:
+            texts[spec.case] = load_case(spec.case).describe()
+        keys[spec] = _store_key(store, spec, texts[spec.case])
+        if not store.has(keys[spec]) or (spec.keep_field and store.get(keys[spec]).get("status") == "ok"
+                                          and store.load_field(keys[spec]) is None):
+            todo.append(spec)
+    return todo, keys
+
+
+def _write(store: ResultStore, key: str, out: RunOutput) -> None:
+    record = dict(out.record)
+    record.pop("traceback", None)
+    record["key"] = key
+    store.put(record)
+    if out.field is not None:
+        store.save_field(key, out.field["nodes"], out.field["values"], out.field["exact"], out.field["extra"])
+
+
+def run_study(study: Study, store: ResultStore, executor: str = "local", workers: int = 1,
+              scheduler: str | None = None, progress: Progress | None = None) -> dict[RunSpec, str]:
+    """Run every pending run of ``study`` into ``store``; returns the key of every run."""
+    for problem in store.scan():
+        print(f"sphfdm: store: {problem}; the run will be recomputed", file=sys.stderr)
+    todo, keys = pending_runs(study, store)
+    progress = progress or Progress(len(todo))
+    if executor == "local" and workers <= 1:
+        for spec in todo:
+            out = run_one(spec)
+            _write(store, keys[spec], out)
+            progress.update(spec.label(), out.record["status"])
+    elif executor == "local":
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            _drain(pool.submit, as_completed, todo, keys, store, progress)
+    elif executor == "dask":
+        _run_dask(todo, keys, store, progress, workers, scheduler)
+    else:
+        raise ValueError(f"unknown executor {executor!r} (local, dask)")
+    return keys
+
+
+def _drain(submit: Callable, completed: Callable, todo: Iterable[RunSpec], keys, store, progress) -> None:
+    futures = {submit(run_one, spec): spec for spec in todo}
+    try:
+        for future in completed(futures):
+            spec = futures[future]
+            out = future.result()
+            _write(store, keys[spec], out)
+            progress.update(spec.label(), out.record["status"])
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+
+
+def _run_dask(todo, keys, store, progress, workers: int, scheduler: str | None) -> None:
+    from dask.distributed import Client, LocalCluster
+    from dask.distributed import as_completed as dask_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+    try:
+        with Client(scheduler or cluster) as client:
+            _drain(lambda fn, spec: client.submit(fn, spec, pure=False), dask_completed, todo, keys, store, progress)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def study_records(study: Study, store: ResultStore, keys: dict[RunSpec, str] | None = None) -> list[dict[str, Any]]:
+    """The stored records of a study's runs (in study order), missing ones left out."""
+    keys = keys or pending_runs(study, store)[1]
+    out = []
+    for spec in study.runs:
+        record = store.get(keys[spec])
+        if record is not None:
+            out.append(record)
+    return out

@@ -1,0 +1,193 @@
+"""Results store: round trip, keys, corruption, concurrency, provenance (studies/store.py)."""
+import json
+import math
+import multiprocessing
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from studies.store import ResultStore
+
+CASE_TEXT = "name=demo;extent=[1.0];k=1.0;rho_c=1.0;t=[0.0,0.1];T0=sin(pi*x)"
+
+
+def record(n=21, method="sph-fdm", options=None, **changes):
+    dx = 1.0 / (n - 1)
+    rec = {"case": "demo", "case_text": CASE_TEXT, "method": method, "n": n,
+           "options": {"kappa": 1.2, "normalize": True} if options is None else options,
+           "dx": dx, "dt": 0.1 * dx ** 2, "steps": 100, "dofs": n, "wall_s": 0.01,
+           "linf": 3 * dx ** 2, "l2": 2 * dx ** 2, "l2_rel": 1e-3, "band_linf": None,
+           "status": "ok"}
+    rec.update(changes)
+    return rec
+
+
+@pytest.fixture
+def store(tmp_path):
+    return ResultStore(tmp_path / "results")
+
+
+def test_round_trip_preserves_everything(store):
+    opts = {"kappa": 1.2, "normalize": False, "scheme": "cn", "nested": {"a": [1, 2.5]}}
+    rec = record(options=opts, front_error=np.float64(1.5e-4), energy_error=float("nan"),
+                 band_linf=float("inf"), l2_rel=None, steps=np.int64(7))
+    key = store.put(rec)
+    assert key == store.key_for(CASE_TEXT, "sph-fdm", opts, 21)
+    got = store.get(key)
+    assert got["options"] == opts
+    assert got["steps"] == 7 and isinstance(got["steps"], int)
+    assert got["front_error"] == 1.5e-4
+    assert math.isnan(got["energy_error"]) and got["band_linf"] == math.inf
+    assert got["l2_rel"] is None
+    assert got["status"] == "non-finite" and "band_linf" in got["reason"]
+    # the file is strict JSON (no NaN/Infinity tokens)
+    text = (store.records_dir / f"{key}.json").read_text()
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard token {c}"))
+    assert [r["key"] for r in store.records()] == [key]
+
+
+def test_table_has_options_as_json_and_flattened(store):
+    k1 = store.put(record(21))
+    k2 = store.put(record(41, options={"kappa": 1.5}))
+    store.put(record(81, status="failed", reason="solver blew up", dx=None, linf=None))
+    table = store.table().set_index("key")
+    assert len(table) == 3
+    assert json.loads(table.loc[k1, "options"]) == {"kappa": 1.2, "normalize": True}
+    assert table.loc[k2, "opt_kappa"] == 1.5 and table.loc[k1, "opt_kappa"] == 1.2
+    assert {"case", "method", "n", "dx", "linf", "l2", "l2_rel", "band_linf", "wall_s", "status",
+            "reason", "git_commit", "numpy_version", "timestamp_utc"} <= set(table.columns)
+    assert (table["status"] == "failed").sum() == 1
+    path = store.snapshot()
+    assert path.exists() and path.read_text().count("\n") == 4
+
+
+def test_empty_table(store):
+    assert store.table().empty and store.records() == [] and store.scan() == []
+
+
+def test_key_stable_and_sensitive(store):
+    base = store.key_for(CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": True}, 21)
+    assert base == store.key_for(CASE_TEXT, "sph-fdm", {"normalize": True, "kappa": 1.2}, 21)
+    assert base == ResultStore(store.path).key_for(CASE_TEXT, "sph-fdm",
+                                                   {"kappa": 1.2, "normalize": True}, np.int64(21))
+    assert len(base) >= 16 and int(base, 16) >= 0
+    variants = [(CASE_TEXT + ";q=1", "sph-fdm", {"kappa": 1.2, "normalize": True}, 21),
+                (CASE_TEXT, "sph", {"kappa": 1.2, "normalize": True}, 21),
+                (CASE_TEXT, "sph-fdm", {"kappa": 1.3, "normalize": True}, 21),
+                (CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": False}, 21),
+                (CASE_TEXT, "sph-fdm", {"kappa": 1.2}, 21),
+                (CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": True}, 41)]
+    keys = {store.key_for(*v) for v in variants}
+    assert base not in keys and len(keys) == len(variants)
+
+
+def test_key_includes_package_version(store):
+    other = ResultStore(store.path)
+    other.version = "0.0.0-other"
+    assert other.key_for(CASE_TEXT, "sph", {}, 21) != store.key_for(CASE_TEXT, "sph", {}, 21)
+
+
+def test_put_validates(store):
+    with pytest.raises(ValueError, match="case_text"):
+        store.put({k: v for k, v in record().items() if k != "case_text"})
+    with pytest.raises(ValueError, match="linf"):
+        store.put({k: v for k, v in record().items() if k != "linf"})
+    with pytest.raises(ValueError, match="status"):
+        store.put(record(status="fine"))
+    with pytest.raises(ValueError, match="does not match"):
+        store.put(record(key="0" * 24))
+    assert store.records() == []
+
+
+def test_corrupt_records_are_reported_and_not_counted(store):
+    keys = [store.put(record(n)) for n in (21, 41, 81, 161)]
+    paths = [store.records_dir / f"{k}.json" for k in keys]
+    text = paths[0].read_text()
+    paths[0].write_text(text[: len(text) // 2])                      # truncated
+    paths[1].write_bytes(b"\x00\xffgarbage{")                          # garbage
+    rec = json.loads(paths[2].read_text())
+    rec["n"] = 999                                                     # identifiers changed
+    paths[2].write_text(json.dumps(rec))
+    rec = json.loads(paths[3].read_text())
+    del rec["timestamp_utc"]                                           # partial record
+    paths[3].write_text(json.dumps(rec))
+    good = store.put(record(321))
+    (store.records_dir / ("f" * 24 + ".json")).write_text(json.dumps(store.get(good)))  # wrong file
+
+    assert [store.has(k) for k in keys] == [False] * 4 and store.has(good)
+    assert all(store.get(k) is None for k in keys)
+    kinds = sorted(p.kind for p in store.scan())
+    assert kinds == ["bad-json", "bad-json", "key-mismatch", "key-mismatch", "missing-keys"]
+    with pytest.warns(RuntimeWarning, match="5 record file"):
+        assert [r["key"] for r in store.records()] == [good]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert len(store.table()) == 1
+    store.put(record(21))  # recomputing repairs it
+    assert store.has(keys[0])
+
+
+def test_stale_temp_files_are_reported(store):
+    tmp = store.records_dir / ".abc.json.123.tmp"
+    tmp.write_text("{")
+    assert store.scan() == []  # could be a write in progress
+    os.utime(tmp, (0, 0))
+    assert [p.kind for p in store.scan()] == ["stale-temp"]
+
+
+def _writer(path, worker, rounds):
+    store = ResultStore(path)
+    for r in range(rounds):
+        for n in range(3, 23):  # the same 20 keys in both processes
+            store.put(record(n, wall_s=float(worker * 1000 + r)))
+
+
+def test_concurrent_writers_do_not_corrupt(store):
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=_writer, args=(str(store.path), w, 5)) for w in (1, 2)]
+    for p in procs:
+        p.start()
+    seen = []  # a reader during the writes must never see a partial record
+    while any(p.is_alive() for p in procs):
+        seen += store.scan()
+    for p in procs:
+        p.join(60)
+    assert seen == []
+    assert [p.exitcode for p in procs] == [0, 0]
+    assert store.scan() == []
+    recs = store.records()
+    written = {float(w * 1000 + r) for w in (1, 2) for r in range(5)}
+    assert len(recs) == 20 and all(r["wall_s"] in written for r in recs)
+    assert all(store.has(store.key_for(CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": True}, n))
+               for n in range(3, 23))
+    assert not list(store.records_dir.glob(".*.tmp"))
+
+
+def test_provenance_fields(store):
+    got = store.get(store.put(record()))
+    for k in ("sphfdm_version", "git_commit", "git_dirty", "numpy_version", "numba_version",
+              "scikit_fem_version", "fipy_version", "python_version", "machine_node",
+              "machine_arch", "machine_processor", "timestamp_utc"):
+        assert k in got
+    assert got["sphfdm_version"] == store.version and got["numpy_version"] == np.__version__
+    assert got["timestamp_utc"].endswith("+00:00")
+    assert got["git_commit"] is None or len(got["git_commit"]) == 40
+
+
+def test_field_round_trip(store):
+    key = store.put(record())
+    nodes = np.linspace(0, 1, 21)[:, None]
+    vals = np.sin(np.pi * nodes[:, 0])
+    store.save_field(key, nodes, vals, exact=vals + 1e-3, extra={"band": vals > 0.5})
+    got = store.load_field(key)
+    np.testing.assert_array_equal(got["nodes"], nodes)
+    np.testing.assert_array_equal(got["values"], vals)
+    np.testing.assert_array_equal(got["exact"], vals + 1e-3)
+    np.testing.assert_array_equal(got["extra"]["band"], vals > 0.5)
+    store.save_field(key, nodes, vals)
+    assert store.load_field(key)["exact"] is None
+    assert store.load_field("0" * 24) is None
+    with pytest.raises(ValueError):
+        store.save_field("../evil", nodes, vals)
