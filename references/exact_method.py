@@ -5,11 +5,11 @@ import time
 
 import numpy as np
 
-from solver.kernels import SUPPORT
 from solver.particles import Lattice
 from solver.problem import Problem, ProblemError
 from solver.registry import register
 from solver.solution import Solution
+from solver.sph import band_mask
 
 
 @register("exact", {"kappa": 1.2}, "the exact solution sampled on the lattice (no time stepping)")
@@ -24,4 +24,4 @@ def solve_exact(problem: Problem, n: int, kappa: float) -> Solution:
     return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
                     t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options={"kappa": kappa},
-                    band=lattice.near_boundary(SUPPORT * kappa * lattice.dx), volumes=lattice.volumes)
+                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes)

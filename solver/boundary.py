@@ -13,6 +13,10 @@ Two-point closures of the ``sph`` baseline (dT/ds(0) = (T1 - T0)/dx, first order
   * Neumann:   T0 = T1 + dx q/k
   * Robin:     T0 = (k T1 + dx h T_inf) / (k + dx h)
 
+k is the conductivity of the boundary particle's own material (``solver.interface.node_materials``:
+the right material beyond an interface x = a). Where an interface column meets an edge the rule of
+``solver.interface`` replaces the edge closure.
+
 Corner rule (2D): Dirichlet wins if either edge at the corner is Dirichlet (the mean of the
 Dirichlet values when both are); otherwise the corner is the mean of the two edge closures, each
 applied along its own edge normal to the already-closed particles of the other edge.
@@ -21,7 +25,10 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
+
 from .affine import Affine
+from .interface import node_materials
 from .particles import INWARD, Lattice
 from .problem import Condition, Dirichlet, Neumann, Problem, Robin
 
@@ -57,7 +64,8 @@ def _inward(lattice: Lattice, node: int, edge: str, steps: int) -> int:
 
 def _edge_closure(problem: Problem, lattice: Lattice, node: int, edge: str, order: ClosureOrder) -> Affine:
     x, y = lattice.nodes[node, 0], (lattice.nodes[node, 1] if lattice.dim == 2 else 0.0)
-    return closure(problem.boundaries[edge], problem.material.k, lattice.dx, x, y,
+    k = float(node_materials(problem, np.array([x]), lattice.dx)[0][0])
+    return closure(problem.boundaries[edge], k, lattice.dx, x, y,
                    Affine.node(_inward(lattice, node, edge, 1)), Affine.node(_inward(lattice, node, edge, 2)),
                    order, problem.t_start)
 

@@ -3,6 +3,11 @@
 Every error is a ``CaseFileError`` with one line "FILE: KEY: problem". Expressions go through the
 whitelist parser of ``solver.expressions``; each field is also evaluated on a sample of the
 domain (and its edges) at t_start and t_end so that non-finite values are caught before a run.
+
+Materials: exactly one of ``[material]`` (one medium) or ``materials = [left, right]`` with an
+``[interface]`` table (x = a strictly inside the domain, optional contact conductance h_c > 0);
+or ``[phase_change]`` (T_m, latent > 0, front inside the domain, solid and liquid tables), whose
+solid becomes the Problem's material (then neither [material] nor materials is allowed).
 """
 from __future__ import annotations
 
@@ -14,10 +19,14 @@ from typing import Any
 import numpy as np
 
 from .expressions import ExpressionError
-from .problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
+from .problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError,
+                      Robin)
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
             "exact", "materials", "interface", "phase_change"}
+MATERIAL_KEYS = {"k", "rho_c"}
+INTERFACE_KEYS = {"x", "h_c"}
+PHASE_CHANGE_KEYS = {"T_m", "latent", "front", "solid", "liquid"}
 BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"}}
 SAMPLES = 17
 
@@ -90,6 +99,63 @@ def _edge_points(edge: str, extent: tuple[float, ...]) -> tuple[np.ndarray, np.n
             "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
 
 
+def _material(reader: _Reader, spec: Any, where: str) -> Material:
+    if not isinstance(spec, dict):
+        raise reader.fail(where, "missing table" if spec is None else "must be a table { k = ..., rho_c = ... }")
+    unknown = sorted(set(spec) - MATERIAL_KEYS)
+    if unknown:
+        raise reader.fail(f"{where}.{unknown[0]}", "unknown key (allowed: k, rho_c)")
+    return Material(reader.number(spec, "k", f"{where}.k", positive=True),
+                    reader.number(spec, "rho_c", f"{where}.rho_c", positive=True))
+
+
+def _materials(reader: _Reader, data: dict, extent: tuple[float, ...]
+               ) -> tuple[Material, Interface | None, PhaseChange | None]:
+    """(material, interface, phase_change) from [material], or materials + [interface], or
+    [phase_change] (whose solid is then the Problem's material)."""
+    if "phase_change" in data:
+        for key in ("material", "materials", "interface"):
+            if key in data:
+                raise reader.fail(key, "contradicts [phase_change], whose solid and liquid tables give the "
+                                       "materials (a phase change with an interface is not supported)")
+        pc = reader.table(data, "phase_change", PHASE_CHANGE_KEYS)
+        solid = _material(reader, pc.get("solid"), "phase_change.solid")
+        liquid = _material(reader, pc.get("liquid"), "phase_change.liquid")
+        T_m = reader.number(pc, "T_m", "phase_change.T_m")
+        latent = reader.number(pc, "latent", "phase_change.latent", positive=True)
+        front = reader.number(pc, "front", "phase_change.front")
+        if len(extent) != 1:
+            raise reader.fail("phase_change", "phase change is supported in 1D only (dim = 1)")
+        if not 0.0 < front < extent[0]:
+            raise reader.fail("phase_change.front", f"initial front {front!r} is outside the domain (0, {extent[0]!r})")
+        return solid, None, PhaseChange(T_m=T_m, latent=latent, front=front, solid=solid, liquid=liquid)
+    if "material" in data and "materials" in data:
+        raise reader.fail("materials", "both [material] and materials are given; a case with both is not "
+                                       "supported (give exactly one)")
+    if "materials" not in data:
+        if "interface" in data:
+            raise reader.fail("interface", "an [interface] needs materials = [ {k, rho_c}, {k, rho_c} ] "
+                                           "(left, right) instead of [material]")
+        if "material" not in data:
+            raise reader.fail("material", "missing: give exactly one of [material] or materials "
+                                          "(with [interface])")
+        return _material(reader, data["material"], "material"), None, None
+    mats = data["materials"]
+    if not isinstance(mats, list) or len(mats) != 2:
+        raise reader.fail("materials", f"must be a list of two tables [ {{k, rho_c}}, {{k, rho_c}} ] "
+                                       f"(left, right of the interface), got {mats!r}")
+    left, right = (_material(reader, m, f"materials[{i}]") for i, m in enumerate(mats))
+    if "interface" not in data:
+        raise reader.fail("interface", "missing table: materials = [left, right] needs [interface] x = a")
+    spec = reader.table(data, "interface", INTERFACE_KEYS)
+    a = reader.number(spec, "x", "interface.x")
+    if not 0.0 < a < extent[0]:
+        raise reader.fail("interface.x", f"interface x = {a!r} is outside the domain: must lie strictly "
+                                         f"inside (0, {extent[0]!r})")
+    h_c = reader.number(spec, "h_c", "interface.h_c", positive=True) if "h_c" in spec else None
+    return left, Interface(a, right, h_c), None
+
+
 def load_case_file(path: str | Path) -> Problem:
     """Read a SPEC §4 TOML case; raises ``CaseFileError`` naming file, key and problem."""
     path = Path(path)
@@ -103,9 +169,6 @@ def load_case_file(path: str | Path) -> Problem:
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise reader.fail(unknown[0], "unknown key")
-    for later in ("materials", "interface", "phase_change"):
-        if later in data:
-            raise reader.fail(later, "interfaces and phase change are not supported by this version yet")
     dim = data.get("dim")
     if dim not in (1, 2) or isinstance(dim, bool):
         raise reader.fail("dim", f"must be 1 or 2, got {dim!r}")
@@ -117,9 +180,7 @@ def load_case_file(path: str | Path) -> Problem:
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
     if t_end <= t_start:
         raise reader.fail("t_end", f"must be greater than t_start ({t_start})")
-    mat = reader.table(data, "material", {"k", "rho_c"})
-    material = Material(reader.number(mat, "k", "material.k", positive=True),
-                        reader.number(mat, "rho_c", "material.rho_c", positive=True))
+    material, interface, phase_change = _materials(reader, data, extent_t)
     edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
     btable = reader.table(data, "boundary", set(edges))
     times = (t_start, t_end)
@@ -163,6 +224,7 @@ def load_case_file(path: str | Path) -> Problem:
     try:
         return Problem(name=name, extent=extent_t, material=material, boundaries=boundaries,
                        initial=initial, t_end=t_end, t_start=t_start, source=source, exact=exact,
-                       description=f"user case from {path.name}")
+                       description=f"user case from {path.name}", interface=interface,
+                       phase_change=phase_change)
     except ProblemError as err:
         raise reader.fail("case", str(err)) from None

@@ -15,6 +15,10 @@ has an O(1) consistency error. ``normalize`` divides the weights by M_i.
 ``corrected`` (the CSPM baseline) also removes the first moment F_i = sum_j w_ij Dx_ij with a
 CSPM gradient grad T_i = B_i^-1 sum_j V (T_j - T_i) grad_i W_ij, B_i = sum_j (w_ij/2) Dx Dx^T,
 giving c_ij = w_ij (1 - F_i . B_i^-1 Dx_ij / 2) / M_i (exact for linear fields on any support).
+
+Across a discontinuous interface the SPH baselines replace alpha_i by the harmonic-mean pair
+conductivity over rho_c_i (Cleary and Monaghan, J. Comput. Phys. 148 (1999) 227), see
+``morris_rows``; the FDM rows take alpha of each row particle's own material.
 """
 from __future__ import annotations
 
@@ -82,15 +86,34 @@ def _first_moment_factor(points, i, j, w, size):
     return 1.0 - 0.5 * np.einsum("nd,nd->n", Binv_F[i], dx)
 
 
+def harmonic_mean(k_i: np.ndarray, k_j: np.ndarray) -> np.ndarray:
+    """Cleary-Monaghan pair conductivity k_ij = 2 k_i k_j / (k_i + k_j) (W/(m K))."""
+    return 2.0 * k_i * k_j / (k_i + k_j)
+
+
 def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, alpha: np.ndarray,
-                normalize: bool, corrected: bool = False) -> Triplets:
-    """alpha * Morris Laplacian rows for the particles ``rows`` (neighbours among all points)."""
+                normalize: bool, corrected: bool = False, conductivity: np.ndarray | None = None,
+                rho_c: np.ndarray | None = None) -> Triplets:
+    """alpha * Morris Laplacian rows for the particles ``rows`` (neighbours among all points).
+
+    With ``conductivity`` k and ``rho_c`` per point (a discontinuous medium), the pair term uses
+    the Cleary-Monaghan harmonic mean instead of alpha_i::
+
+        dT_i/dt = (1/rho_c_i) sum_j k_ij w'_ij (T_j - T_i),   k_ij = 2 k_i k_j / (k_i + k_j),
+
+    i.e. rho_c_i dT_i/dt = sum_j V_j 2 k_ij (T_i - T_j) (x_i - x_j).grad_i W_ij / r_ij^2 for the raw
+    weights w'_ij = w_ij (the corrected/normalised weights of the options otherwise). For
+    k_i = k_j it is the alpha_i form above (``alpha`` is then unused).
+    """
     size = len(points)
     i, j, w_raw = morris_pairs(points, rows, h, volume)
     w = w_raw * _first_moment_factor(points, i, j, w_raw, size) if corrected else w_raw
     if normalize:
         w = w / second_moment(points, i, j, w_raw, size)[i]
-    c = alpha[i] * w
+    if conductivity is None:
+        c = alpha[i] * w
+    else:
+        c = harmonic_mean(conductivity[i], conductivity[j]) / rho_c[i] * w
     diag = np.bincount(i, c, minlength=size)
     rows = np.asarray(rows, dtype=np.int64)
     return (np.concatenate([i, rows]), np.concatenate([j, rows]), np.concatenate([c, -diag[rows]]))

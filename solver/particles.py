@@ -67,6 +67,10 @@ class Lattice:
         """Nodes whose distance to the boundary is < radius (support of radius crosses it)."""
         return self.wall_distance() < radius - 1e-9 * self.dx
 
+    def near_interface(self, a: float, radius: float) -> np.ndarray:
+        """Nodes whose distance |x - a| to the interface line x = a is < radius."""
+        return np.abs(self.nodes[:, 0] - a) < radius - 1e-9 * self.dx
+
     @property
     def volumes(self) -> np.ndarray:
         weights = np.ones(self.size) * self.volume

@@ -236,17 +236,6 @@ class Problem:
             parts.append(f"phase_change={self.phase_change!r}")
         return ";".join(parts)
 
-    def materials_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(k, rho_c) at positions x (left material at x <= a for an interface)."""
-        x = np.asarray(x, dtype=float)
-        k = np.full(x.shape, self.material.k)
-        rc = np.full(x.shape, self.material.rho_c)
-        if self.interface is not None:
-            right = x > self.interface.x
-            k[right] = self.interface.right.k
-            rc[right] = self.interface.right.rho_c
-        return k, rc
-
     def conditions_summary(self) -> str:
         """Short text of the edge conditions, e.g. 'left=dirichlet right=robin'."""
         return " ".join(f"{edge}={self.boundaries[edge].kind}" for edge in self.edges)

@@ -13,6 +13,12 @@ cspm          corrected + normalised Morris  same (cut)      Eq. 7-8 quadratic c
 
 The operator is assembled once, the closures are folded in (``solver.affine``) and the reduced
 system dT/dt = A T + b(t) is stepped by ``solver.stepping``.
+
+Discontinuous interface x = a (on a lattice column): ``sph-fdm`` treats it as an internal
+first-type boundary (closures of ``solver.interface``, FDM band within 2h of it on each side);
+``sph`` and ``cspm`` keep their operator with the Cleary-Monaghan harmonic-mean pair
+conductivity and no interface closure (perfect contact only: h_c is a ProblemError);
+``sph-ghost`` raises a ProblemError.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ from . import stepping
 from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
+from .interface import InterfaceLayout, interface_column, interface_relations, node_materials
 from .kernels import SUPPORT
 from .operators import fdm_rows, morris_rows
 from .particles import Lattice
@@ -62,11 +69,42 @@ def check_resolution(lattice: Lattice, kappa: float) -> None:
                                f"needs at least {int(np.ceil(4 * kappa)) + 1} at kappa = {kappa}")
 
 
-def build_system(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
-                 normalize: bool) -> ReducedSystem:
-    """Assemble alpha * Laplacian rows of the free particles and fold in the boundary relations."""
+@dataclass(frozen=True, eq=False)
+class Assembly:
+    """The reduced system and where the interface values live (``layout``, sph-fdm only)."""
+
+    system: ReducedSystem
+    size: int
+    layout: InterfaceLayout | None = None
+
+
+def _check_interface(problem: Problem, variant: Variant) -> None:
+    """Clear errors for the interface combinations a particle method does not support."""
+    if problem.interface is None:
+        return
+    name = next((k for k, v in VARIANTS.items() if v == variant), "this variant")
+    if variant.boundary == "ghost":
+        raise ProblemError(f"method {name!r} is not supported for interfaces (mirror particles have no "
+                           f"interface counterpart); use sph-fdm, sph or cspm")
+    if not variant.band_fdm and problem.interface.h_c is not None:
+        raise ProblemError(f"method {name!r} does not support a contact conductance h_c at the interface "
+                           f"(its harmonic-mean pair form has no contact resistance); use sph-fdm")
+
+
+def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float, normalize: bool) -> Assembly:
+    """Assemble alpha * Laplacian rows of the free particles and fold in the boundary relations.
+
+    With an interface x = a: ``sph-fdm`` closes the interface column by ``solver.interface`` and
+    gives every particle within 2h of it the FDM stencil of its own side (a right-side stencil
+    reads T^+); the SPH baselines have no interface closure and use the harmonic-mean pair
+    conductivity (``solver.operators.morris_rows``). Each particle has its own material's alpha
+    (the interface column counts as left).
+    """
+    _check_interface(problem, variant)
     h = kappa * lattice.dx
     points = lattice.nodes
+    k_nodes, rc_nodes = node_materials(problem, lattice.nodes[:, 0], lattice.dx)
+    layout = None
     relations: dict[int, Affine]
     if variant.boundary == "ghost":
         relations = boundary_relations(problem, lattice, dirichlet_only=True)
@@ -78,28 +116,55 @@ def build_system(problem: Problem, lattice: Lattice, variant: Variant, kappa: fl
     else:
         relations = boundary_relations(problem, lattice, order=variant.boundary)
     n_ext = len(points)
+    if problem.interface is not None:
+        if variant.band_fdm:
+            layout = InterfaceLayout.for_problem(problem, lattice)
+            relations.update(interface_relations(problem, lattice, layout))
+            n_ext = layout.size
+        else:
+            interface_column(problem, lattice, min_cells=1)
     free = np.array([i for i in range(lattice.size) if i not in relations], dtype=np.int64)
     alpha = np.full(n_ext, problem.material.alpha)
+    if problem.interface is not None:
+        alpha[: lattice.size] = k_nodes / rc_nodes
     if variant.band_fdm:
-        band = lattice.near_boundary(SUPPORT * h)[free]
-        parts = [fdm_rows(lattice, free[band], alpha),
+        near = lattice.near_boundary(SUPPORT * h)
+        if layout is not None:
+            near |= lattice.near_interface(layout.a, SUPPORT * h)
+        band = near[free]
+        f_rows, f_cols, f_vals = fdm_rows(lattice, free[band], alpha)
+        if layout is not None and layout.contact:
+            right_side = f_rows % lattice.shape[0] > layout.column
+            f_cols = np.where(right_side, layout.side_map()[f_cols], f_cols)
+        parts = [(f_rows, f_cols, f_vals),
                  morris_rows(points, free[~band], h, lattice.volume, alpha, normalize)]
+    elif problem.interface is not None:
+        parts = [morris_rows(points, free, h, lattice.volume, alpha, normalize, variant.corrected,
+                             conductivity=k_nodes, rho_c=rc_nodes)]
     else:
         parts = [morris_rows(points, free, h, lattice.volume, alpha, normalize, variant.corrected)]
     rows, cols, vals = (np.concatenate(p) for p in zip(*parts))
     pos = -np.ones(n_ext, dtype=np.int64)
     pos[free] = np.arange(len(free))
     L = sp.csr_matrix((vals, (pos[rows], cols)), shape=(len(free), n_ext))
-    return reduce_system(n_ext, free, relations, L, _source(problem, lattice, free))
+    system = reduce_system(n_ext, free, relations, L, _source(problem, lattice, free, rc_nodes))
+    return Assembly(system, n_ext, layout)
 
 
-def _source(problem: Problem, lattice: Lattice, free: np.ndarray):
-    """q/rho_c at the free particles as a callable of t (None without a source)."""
+def build_system(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
+                 normalize: bool) -> ReducedSystem:
+    """The reduced system of ``assemble``."""
+    return assemble(problem, lattice, variant, kappa, normalize).system
+
+
+def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndarray):
+    """q/rho_c at the free particles (rho_c of each particle's material) as a callable of t
+    (None without a source)."""
     if problem.source is None:
         return None
     x = lattice.nodes[free, 0]
     y = lattice.nodes[free, 1] if lattice.dim == 2 else np.zeros(len(free))
-    q, rc = problem.source, problem.material.rho_c
+    q, rc = problem.source, rho_c[free]
 
     def source(t: float) -> np.ndarray:
         return q(x, y, t) / rc
@@ -116,26 +181,51 @@ def initial_values(problem: Problem, points: np.ndarray) -> np.ndarray:
     return T0
 
 
+def band_mask(problem: Problem, lattice: Lattice, kappa: float) -> np.ndarray:
+    """Nodes within 2h of a boundary or of the interface (the band of the norms, SPEC §5)."""
+    radius = SUPPORT * kappa * lattice.dx
+    band = lattice.near_boundary(radius)
+    if problem.interface is not None:
+        band |= lattice.near_interface(problem.interface.x, radius)
+    return band
+
+
 def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize: bool,
                     scheme: str, dt_factor: float | None) -> Solution:
-    """Solve ``problem`` with the particle method ``name`` (see the module table)."""
+    """Solve ``problem`` with the particle method ``name`` (see the module table).
+
+    With an interface, ``extra["T_right"]`` holds the right-side value at every node (T^+ at
+    the interface column with contact, the node value elsewhere) and ``extra["interface_band"]``
+    the nodes within 2h of the interface.
+    """
     start = time.perf_counter()
     lattice = Lattice.for_problem(problem, n)
     check_resolution(lattice, kappa)
-    system = build_system(problem, lattice, VARIANTS[name], kappa, normalize)
+    built = assemble(problem, lattice, VARIANTS[name], kappa, normalize)
+    system = built.system
     span = problem.t_end - problem.t_start
+    alpha_max = problem.material.alpha
+    if problem.interface is not None:
+        alpha_max = max(alpha_max, problem.interface.right.alpha)
     dt, steps = stepping.choose_dt(scheme, dt_factor, system.A, lattice.dx, max(problem.extent),
-                                   problem.material.alpha, span)
+                                   alpha_max, span)
     T0 = initial_values(problem, lattice.nodes)[system.free]
     T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
                            problem.t_start, dt, steps, scheme)
-    values = system.full_field(T, problem.t_end, lattice.size)
+    full = system.full_field(T, problem.t_end, built.size)
+    values = full[: lattice.size]
+    extra = {}
+    if problem.interface is not None:
+        radius = SUPPORT * kappa * lattice.dx
+        extra["T_right"] = (built.layout.right_values(lattice, full) if built.layout is not None
+                            else values.copy())
+        extra["interface_band"] = lattice.near_interface(problem.interface.x, radius)
     options = {"kappa": kappa, "normalize": normalize, "scheme": scheme,
                "dt_factor": stepping.DEFAULT_DT_FACTOR[scheme] if dt_factor is None else dt_factor}
     return Solution(method=name, case=problem.name, n=n, nodes=lattice.nodes, values=values,
                     t=problem.t_end, dx=lattice.dx, dt=dt, steps=steps, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options=options,
-                    band=lattice.near_boundary(SUPPORT * kappa * lattice.dx), volumes=lattice.volumes)
+                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, extra=extra)
 
 
 def _solve_phase_change(problem: Problem, n: int, name: str, options: dict) -> Solution:
@@ -155,8 +245,6 @@ def _register(name: str, normalize: bool, summary: str) -> None:
     def solve(problem: Problem, n: int, **options) -> Solution:
         if problem.phase_change is not None:
             return _solve_phase_change(problem, n, name, options)
-        if problem.interface is not None:
-            raise ProblemError(f"method {name!r} does not support interfaces yet")
         return solve_particles(problem, n, name, **options)
 
     register(name, defaults, summary)(solve)

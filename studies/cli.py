@@ -24,7 +24,7 @@ from solver.solution import Solution
 from .cases import BUILTIN, UnknownCase, get_case, load_case
 from .export import write_field
 from .manifest import write_manifest
-from .norms import error_norms, reference_values
+from .norms import problem_norms, reference_values
 from .store import ResultStore
 from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
@@ -59,6 +59,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scheme", choices=("explicit", "be", "cn"), help="time scheme")
     run.add_argument("--dt-factor", type=float, help="explicit: fraction of the stable step; be/cn: dt/(dx L/alpha)")
     run.add_argument("--save", type=Path, help="write one CSV row per node")
+    run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
 
     sub.add_parser("cases", help="list the builtin cases")
@@ -115,7 +116,7 @@ def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:
 
 def run_record(problem: Problem, solution: Solution) -> dict:
     """The JSON/record of one run: identifiers, resolution, cost and norms."""
-    norms = error_norms(solution, problem.exact)
+    norms = problem_norms(problem, solution)
     finite = bool(np.all(np.isfinite(solution.values)))
     return {"case": problem.name, "method": solution.method, "n": solution.n,
             "options": dict(solution.options), "dx": solution.dx, "dt": solution.dt,
@@ -130,11 +131,29 @@ def _save_csv(path: Path, problem: Problem, solution: Solution) -> None:
     if problem.exact is not None:
         columns.append(reference_values(solution, problem.exact))
         header.append("T_exact")
+    if "T_right" in solution.extra:  # interface: right-side value (differs at a contact jump)
+        columns.append(np.asarray(solution.extra["T_right"]))
+        header.append("T_right")
+        if problem.exact_right is not None:
+            columns.append(reference_values(solution, problem.exact_right))
+            header.append("T_exact_right")
+    _write_csv(path, header, np.column_stack(columns))
+
+
+def _save_front(path: Path, problem: Problem, solution: Solution) -> None:
+    if "front_history" not in solution.extra:
+        raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
+    t, s = (np.asarray(v, dtype=float) for v in solution.extra["front_history"])
+    exact = np.array([problem.exact_front(v) for v in t]) if problem.exact_front else np.full(len(t), np.nan)
+    _write_csv(path, ["t", "s", "s_exact"], np.column_stack([t, s, exact]))
+
+
+def _write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
     tmp = path.with_name(path.name + ".part")
     with open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
-        writer.writerows(np.column_stack(columns).tolist())
+        writer.writerows(rows.tolist())
     tmp.replace(path)
 
 
@@ -145,13 +164,18 @@ def _fmt(value) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     method = registry.get(args.method)
     options = _method_options(args, method)
-    if args.save is not None and not args.save.parent.exists():
-        raise UsageError(f"--save: directory {args.save.parent} does not exist")
+    for flag, path in (("--save", args.save), ("--save-front", args.save_front)):
+        if path is not None and not path.parent.exists():
+            raise UsageError(f"{flag}: directory {path.parent} does not exist")
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
+    if args.save_front is not None and problem.phase_change is None:
+        raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
     solution = registry.solve(problem, args.n, args.method, **options)
     record = run_record(problem, solution)
     if args.save is not None:
         _save_csv(args.save, problem, solution)
+    if args.save_front is not None:
+        _save_front(args.save_front, problem, solution)
     if args.json:
         print(json.dumps(record))
     else:
@@ -163,6 +187,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             print("no exact solution: errors not available")
         else:
             print("  ".join(f"{k} {_fmt(record[k])}" for k in ("linf", "l2", "l2_rel", "band_linf")))
+        extras = [k for k in ("interface_linf", "front_error", "energy_error") if k in record]
+        if extras:
+            print("  ".join(f"{k} {_fmt(record[k])}" for k in extras))
     if record["status"] != "ok":
         print("sphfdm: the solution has non-finite values", file=sys.stderr)
         return 1

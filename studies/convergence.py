@@ -8,7 +8,7 @@ import numpy as np
 from solver import registry
 
 from .cases import get_case
-from .norms import error_norms
+from .norms import problem_norms
 from .orders import pairwise_orders
 
 
@@ -34,7 +34,7 @@ def convergence(case: str, method: str, levels, **options) -> Convergence:
     rows = []
     for n in levels:
         sol = registry.solve(problem, n, method, **options)
-        rows.append((sol.dx, error_norms(sol, problem.exact)))
+        rows.append((sol.dx, problem_norms(problem, sol)))
     return Convergence(case, method, dict(options), tuple(levels),
                        np.array([r[0] for r in rows]),
                        *(np.array([r[1][k] for r in rows], dtype=float) for k in ("linf", "l2", "band_linf")))

@@ -4,7 +4,9 @@
 * ``l2``        sqrt(sum V_i (T_i - T_ref,i)^2), V_i the node volumes (m^d), so it is the
                 continuous L2 norm up to quadrature error
 * ``l2_rel``    l2 / sqrt(sum V_i T_ref,i^2)
-* ``band_linf`` max error over the boundary band (nodes within 2h of a boundary)
+* ``band_linf`` max error over the boundary band (nodes within 2h of a boundary or interface)
+* ``interface_linf`` (interface cases) max error over the nodes within 2h of the interface,
+                both sides of a contact jump: |T - T_ref| and |T_right - T_ref,right|
 """
 from __future__ import annotations
 
@@ -21,13 +23,38 @@ def reference_values(solution: Solution, reference: Callable) -> np.ndarray:
     return np.asarray(reference(solution.x, solution.y, solution.t), dtype=float)
 
 
-def error_norms(solution: Solution, reference: Callable | None) -> dict[str, float | None]:
-    """The four norms above; every value is None when there is no reference."""
+def error_norms(solution: Solution, reference: Callable | None,
+                reference_right: Callable | None = None) -> dict[str, float | None]:
+    """The norms above; every value is None when there is no reference.
+
+    ``reference_right`` is the right-side limit at an interface with a temperature jump (the
+    exact solution elsewhere); it is compared with ``solution.extra["T_right"]``.
+    """
     if reference is None:
         return dict.fromkeys(NORM_KEYS)
     ref = reference_values(solution, reference)
     err = np.abs(solution.values - ref)
-    l2 = float(np.sqrt(np.sum(solution.volumes * err ** 2)))
+    if "T_right" in solution.extra:
+        right_ref = reference_values(solution, reference_right or reference)
+        err = np.maximum(err, np.abs(np.asarray(solution.extra["T_right"]) - right_ref))
+    l2 = float(np.sqrt(np.sum(solution.volumes * np.abs(solution.values - ref) ** 2)))
     ref_l2 = float(np.sqrt(np.sum(solution.volumes * ref ** 2)))
-    return {"linf": float(np.max(err)), "l2": l2, "l2_rel": l2 / ref_l2 if ref_l2 > 0 else None,
-            "band_linf": float(np.max(err[solution.band])) if np.any(solution.band) else None}
+    norms = {"linf": float(np.max(err)), "l2": l2, "l2_rel": l2 / ref_l2 if ref_l2 > 0 else None,
+             "band_linf": float(np.max(err[solution.band])) if np.any(solution.band) else None}
+    interface_band = solution.extra.get("interface_band")
+    if interface_band is not None and np.any(interface_band):
+        norms["interface_linf"] = float(np.max(err[np.asarray(interface_band)]))
+    return norms
+
+
+STEFAN_KEYS = ("front_error", "energy_error")
+
+
+def problem_norms(problem, solution: Solution) -> dict[str, float | None]:
+    """Norms of ``solution`` against the exact solution of ``problem`` (both sides of an
+    interface jump), plus the front and energy-balance errors a moving-front method reports."""
+    norms = error_norms(solution, problem.exact, problem.exact_right)
+    for key in STEFAN_KEYS:
+        if key in solution.extra:
+            norms[key] = solution.extra[key]
+    return norms

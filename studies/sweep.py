@@ -23,12 +23,9 @@ import numpy as np
 from solver import registry
 
 from .cases import load_case
-from .norms import error_norms, reference_values
+from .norms import problem_norms, reference_values
 from .store import ResultStore
 from .suites import RunSpec, Study
-
-EXTRA_METRICS = ("front_error", "energy_error")
-
 
 @dataclass
 class RunOutput:
@@ -46,11 +43,10 @@ def run_one(spec: RunSpec) -> RunOutput:
         base["case"] = problem.name
         base["case_text"] = problem.describe()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
-        norms = error_norms(solution, problem.exact)
+        norms = problem_norms(problem, solution)
         record = {**base, "resolved_options": dict(solution.options),
                   "dx": solution.dx, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
-                  "wall_s": solution.wall_s, **norms,
-                  **{k: solution.extra.get(k) for k in EXTRA_METRICS if k in solution.extra}}
+                  "wall_s": solution.wall_s, **norms}
         finite = bool(np.all(np.isfinite(solution.values)))
         record["status"] = "ok" if finite else "non-finite"
         record["reason"] = None if finite else "the solution has non-finite values"

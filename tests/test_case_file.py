@@ -85,7 +85,7 @@ T = "1 + 0*x*y*t"
     (("dim = 1", "dim = 3"), "dim", "1 or 2"),
     (('[boundary.right]', '[boundary.top]'), "boundary.top", "unknown key"),
     (("h = 4.625", "h = 4.625\nvalue = 1"), "boundary.left.value", "not a key of a robin"),
-    (("t_start = 0.0", "t_start = 0.0\nmaterials = []"), "materials", "not supported"),
+    (("t_start = 0.0", "t_start = 0.0\nmaterials = []"), "materials", "exactly one"),
 ])
 def test_errors_name_file_key_and_problem(tmp_path, change, key, words):
     path = write(tmp_path, VALID.replace(*change))
