@@ -450,14 +450,14 @@ class StefanSolution:
 
     def front(self, t: float) -> float:
         """s(t) = 2 lam sqrt(alpha_s t), m."""
-        return 2.0 * self.lam * math.sqrt(self.alpha_s * t)
+        return 2.0 * self.lam * np.sqrt(self.alpha_s * t)
 
     def front_speed(self, t: float) -> float:
         """ds/dt = lam sqrt(alpha_s/t), m/s."""
         return self.lam * math.sqrt(self.alpha_s / t)
 
     def _eta(self, x: ArrayLike, t: float) -> Array:
-        return np.asarray(x, dtype=float) / (2.0 * math.sqrt(self.alpha_s * t))
+        return np.asarray(x, dtype=float) / (2.0 * np.sqrt(self.alpha_s * t))
 
     def solid(self, x: ArrayLike, y: ArrayLike, t: float) -> Array:
         """Solid-phase formula T_s(x, t) (for any x)."""

@@ -251,3 +251,12 @@ def lattice_spacing(problem: Problem, n: int) -> float:
         if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
             raise ProblemError(f"extent {L} is not a whole number of dx = 1/(n-1) = {dx:.6g} (n = {n})")
     return dx
+
+
+def initial_values(problem: Problem, points: np.ndarray) -> np.ndarray:
+    """The initial field at ``points`` (m, d) and t_start; non-finite values are an error."""
+    y = points[:, 1] if points.shape[1] == 2 else np.zeros(len(points))
+    T0 = problem.initial(points[:, 0], y, problem.t_start)
+    if not np.all(np.isfinite(T0)):
+        raise ProblemError("the initial field gives a non-finite value")
+    return T0

@@ -29,7 +29,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 
-from . import stepping
+from . import defects, stepping
 from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
@@ -37,7 +37,7 @@ from .interface import InterfaceLayout, interface_column, interface_relations, n
 from .kernels import SUPPORT
 from .operators import fdm_rows, morris_rows
 from .particles import Lattice
-from .problem import Problem, ProblemError
+from .problem import Problem, ProblemError, initial_values
 from .registry import register
 from .solution import Solution
 
@@ -127,7 +127,7 @@ def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
     alpha = np.full(n_ext, problem.material.alpha)
     if problem.interface is not None:
         alpha[: lattice.size] = k_nodes / rc_nodes
-    if variant.band_fdm:
+    if variant.band_fdm and not defects.active("no-fdm-band"):
         near = lattice.near_boundary(SUPPORT * h)
         if layout is not None:
             near |= lattice.near_interface(layout.a, SUPPORT * h)
@@ -171,14 +171,6 @@ def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndar
 
     source.time_dependent = q.time_dependent
     return source
-
-
-def initial_values(problem: Problem, points: np.ndarray) -> np.ndarray:
-    y = points[:, 1] if points.shape[1] == 2 else np.zeros(len(points))
-    T0 = problem.initial(points[:, 0], y, problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
-    return T0
 
 
 def band_mask(problem: Problem, lattice: Lattice, kappa: float) -> np.ndarray:

@@ -23,6 +23,8 @@ from solver.solution import Solution
 
 from .cases import BUILTIN, UnknownCase, get_case, load_case
 from .export import write_field
+from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
+                   load_gates, make_baseline, self_test, write_json, write_junit)
 from .manifest import write_manifest
 from .norms import problem_norms, reference_values
 from .store import ResultStore
@@ -30,7 +32,7 @@ from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
 from .tables import format_study
 
-USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError)
+USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError)
 DEFAULT_STORE = "results/store"
 
 
@@ -57,7 +59,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--normalize", action=argparse.BooleanOptionalAction, default=None,
                      help="moment-normalise the interior SPH Laplacian")
     run.add_argument("--scheme", choices=("explicit", "be", "cn"), help="time scheme")
-    run.add_argument("--dt-factor", type=float, help="explicit: fraction of the stable step; be/cn: dt/(dx L/alpha)")
+    run.add_argument("--dt-factor", type=float, help="time-step factor: explicit = fraction of the stable step; be/cn: see the method docstring")
     run.add_argument("--save", type=Path, help="write one CSV row per node")
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
@@ -89,6 +91,17 @@ def _build_parser() -> argparse.ArgumentParser:
                         help="pick one family when several match (e.g. kappa=1.5)")
     export.add_argument("--format", choices=("vtu", "xdmf"), default="vtu")
     export.add_argument("--out", type=Path, help="output file (default CASE_METHOD_nN.FORMAT)")
+
+    gate = sub.add_parser("gate", help="check stored results against studies/gates.toml (CI regression gate)")
+    _add_store(gate)
+    gate.add_argument("--gates", type=Path, default=DEFAULT_GATES, help="expectations (TOML)")
+    gate.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE, help="committed baseline (JSON)")
+    gate.add_argument("--json", type=Path, dest="json_out", metavar="OUT", help="write the checks as JSON")
+    gate.add_argument("--junit", type=Path, metavar="OUT", help="write the checks as JUnit XML")
+    gate.add_argument("--update-baseline", action="store_true", help="write the baseline from the store")
+    gate.add_argument("--self-test", action="store_true",
+                      help="inject each known defect, run the gated particle runs of the quick suite, "
+                           "and check that the gate fails for every defect and passes without")
     return parser
 
 
@@ -289,7 +302,41 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+def cmd_gate(args: argparse.Namespace) -> int:
+    gates = load_gates(args.gates)
+    if args.update_baseline:
+        baseline = make_baseline(gates, args.store)
+        args.baseline.write_text(json.dumps(baseline, indent=1) + "\n")
+        print(f"baseline written to {args.baseline} ({len(baseline['entries'])} entries)")
+        return 0
+    baseline = load_baseline(args.baseline)
+    if args.self_test:
+        import tempfile
+
+        from .suites import PARTICLE_METHODS, quick_suite
+        gated = {g.identity() for g in gates if g.method in PARTICLE_METHODS}
+        quick = quick_suite()
+        runs = tuple(r for r in quick.runs if (Path(r.case).name, r.method, json.dumps(r.options_dict, sort_keys=True)) in gated)
+        particle_gates = [g for g in gates if g.method in PARTICLE_METHODS]
+        with tempfile.TemporaryDirectory(prefix="sphfdm-selftest-") as work:
+            results = self_test(particle_gates, baseline, Study("gate-self-test", runs), Path(work))
+        ok = results[0][1] == 0 and all(failed > 0 for _, failed in results[1:])
+        for defect, failed in results:
+            expected = "pass" if defect == "none" else "fail"
+            got = "pass" if failed == 0 else f"fail ({failed} checks)"
+            print(f"{defect:<22} expected {expected:<5} gate: {got}")
+        print("self-test " + ("passed: the gate catches every injected defect" if ok else "FAILED"))
+        return 0 if ok else 1
+    checks = check_gates(gates, args.store, baseline)
+    print(format_checks(checks))
+    if args.json_out:
+        write_json(args.json_out, checks)
+    if args.junit:
+        write_junit(args.junit, checks)
+    return 0 if all(c.passed for c in checks) else 1
+
+
+COMMANDS = {"gate": cmd_gate, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 

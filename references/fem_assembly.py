@@ -1,0 +1,207 @@
+"""Finite-element discretisation of a ``Problem`` with scikit-fem (used by ``references.fem``).
+
+Semi-discrete weak form (units: T in K, lengths in m, t in s): find T_h(t) in V_h with
+T_h = g on the Dirichlet edges such that for every test function v vanishing there
+
+    d/dt ∫ rho_c T v  +  ∫ k ∇T·∇v  +  Σ_Robin ∫_Γ h T v
+        =  ∫ q v  +  Σ_Neumann ∫_Γ q_in v  +  Σ_Robin ∫_Γ h T_inf v,
+
+i.e. ``M dT/dt + K T = F(t)``. The boundary terms come from integrating ∫ div(k∇T) v by parts:
+the boundary integral is ∫_Γ k dT/dn v with n outward, and the Problem's conventions give
+k dT/dn = q_in on a Neumann edge (q_in the flux *into* the body, W/m^2) and
+k dT/dn = -h (T - T_inf) on a Robin edge (h in W/(m^2 K)).
+
+Meshes: ``MeshLine`` (1D) or the tensor ``MeshQuad`` (2D) on [0, Lx] (x [0, Ly]) with vertex
+spacing dx = 1/(n - 1), so the vertices are the SPH lattice; elements ``ElementLineP1/P2`` and
+``ElementQuad1/Quad2`` (9-node biquadratic). All dofs are nodal (Lagrange), so a dof vector is
+the field's values at ``basis.doflocs``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import (Basis, BilinearForm, CellBasis, ElementLineP1, ElementLineP2, ElementQuad1,
+                   ElementQuad2, FacetBasis, MeshLine, MeshQuad)
+from skfem.helpers import dot, grad
+
+from solver.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
+
+ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2}
+"""(dimension, polynomial order) -> scikit-fem element class."""
+
+QuadData = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+"""data(x, y, t) evaluated at quadrature points (arrays of shape (elements, points))."""
+
+
+def split_xy(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split scikit-fem coordinates (dim, ...) into x and y (zeros in 1D)."""
+    return x[0], (x[1] if len(x) == 2 else np.zeros_like(x[0]))
+
+
+def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
+    """Mesh of the problem's box with vertex spacing dx = 1/(n - 1) and its order-p basis.
+
+    The mesh carries the named boundaries left/right (and bottom/top in 2D); ``with_boundaries``
+    is used because ``MeshLine.with_defaults()`` fails on scikit-fem 12 (no attribute 'params').
+    """
+    if order not in (1, 2):
+        raise ProblemError(f"FEM order must be 1 or 2, got {order!r}")
+    dx = lattice_spacing(problem, n)
+    axes = [np.linspace(0.0, L, int(round(L / dx)) + 1) for L in problem.extent]
+    mesh = MeshLine(axes[0]) if problem.dim == 1 else MeshQuad.init_tensor(*axes)
+    tol = 1e-9 * dx
+    ends = {"left": (0, 0.0), "right": (0, problem.extent[0])}
+    if problem.dim == 2:
+        ends.update(bottom=(1, 0.0), top=(1, problem.extent[1]))
+    mesh = mesh.with_boundaries({edge: (lambda x, a=axis, v=value: np.abs(x[a] - v) < tol)
+                                 for edge, (axis, value) in ends.items()})
+    return Basis(mesh, ELEMENTS[problem.dim, order]())
+
+
+def element_materials(problem: Problem, basis: CellBasis) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-constant (k, rho_c) per element, shape (elements,).
+
+    One material for now; an interface case fills these arrays per side of the interface
+    (elements must then not straddle it) and the assembly below is unchanged.
+    """
+    ones = np.ones(basis.nelems)
+    return problem.material.k * ones, problem.material.rho_c * ones
+
+
+def _at_quadrature(basis: CellBasis, per_element: np.ndarray) -> np.ndarray:
+    """Element-wise constants repeated at the element's quadrature points."""
+    return np.repeat(per_element[:, None], basis.X.shape[1], axis=1)
+
+
+@BilinearForm
+def _mass(u, v, w):
+    return w.rho_c * u * v
+
+
+@BilinearForm
+def _diffusion(u, v, w):
+    return w.k * dot(grad(u), grad(v))
+
+
+def _facet_mass(basis: FacetBasis, h: Field, t: float) -> sp.csr_matrix:
+    """∫_Γ h u v on the facets of ``basis`` (h evaluated at time t; it is time-independent)."""
+    return BilinearForm(lambda u, v, w: h(*split_xy(w.x), t) * u * v).assemble(basis)
+
+
+@dataclass(frozen=True, eq=False)
+class LoadTerm:
+    """One term ∫ data(x, y, t) v of F(t) over the elements or facets of ``basis``.
+
+    Assembled as ``operator @ data(points, t)``: ``operator`` (dofs x quadrature points) holds
+    phi_i(x_q) w_q |J_q| (what scikit-fem's LinearForm sums), so a time-dependent term costs one
+    data evaluation and one sparse product per step.
+    """
+
+    basis: object
+    data: QuadData
+    time_dependent: bool
+
+    def assemble(self, t: float) -> np.ndarray:
+        return self.operator @ np.ravel(self.data(*self.points, t))
+
+    @cached_property
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        return split_xy(np.asarray(self.basis.global_coordinates()))
+
+    @cached_property
+    def operator(self) -> sp.csr_matrix:
+        b = self.basis
+        shape = b.dx.shape
+        cols = np.arange(b.dx.size).reshape(shape)
+        rows = [np.broadcast_to(b.element_dofs[i][:, None], shape) for i in range(b.Nbfun)]
+        vals = [np.asarray(b.basis[i][0]) * b.dx for i in range(b.Nbfun)]
+        return sp.csr_matrix((np.ravel(vals), (np.ravel(rows), np.ravel([cols] * b.Nbfun))),
+                             shape=(b.N, b.dx.size))
+
+
+@dataclass(frozen=True, eq=False)
+class Discretisation:
+    """``M dT/dt + K T = F(t)`` with T = g(t) at ``dirichlet_dofs``.
+
+    ``mass`` M = ∫ rho_c u v (J/K), ``stiffness`` K = ∫ k ∇u·∇v + Σ_Robin ∫ h u v (W/K), F(t)
+    in W, all per m^2 of cross-section in 1D and per m of depth in 2D. Dirichlet dofs on two edges (corners) take the first edge's data in the
+    order left, right, bottom, top.
+    """
+
+    basis: CellBasis
+    mass: sp.csr_matrix
+    stiffness: sp.csr_matrix
+    dirichlet_dofs: np.ndarray
+    dirichlet_data: tuple[tuple[np.ndarray, Field], ...]
+    load_terms: tuple[LoadTerm, ...]
+    load_constant: np.ndarray
+    alpha_max: float
+
+    @property
+    def free_dofs(self) -> np.ndarray:
+        return np.setdiff1d(np.arange(self.basis.N), self.dirichlet_dofs)
+
+    @property
+    def dirichlet_varies(self) -> bool:
+        return any(field.time_dependent for _, field in self.dirichlet_data)
+
+    @property
+    def load_varies(self) -> bool:
+        return any(term.time_dependent for term in self.load_terms)
+
+    def dirichlet_values(self, t: float) -> np.ndarray:
+        """g(t) at ``dirichlet_dofs`` (same order)."""
+        xy = self.basis.doflocs
+        parts = [field(*split_xy(xy[:, dofs]), t) for dofs, field in self.dirichlet_data]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def load(self, t: float) -> np.ndarray:
+        """F(t): the time-independent part once, the others assembled at t."""
+        F = self.load_constant.copy()
+        for term in self.load_terms:
+            if term.time_dependent:
+                F += term.assemble(t)
+        return F
+
+
+def _robin_load(cond: Robin, t_start: float) -> QuadData:
+    return lambda x, y, t: cond.h(x, y, t_start) * cond.T_inf(x, y, t)
+
+
+def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
+    """Assemble M, K, the load terms and the Dirichlet data of ``problem`` on ``basis``."""
+    mesh, elem = basis.mesh, basis.elem
+    k, rho_c = element_materials(problem, basis)
+    mass = _mass.assemble(basis, rho_c=_at_quadrature(basis, rho_c))
+    stiffness = _diffusion.assemble(basis, k=_at_quadrature(basis, k))
+    terms: list[LoadTerm] = []
+    if problem.source is not None:
+        terms.append(LoadTerm(basis, problem.source, problem.source.time_dependent))
+    dirichlet: list[tuple[np.ndarray, Field]] = []
+    taken = np.zeros(0, dtype=np.int64)
+    for edge in problem.edges:
+        cond = problem.boundaries[edge]
+        facets = mesh.boundaries[edge]
+        if isinstance(cond, Dirichlet):
+            dofs = np.setdiff1d(basis.get_dofs(facets).all(), taken)
+            dirichlet.append((dofs, cond.value))
+            taken = np.concatenate([taken, dofs])
+            continue
+        fb = FacetBasis(mesh, elem, facets=facets)
+        if isinstance(cond, Neumann):
+            terms.append(LoadTerm(fb, cond.flux_in, cond.flux_in.time_dependent))
+        elif isinstance(cond, Robin):
+            stiffness = stiffness + _facet_mass(fb, cond.h, problem.t_start)
+            terms.append(LoadTerm(fb, _robin_load(cond, problem.t_start), cond.T_inf.time_dependent))
+        else:
+            raise ProblemError(f"FEM: unsupported condition {type(cond).__name__} on {edge}")
+    constant = sum((term.assemble(problem.t_start) for term in terms if not term.time_dependent),
+                   np.zeros(basis.N))
+    return Discretisation(basis=basis, mass=sp.csr_matrix(mass), stiffness=sp.csr_matrix(stiffness),
+                          dirichlet_dofs=taken, dirichlet_data=tuple(dirichlet),
+                          load_terms=tuple(terms), load_constant=constant,
+                          alpha_max=float(np.max(k / rho_c)))
