@@ -27,6 +27,7 @@ from typing import Literal
 
 import numpy as np
 
+from . import defects
 from .affine import Affine
 from .interface import node_materials
 from .particles import INWARD, Lattice
@@ -41,11 +42,11 @@ def closure(cond: Condition, k: float, dx: float, x: float, y: float, T1: Affine
     if isinstance(cond, Dirichlet):
         return Affine.datum(cond.value, x, y)
     if isinstance(cond, Neumann):
-        if order == "quadratic":
+        if order == "quadratic" and not defects.active("neumann-first-order"):
             return (4.0 / 3.0) * T1 - (1.0 / 3.0) * T2 + Affine.datum(cond.flux_in, x, y, 2.0 * dx / (3.0 * k))
         return T1 + Affine.datum(cond.flux_in, x, y, dx / k)
     if isinstance(cond, Robin):
-        h = float(cond.h(x, y, t_start))
+        h = float(cond.h(x, y, t_start)) * (-1.0 if defects.active("robin-sign") else 1.0)
         if order == "quadratic":
             den = 3.0 * k + 2.0 * dx * h
             return (4.0 * k / den) * T1 - (k / den) * T2 + Affine.datum(cond.T_inf, x, y, 2.0 * dx * h / den)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import defects
 from ._jit import jit
 from .kernels import SUPPORT, cubic_dw
 from .neighbours import neighbour_lists
@@ -108,7 +109,7 @@ def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, a
     size = len(points)
     i, j, w_raw = morris_pairs(points, rows, h, volume)
     w = w_raw * _first_moment_factor(points, i, j, w_raw, size) if corrected else w_raw
-    if normalize:
+    if normalize and not defects.active("no-normalize"):
         w = w / second_moment(points, i, j, w_raw, size)[i]
     if conductivity is None:
         c = alpha[i] * w

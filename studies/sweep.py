@@ -11,6 +11,7 @@ record is already stored are skipped; a corrupt record is reported and recompute
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 import traceback
@@ -20,7 +21,7 @@ from typing import Any, Callable, Iterable, TextIO
 
 import numpy as np
 
-from solver import registry
+from solver import defects, registry
 
 from .cases import load_case
 from .norms import problem_norms, reference_values
@@ -37,7 +38,8 @@ class RunOutput:
 
 def run_one(spec: RunSpec) -> RunOutput:
     """Solve one run and compute its norms; any exception becomes a 'failed' record."""
-    base = {"case": spec.case, "method": spec.method, "n": spec.n, "options": spec.options_dict}
+    base = {"case": spec.case, "method": spec.method, "n": spec.n, "options": spec.options_dict,
+            "defects": os.environ.get(defects.ENV) or None}
     try:
         problem = load_case(spec.case)
         base["case"] = problem.name

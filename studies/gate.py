@@ -1,0 +1,221 @@
+"""Regression gate: expectations as data (``studies/gates.toml``) checked against a results store.
+
+Each ``[[gate]]`` names a run family (case, method, requested options) and bounds:
+  * ``min_order``        fitted L-inf order over the detected asymptotic range (point estimate of
+                         the least-squares slope, ``studies.orders.asymptotic_fit``) >= bound
+  * ``min_band_order``   the same for the boundary-band L-inf error
+  * ``max_order``        an upper bound (documents a known defect-free stall, e.g. raw Morris)
+  * ``max_error_ratio``  finest-level L-inf <= ratio x the committed baseline value
+A gated family without ok runs in the store is a failure, not a pass. Timings are never checked.
+The baseline (``studies/gate_baseline.json``) is written only by ``--update-baseline``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .store import ResultStore, provenance
+from .tables import Family, families
+
+HERE = Path(__file__).parent
+DEFAULT_GATES = HERE / "gates.toml"
+DEFAULT_BASELINE = HERE / "gate_baseline.json"
+BOUNDS = ("min_order", "min_band_order", "max_order", "max_error_ratio")
+
+
+class GateUsageError(ValueError):
+    """Bad gate usage or a missing/mismatched store or file (exit status 2)."""
+
+
+@dataclass(frozen=True)
+class Gate:
+    case: str
+    method: str
+    options: dict[str, Any]
+    bounds: dict[str, float]
+
+    @property
+    def name(self) -> str:
+        opts = ",".join(f"{k}={v}" for k, v in sorted(self.options.items()))
+        return f"{self.case}/{self.method}" + (f"[{opts}]" if opts else "")
+
+    def identity(self) -> tuple:
+        return (self.case, self.method, json.dumps(self.options, sort_keys=True))
+
+
+@dataclass(frozen=True)
+class Check:
+    gate: str
+    check: str
+    expected: str
+    measured: float | None
+    margin: float | None
+    passed: bool
+    detail: str = ""
+
+
+def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise GateUsageError(f"no gates file at {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise GateUsageError(f"{path}: invalid TOML: {err}") from None
+    gates = []
+    for i, entry in enumerate(data.get("gate", [])):
+        unknown = set(entry) - {"case", "method", "options", *BOUNDS}
+        if unknown or "case" not in entry or "method" not in entry:
+            raise GateUsageError(f"{path}: gate {i + 1}: needs case and method; unknown keys {sorted(unknown)}")
+        bounds = {k: float(entry[k]) for k in BOUNDS if k in entry}
+        if not bounds:
+            raise GateUsageError(f"{path}: gate {i + 1} ({entry['case']}/{entry['method']}) has no bound")
+        gates.append(Gate(entry["case"], entry["method"], dict(entry.get("options", {})), bounds))
+    if not gates:
+        raise GateUsageError(f"{path}: no [[gate]] entries")
+    return gates
+
+
+def _store_families(store_dir: Path, allow_defects: bool = False) -> dict[tuple, Family]:
+    if not (Path(store_dir) / "records").is_dir():
+        raise GateUsageError(f"no results store at {store_dir}")
+    records = ResultStore(store_dir).records()
+    if not records:
+        raise GateUsageError(f"the results store at {store_dir} is empty")
+    poisoned = sorted({r["defects"] for r in records if r.get("defects")})
+    if poisoned and not allow_defects:
+        raise GateUsageError(f"the store holds runs made with injected defects ({', '.join(poisoned)})")
+    return {(f.case, f.method, json.dumps(f.options, sort_keys=True)): f for f in families(records)}
+
+
+def _bound_check(gate: Gate, name: str, measured: float, bound: float, lower: bool, detail: str) -> Check:
+    ok = math.isfinite(measured) and (measured >= bound if lower else measured <= bound)
+    margin = (measured - bound if lower else bound - measured) if math.isfinite(measured) else None
+    return Check(gate.name, name, f"{'>=' if lower else '<='} {bound:g}", measured, margin, ok, detail)
+
+
+def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
+                allow_defects: bool = False) -> list[Check]:
+    """Every bound of every gate against the store (and the baseline for error ratios)."""
+    fams = _store_families(store_dir, allow_defects)
+    base = {(e["case"], e["method"], json.dumps(e["options"], sort_keys=True)): e
+            for e in (baseline or {}).get("entries", [])}
+    checks: list[Check] = []
+    for gate in gates:
+        fam = fams.get(gate.identity())
+        if fam is None:
+            checks.append(Check(gate.name, "present", "ok runs in the store", None, None, False,
+                                "missing run family (a missing run is a failure)"))
+            continue
+        reason = fam.fit.reason
+        if "min_order" in gate.bounds:
+            checks.append(_bound_check(gate, "linf order", fam.fit.order, gate.bounds["min_order"], True, reason))
+        if "max_order" in gate.bounds:
+            checks.append(_bound_check(gate, "linf order", fam.fit.order, gate.bounds["max_order"], False, reason))
+        if "min_band_order" in gate.bounds:
+            checks.append(_bound_check(gate, "band order", fam.band_fit.order, gate.bounds["min_band_order"], True,
+                                       fam.band_fit.reason))
+        if "max_error_ratio" in gate.bounds:
+            entry = base.get(gate.identity())
+            if entry is None:
+                checks.append(Check(gate.name, "error ratio", "baseline entry", None, None, False,
+                                    "no baseline entry: run 'sphfdm gate --update-baseline'"))
+            else:
+                finest = int(np.argmax(fam.n))
+                if int(fam.n[finest]) != entry["n"]:
+                    checks.append(Check(gate.name, "error ratio", f"finest n = {entry['n']}", float(fam.n[finest]),
+                                        None, False, "finest level differs from the baseline's"))
+                else:
+                    ratio = float(fam.linf[finest]) / entry["linf"]
+                    checks.append(_bound_check(gate, "error ratio", ratio, gate.bounds["max_error_ratio"], False,
+                                               f"linf {fam.linf[finest]:.4e} vs baseline {entry['linf']:.4e} at n={entry['n']}"))
+    return sorted(checks, key=lambda c: c.passed)
+
+
+def make_baseline(gates: list[Gate], store_dir: Path) -> dict:
+    """Finest-level errors of every gated family, with the provenance of the store's runs."""
+    fams = _store_families(store_dir)
+    entries = []
+    for gate in gates:
+        fam = fams.get(gate.identity())
+        if fam is None:
+            raise GateUsageError(f"cannot write a baseline: {gate.name} has no ok runs in {store_dir}")
+        finest = int(np.argmax(fam.n))
+        entries.append({"case": gate.case, "method": gate.method, "options": gate.options, "n": int(fam.n[finest]),
+                        "linf": float(fam.linf[finest]), "band_linf": float(fam.band_linf[finest]),
+                        "key": fam.records[finest]["key"]})
+    return {"created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "provenance": provenance(), "entries": entries}
+
+
+def load_baseline(path: Path) -> dict | None:
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise GateUsageError(f"{path}: invalid baseline JSON: {err}") from None
+
+
+def format_checks(checks: list[Check]) -> str:
+    head = f"{'result':<6} {'gate':<44} {'check':<12} {'expected':<18} {'measured':>10} {'margin':>9}"
+    lines = [head, "-" * len(head)]
+    for c in checks:
+        measured = "missing" if c.measured is None else f"{c.measured:10.4g}"
+        margin = "" if c.margin is None else f"{c.margin:+9.3g}"
+        lines.append(f"{'PASS' if c.passed else 'FAIL':<6} {c.gate:<44} {c.check:<12} {c.expected:<18} "
+                     f"{measured:>10} {margin:>9}" + (f"  {c.detail}" if not c.passed and c.detail else ""))
+    failed = sum(not c.passed for c in checks)
+    lines.append(f"{len(checks) - failed} passed, {failed} failed")
+    return "\n".join(lines)
+
+
+def write_json(path: Path, checks: list[Check]) -> None:
+    data = [c.__dict__ for c in checks]
+    Path(path).write_text(json.dumps({"passed": all(c.passed for c in checks), "checks": data}, indent=1))
+
+
+def write_junit(path: Path, checks: list[Check]) -> None:
+    suite = ET.Element("testsuite", name="sphfdm-gate", tests=str(len(checks)),
+                       failures=str(sum(not c.passed for c in checks)))
+    for c in checks:
+        case = ET.SubElement(suite, "testcase", classname=c.gate, name=c.check)
+        if not c.passed:
+            failure = ET.SubElement(case, "failure", message=f"expected {c.expected}, measured {c.measured}")
+            failure.text = c.detail
+    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def self_test(gates: list[Gate], baseline: dict | None, study, work_dir: Path, progress=None) -> list[tuple[str, int]]:
+    """Run ``study`` clean and with each known defect injected (in fresh stores under
+    ``work_dir``); returns (defect or "none", number of failed checks). The gate works when the
+    clean run has 0 failures and every defect at least one."""
+    import os
+
+    from solver import defects
+
+    from .sweep import run_study
+
+    results = []
+    saved = os.environ.get(defects.ENV)
+    try:
+        for defect in ("",) + defects.KNOWN:
+            os.environ[defects.ENV] = defect
+            store_dir = Path(work_dir) / (defect or "clean")
+            run_study(study, ResultStore(store_dir), progress=progress)
+            checks = check_gates(gates, store_dir, baseline, allow_defects=True)
+            results.append((defect or "none", sum(not c.passed for c in checks)))
+    finally:
+        if saved is None:
+            os.environ.pop(defects.ENV, None)
+        else:
+            os.environ[defects.ENV] = saved
+    return results
