@@ -231,18 +231,24 @@ def _solve_phase_change(problem: Problem, n: int, name: str, options: dict) -> S
     raise ProblemError(f"method {name!r} does not support phase change (use sph-fdm or sph)")
 
 
-def _register(name: str, normalize: bool, summary: str) -> None:
+def _register(name: str, normalize: bool, summary: str, phase_options: dict | None = None) -> None:
+    """Register a particle method; ``phase_options`` apply to phase-change cases only."""
     defaults = {"kappa": 1.2, "normalize": normalize, "scheme": "explicit", "dt_factor": None}
+    extra = dict(phase_options or {})
 
     def solve(problem: Problem, n: int, **options) -> Solution:
         if problem.phase_change is not None:
             return _solve_phase_change(problem, n, name, options)
+        given = sorted(k for k in extra if options.pop(k, None) is not None)
+        if given:
+            raise ProblemError(f"option {given[0]!r} applies to phase-change cases only")
         return solve_particles(problem, n, name, **options)
 
-    register(name, defaults, summary)(solve)
+    register(name, {**defaults, **extra}, summary)(solve)
 
 
 _register("sph-fdm", True, "SPH interior + FDM boundary band + Eq. 7-8 closures (the paper's method)")
-_register("sph", False, "SPH with the kernel truncated at the boundary, two-point closures")
+_register("sph", False, "SPH with the kernel truncated at the boundary, two-point closures; enthalpy SPH for fronts",
+          phase_options={"mushy": None})
 _register("sph-ghost", False, "SPH with mirror (ghost) particles outside the boundary")
 _register("cspm", True, "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures")

@@ -60,6 +60,7 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="moment-normalise the interior SPH Laplacian")
     run.add_argument("--scheme", choices=("explicit", "be", "cn"), help="time scheme")
     run.add_argument("--dt-factor", type=float, help="time-step factor: explicit = fraction of the stable step; be/cn: see the method docstring")
+    run.add_argument("--mushy", type=float, help="enthalpy baselines: width of the mushy interval (K)")
     run.add_argument("--save", type=Path, help="write one CSV row per node")
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
@@ -118,7 +119,7 @@ def _add_executor(p: argparse.ArgumentParser) -> None:
 
 def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:
     given = {"kappa": args.kappa, "normalize": args.normalize, "scheme": args.scheme,
-             "dt_factor": args.dt_factor}
+             "dt_factor": args.dt_factor, "mushy": args.mushy}
     given = {k: v for k, v in given.items() if v is not None}
     unsupported = sorted(set(given) - set(method.defaults))
     if unsupported:
