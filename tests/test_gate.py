@@ -1,0 +1,105 @@
+"""The regression gate: passes on a clean store, fails on moved numbers, catches injected defects."""
+import json
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from studies.cli import main
+from studies.gate import DEFAULT_GATES, check_gates, load_baseline, load_gates, make_baseline
+from studies.store import ResultStore
+from studies.suites import Study, quick_suite
+from studies.sweep import run_study
+
+
+def gated_study():
+    """The runs of the quick suite that the committed gates check."""
+    gates = {g.identity() for g in load_gates()}
+    runs = tuple(r for r in quick_suite().runs if (r.case, r.method, json.dumps(r.options_dict, sort_keys=True)) in gates)
+    return Study("gated", runs)
+
+
+class Quiet:
+    def update(self, label, status):
+        pass
+
+
+@pytest.fixture(scope="module")
+def clean_store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("gate") / "store"
+    run_study(gated_study(), ResultStore(path), progress=Quiet())
+    return path
+
+
+@pytest.fixture
+def baseline_file(clean_store, tmp_path):
+    path = tmp_path / "baseline.json"
+    assert main(["gate", "--store", str(clean_store), "--baseline", str(path), "--update-baseline"]) == 0
+    return path
+
+
+def test_every_gate_has_its_family_in_the_quick_suite():
+    quick = {(r.case, r.method, json.dumps(r.options_dict, sort_keys=True)) for r in quick_suite().runs}
+    assert all(g.identity() in quick for g in load_gates(DEFAULT_GATES))
+
+
+def test_committed_baseline_covers_every_gate():
+    baseline = load_baseline(DEFAULT_GATES.parent / "gate_baseline.json")
+    assert baseline is not None, "commit studies/gate_baseline.json (sphfdm gate --update-baseline)"
+    ids = {(e["case"], e["method"], json.dumps(e["options"], sort_keys=True)) for e in baseline["entries"]}
+    assert {g.identity() for g in load_gates()} <= ids
+    assert "provenance" in baseline
+
+
+def test_clean_store_passes_with_json_and_junit(clean_store, baseline_file, tmp_path, capsys):
+    out_json, out_xml = tmp_path / "gate.json", tmp_path / "gate.xml"
+    code = main(["gate", "--store", str(clean_store), "--baseline", str(baseline_file),
+                 "--json", str(out_json), "--junit", str(out_xml)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    data = json.loads(out_json.read_text())
+    assert data["passed"] and len(data["checks"]) > 10
+    suite = ET.parse(out_xml).getroot()
+    assert suite.get("failures") == "0" and int(suite.get("tests")) == len(data["checks"])
+
+
+def test_a_doubled_error_constant_and_a_missing_run_fail_with_what_moved(clean_store, baseline_file, tmp_path,
+                                                                        capsys):
+    """Doubling the error constant of one family (same order) trips only its error-ratio check."""
+    store = ResultStore(clean_store)
+    family = [r for r in store.records() if r["case"] == "robin-1d" and r["method"] == "sph-fdm" and r["options"] == {}]
+    copy_dir = tmp_path / "copy"
+    copy = ResultStore(copy_dir)
+    for r in store.records():
+        copy.put(dict(r, linf=r["linf"] * 2.0) if r in family else r)
+    checks = check_gates(load_gates(), copy_dir, load_baseline(baseline_file))
+    failed = [c for c in checks if not c.passed]
+    assert [(c.gate, c.check) for c in failed] == [("robin-1d/sph-fdm", "error ratio")]
+    assert failed[0].measured == pytest.approx(2.0) and checks[0] is failed[0]  # failures first
+    finest = max(family, key=lambda r: r["n"])
+    (copy_dir / "records" / f"{finest['key']}.json").unlink()
+    for r in copy.records():
+        if r["case"] == "mixed-2d":
+            (copy_dir / "records" / f"{r['key']}.json").unlink()
+    code = main(["gate", "--store", str(copy_dir), "--baseline", str(baseline_file)])
+    out = capsys.readouterr().out
+    assert code == 1 and "missing run family" in out
+
+
+def test_bad_usage_exits_2(tmp_path, baseline_file):
+    assert main(["gate", "--store", str(tmp_path / "nowhere"), "--baseline", str(baseline_file)]) == 2
+    bad = tmp_path / "gates.toml"
+    bad.write_text("[[gate]]\ncase = 'robin-1d'\n")
+    assert main(["gate", "--store", str(tmp_path), "--gates", str(bad)]) == 2
+
+
+def test_self_test_catches_every_injected_defect(baseline_file, capsys):
+    assert main(["gate", "--self-test", "--baseline", str(baseline_file)]) == 0
+    out = capsys.readouterr().out
+    for defect in ("neumann-first-order", "robin-sign", "no-fdm-band", "no-normalize"):
+        assert f"{defect}" in out
+    assert "catches every injected defect" in out
+
+
+def test_baseline_records_provenance(clean_store):
+    baseline = make_baseline(load_gates(), clean_store)
+    assert baseline["provenance"]["numpy_version"] and len(baseline["entries"]) == len(load_gates())
