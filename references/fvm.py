@@ -1,0 +1,326 @@
+"""The ``fvm`` reference: cell-centred finite volumes with FiPy.
+
+Grid. ``Grid1D`` / ``Grid2D`` with square cells of size dx = ``lattice_spacing(problem, n)``
+= 1/(n - 1), i.e. n - 1 cells per unit length (L/dx cells along an axis of length L); the
+cell centres sit at (i + 1/2) dx, halfway between the SPH lattice nodes x_i = i dx. The grid
+is built from arrays of spacings so FiPy uses its non-uniform grid classes: the uniform ones
+lack ``_cellDistanceVectors``, which the Robin recipe needs (FiPy issue 706).
+
+Equation, per cell P of volume V_P (two-point fluxes, second order on this orthogonal grid):
+
+    rho_c dT_P/dt V_P = sum_f k_f (T_N - T_P) / d_PN A_f + q_P V_P,   k_f harmonic mean of k
+
+with k and rho_c CellVariables (``k.harmonicFaceValue`` keeps the flux exact across a jump of
+k at a face). Boundary faces, n the outward normal (conventions of ``solver.problem``):
+
+* Dirichlet T = g: ``T.constrain(g, faces)``; FiPy's flux is k (g - T_P) / (dx/2).
+* Neumann k dT/dn = q_in: ``T.faceGrad.constrain((q_in / k) n, faces)``, flux q_in A_f.
+* Robin -k dT/dn = h (T - T_inf): FiPy's documented recipe ("Applying Robin boundary
+  conditions" with a = h n, b = k, g = h T_inf): k_f is zeroed on Robin faces and the flux
+  k h (T_inf - T_P) / (k + h d_Pf), from T_f = T_P + d_Pf dT/dn (d_Pf = dx/2), enters as an
+  explicit divergence source plus an ``ImplicitSourceTerm``.
+
+Time. theta-scheme, ``be`` (theta = 1) or ``cn`` (theta = 1/2, the default). The implicit part
+(``DiffusionTerm``, Robin ``ImplicitSourceTerm``) has weight theta and the boundary data at
+t + dt; the explicit part (``ExplicitDiffusionTerm`` and the Robin sink acting on T.old) has
+weight 1 - theta and the data at t; the source is theta q(t + dt) + (1 - theta) q(t). T.old
+carries its own Dirichlet and Neumann constraints at t: without them FiPy's explicit half sees
+insulated faces (FiPy issues 487, 540; measured: first order on dirichlet-1d, no convergence on
+neumann-1d). Time-dependent data are re-evaluated every step.
+
+Default step: cn dt = C dx L / alpha_max (C = 0.05, L the largest extent), be dt = C dx^2 /
+alpha_max (C = 0.5), so the temporal error is O(dx^2) for both; ``dt_factor`` overrides C.
+steps = ceil(span / dt) and dt is shrunk to land on t_end. Measured temporal / spatial L2 error
+(against a 16x smaller step) on the eight builtin cases at n = 17...81: cn <= 0.10 (worst
+dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at n = 21,
+41), so be keeps the order but not the split.
+
+Linear solver: ``fipy.solvers.scipy.LinearLUSolver`` (sparse LU with residual refinement),
+chosen explicitly so that no iterative solver can return an unconverged answer; a step whose
+refinement does not reach |L x - b| <= 1e-10 |b| raises ``FVMSolveError``.
+
+Reconstruction (``Solution.extra["interpolate"]``, points (m, d) -> values (m,)): the cell
+values are extended by values on the boundary lines x = 0, Lx (and y = 0, Ly): the Dirichlet
+data, or for Neumann / Robin the quadratic T(s) through the two nearest cell centres (s = dx/2,
+3 dx/2 along the inward normal s) that satisfies the condition at s = 0, which gives
+
+    T_b = (k (9 T_1 - T_2) + 3 dx gamma) / (8 k + 3 dx beta)   for   k dT/ds = beta T_b - gamma,
+
+beta = 0, gamma = q_in (Neumann); beta = h, gamma = h T_inf (Robin). In 2D the x-edges are
+closed first, then the y-edge closures are applied to the extended columns, which closes the
+corners; a corner with a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value.
+The field is (bi)linear on the tensor grid of cell centres and boundary lines: second order.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariable, Grid1D,
+                  Grid2D, ImplicitSourceTerm, TransientTerm)
+from fipy.solvers.scipy import LinearLUSolver
+from scipy.interpolate import RegularGridInterpolator
+
+from solver.kernels import SUPPORT
+from solver.particles import Lattice
+from solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, lattice_spacing
+from solver.registry import register
+from solver.solution import Solution
+
+THETA = {"be": 1.0, "cn": 0.5}
+DEFAULT_DT_FACTOR = {"be": 0.5, "cn": 0.05}
+SPH_KAPPA = 1.2
+"""h/dx of the SPH methods' default: ``Solution.band`` is the cells within 2h = 2.4 dx of a wall."""
+LU_TOLERANCE = 1e-10
+LU_ITERATIONS = 10
+
+
+class FVMSolveError(RuntimeError):
+    """The LU solve of a time step did not reach its residual tolerance."""
+
+
+def make_mesh(problem: Problem, n: int):
+    """(mesh, dx): square cells of size dx = 1/(n - 1), built from arrays of spacings."""
+    dx = lattice_spacing(problem, n)
+    cells = [int(round(L / dx)) for L in problem.extent]
+    if min(cells) < 2:
+        raise ProblemError(f"fvm needs at least 2 cells per axis, got {cells} at n = {n}")
+    if problem.dim == 1:
+        return Grid1D(dx=np.full(cells[0], dx)), dx
+    return Grid2D(dx=np.full(cells[0], dx), dy=np.full(cells[1], dx)), dx
+
+
+def _xy(points: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """x, y rows of a (d, m) coordinate array (y = 0 in 1D)."""
+    return points[0], points[1] if dim == 2 else np.zeros_like(points[0])
+
+
+class BoundaryData:
+    """The boundary data of every edge at one time level, held in FiPy FaceVariables.
+
+    ``value``: g on Dirichlet faces; ``grad``: (q_in / k_f) n on Neumann faces (rank 1);
+    ``robin_g``: h T_inf on Robin faces. ``update(t)`` re-evaluates them if any depends on t.
+    """
+
+    def __init__(self, problem: Problem, mesh, k_face: np.ndarray, t: float):
+        self.problem = problem
+        self.faces = {"left": mesh.facesLeft.value, "right": mesh.facesRight.value}
+        if problem.dim == 2:
+            self.faces.update(bottom=mesh.facesBottom.value, top=mesh.facesTop.value)
+        self.x, self.y = _xy(mesh.faceCenters.value, problem.dim)
+        self.k_face = k_face
+        self.normals = np.asarray(mesh.faceNormals)
+        self.value = FaceVariable(mesh=mesh, value=0.0)
+        self.grad = FaceVariable(mesh=mesh, rank=1, value=0.0)
+        self.robin_g = FaceVariable(mesh=mesh, value=0.0)
+        self.varies = any(getattr(c, name).time_dependent for c in problem.boundaries.values()
+                          for name in ("value", "flux_in", "T_inf") if hasattr(c, name))
+        self._set(t)
+
+    def mask(self, kind: type) -> np.ndarray:
+        """Boolean face mask of the edges with conditions of class ``kind``."""
+        mask = np.zeros(len(self.x), dtype=bool)
+        for edge, cond in self.problem.boundaries.items():
+            if isinstance(cond, kind):
+                mask |= self.faces[edge]
+        return mask
+
+    def edge_data(self, kind: type, name: str, t: float) -> np.ndarray:
+        """Field ``name`` of the ``kind`` conditions on their faces (zero elsewhere)."""
+        out = np.zeros(len(self.x))
+        for edge, cond in self.problem.boundaries.items():
+            if isinstance(cond, kind):
+                f = self.faces[edge]
+                out[f] = getattr(cond, name)(self.x[f], self.y[f], t)
+        return out
+
+    def update(self, t: float) -> None:
+        if self.varies:
+            self._set(t)
+
+    def _set(self, t: float) -> None:
+        self.value.setValue(self.edge_data(Dirichlet, "value", t))
+        self.grad.setValue(self.edge_data(Neumann, "flux_in", t) / self.k_face * self.normals)
+        self.robin_g.setValue(self.edge_data(Robin, "h", t) * self.edge_data(Robin, "T_inf", t))
+
+
+def robin_terms(mesh, data: BoundaryData, k: CellVariable,
+                t0: float) -> tuple[FaceVariable, CellVariable]:
+    """FiPy's Robin coefficient R = mask k_f n / (d_Pf . a + k_f), a = h n, and its sink div(R h).
+
+    The Robin face flux into a cell is then div(R g) - div(R h) T_P with g = h T_inf.
+    """
+    n = FaceVariable(mesh=mesh, value=mesh.faceNormals, rank=1)
+    d_pf = FaceVariable(mesh=mesh, rank=1,
+                        value=mesh._faceToCellDistanceRatio * mesh.cellDistanceVectors)
+    a = FaceVariable(mesh=mesh, value=data.edge_data(Robin, "h", t0)) * n
+    k_f = k.harmonicFaceValue
+    coeff = FaceVariable(mesh=mesh, value=data.mask(Robin)) * k_f * n / (d_pf.dot(a) + k_f)
+    return coeff, (coeff * n.dot(a)).divergence
+
+
+def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
+                   rho_c: CellVariable, theta: float):
+    """The theta-scheme equation (module doc) and ``update(t, t_new)`` setting its data."""
+    k_face = np.asarray(k.harmonicFaceValue.value)
+    t0 = problem.t_start
+    new = BoundaryData(problem, mesh, k_face, t0)
+    old = BoundaryData(problem, mesh, k_face, t0) if theta < 1.0 else None
+    robin_faces = new.mask(Robin)
+    gamma = k.harmonicFaceValue * FaceVariable(mesh=mesh, value=~robin_faces)
+    rhs = DiffusionTerm(coeff=theta * gamma)
+    levels = [(T, theta, new)] + ([(T.old, 1.0 - theta, old)] if old is not None else [])
+    for var, _, data in levels:
+        var.constrain(data.value, where=data.mask(Dirichlet))
+        var.faceGrad.constrain(data.grad, where=data.mask(Neumann))
+    if old is not None:
+        rhs += ExplicitDiffusionTerm(coeff=(1.0 - theta) * gamma)
+    explicit = []  # cell sources, summed into one term: FiPy re-assembles every term each step
+    if robin_faces.any():
+        robin, sink = robin_terms(mesh, new, k, t0)
+        rhs -= ImplicitSourceTerm(coeff=theta * sink)
+        explicit += [weight * (robin * data.robin_g).divergence for _, weight, data in levels]
+        if old is not None:
+            explicit.append(-(1.0 - theta) * sink * T.old)
+    q = problem.source
+    x, y = _xy(mesh.cellCenters.value, problem.dim)
+    source = CellVariable(mesh=mesh, value=0.0 if q is None else q(x, y, t0))
+    if q is not None:
+        explicit.append(source)
+    if explicit:
+        rhs += sum(explicit[1:], explicit[0])
+
+    def update(t: float, t_new: float) -> None:
+        new.update(t_new)
+        if old is not None:
+            old.update(t)
+        if q is not None and q.time_dependent:
+            source.setValue(theta * q(x, y, t_new) + (1.0 - theta) * q(x, y, t))
+
+    return TransientTerm(coeff=rho_c) == rhs, update
+
+
+def choose_dt(scheme: str, dt_factor: float | None, dx: float, length: float,
+              alpha_max: float, span: float) -> tuple[float, int, float]:
+    """(dt, steps, C) with the rules of the module doc."""
+    C = DEFAULT_DT_FACTOR[scheme] if dt_factor is None else float(dt_factor)
+    if not (math.isfinite(C) and C > 0):
+        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    target = C * (dx * length if scheme == "cn" else dx * dx) / alpha_max
+    steps = max(1, math.ceil(span / target * (1 - 1e-12)))
+    return span / steps, steps, C
+
+
+def _checked_solve(eq, T: CellVariable, dt: float, solver: LinearLUSolver, step: int) -> None:
+    """One LU solve. FiPy's refinement loop (at most 10 sweeps) stops as soon as the residual
+    meets the tolerance and does not report failure, so a loop that used all its sweeps counts
+    as unconverged."""
+    eq.solve(var=T, dt=dt, solver=solver)
+    conv = solver.convergence
+    if conv.iterations >= LU_ITERATIONS or not math.isfinite(conv.residual):
+        raise FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
+                            f"{LU_TOLERANCE:g} (residual {conv.residual:.3e} after "
+                            f"{conv.iterations} sweeps)")
+
+
+def boundary_value(cond, T1: np.ndarray, T2: np.ndarray, k: np.ndarray, x, y, t: float,
+                   dx: float) -> np.ndarray:
+    """Boundary value from the closure of the module doc (T1, T2 at dx/2, 3 dx/2 inward)."""
+    if isinstance(cond, Dirichlet):
+        return cond.value(x, y, t)
+    if isinstance(cond, Neumann):
+        beta, gamma = 0.0, cond.flux_in(x, y, t)
+    else:
+        beta = cond.h(x, y, t)
+        gamma = beta * cond.T_inf(x, y, t)
+    return (k * (9.0 * T1 - T2) + 3.0 * dx * gamma) / (8.0 * k + 3.0 * dx * beta)
+
+
+def _close_axis(problem: Problem, E: np.ndarray, K: np.ndarray, axis: int, other: np.ndarray,
+                dx: float, t: float) -> np.ndarray:
+    """E (ny, nx) with boundary values appended at both ends of ``axis`` (1: x, 0: y).
+
+    ``other``: coordinates along the remaining axis; K: the conductivity at the entries of E.
+    """
+    lo_edge, hi_edge = ("left", "right") if axis == 1 else ("bottom", "top")
+    Em, Km = np.moveaxis(E, axis, 0), np.moveaxis(K, axis, 0)
+
+    def close(edge: str, s: float, first: int, second: int) -> np.ndarray:
+        x, y = (s, other) if axis == 1 else (other, s)
+        return boundary_value(problem.boundaries[edge], Em[first], Em[second], Km[first], x, y, t, dx)
+
+    lo = close(lo_edge, 0.0, 0, 1)
+    hi = close(hi_edge, problem.extent[1 - axis], -1, -2)
+    return np.moveaxis(np.concatenate([lo[None], Em, hi[None]]), 0, axis)
+
+
+def _dirichlet_corners(problem: Problem, E: np.ndarray, axes: list[np.ndarray], t: float) -> None:
+    """A corner of a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value."""
+    for x_edge, i in (("left", 0), ("right", -1)):
+        cond = problem.boundaries[x_edge]
+        for y_edge, j in (("bottom", 0), ("top", -1)):
+            if isinstance(cond, Dirichlet) and not isinstance(problem.boundaries[y_edge], Dirichlet):
+                E[j, i] = cond.value(axes[0][i], axes[1][j], t)
+
+
+def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray, dx: float):
+    """``points (m, d) -> values (m,)``: the reconstruction of the module doc at t_end."""
+    t = problem.t_end
+    cells = [int(round(L / dx)) for L in problem.extent]
+    axes = [np.concatenate([[0.0], (np.arange(m) + 0.5) * dx, [L]])
+            for m, L in zip(cells, problem.extent)]  # cell centres and the two walls
+    E = values.reshape(cells[::-1] if problem.dim == 2 else [1, cells[0]])  # (ny, nx), ny = 1 in 1D
+    K = k_cells.reshape(E.shape)
+    E = _close_axis(problem, E, K, 1, axes[1][1:-1] if problem.dim == 2 else np.zeros(1), dx, t)
+    if problem.dim == 2:
+        E = _close_axis(problem, E, np.pad(K, ((0, 0), (1, 1)), mode="edge"), 0, axes[0], dx, t)
+        _dirichlet_corners(problem, E, axes, t)
+    grid = RegularGridInterpolator(tuple(axes), E.T if problem.dim == 2 else E[0])
+    upper = np.asarray(problem.extent)
+
+    def interpolate(points) -> np.ndarray:
+        pts = np.asarray(points, dtype=float).reshape(-1, problem.dim)
+        slack = 1e-9 * upper
+        if np.any(pts < -slack) or np.any(pts > upper + slack):
+            raise ProblemError("fvm interpolate: points outside the domain")
+        return grid(np.clip(pts, 0.0, upper))
+
+    return interpolate
+
+
+@register("fvm", {"scheme": "cn", "dt_factor": None},
+          "FiPy cell-centred finite volumes, theta-scheme, LU (reference)")
+def solve_fvm(problem: Problem, n: int, scheme: str, dt_factor: float | None) -> Solution:
+    """Solve ``problem`` on (n - 1) cells per unit length to t_end (see the module doc)."""
+    start = time.perf_counter()
+    if scheme not in THETA:
+        raise ProblemError(f"fvm time scheme must be one of {sorted(THETA)}, got {scheme!r}")
+    if problem.interface is not None or problem.phase_change is not None:
+        raise ProblemError(f"fvm does not handle interfaces or phase change yet (case {problem.name!r})")
+    mesh, dx = make_mesh(problem, n)
+    nodes = np.asarray(mesh.cellCenters.value).T.copy()
+    x, y = _xy(nodes.T, problem.dim)
+    T0 = problem.initial(x, y, problem.t_start)
+    if not np.all(np.isfinite(T0)):
+        raise ProblemError("the initial field gives a non-finite value")
+    T = CellVariable(mesh=mesh, value=T0, hasOld=True)
+    k = CellVariable(mesh=mesh, value=problem.material.k)
+    rho_c = CellVariable(mesh=mesh, value=problem.material.rho_c)
+    eq, update = build_equation(problem, mesh, T, k, rho_c, THETA[scheme])
+    span = problem.t_end - problem.t_start
+    alpha_max = float(np.max(k.value / rho_c.value))
+    dt, steps, C = choose_dt(scheme, dt_factor, dx, max(problem.extent), alpha_max, span)
+    solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
+    for step in range(steps):
+        t = problem.t_start + step * dt
+        update(t, t + dt)
+        T.updateOld()
+        _checked_solve(eq, T, dt, solver, step)
+    values = np.array(T.value, dtype=float)
+    band = Lattice.for_problem(problem, n).wall_distance(nodes) < SUPPORT * SPH_KAPPA * dx
+    return Solution(method="fvm", case=problem.name, n=n, nodes=nodes, values=values,
+                    t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
+                    wall_s=time.perf_counter() - start, options={"scheme": scheme, "dt_factor": C},
+                    band=band, volumes=np.array(mesh.cellVolumes, dtype=float),
+                    extra={"interpolate": make_interpolator(problem, values, k.value, dx)})
