@@ -26,13 +26,14 @@ from .export import write_field
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .manifest import write_manifest
+from .report import ReportError, build_report
 from .norms import problem_norms, reference_values
 from .store import ResultStore
 from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
 from .tables import format_study
 
-USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError)
+USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError)
 DEFAULT_STORE = "results/store"
 
 
@@ -75,9 +76,15 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_store(study)
     _add_executor(study)
 
-    paper = sub.add_parser("paper", help="the main job: run the paper suite into the store")
+    paper = sub.add_parser("paper", help="the main job: run the paper suite into the store, then its report")
     _add_store(paper)
     _add_executor(paper)
+    _add_report_args(paper)
+
+    report = sub.add_parser("report", help="build the HTML/PDF report of a study from the store (runs no solver)")
+    _add_store(report)
+    _add_report_args(report)
+    report.add_argument("--study", help="manifest name (default: paper, else the only/most recent; 'all' = every record)")
 
     results = sub.add_parser("results", help="print the stored results")
     _add_store(results)
@@ -109,6 +116,11 @@ def _build_parser() -> argparse.ArgumentParser:
 def _add_store(p: argparse.ArgumentParser) -> None:
     p.add_argument("--store", type=Path, default=Path(os.environ.get("SPHFDM_STORE", DEFAULT_STORE)),
                    help=f"results store directory (default $SPHFDM_STORE or {DEFAULT_STORE})")
+
+
+def _add_report_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("reports"), help="report directory (default reports/)")
+    p.add_argument("--format", default="html,pdf", help="comma-separated: html, pdf")
 
 
 def _add_executor(p: argparse.ArgumentParser) -> None:
@@ -247,7 +259,16 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    return _run_study(SUITES["paper"](), args)
+    code = _run_study(SUITES["paper"](), args)
+    for path in build_report(args.store, args.out, args.format, "paper"):
+        print(path)
+    return code
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    for path in build_report(args.store, args.out, args.format, args.study):
+        print(path)
+    return 0
 
 
 def _store_or_fail(path: Path) -> ResultStore:
@@ -337,7 +358,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
-COMMANDS = {"gate": cmd_gate, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+COMMANDS = {"gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 

@@ -50,10 +50,14 @@ def error_norms(solution: Solution, reference: Callable | None,
 STEFAN_KEYS = ("front_error", "energy_error")
 
 
-def problem_norms(problem, solution: Solution) -> dict[str, float | None]:
+def problem_norms(problem, solution: Solution, reference: Callable | None = None) -> dict[str, float | None]:
     """Norms of ``solution`` against the exact solution of ``problem`` (both sides of an
-    interface jump), plus the front and energy-balance errors a moving-front method reports."""
-    norms = error_norms(solution, problem.exact, problem.exact_right)
+    interface jump), or against ``reference`` (a fine FEM P2 solution) for cases without one,
+    plus the front and energy-balance errors a moving-front method reports."""
+    if problem.exact is not None:
+        norms = error_norms(solution, problem.exact, problem.exact_right)
+    else:
+        norms = error_norms(solution, reference)
     for key in STEFAN_KEYS:
         if key in solution.extra:
             norms[key] = solution.extra[key]

@@ -45,16 +45,18 @@ def run_one(spec: RunSpec) -> RunOutput:
         base["case"] = problem.name
         base["case_text"] = problem.describe()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
-        norms = problem_norms(problem, solution)
+        reference, reference_info = _reference(problem)
+        norms = problem_norms(problem, solution, reference)
         record = {**base, "resolved_options": dict(solution.options),
                   "dx": solution.dx, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
-                  "wall_s": solution.wall_s, **norms}
+                  "wall_s": solution.wall_s, **norms, **reference_info}
         finite = bool(np.all(np.isfinite(solution.values)))
         record["status"] = "ok" if finite else "non-finite"
         record["reason"] = None if finite else "the solution has non-finite values"
         field = None
         if spec.keep_field:
-            exact = reference_values(solution, problem.exact) if problem.exact is not None else None
+            truth = problem.exact or reference
+            exact = reference_values(solution, truth) if truth is not None else None
             extra = {k: np.asarray(v) for k, v in solution.extra.items()
                      if k in ("T_right",) and v is not None}
             if "front_history" in solution.extra:
@@ -67,6 +69,21 @@ def run_one(spec: RunSpec) -> RunOutput:
         reason = f"{type(err).__name__}: {err}".splitlines()[0]
         return RunOutput({**base, "status": "failed", "reason": reason,
                           "traceback": traceback.format_exc(limit=8)})
+
+
+REFERENCE_FOR_ERROR = 1e-5
+"""Cases without an exact solution are measured against a FEM P2 reference whose estimated error
+is at most REFERENCE_FOR_ERROR / 50 (references.reference); its estimate is stored with every run."""
+
+
+def _reference(problem) -> tuple[Callable | None, dict]:
+    if problem.exact is not None:
+        return None, {}
+    from references.reference import reference_solution
+
+    ref = reference_solution(problem, REFERENCE_FOR_ERROR)
+    return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,
+                               "reference_error_estimate": ref.error_estimate}
 
 
 def _store_key(store: ResultStore, spec: RunSpec, case_text: str) -> str:

@@ -1,0 +1,312 @@
+"""The paper's claims C1–C5 (SPEC §1) → evidence from stored run families → verdict.
+
+Verdicts come only from stored numbers: each run family (``studies.tables.families``, one
+(case, method, options) over its levels) carries the least-squares order of its errors over the
+asymptotic range with a 95 % confidence interval and a status (asymptotic, pre-asymptotic,
+floor, diverging, insufficient) from ``studies.orders.asymptotic_fit``. A rule turns those into
+a verdict per family, and the families of a claim into the claim's verdict:
+
+* **Second order** (C2–C5; threshold ``SECOND_ORDER`` = 1.8, i.e. second order within 0.2).
+  For each family two metrics are fitted: the L∞ error and the boundary-band L∞ error (C5: the
+  temperature L∞ and the front-position error |s − s_exact|).
+
+  - *fails* if either metric is at an error floor or diverging, or either CI upper bound is
+    below 1.8 (the order is below 1.8 with 95 % confidence);
+  - *holds* if both CI lower bounds are ≥ 1.8;
+  - *inconclusive* otherwise: the CI straddles 1.8, or it is undefined (two levels), or a metric
+    has no stored errors (no exact solution).
+
+* **Loses accuracy** (C1; threshold ``LOW_ORDER`` = 1.5), on the L∞ error:
+
+  - *holds* if the status is floor or diverging, or the CI upper bound is below 1.5;
+  - *fails* if the CI lower bound is ≥ 1.5 (the truncated kernel converges at ≥ 1.5 there);
+  - *inconclusive* otherwise.
+
+* A claim's verdict over its families: *fails* if any family fails, else *inconclusive* if any
+  is inconclusive or none was run, else *holds*. Claims about ``sph-fdm`` are decided by its
+  normalised-interior families (the suite's default, every κ and time scheme); its raw Morris
+  families (normalize=False, the paper-literal operator) get their own verdict by the same rule,
+  shown beside the deciding one: that the raw operator stalls is a finding, not a footnote.
+* Cases of a claim that were not run are listed; the verdict is over the cases that were run.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .orders import AsymptoticFit, asymptotic_fit
+from .tables import Family
+
+SECOND_ORDER = 1.8
+LOW_ORDER = 1.5
+VERDICTS = ("holds", "fails", "inconclusive")
+STALLED = ("floor", "diverging")
+
+FIXED_BOUNDARY = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d",
+                  "dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d")
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """What a claim is tested on: one method on named builtin cases, with one rule."""
+
+    id: str
+    statement: str
+    method: str
+    cases: tuple[str, ...]
+    rule: str            # "second-order" or "loses-accuracy"
+    secondary: str       # record key of the second fitted metric
+    split_normalize: bool
+
+
+CLAIMS: tuple[ClaimSpec, ...] = (
+    ClaimSpec("C1", "SPH with a kernel truncated at the boundary loses accuracy there "
+              "(zero- or first-order).", "sph", FIXED_BOUNDARY, "loses-accuracy", "band_linf", False),
+    ClaimSpec("C2", "SPH in the interior + FDM in the boundary band is second order in the whole "
+              "domain, band included, for first-type (Dirichlet) boundaries.", "sph-fdm",
+              ("dirichlet-1d", "dirichlet-2d"), "second-order", "band_linf", True),
+    ClaimSpec("C3", "Second- and third-type (Neumann, Robin) boundaries turned into first-type ones "
+              "by the local quadratic (Eq. 7–8) keep second order.", "sph-fdm",
+              ("neumann-1d", "robin-1d", "robin-dirichlet-1d", "neumann-2d", "robin-2d", "mixed-2d"),
+              "second-order", "band_linf", True),
+    ClaimSpec("C4", "The same treatment handles a discontinuous interface inside the domain "
+              "(second order, interface band included).", "sph-fdm",
+              ("composite-1d", "contact-1d", "composite-2d"), "second-order", "band_linf", True),
+    ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
+              "(second order in temperature and front position).", "sph-fdm",
+              ("stefan-1d", "stefan-1phase-1d"), "second-order", "front_error", True),
+)
+
+METRIC_NAMES = {"linf": "L∞", "band_linf": "band L∞", "front_error": "front |s − s_exact|"}
+
+
+def short_rule(spec: ClaimSpec) -> str:
+    """One line of the rule for the summary table (the full text is ``rule_text``)."""
+    if spec.rule == "loses-accuracy":
+        return (f"every {spec.method} family: L∞ order CI upper < {LOW_ORDER:g}, or error floor / diverging")
+    return (f"every {spec.method} family: CI lower ≥ {SECOND_ORDER:g} for the L∞ and the "
+            f"{METRIC_NAMES[spec.secondary]} orders")
+
+
+def rule_text(spec: ClaimSpec) -> str:
+    """The decision rule of ``spec``, written out for the report."""
+    cases = ", ".join(spec.cases)
+    if spec.rule == "loses-accuracy":
+        return (f"On every {spec.method} family on the fixed-boundary cases ({cases}): holds if the "
+                f"fitted L∞ order's 95 % CI upper bound is < {LOW_ORDER:g} or its status is floor or "
+                f"diverging; fails if the CI lower bound is ≥ {LOW_ORDER:g}; otherwise inconclusive. "
+                "The claim fails if any family fails, is inconclusive if any family is, else holds.")
+    second = METRIC_NAMES[spec.secondary]
+    split = (" Decided by the normalised-interior families (every κ and scheme); the raw Morris "
+             "families (normalize=False) get their own verdict by the same rule.") if spec.split_normalize else ""
+    return (f"On every {spec.method} family on {cases}: holds if the 95 % CI lower bounds of the fitted "
+            f"L∞ order and of the fitted {second} order are both ≥ {SECOND_ORDER:g}; fails if either "
+            f"metric is at an error floor or diverging, or either CI upper bound is < {SECOND_ORDER:g}; "
+            "otherwise inconclusive (CI straddles the threshold or is undefined with two levels, or no "
+            "errors stored). The claim fails if any family fails, is inconclusive if any family is "
+            f"or none was run, else holds.{split}")
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One fitted error metric of a family."""
+
+    key: str
+    fit: AsymptoticFit
+
+    @property
+    def name(self) -> str:
+        return METRIC_NAMES.get(self.key, self.key)
+
+    @property
+    def order(self) -> float:
+        return self.fit.fit.order if self.fit.fit is not None else math.nan
+
+    @property
+    def ci(self) -> tuple[float, float]:
+        f = self.fit.fit
+        return (f.ci_low, f.ci_high) if f is not None else (math.nan, math.nan)
+
+    @property
+    def status(self) -> str:
+        return self.fit.status
+
+    def text(self) -> str:
+        """'2.07 [1.93, 2.20] asymptotic, n=21..161' or 'no fit'."""
+        f = self.fit.fit
+        if f is None:
+            return f"no fit ({self.fit.status})"
+        lo, hi = self.ci
+        ci = f"[{lo:.2f}, {hi:.2f}]" if np.isfinite(f.half_width) else "(CI n/a, 2 levels)"
+        return f"{f.order:.2f} {ci} {self.fit.status}"
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One family's numbers and its verdict under the claim's rule."""
+
+    family: Family
+    primary: Metric
+    secondary: Metric
+    verdict: str
+    why: str
+
+    @property
+    def case(self) -> str:
+        return self.family.case
+
+    @property
+    def levels(self) -> str:
+        return ", ".join(str(int(n)) for n in self.family.n)
+
+
+@dataclass(frozen=True)
+class VariantResult:
+    label: str
+    deciding: bool
+    verdict: str
+    reason: str
+    evidence: tuple[Evidence, ...]
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    spec: ClaimSpec
+    rule: str
+    verdict: str
+    reason: str
+    variants: tuple[VariantResult, ...]
+    cases_run: tuple[str, ...]
+    cases_missing: tuple[str, ...]
+
+    @property
+    def evidence(self) -> tuple[Evidence, ...]:
+        return tuple(e for v in self.variants for e in v.evidence)
+
+
+def metric_fit(family: Family, key: str) -> AsymptoticFit:
+    """The asymptotic fit of one stored metric of ``family`` (the tables' fits for linf/band)."""
+    if key == "linf":
+        return family.fit
+    if key == "band_linf":
+        return family.band_fit
+    values = [r.get(key) for r in family.records]
+    if len(values) < 2:
+        return AsymptoticFit(None, "insufficient", "fewer than two levels", (), (), (), False, None,
+                             np.array([]))
+    return asymptotic_fit(family.dx, values, labels=list(family.n))
+
+
+def _lo_hi(m: Metric) -> tuple[float, float]:
+    return m.ci
+
+
+def _stall_text(m: Metric) -> str:
+    if m.status == "floor":
+        return f"{m.name} error floor at {m.fit.floor_value:.2e} K" if m.key != "front_error" else \
+            f"{m.name} floor at {m.fit.floor_value:.2e} m"
+    return f"{m.name} error grows under refinement"
+
+
+def judge_second_order(primary: Metric, secondary: Metric, threshold: float = SECOND_ORDER) -> tuple[str, str]:
+    """(verdict, why) of the second-order rule (module docstring)."""
+    metrics = (primary, secondary)
+    fails = [_stall_text(m) for m in metrics if m.status in STALLED]
+    for m in metrics:
+        lo, hi = _lo_hi(m)
+        if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
+            fails.append(f"{m.name} CI upper bound {hi:.3f} < {threshold:g}")
+    if fails:
+        return "fails", "; ".join(fails)
+    unsure = []
+    for m in metrics:
+        lo, hi = _lo_hi(m)
+        if m.fit.fit is None:
+            unsure.append(f"{m.name}: no fit ({m.fit.reason or m.status})")
+        elif not np.isfinite(lo):
+            unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels)")
+        elif lo < threshold:
+            unsure.append(f"{m.name} CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}")
+    if unsure:
+        return "inconclusive", "; ".join(unsure)
+    return "holds", "; ".join(f"{m.name} CI lower bound {m.ci[0]:.3f} ≥ {threshold:g}" for m in metrics)
+
+
+def judge_loses_accuracy(primary: Metric, threshold: float = LOW_ORDER) -> tuple[str, str]:
+    """(verdict, why) of the C1 rule on the L∞ metric (module docstring)."""
+    if primary.status in STALLED:
+        return "holds", _stall_text(primary)
+    if primary.fit.fit is None:
+        return "inconclusive", f"{primary.name}: no fit ({primary.fit.reason or primary.status})"
+    lo, hi = primary.ci
+    if np.isfinite(hi) and hi < threshold:
+        return "holds", f"{primary.name} CI upper bound {hi:.3f} < {threshold:g}"
+    if np.isfinite(lo) and lo >= threshold:
+        return "fails", f"{primary.name} CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
+    if not np.isfinite(lo):
+        return "inconclusive", f"{primary.name} CI undefined ({primary.fit.fit.n_points} levels)"
+    return "inconclusive", f"{primary.name} CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
+
+
+def evidence_for(spec: ClaimSpec, family: Family) -> Evidence:
+    primary = Metric("linf", metric_fit(family, "linf"))
+    secondary = Metric(spec.secondary, metric_fit(family, spec.secondary))
+    if spec.rule == "loses-accuracy":
+        verdict, why = judge_loses_accuracy(primary)
+    else:
+        verdict, why = judge_second_order(primary, secondary)
+    return Evidence(family, primary, secondary, verdict, why)
+
+
+def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str, str]:
+    """(verdict, reason) of a set of families: any fails → fails; any inconclusive/none → inconclusive."""
+    if not evidence:
+        return "inconclusive", f"not run: no {what} in this study"
+    bad = [e for e in evidence if e.verdict == "fails"]
+    if bad:
+        return "fails", f"fails on {len(bad)} of {len(evidence)}: " + "; ".join(
+            f"{e.family.label} on {e.case} ({e.why})" for e in bad)
+    unsure = [e for e in evidence if e.verdict == "inconclusive"]
+    if unsure:
+        return "inconclusive", f"inconclusive on {len(unsure)} of {len(evidence)}: " + "; ".join(
+            f"{e.family.label} on {e.case} ({e.why})" for e in unsure)
+    if len(evidence) == 1:
+        return "holds", f"holds on its one family ({evidence[0].family.label} on {evidence[0].case})"
+    return "holds", f"holds on all {len(evidence)} {what}"
+
+
+def _normalised(family: Family) -> bool:
+    value = family.resolved.get("normalize", family.options.get("normalize", True))
+    return bool(value)
+
+
+def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+    mine = [f for f in fams if f.method == spec.method and f.case in spec.cases]
+    run = tuple(c for c in spec.cases if any(f.case == c for f in mine))
+    missing = tuple(c for c in spec.cases if c not in run)
+    if spec.split_normalize:
+        groups = [("normalised interior (default)", True, [f for f in mine if _normalised(f)]),
+                  ("raw Morris, normalize=False (paper-literal)", False, [f for f in mine if not _normalised(f)])]
+    else:
+        groups = [("all families", True, mine)]
+    variants = []
+    for label, deciding, group in groups:
+        ev = tuple(evidence_for(spec, f) for f in group)
+        verdict, reason = combine(ev, f"{spec.method} families")
+        if not deciding and not ev:
+            continue  # no raw families: nothing to show
+        variants.append(VariantResult(label, deciding, verdict, reason, ev))
+    head = variants[0]
+    reason = head.reason
+    if missing and run:
+        reason += f" — on {len(run)} of {len(spec.cases)} cases (not run: {', '.join(missing)})"
+    elif not run:
+        reason = f"not run: none of {', '.join(spec.cases)} with {spec.method} in this study"
+    return ClaimResult(spec, rule_text(spec), head.verdict, reason, tuple(variants), run, missing)
+
+
+def evaluate_claims(fams: list[Family], specs: tuple[ClaimSpec, ...] = CLAIMS) -> list[ClaimResult]:
+    """Every claim's verdict from the families of one study (no solver is run)."""
+    return [evaluate_claim(spec, fams) for spec in specs]

@@ -1,0 +1,440 @@
+"""Report figures (matplotlib, Agg, no pyplot state): PNG bytes from stored families and fields.
+
+One mapping, ``METHOD_STYLE``, gives every method its colour (Okabe–Ito, colour-blind safe),
+marker and line style, so a method looks the same in every figure and stays distinguishable in
+grey print. ``StyleBook`` derives the look of option variants of a method (raw vs normalised,
+κ, scheme) from it once per report: variant 0 (the method's default options) is drawn as the
+method's style; further variants keep the colour and marker, with open markers and their own
+dash pattern. Units: dx and x, y, s in m; t and wall time in s; errors and T in K.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
+from matplotlib.tri import Triangulation
+
+from .claims import metric_fit
+from .orders import AsymptoticFit
+from .tables import Family
+
+METHOD_STYLE: dict[str, dict] = {
+    "sph-fdm": {"color": "#0072B2", "marker": "o", "linestyle": "-"},
+    "sph": {"color": "#D55E00", "marker": "s", "linestyle": "--"},
+    "sph-ghost": {"color": "#CC79A7", "marker": "^", "linestyle": "-."},
+    "cspm": {"color": "#009E73", "marker": "D", "linestyle": ":"},
+    "fem-p1": {"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
+    "fem-p2": {"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
+    "fvm": {"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
+    "exact": {"color": "#777777", "marker": "*", "linestyle": "-"},
+}
+_SPARE = [{"color": c, "marker": m, "linestyle": "-"} for c, m in
+          (("#F0E442", "h"), ("#999999", "p"), ("#882255", "<"), ("#44AA99", ">"))]
+VARIANT_DASHES = [(0, (4, 2)), (0, (1, 1.2)), (0, (6, 2, 1, 2)), (0, (2, 2, 6, 2)), (0, (8, 2)),
+                  (0, (1, 3)), (0, (3, 3)), (0, (6, 1, 1, 1, 1, 1))]
+DPI = 130
+WIDTH = 7.2  # inches: fits A4 portrait between 15 mm margins at 100 %
+
+
+def _options_key(options: dict) -> str:
+    return json.dumps(options, sort_keys=True, default=str)
+
+
+class StyleBook:
+    """The line style of every family of a report, fixed once from ``METHOD_STYLE``."""
+
+    def __init__(self, families: Iterable[Family]):
+        variants: dict[str, list[str]] = {}
+        for f in families:
+            keys = variants.setdefault(f.method, [])
+            k = _options_key(f.options)
+            if k not in keys:
+                keys.append(k)
+        self._variant = {}
+        for method, keys in variants.items():
+            keys.sort(key=lambda k: (k != "{}", k))
+            for i, k in enumerate(keys):
+                self._variant[(method, k)] = i
+        self._spare: dict[str, dict] = {}
+
+    def method_style(self, method: str) -> dict:
+        if method in METHOD_STYLE:
+            return dict(METHOD_STYLE[method])
+        if method not in self._spare:
+            self._spare[method] = _SPARE[len(self._spare) % len(_SPARE)]
+        return dict(self._spare[method])
+
+    def style(self, family: Family) -> dict:
+        base = self.method_style(family.method)
+        i = self._variant.get((family.method, _options_key(family.options)), 0)
+        out = {"color": base["color"], "marker": base["marker"], "linestyle": base["linestyle"],
+               "markersize": 5, "linewidth": 1.4, "markerfacecolor": base["color"],
+               "markeredgecolor": base["color"]}
+        if i:
+            out.update(markerfacecolor="white", linestyle=VARIANT_DASHES[(i - 1) % len(VARIANT_DASHES)],
+                       linewidth=1.2)
+        return out
+
+
+def png(fig: Figure) -> bytes:
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _figure(height: float, width: float = WIDTH) -> Figure:
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def _finite_positive(x, y) -> tuple[np.ndarray, np.ndarray]:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    return x[ok], y[ok]
+
+
+def _tick_text(v: float, _pos=None) -> str:
+    return f"{v:.3g}"
+
+
+def _log_ticks(ax, x_values: Sequence[float] | None = None) -> None:
+    """Few, non-overlapping ticks on log axes (call after plotting): x at the given values (e.g.
+    the levels' dx), else decades with unlabelled minor ticks; y over several decades: minor
+    ticks at 2 and 5 only, unlabelled (many labelled minor ticks are slow and overlap)."""
+    if x_values is not None and len(x_values):
+        vals = np.unique(np.asarray(x_values, float))
+        if vals.size > 8:
+            vals = vals[:: math.ceil(vals.size / 8)]
+        ax.xaxis.set_major_locator(FixedLocator(vals))
+        ax.xaxis.set_major_formatter(FuncFormatter(_tick_text))
+        ax.xaxis.set_minor_locator(NullLocator())
+    else:
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    lo, hi = ax.get_ylim()
+    if ax.get_yscale() == "log" and lo > 0 and hi / lo > 100:  # several decades: sparse minor ticks
+        ax.yaxis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0), numticks=12))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def fit_label(fit: AsymptoticFit) -> str:
+    """'2.07±0.14', '1.75 (2 lv)', with ' floor'/' diverging' appended; 'n/a' without a fit."""
+    if fit.fit is None:
+        return "n/a"
+    f = fit.fit
+    text = f"{f.order:.2f}±{f.half_width:.2f}" if np.isfinite(f.half_width) else f"{f.order:.2f} ({f.n_points} lv)"
+    return text + (f" {fit.status}" if fit.status in ("floor", "diverging") else "")
+
+
+def _reference_slopes(ax, xs: list[np.ndarray], ys: list[np.ndarray], x_is_dx: bool = True) -> None:
+    if not xs:
+        return
+    x = np.concatenate(xs)
+    y = np.concatenate(ys)
+    x0, x1 = float(x.min()), float(x.max())
+    if not x1 > x0:
+        return
+    y0 = float(y.min()) * 0.5
+    grid = np.array([x0, x1])
+    for p, ls in ((1, (0, (2, 2))), (2, (0, (6, 2)))):
+        ref = y0 * (grid / x0) ** p
+        ax.plot(grid, ref, color="0.45", linewidth=0.9, linestyle=ls, zorder=1)
+        ax.annotate(f"slope {p}", (grid[-1], ref[-1]), textcoords="offset points", xytext=(3, 0),
+                    fontsize=7, color="0.3", va="center")
+
+
+def convergence_figure(fams: Sequence[Family], book: StyleBook,
+                       extra_metric: tuple[str, str] | None = None) -> bytes | None:
+    """Log-log error vs dx: L∞ and band L∞ (or ``extra_metric`` = (record key, title)) panels,
+    fitted orders in the legend, reference slopes 1 and 2."""
+    panels = [("linf", "L∞ error (K)"), ("band_linf", "boundary-band L∞ error (K)")]
+    if extra_metric is not None:
+        panels[1] = extra_metric
+    data = []
+    for f in fams:
+        cols = []
+        for key, _ in panels:
+            vals = getattr(f, key) if key in ("linf", "band_linf") else np.array(
+                [np.nan if r.get(key) is None else float(r[key]) for r in f.records])
+            cols.append(_finite_positive(f.dx, vals))
+        data.append(cols)
+    if not any(c[0].size for cols in data for c in cols):
+        return None
+    fig = _figure(3.6 + 0.17 * len(fams))
+    axes = fig.subplots(1, 2)
+    handles = []
+    for f, cols in zip(fams, data):
+        second = metric_fit(f, panels[1][0])
+        label = f"{f.label}: p∞ {fit_label(f.fit)}; p₂ {fit_label(second)}"
+        st = book.style(f)
+        line = None
+        for ax, (x, y) in zip(axes, cols):
+            if x.size:
+                (line,) = ax.loglog(x, y, **st, label=label)
+        if line is not None:
+            handles.append(line)
+    for ax, (key, title), i in zip(axes, panels, range(2)):
+        xs = [cols[i][0] for cols in data if cols[i][0].size]
+        ys = [cols[i][1] for cols in data if cols[i][1].size]
+        _reference_slopes(ax, xs, ys)
+        _log_ticks(ax, np.concatenate(xs) if xs else None)
+        ax.set_xlabel("dx (m)")
+        ax.set_ylabel(title)
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+        if not xs:
+            ax.text(0.5, 0.5, "no stored values", transform=ax.transAxes, ha="center", va="center")
+    fig.legend(handles=handles, loc="outside lower center", ncol=1, fontsize=7, frameon=False,
+               title=f"fitted orders: p∞ = L∞, p₂ = {'band L∞' if extra_metric is None else extra_metric[1]}",
+               title_fontsize=7)
+    return png(fig)
+
+
+def _sorted_1d(field: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    x = np.asarray(field["nodes"], float)[:, 0]
+    order = np.argsort(x, kind="stable")
+    exact = None if field.get("exact") is None else np.asarray(field["exact"], float)[order]
+    return x[order], np.asarray(field["values"], float)[order], exact
+
+
+def _shade(ax, intervals: Sequence[tuple[float, float]], label: bool = True) -> None:
+    for i, (a, b) in enumerate(intervals):
+        ax.axvspan(a, b, facecolor="0.88", edgecolor="0.6", hatch="///", linewidth=0.0, zorder=0,
+                   label="boundary/interface band (2h)" if (label and i == 0) else None)
+
+
+def profile_figure_1d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
+                      bands: Sequence[tuple[float, float]] = ()) -> bytes:
+    """T(x, t_end) numerical vs exact and |T − T_exact| along x (log), finest level per family."""
+    has_exact = any(fd.get("exact") is not None for _, fd in entries)
+    fig = _figure((5.6 if has_exact else 3.2) + 0.12 * len(entries))
+    axes = fig.subplots(2 if has_exact else 1, 1, sharex=True, squeeze=False)[:, 0]
+    ax = axes[0]
+    exact_drawn = False
+    for fam, fd in entries:
+        x, v, ex = _sorted_1d(fd)
+        st = book.style(fam)
+        every = max(1, len(x) // 40)
+        ax.plot(x, v, **{**st, "linewidth": 0.9}, markevery=every, label=f"{fam.label}, n={int(fam.n[-1])}")
+        if ex is not None and not exact_drawn:
+            ax.plot(x, ex, color="black", linewidth=2.2, alpha=0.35, label="exact", zorder=0)
+            exact_drawn = True
+    ax.set_ylabel("T at t_end (K)")
+    ax.grid(True, linewidth=0.3, color="0.85")
+    handles, labels = ax.get_legend_handles_labels()
+    if has_exact:
+        ax = axes[1]
+        _shade(ax, bands)
+        lows = []
+        for fam, fd in entries:
+            x, v, ex = _sorted_1d(fd)
+            if ex is None:
+                continue
+            err = np.abs(v - ex)
+            ok = np.isfinite(err) & (err > 0)
+            st = book.style(fam)
+            ax.semilogy(x[ok], err[ok], **{**st, "linewidth": 0.9, "markersize": 3},
+                        markevery=max(1, int(ok.sum()) // 40))
+            if ok.any():
+                lows.append(float(np.percentile(err[ok], 5)))
+        _error_floor_ylim(ax, lows)
+        _log_ticks(ax)
+        ax.set_ylabel("|T − T_exact| (K)")
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+        h2, l2 = ax.get_legend_handles_labels()
+        handles, labels = handles + h2, labels + l2
+    axes[-1].set_xlabel("x (m)")
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    return png(fig)
+
+
+def _error_floor_ylim(ax, lows: Sequence[float]) -> None:
+    """Keep round-off zeros (1e-16 at held Dirichlet nodes) from squashing the plot."""
+    if lows:
+        top = ax.get_ylim()[1]
+        ax.set_ylim(bottom=max(0.3 * min(lows), top * 1e-10))
+
+
+def _grid(field: dict):
+    nodes = np.asarray(field["nodes"], float)
+    x, y = nodes[:, 0], nodes[:, 1]
+    ux, uy = np.unique(x), np.unique(y)
+    return x, y, ux, uy, ux.size * uy.size == x.size
+
+
+def _midline(field: dict):
+    x, y, ux, uy, _ = _grid(field)
+    mid = 0.5 * (y.min() + y.max())
+    y0 = uy[np.argmin(np.abs(uy - mid))]
+    on = np.isclose(y, y0)
+    order = np.argsort(x[on])
+    values = np.asarray(field["values"], float)[on][order]
+    exact = None if field.get("exact") is None else np.asarray(field["exact"], float)[on][order]
+    return float(y0), x[on][order], values, exact
+
+
+def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
+                      bands: Sequence[tuple[float, float]] = ()) -> bytes:
+    """Midline y ≈ Ly/2: T numerical vs exact, and |T − T_exact| along x (log)."""
+    has_exact = any(fd.get("exact") is not None for _, fd in entries)
+    fig = _figure(3.4 + 0.12 * len(entries))
+    axes = fig.subplots(1, 2 if has_exact else 1, squeeze=False)[0]
+    exact_drawn = False
+    y0 = None
+    for fam, fd in entries:
+        y0, x, v, ex = _midline(fd)
+        st = book.style(fam)
+        every = max(1, len(x) // 30)
+        axes[0].plot(x, v, **{**st, "linewidth": 0.9}, markevery=every, label=f"{fam.label}, n={int(fam.n[-1])}")
+        if ex is not None and not exact_drawn:
+            axes[0].plot(x, ex, color="black", linewidth=2.2, alpha=0.35, label="exact", zorder=0)
+            exact_drawn = True
+        if has_exact and ex is not None:
+            err = np.abs(v - ex)
+            ok = np.isfinite(err) & (err > 0)
+            axes[1].semilogy(x[ok], err[ok], **{**st, "linewidth": 0.9, "markersize": 3},
+                             markevery=max(1, int(ok.sum()) // 30))
+    axes[0].set_title(f"midline y = {y0:.3g} m", fontsize=8)
+    axes[0].set_ylabel("T at t_end (K)")
+    if has_exact:
+        _shade(axes[1], bands, label=False)
+        _log_ticks(axes[1])
+        axes[1].set_ylabel("|T − T_exact| (K)")
+        axes[1].set_title("pointwise error on the midline (hatched: band)", fontsize=8)
+    for ax in axes:
+        ax.set_xlabel("x (m)")
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    return png(fig)
+
+
+def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[float | None],
+                  per_row: int = 3) -> bytes | None:
+    """|T − T_exact| maps (log colour scale), the 2h band edge dashed; finest level per family."""
+    entries = [(f, fd, bw) for (f, fd), bw in zip(entries, band_widths) if fd.get("exact") is not None]
+    if not entries:
+        return None
+    rows = math.ceil(len(entries) / per_row)
+    cols = min(per_row, len(entries))
+    fig = _figure(2.5 * rows + 0.2, WIDTH if cols > 1 else WIDTH * 0.5)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax in axes[len(entries):]:
+        ax.set_visible(False)
+    for ax, (fam, fd, bw) in zip(axes, entries):
+        x, y, ux, uy, tensor = _grid(fd)
+        err = np.abs(np.asarray(fd["values"], float) - np.asarray(fd["exact"], float))
+        pos = err[np.isfinite(err) & (err > 0)]
+        vmax = float(pos.max()) if pos.size else 1.0
+        vmin = max(float(pos.min()) if pos.size else vmax * 1e-6, vmax * 1e-4)
+        norm = LogNorm(vmin=vmin, vmax=vmax)
+        shown = np.where(np.isfinite(err) & (err > 0), err, vmin)
+        if tensor:
+            order = np.lexsort((x, y))
+            image = ax.pcolormesh(ux, uy, shown[order].reshape(uy.size, ux.size), norm=norm,
+                                  shading="nearest", cmap="viridis", rasterized=True)
+        else:
+            image = ax.tripcolor(Triangulation(x, y), shown, norm=norm, cmap="viridis", shading="gouraud")
+        if bw:
+            x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
+            if x1 - x0 > 2 * bw and y1 - y0 > 2 * bw:
+                ax.add_patch(Rectangle((x0 + bw, y0 + bw), x1 - x0 - 2 * bw, y1 - y0 - 2 * bw, fill=False,
+                                       edgecolor="white", linestyle=(0, (4, 2)), linewidth=1.0))
+        ax.set_aspect("equal")
+        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=7.5)
+        ax.set_xlabel("x (m)", fontsize=7.5)
+        ax.set_ylabel("y (m)", fontsize=7.5)
+        ax.tick_params(labelsize=6.5)
+        bar = fig.colorbar(image, ax=ax, shrink=0.85)
+        bar.set_label("|T − T_exact| (K)", fontsize=7)
+        bar.ax.tick_params(labelsize=6)
+    return png(fig)
+
+
+def front_figure(entries: Sequence[tuple[Family, dict]], book: StyleBook,
+                 exact_front: Callable[[np.ndarray], np.ndarray] | None) -> bytes | None:
+    """Front position s(t) (m) vs t (s), numerical vs exact, and |s − s_exact| (log)."""
+    entries = [(f, fd) for f, fd in entries if "front_t" in fd.get("extra", {}) and "front_s" in fd.get("extra", {})]
+    if not entries:
+        return None
+    fig = _figure(3.2)
+    axes = fig.subplots(1, 2 if exact_front is not None else 1, squeeze=False)[0]
+    t_all = []
+    for fam, fd in entries:
+        t = np.asarray(fd["extra"]["front_t"], float)
+        s = np.asarray(fd["extra"]["front_s"], float)
+        t_all.append(t)
+        st = book.style(fam)
+        every = max(1, len(t) // 25)
+        axes[0].plot(t, s, **{**st, "linewidth": 0.9}, markevery=every, label=f"{fam.label}, n={int(fam.n[-1])}")
+        if exact_front is not None:
+            err = np.abs(s - np.asarray(exact_front(t), float))
+            ok = np.isfinite(err) & (err > 0)
+            axes[1].semilogy(t[ok], err[ok], **{**st, "linewidth": 0.9, "markersize": 3},
+                             markevery=max(1, int(ok.sum()) // 25))
+    if exact_front is not None:
+        t = np.linspace(min(a.min() for a in t_all), max(a.max() for a in t_all), 200)
+        axes[0].plot(t, exact_front(t), color="black", linewidth=2.2, alpha=0.35, label="exact", zorder=0)
+        axes[1].set_ylabel("|s − s_exact| (m)")
+        _log_ticks(axes[1])
+    axes[0].set_ylabel("front position s (m)")
+    axes[0].legend(fontsize=7, frameon=False)
+    for ax in axes:
+        ax.set_xlabel("t (s)")
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    return png(fig)
+
+
+def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, float, float, float]]]]) -> bytes:
+    """Per series (label, style, [(κ, finest L∞, order, ci_low, ci_high)]): error and order vs κ."""
+    fig = _figure(3.1)
+    ax_e, ax_p = fig.subplots(1, 2)
+    for label, st, rows in series:
+        rows = sorted(rows)
+        k = np.array([r[0] for r in rows])
+        e = np.array([r[1] for r in rows])
+        p = np.array([r[2] for r in rows])
+        lo = np.array([r[3] for r in rows])
+        hi = np.array([r[4] for r in rows])
+        ax_e.semilogy(k, e, **st, label=label)
+        yerr = np.vstack([np.where(np.isfinite(lo), p - lo, 0), np.where(np.isfinite(hi), hi - p, 0)])
+        ax_p.errorbar(k, p, yerr=yerr, capsize=3, **st, label=label)
+    ax_p.axhline(2.0, color="0.45", linewidth=0.9, linestyle=(0, (6, 2)))
+    kappas = sorted({r[0] for _, _, rows in series for r in rows})
+    _log_ticks(ax_e)
+    for ax in (ax_e, ax_p):
+        ax.xaxis.set_major_locator(FixedLocator(kappas))
+        ax.xaxis.set_major_formatter(FuncFormatter(_tick_text))
+    ax_e.set_ylabel("L∞ error at the finest level (K)")
+    ax_p.set_ylabel("fitted L∞ order (95 % CI)")
+    for ax in (ax_e, ax_p):
+        ax.set_xlabel("κ = h/dx (–)")
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    ax_p.legend(fontsize=7, frameon=False)
+    return png(fig)
+
+
+def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> bytes | None:
+    """L∞ error (K) vs stored wall time (s), log-log, one line per family."""
+    fig = _figure(3.4 + 0.15 * len(fams), WIDTH * 0.75)
+    ax = fig.subplots()
+    drawn = False
+    for f in fams:  # joined coarse → fine, so a slow first (JIT) run shows as a hook
+        x, y = _finite_positive(f.wall_s, f.linf)
+        if x.size:
+            ax.loglog(x, y, **book.style(f), label=f.label)
+            drawn = True
+    if not drawn:
+        return None
+    ax.set_xlabel("wall time per run (s)")
+    ax.set_ylabel("L∞ error (K)")
+    _log_ticks(ax)
+    ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    fig.legend(loc="outside lower center", fontsize=7, frameon=False, ncol=2)
+    return png(fig)

@@ -1,0 +1,133 @@
+"""The report's page skeleton and stylesheet (one self-contained HTML file, printable to PDF).
+
+Kept as a Python module rather than package data, so an installed package needs no data files.
+Screen: a single readable column. Print (WeasyPrint, or a browser's print): A4, page numbers
+from the @page counter, every top-level section on a new page, figures never wider than the page.
+Verdicts carry a word and a symbol, not only a colour, so grey print keeps them apart.
+"""
+from __future__ import annotations
+
+import base64
+from html import escape
+from string import Template
+from typing import Iterable, Sequence
+
+import numpy as np
+
+CSS = """
+@page {
+  size: A4;
+  margin: 15mm 14mm 17mm 14mm;
+  @bottom-center { content: "page " counter(page) " of " counter(pages); font-size: 8pt; color: #444; }
+  @top-right { content: string(doctitle); font-size: 7.5pt; color: #666; }
+}
+html { -webkit-print-color-adjust: exact; }
+body { font-family: "DejaVu Sans", "Helvetica Neue", Arial, sans-serif; font-size: 10pt; line-height: 1.4;
+       color: #111; background: #fff; max-width: 62rem; margin: 1.2rem auto; padding: 0 1rem; }
+h1 { font-size: 17pt; margin: 0 0 .3rem; string-set: doctitle content(); }
+h2 { font-size: 13.5pt; margin: 1.6rem 0 .5rem; border-bottom: 2px solid #333; break-before: page; }
+h2.first { break-before: auto; }
+h3 { font-size: 11.5pt; margin: 1.2rem 0 .4rem; border-bottom: 1px solid #999; break-after: avoid; }
+h4 { font-size: 10pt; margin: .9rem 0 .3rem; break-after: avoid; }
+p, li { margin: .25rem 0; }
+.lead { font-size: 10.5pt; }
+.note { color: #333; font-size: 8.8pt; }
+.reconstruction { border-left: 4px solid #777; padding: .3rem .6rem; background: #f4f4f4; }
+code, .mono { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 8.3pt;
+              overflow-wrap: anywhere; }
+table { border-collapse: collapse; margin: .35rem 0 .8rem; font-size: 8.4pt; max-width: 100%; }
+th, td { border: 1px solid #aaa; padding: 2px 5px; vertical-align: top; text-align: left; }
+th { background: #e9e9e9; font-weight: bold; }
+td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+tr { break-inside: avoid; }
+thead { display: table-header-group; }
+table.kv { width: 100%; }
+table.kv th { width: 11rem; }
+.verdict { font-weight: bold; white-space: nowrap; padding: 0 .35em; border: 1px solid currentColor;
+           border-radius: 3px; }
+.holds { color: #0b5d1e; background: #e3f3e6; }
+.fails { color: #8d0b0b; background: #fbe2e2; }
+.inconclusive { color: #6a4b00; background: #fff2cc; }
+.deciding td { font-weight: normal; }
+.aside td { color: #333; font-style: italic; }
+figure { margin: .4rem 0 1rem; break-inside: avoid; }
+figure img { display: block; max-width: 100%; height: auto; }
+figcaption { font-size: 8.5pt; color: #222; margin-top: .2rem; }
+nav.toc ol { columns: 2; font-size: 9pt; margin: .2rem 0 .6rem; }
+.fit { font-size: 8.6pt; margin: .1rem 0 .2rem; }
+.family { break-inside: avoid; }
+@media print {
+  body { max-width: none; margin: 0; padding: 0; font-size: 9.3pt; }
+  a { color: inherit; text-decoration: none; }
+  nav.toc { break-after: avoid; }
+}
+"""
+
+PAGE = Template("""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>$title</title>
+<style>$css</style>
+</head>
+<body>
+$body
+</body>
+</html>
+""")
+
+
+def page(title: str, body: str) -> str:
+    """The whole document: ``title`` is plain text (escaped here), ``body`` is ready HTML."""
+    return PAGE.substitute(title=escape(title), css=CSS, body=body)
+
+
+# ----------------------------------------------------------------------------------------------
+# building blocks: text arguments are escaped here; table cells and captions passed in are HTML
+
+
+def sci(value, digits: int = 3) -> str:
+    """A number as '1.234e-05', 'n/a' for None or non-finite."""
+    if value is None:
+        return "n/a"
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return escape(str(value))
+    return "n/a" if not np.isfinite(v) else f"{v:.{digits}e}"
+
+
+def order_cell(value) -> str:
+    """A pairwise order as '2.00', empty when undefined."""
+    return "" if value is None or not np.isfinite(value) else f"{value:.2f}"
+
+
+def verdict_badge(v: str, claim: str | None = None, deciding: bool = True) -> str:
+    """A verdict badge; ``claim`` adds data-claim/data-deciding attributes (for tests and gates)."""
+    mark = {"holds": "✓", "fails": "✗", "inconclusive": "?"}.get(v, "")
+    data = (f' data-claim="{escape(claim)}" data-deciding="{str(deciding).lower()}" data-verdict="{escape(v)}"'
+            if claim else "")
+    return f'<span class="verdict {escape(v)}"{data}>{mark} {escape(v)}</span>'
+
+
+def figure(data: bytes | None, alt: str, caption: str, width_pct: int = 100,
+           empty: str = "nothing to plot (no stored values)") -> str:
+    """A PNG as a data-URI <figure> (``caption`` is HTML), or a note saying why there is none."""
+    if data is None:
+        return f'<p class="note">{escape(alt)}: {escape(empty)}.</p>'
+    uri = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+    return (f'<figure><img src="{uri}" alt="{escape(alt)}" style="width:{width_pct}%">'
+            f"<figcaption>{caption}</figcaption></figure>")
+
+
+def table(head: Sequence[str], rows: Iterable[Sequence[str]], num: Sequence[bool] | None = None,
+          cls: str = "") -> str:
+    """``head`` plain text (escaped); ``rows`` cells already HTML."""
+    num = num or [False] * len(head)
+    h = "".join(f'<th class="num">{escape(c)}</th>' if n else f"<th>{escape(c)}</th>" for c, n in zip(head, num))
+    body = []
+    for row in rows:
+        body.append("<tr>" + "".join(f'<td class="num">{c}</td>' if n else f"<td>{c}</td>"
+                                     for c, n in zip(row, num)) + "</tr>")
+    return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{"".join(body)}</tbody></table>'

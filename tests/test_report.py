@@ -1,0 +1,351 @@
+"""The study report (studies/report.py, claims.py, figures.py): verdicts from stored numbers,
+a self-contained and escaped HTML file, a PDF of it, and a browser rendering."""
+import json
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from studies.claims import (LOW_ORDER, SECOND_ORDER, Metric, judge_loses_accuracy, judge_second_order)
+from studies.manifest import write_manifest
+from studies.orders import asymptotic_fit
+from studies.report import ReportError, build_report
+from studies.store import ResultStore
+from studies.suites import Study, build_study
+from studies.sweep import run_study
+
+EVIL = "<script>alert(1)</script>"
+NOTE = "note with <b>markup</b> & an ampersand"
+VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
+
+
+class Quiet:
+    def update(self, label, status):
+        pass
+
+
+class Collector(HTMLParser):
+    """Tags, attributes, text and a check that every non-void element is closed in order."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack, self.errors, self.tags, self.text = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append((tag, dict(attrs)))
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        if tag in VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"unexpected </{tag}> (open: {self.stack[-3:]})")
+        else:
+            self.stack.pop()
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def parse(html_text: str) -> Collector:
+    c = Collector()
+    c.feed(html_text)
+    c.close()
+    return c
+
+
+def verdicts(html_text: str) -> dict[tuple[str, bool], str]:
+    """(claim, deciding) → verdict from the claims summary table's data attributes."""
+    out = {}
+    for tag, attrs in parse(html_text).tags:
+        if "data-claim" in attrs:
+            out[(attrs["data-claim"], attrs["data-deciding"] == "true")] = attrs["data-verdict"]
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A real tiny study: dirichlet-1d (sph-fdm normalised and raw, sph), a user case with a hostile
+    name, robin-2d, and runs that fail; its report as HTML and PDF."""
+    root = tmp_path_factory.mktemp("report")
+    case = root / "evil.toml"
+    case.write_text(f'''name = "{EVIL}"
+dim = 1
+extent = [1.0]
+t_end = 0.05
+[material]
+k = 1
+rho_c = 1
+[boundary.left]
+type = "dirichlet"
+value = 0
+[boundary.right]
+type = "dirichlet"
+value = 0
+[initial]
+T = "sin(pi*x)"
+[exact]
+T = "exp(-pi**2*t)*sin(pi*x)"
+''')
+    parts = [build_study("tiny", ["dirichlet-1d"], ["sph-fdm", "sph"], [21, 41, 81, 161], []),
+             build_study("tiny", ["dirichlet-1d"], ["sph-fdm"], [21, 41, 81, 161], [], {"normalize": [False]}),
+             build_study("tiny", [str(case)], ["sph-fdm"], [21, 41], []),
+             build_study("tiny", ["robin-2d"], ["sph-fdm"], [], [9, 17, 33]),
+             build_study("tiny", ["robin-1d"], ["sph-fdm"], [4, 21], [])]  # n = 4 fails
+    study = Study("tiny", tuple(r for p in parts for r in p.runs), (NOTE,))
+    store = ResultStore(root / "store")
+    keys = run_study(study, store, progress=Quiet())
+    write_manifest(store, study, keys)
+    paths = build_report(store.path, root / "out")
+    html_path, pdf_path = paths
+    return {"root": root, "store": store, "keys": keys, "study": study, "html": html_path.read_text("utf-8"),
+            "html_path": html_path, "pdf_path": pdf_path}
+
+
+def test_writes_html_and_pdf_named_after_the_study(tiny):
+    assert tiny["html_path"].name == "tiny.html" and tiny["pdf_path"].name == "tiny.pdf"
+    assert tiny["pdf_path"].read_bytes()[:5] == b"%PDF-"
+
+
+def test_claims_table_has_verdicts_from_the_stored_numbers(tiny):
+    v = verdicts(tiny["html"])
+    assert {c for c, _ in v} == {"C1", "C2", "C3", "C4", "C5"}
+    assert set(v.values()) <= {"holds", "fails", "inconclusive"}
+    assert v[("C2", True)] == "holds"          # normalised sph-fdm on dirichlet-1d: second order
+    assert v[("C2", False)] == "fails"         # raw Morris at kappa = 1.2: error floor, shown beside it
+    assert v[("C1", True)] == "holds"          # truncated sph does not converge at second order
+    assert v[("C4", True)] == "inconclusive" and v[("C5", True)] == "inconclusive"  # not run
+    assert "not run: none of composite-1d" in tiny["html"]
+    assert "raw Morris" in tiny["html"] and "error floor at" in tiny["html"]
+
+
+def test_changing_a_stored_error_changes_the_verdict(tiny, tmp_path):
+    """Rewrite the finest normalised dirichlet-1d record with a stalled error: C2 flips to fails."""
+    shutil.copytree(tiny["store"].path, tmp_path / "store")
+    store = ResultStore(tmp_path / "store")
+    spec = next(s for s in tiny["study"].runs if s.case == "dirichlet-1d" and s.method == "sph-fdm"
+                and not s.options and s.n == 161)
+    coarser = next(s for s in tiny["study"].runs if s.case == "dirichlet-1d" and s.method == "sph-fdm"
+                   and not s.options and s.n == 81)
+    rec = store.get(tiny["keys"][spec])
+    stalled = store.get(tiny["keys"][coarser])["linf"] * 1.01
+    rec.update(linf=stalled, band_linf=stalled)
+    store.put(rec)
+    (html_path,) = build_report(store.path, tmp_path / "out", ("html",))
+    v = verdicts(html_path.read_text("utf-8"))
+    assert v[("C2", True)] == "fails"
+    assert "floor" in html_path.read_text("utf-8")
+
+
+def test_html_parses_and_references_nothing_outside(tiny):
+    html_text = tiny["html"]
+    doc = parse(html_text)
+    assert not doc.errors, doc.errors[:3]
+    assert not doc.stack, f"unclosed elements: {doc.stack}"
+    assert not re.search(r"(?i)\b(https?:)?//[a-z0-9.-]+\.[a-z]{2,}", html_text.replace("xmlns", ""))
+    assert "http://" not in html_text and "https://" not in html_text
+    imgs = [a for t, a in doc.tags if t == "img"]
+    assert len(imgs) >= 6
+    for tag, attrs in doc.tags:
+        assert tag not in ("script", "link", "iframe", "object", "embed")
+        if "src" in attrs:
+            assert attrs["src"].startswith("data:image/png;base64,"), attrs["src"][:40]
+        if "href" in attrs:
+            assert attrs["href"].startswith("#"), attrs["href"]
+    for section in ("What was run", "Claims C1–C5", "Cases", "Studies across options", "Failures",
+                    "reconstructed", "Provenance"):
+        assert section in html_text
+    assert "n too small" in html_text  # the failed run and its reason
+
+
+def test_text_from_records_and_case_files_is_escaped(tiny):
+    html_text = tiny["html"]
+    assert EVIL not in html_text
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html_text
+    assert "<b>markup</b>" not in html_text and "&lt;b&gt;markup&lt;/b&gt;" in html_text
+    doc = parse(html_text)
+    assert EVIL in "".join(doc.text)  # shown as text
+    assert not any(t == "script" for t, _ in doc.tags)
+
+
+def _outline_titles(outline) -> list[str]:
+    out = []
+    for item in outline:
+        out += _outline_titles(item) if isinstance(item, list) else [item.title]
+    return out
+
+
+def test_pdf_has_pages_sections_page_numbers_and_images(tiny):
+    pypdf = pytest.importorskip("pypdf")
+    reader = pypdf.PdfReader(tiny["pdf_path"])
+    pages = len(reader.pages)
+    assert pages >= 6
+    titles = _outline_titles(reader.outline)
+    for wanted in ("What was run", "Claims C1–C5: evidence and verdicts", "Cases", "dirichlet-1d", "robin-2d",
+                   EVIL, "Studies across options", "Failures"):
+        assert wanted in titles, (wanted, titles)
+    first = reader.pages[0].extract_text()
+    assert "reconstructed" in first and f"page 1 of {pages}" in first
+    assert f"page {pages} of {pages}" in reader.pages[-1].extract_text()
+    names = set()  # image XObjects referenced by the pages (not decoded: that is slow)
+    for page in reader.pages:
+        xobjects = page["/Resources"].get_object().get("/XObject", {})
+        names |= {str(k) for k, v in xobjects.get_object().items() if v.get_object().get("/Subtype") == "/Image"}
+    n_img = tiny["html"].count("<img ")
+    assert len(names) == n_img
+    box = reader.pages[0].mediabox
+    assert abs(float(box.width) - 595.3) < 1 and abs(float(box.height) - 841.9) < 1  # A4
+
+
+def test_browser_renders_the_report(tiny, tmp_path):
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no chromium or chromium-browser on PATH")
+    shot = tmp_path / "shot.png"
+    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", "--window-size=1280,2000",
+           tiny["html_path"].resolve().as_uri()]
+    try:
+        subprocess.run(cmd, capture_output=True, timeout=90)
+    except subprocess.TimeoutExpired:
+        pytest.fail("chromium did not finish in 90 s (a dialog, e.g. from unescaped script, blocks it)")
+    assert shot.exists(), "chromium wrote no screenshot"
+    from matplotlib.image import imread
+    image = imread(shot)
+    assert image.shape[0] == 2000 and image.shape[1] == 1280
+    grey = image[..., :3].mean(axis=2)
+    assert grey.std() > 0.05 and (grey < 0.5).mean() > 0.01  # text and figures, not a blank page
+
+
+def test_bad_stores_studies_and_formats_are_one_line_errors(tiny, tmp_path):
+    with pytest.raises(ReportError, match="no results store"):
+        build_report(tmp_path / "nowhere", tmp_path / "out")
+    ResultStore(tmp_path / "empty")
+    with pytest.raises(ReportError, match="no valid records"):
+        build_report(tmp_path / "empty", tmp_path / "out")
+    with pytest.raises(ReportError, match="no study 'nope'") as err:
+        build_report(tiny["store"].path, tmp_path / "out", study="nope")
+    assert "\n" not in str(err.value)
+    with pytest.raises(ReportError, match="format"):
+        build_report(tiny["store"].path, tmp_path / "out", formats=("docx",))
+    assert not (tmp_path / "out").exists()
+
+
+def test_study_selection(tiny, tmp_path):
+    # the fixture's report (no study given) took the only manifest: tiny.html
+    (path,) = build_report(tiny["store"].path, tmp_path, "html", study="all")  # every record
+    assert path.name == "all.html" and "no manifest" in path.read_text("utf-8")
+
+
+# the rules on synthetic fits ------------------------------------------------------------------
+
+DX = 1.0 / (np.array([21, 41, 81, 161]) - 1)
+
+
+def metric(errors, key="linf"):
+    return Metric(key, asymptotic_fit(DX[: len(errors)], errors))
+
+
+def test_second_order_rule():
+    clean = metric(3 * DX ** 2)
+    assert judge_second_order(clean, metric(DX ** 2, "band_linf"))[0] == "holds"
+    first = metric(DX ** 1.0, "band_linf")
+    verdict, why = judge_second_order(clean, first)
+    assert verdict == "fails" and "upper bound" in why
+    floor = metric(np.array([4e-3, 1e-3, 9.9e-4, 9.9e-4]))
+    assert judge_second_order(floor, clean)[0] == "fails"
+    noisy = metric(DX ** 2 * np.array([1.0, 1.6, 0.7, 1.0]))  # wide CI around 2
+    assert judge_second_order(noisy, clean)[0] == "inconclusive"
+    two = metric(DX[:2] ** 2)
+    assert judge_second_order(two, two)[0] == "inconclusive"  # CI undefined with two levels
+    none = metric(np.array([np.nan] * 4))
+    assert judge_second_order(none, none)[0] == "inconclusive"
+
+
+def test_loses_accuracy_rule():
+    assert judge_loses_accuracy(metric(DX ** 0.9))[0] == "holds"
+    assert judge_loses_accuracy(metric(np.array([1e-2, 1.1e-2, 1.2e-2, 1.3e-2])))[0] == "holds"  # diverging
+    assert judge_loses_accuracy(metric(DX ** 2))[0] == "fails"
+    assert LOW_ORDER < SECOND_ORDER
+
+
+def test_verdict_from_records_written_with_put(tmp_path):
+    """Records written directly: the verdict follows the stored numbers and nothing else."""
+    store = ResultStore(tmp_path / "store")
+    text = "name=dirichlet-1d;synthetic"
+
+    def put(n, linf, band):
+        dx = 1.0 / (n - 1)
+        return store.put({"case": "dirichlet-1d", "case_text": text, "method": "sph-fdm", "n": n,
+                          "options": {}, "resolved_options": {"kappa": 1.2, "normalize": True},
+                          "dx": dx, "dt": dx * dx, "steps": 10, "dofs": n, "wall_s": 0.01,
+                          "linf": linf, "l2": linf, "l2_rel": linf, "band_linf": band, "status": "ok"})
+
+    levels = [21, 41, 81, 161]
+    for n in levels:
+        put(n, 2.0 / (n - 1) ** 2, 1.0 / (n - 1) ** 2)
+    (path,) = build_report(store.path, tmp_path / "out", "html")
+    assert verdicts(path.read_text("utf-8"))[("C2", True)] == "holds"
+    put(161, 2.0 / 80 ** 2, 1.0 / 160 ** 2)  # the finest L∞ error stalls
+    (path,) = build_report(store.path, tmp_path / "out", "html")
+    assert verdicts(path.read_text("utf-8"))[("C2", True)] == "fails"
+    assert json.dumps("error floor")[1:-1] in path.read_text("utf-8")
+
+
+def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
+    """κ sweep, CN vs explicit, a Stefan case with a front history, a case without exact errors."""
+    from studies import cases
+
+    store = ResultStore(tmp_path / "store")
+    levels = [21, 41, 81]
+
+    def family(case_text, case, options, resolved, linf, band=None, front=None, field=None, dim=1):
+        for n in levels:
+            dx = 1.0 / (n - 1)
+            e = None if linf is None else linf(dx)
+            key = store.put({"case": case, "case_text": case_text, "method": "sph-fdm", "n": n,
+                             "options": options, "resolved_options": resolved, "dx": dx, "dt": dx * dx,
+                             "steps": n * n, "dofs": n ** dim, "wall_s": 1e-3 * n, "linf": e, "l2": e,
+                             "l2_rel": e, "band_linf": None if band is None else band(dx),
+                             "front_error": None if front is None else front(dx), "status": "ok"})
+        if field is not None:
+            store.save_field(key, *field(1.0 / (levels[-1] - 1)))
+
+    robin = cases.BUILTIN["robin-1d"]().describe()
+    x = np.linspace(0, 1, levels[-1])[:, None]
+    field_1d = lambda dx: (x, np.cos(x[:, 0]) + dx ** 2, np.cos(x[:, 0]), None)  # noqa: E731
+    for kappa in (1.0, 1.5):
+        for normalize in (True, False):
+            err = (lambda dx: 2 * dx ** 2) if normalize else (lambda dx, k=kappa: 1e-3 * k + 0 * dx)
+            family(robin, "robin-1d", {"kappa": kappa, "normalize": normalize},
+                   {"kappa": kappa, "normalize": normalize, "scheme": "explicit"}, err, err, field=field_1d)
+    family(robin, "robin-1d", {"kappa": 1.0, "normalize": True, "scheme": "cn"},
+           {"kappa": 1.0, "normalize": True, "scheme": "cn"}, lambda dx: 3 * dx ** 2, lambda dx: 3 * dx ** 2)
+    stefan = cases.stefan_1d()
+    t = np.linspace(0.01, 1.01, 50)
+    family(stefan.describe(), "stefan-1d", {}, {"kappa": 1.2, "normalize": True, "scheme": "explicit"},
+           lambda dx: dx ** 2, lambda dx: dx ** 2, front=lambda dx: 0.5 * dx ** 2,
+           field=lambda dx: (np.linspace(0, 2, 81)[:, None], np.zeros(81), np.zeros(81) + dx,
+                             {"front_t": t, "front_s": np.array([stefan.exact_front(v) for v in t]) + dx ** 2}))
+    g = np.linspace(0, 1, levels[-1])
+    xx, yy = np.meshgrid(g, g)
+    nodes = np.column_stack([xx.ravel(), yy.ravel()])
+    family(cases.composite_2d().describe(), "composite-2d", {}, {"kappa": 1.2, "normalize": True},
+           None, field=lambda dx: (nodes, np.sin(nodes[:, 0]), None, None), dim=2)
+
+    (path,) = build_report(store.path, tmp_path / "out", "html")
+    html_text = path.read_text("utf-8")
+    v = verdicts(html_text)
+    assert v[("C5", True)] == "holds"            # front and T errors both ∝ dx²
+    assert v[("C3", True)] == "holds" and v[("C3", False)] == "fails"
+    assert v[("C4", True)] == "inconclusive"     # composite-2d has no stored errors
+    assert "fitted L∞ order with its 95 % CI" in html_text            # the κ figure
+    assert "Front position s(t)" in html_text
+    scheme = html_text.split('id="scheme"')[1].split('id="work"')[0]
+    assert ">cn<" in scheme and ">explicit<" in scheme and "<img" in scheme
+    assert parse(html_text).errors == []
