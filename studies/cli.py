@@ -126,7 +126,8 @@ def _add_report_args(p: argparse.ArgumentParser) -> None:
 def _add_executor(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=1, help="processes (local pool or LocalCluster)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="processes (local pool or LocalCluster; default: the number of cores)")
 
 
 def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:

@@ -83,8 +83,16 @@ def applicable(method: str, problem: Problem) -> bool:
 
 
 def _accepted(method: str, options: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
+    """The options ``method`` takes, without those equal to its defaults (so that {} and
+    {"kappa": 1.2} are one run family, stored once)."""
     defaults = registry.get(method).defaults
-    return tuple(sorted((k, v) for k, v in options.items() if k in defaults))
+    return tuple(sorted((k, v) for k, v in options.items()
+                        if k in defaults and not (defaults[k] is not None and _same(defaults[k], v))))
+
+
+def _same(a: Any, b: Any) -> bool:
+    return type(a) is type(b) and a == b or (isinstance(a, float) and isinstance(b, (int, float))
+                                             and not isinstance(b, bool) and float(b) == a)
 
 
 def build_study(name: str, cases: Iterable[str], methods: Iterable[str], levels_1d, levels_2d,
@@ -138,12 +146,14 @@ def paper_suite() -> Study:
     cases = list(BUILTIN)
     methods = list(PARTICLE_METHODS + REFERENCE_METHODS)
     main = build_study("paper", cases, methods, [21, 41, 81, 161, 321], [17, 33, 65, 129])
+    fine_2d = build_study("paper", [c for c in cases if c.endswith("-2d")], ["sph-fdm"], [], [17, 33, 65, 129, 257])
     kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161, 321], [],
                         {"kappa": [1.0, 1.2, 1.5, 2.0], "normalize": [True, False]})
     schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], [21, 41, 81, 161, 321], [17, 33, 65, 129],
                           {"scheme": ["explicit", "cn"]})
-    return _merge("paper", [main, kappa, schemes], [
+    return _merge("paper", [main, fine_2d, kappa, schemes], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
+        "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D",
         "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
         "FEM/FVM references: their default Crank-Nicolson steps (see their docstrings)",
     ])

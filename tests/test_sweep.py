@@ -64,7 +64,8 @@ normalize = true
 ''')
     study = load_study_file(study_file)
     assert study.name == "mine" and len(study.runs) == 2 * 2 * 2
-    assert {r.options for r in study.runs} == {(("kappa", 1.2), ("normalize", True)), (("kappa", 1.5), ("normalize", True))}
+    # options equal to the method's defaults are dropped: one family per distinct run
+    assert {r.options for r in study.runs} == {(), (("kappa", 1.5),)}
     assert sum(r.keep_field for r in study.runs) == 4  # the finest level of each family
     study_file.write_text('name = "x"\ncases = ["robin-1d"]\nmethods = ["sph-fdm"]\n')
     with pytest.raises(StudyError, match="no levels"):
