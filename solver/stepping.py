@@ -50,11 +50,16 @@ def stable_dt(A: sp.csr_matrix) -> float:
     return float(np.min(2.0 * (-z.real) / np.abs(z) ** 2))
 
 
+STENCIL_RTOL = 1e-12
+
+
 @dataclass(frozen=True)
 class StencilSplit:
-    """A split into rows that share one stencil (same column offsets and weights, the interior
-    of a static lattice) and the remaining rows in CSR. Stepping the stencil rows reads no
-    matrix data, and the sums run in the same order as the CSR rows (bitwise identical)."""
+    """A split into rows that share one stencil (the interior of a static lattice: same column
+    offsets, weights equal to 1e-12 relative) and the remaining rows in CSR. Stepping the stencil
+    rows reads no matrix data. The stencil rows use the weights of one reference row, so they
+    differ from their assembled values by rounding only (the pair distances of different
+    particles differ in the last bits)."""
 
     stencil_rows: np.ndarray
     offsets: np.ndarray
@@ -78,7 +83,8 @@ class StencilSplit:
             offs = A.indices[pos] - cand[:, None]
             vals = A.data[pos]
             ref = len(cand) // 2
-            same = np.all(offs == offs[ref], axis=1) & np.all(vals == vals[ref], axis=1)
+            tol = STENCIL_RTOL * np.max(np.abs(vals[ref]))
+            same = np.all(offs == offs[ref], axis=1) & np.all(np.abs(vals - vals[ref]) <= tol, axis=1)
             is_stencil[cand[same]] = True
             offsets, weights = offs[ref], vals[ref]
         rest = np.flatnonzero(~is_stencil)
