@@ -26,6 +26,21 @@ The number of steps is ceil(span / dt) and dt is shrunk to land on t_end.
 
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
 summing to the domain size; ``extra["interpolate"]`` is a ``FemField`` evaluating T_h anywhere.
+
+Interfaces (``fem_assembly`` module doc for the discretisation). ``Solution.nodes`` are the dof
+locations, each once: with a contact conductance the interface dofs exist twice (left and right
+copies); ``values`` holds the left copy there and ``extra["T_right"]`` the right-side value at
+every node (equal to ``values`` except at the interface nodes with contact), the volume of an
+interface node is the sum of both copies' lumped weights, and ``dofs`` counts both copies.
+``extra["interface_band"]`` marks the nodes within 2.4 dx of x = a (as the particle methods'
+2h at kappa = 1.2), and ``band`` includes them (boundary and interface band, as the particle
+methods). Initial values of the right copies: the right-side limit of the initial field,
+2 T0(a + d) - T0(a + 2d) with d = 1e-6 dx (linear extrapolation, error ~ d^2 T0''; the field at
+x = a itself is its left value, as ``Problem.exact``). The ``FemField`` of a cracked mesh
+returns the left value at points on x = a.
+
+Phase change (``Problem.phase_change``): ``fem-p1`` dispatches to ``references.fem_stefan``
+(enthalpy method, backward Euler only); ``fem-p2`` raises "phase change: use fem-p1".
 """
 from __future__ import annotations
 
@@ -40,12 +55,11 @@ import scipy.sparse.linalg as spla
 from skfem import Basis, CellBasis, Functional, LinearForm
 
 from solver.particles import Lattice
-from solver.problem import Problem, ProblemError, lattice_spacing
+from solver.problem import Problem, ProblemError, initial_values, lattice_spacing
 from solver.registry import register
 from solver.solution import Solution
-from solver.problem import initial_values
 
-from .fem_assembly import Discretisation, assemble, build_basis, split_xy
+from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
 
 THETA = {"be": 1.0, "cn": 0.5}
 DT_EXPONENT = {("cn", 1): 1.0, ("cn", 2): 1.5, ("be", 1): 2.0, ("be", 2): 2.0}
@@ -105,9 +119,10 @@ class FemField:
     values: np.ndarray
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """T_h at ``points`` (m, d) inside the mesh -> (m,)."""
+        """T_h at ``points`` (m, d) inside the mesh -> (m,) (the left value on a contact
+        interface; ``_probes_tensor``)."""
         pts = np.asarray(points, dtype=float).reshape(-1, self.basis.mesh.dim())
-        return self.basis.probes(pts.T) @ self.values
+        return _probes_tensor(self.basis, pts.T) @ self.values
 
     def l2_distance(self, reference: Callable, t: float) -> float:
         """sqrt(∫ (T_h - T_ref(x, y, t))^2) by Gauss quadrature of order 2 maxdeg + 4 (exact
@@ -121,44 +136,132 @@ class FemField:
         return float(np.sqrt(squared.assemble(quad, u=quad.interpolate(self.values))))
 
 
+def _probes_tensor(basis: CellBasis, x: np.ndarray) -> sp.coo_matrix:
+    """``basis.probes`` for the tensor meshes of ``fem_assembly``: the cell of a point is found
+    by index arithmetic (a point on a mesh line x = x_i takes the cell on its left, so the left
+    copy on a contact interface), the rest is scikit-fem's ``probes``. scikit-fem's own element
+    finders cannot handle the duplicated interface vertices (1D) and are slow on quads (10.6 of
+    the 14 s of the composite-2d reference, measured: a search over a triangle split)."""
+    mesh = basis.mesh
+    corners = mesh.p[:, mesh.t]  # (dim, corners, elements)
+    low = corners.min(axis=1)
+    h = float(np.min(corners.max(axis=1)[0] - low[0]))
+    cell = np.rint(low / h).astype(np.int64)  # (dim, elements)
+    shape = cell.max(axis=1) + 1
+    table = np.full(tuple(shape), -1, dtype=np.int64)
+    table[tuple(cell)] = np.arange(mesh.nelements)
+    lo, hi = mesh.p.min(axis=1)[:, None], mesh.p.max(axis=1)[:, None]
+    if np.any((x < lo - 1e-9 * h) | (x > hi + 1e-9 * h)):
+        raise ValueError("Point is outside of the mesh.")
+    idx = np.clip(np.ceil(x / h - 1e-9).astype(np.int64) - 1, 0, (shape - 1)[:, None])
+    cells = table[tuple(idx)]
+    pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
+    phis = np.array([basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]
+                     for k in range(basis.Nbfun)]).flatten()
+    rows = np.tile(np.arange(x.shape[1], dtype=np.int32), basis.Nbfun)
+    cols = basis.element_dofs[:, cells].flatten()
+    return sp.coo_matrix((phis, (rows, cols)), shape=(x.shape[1], basis.N))
+
+
 def l2_error_quadrature(solution: Solution, exact: Callable) -> float:
     """True L2 error ||T_h - T_exact||_{L2(domain)} at ``solution.t`` of a FEM Solution."""
     return solution.extra["interpolate"].l2_distance(exact, solution.t)
 
 
+def node_layout(basis: CellBasis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(primary, right, owner): ``primary`` the dof of each Solution node (the left copy on a
+    contact interface), ``right`` the dof holding each node's right-side value, ``owner`` the
+    node of every dof."""
+    twins = InterfaceDofs.of(basis)
+    owner_dof = np.arange(basis.N)
+    if twins is not None:
+        owner_dof[twins.right] = twins.left
+    primary = np.flatnonzero(owner_dof == np.arange(basis.N))
+    node_of = np.full(basis.N, -1, dtype=np.int64)
+    node_of[primary] = np.arange(len(primary))
+    owner = node_of[owner_dof]
+    right = primary.copy()
+    if twins is not None:
+        right[node_of[twins.left]] = twins.right
+    return primary, right, owner
+
+
+def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
+    """The initial field interpolated at the dofs; right interface copies take the right-side
+    limit by linear extrapolation from x = a + d, a + 2d, d = 1e-6 dx (module doc)."""
+    T0 = initial_values(problem, basis.doflocs.T)
+    twins = InterfaceDofs.of(basis)
+    if twins is not None:
+        d = 1e-6 * dx
+        pts = basis.doflocs[:, twins.right].T
+        near, far = pts.copy(), pts.copy()
+        near[:, 0] += d
+        far[:, 0] += 2 * d
+        T0[twins.right] = 2.0 * initial_values(problem, near) - initial_values(problem, far)
+    return T0
+
+
 def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values: np.ndarray,
-                  dt: float, steps: int, wall_s: float, options: dict) -> Solution:
-    """Wrap FEM dof values at t_end as a Solution (nodes = all dof locations)."""
+                  dt: float, steps: int, wall_s: float, options: dict,
+                  extra: dict | None = None) -> Solution:
+    """Wrap FEM dof values at t_end as a Solution (nodes = the dof locations, each once; module
+    doc for interfaces)."""
     dx = lattice_spacing(problem, n)
-    nodes = np.ascontiguousarray(basis.doflocs.T)
-    volumes = LinearForm(lambda v, w: v).assemble(basis)
+    primary, right, owner = node_layout(basis)
+    nodes = np.ascontiguousarray(basis.doflocs[:, primary].T)
+    lumped = LinearForm(lambda v, w: v).assemble(basis)
+    volumes = np.bincount(owner, weights=lumped, minlength=len(primary))
     band = Lattice.for_problem(problem, n).wall_distance(nodes) < (BAND_RADIUS - 1e-9) * dx
+    fields = {"interpolate": FemField(basis, values)}
+    if problem.interface is not None:
+        near = np.abs(nodes[:, 0] - problem.interface.x) < (BAND_RADIUS - 1e-9) * dx
+        band = band | near
+        fields.update(T_right=values[right].copy(), interface_band=near)
+    fields.update(extra or {})
     return Solution(method=f"fem-p{order}", case=problem.name, n=n,
-                    nodes=nodes, values=values, t=problem.t_end, dx=dx, dt=dt, steps=steps,
-                    dofs=int(basis.N), wall_s=wall_s, options=options, band=band, volumes=volumes,
-                    extra={"interpolate": FemField(basis, values)})
+                    nodes=nodes, values=values[primary].copy(), t=problem.t_end, dx=dx, dt=dt,
+                    steps=steps, dofs=int(basis.N), wall_s=wall_s, options=options, band=band,
+                    volumes=volumes, extra=fields)
 
 
 def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
               dt_factor: float | None = None) -> Solution:
-    """Solve ``problem`` with Lagrange P``order`` (Q``order`` in 2D) elements on dx = 1/(n-1)."""
+    """Solve ``problem`` with Lagrange P``order`` (Q``order`` in 2D) elements on dx = 1/(n-1).
+
+    Interfaces (perfect or imperfect contact) are handled (module doc); a phase change is not
+    (``references.fem_stefan``, through the registered ``fem-p1``): a ProblemError."""
+    if problem.phase_change is not None:
+        raise ProblemError("phase change: use fem-p1" if order != 1 else
+                           "solve_fem does not handle a phase change: use the registered fem-p1 "
+                           "(references.fem_stefan)")
     start = time.perf_counter()
     basis = build_basis(problem, n, order)
     disc = assemble(problem, basis)
     span = problem.t_end - problem.t_start
     dt, steps, C = choose_dt(scheme, order, dt_factor, lattice_spacing(problem, n),
                              max(problem.extent), disc.alpha_max, span)
-    T0 = initial_values(problem, basis.doflocs.T)
+    T0 = initial_dofs(problem, basis, lattice_spacing(problem, n))
     T = theta_steps(disc, T0, problem.t_start, dt, steps, THETA[scheme])
     return make_solution(problem, n, order, basis, T, dt, steps, time.perf_counter() - start,
                          {"scheme": scheme, "dt_factor": C})
 
 
 def _register(order: int, summary: str) -> None:
-    def solve(problem: Problem, n: int, scheme: str, dt_factor: float | None) -> Solution:
-        return solve_fem(problem, n, order, scheme, dt_factor)
+    """``scheme`` None = "cn" (fixed domains) / "be" (phase change, fem-p1 only); ``mushy``
+    (fem-p1) applies to phase-change cases only."""
+    def solve(problem: Problem, n: int, scheme: str | None, dt_factor: float | None,
+              mushy: float | None = None) -> Solution:
+        if problem.phase_change is not None:
+            if order != 1:
+                raise ProblemError("phase change: use fem-p1")
+            from .fem_stefan import solve_fem_stefan
+            return solve_fem_stefan(problem, n, scheme=scheme or "be", dt_factor=dt_factor, mushy=mushy)
+        if mushy is not None:
+            raise ProblemError("option 'mushy' applies to phase-change cases only")
+        return solve_fem(problem, n, order, scheme or "cn", dt_factor)
 
-    register(f"fem-p{order}", {"scheme": "cn", "dt_factor": None}, summary)(solve)
+    defaults = {"scheme": None, "dt_factor": None, **({"mushy": None} if order == 1 else {})}
+    register(f"fem-p{order}", defaults, summary)(solve)
 
 
 _register(1, "FEM reference: P1 (1D) / Q1 (2D) Lagrange elements, theta-scheme (scikit-fem)")

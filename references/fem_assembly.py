@@ -15,6 +15,25 @@ Meshes: ``MeshLine`` (1D) or the tensor ``MeshQuad`` (2D) on [0, Lx] (x [0, Ly])
 spacing dx = 1/(n - 1), so the vertices are the SPH lattice; elements ``ElementLineP1/P2`` and
 ``ElementQuad1/Quad2`` (9-node biquadratic). All dofs are nodal (Lagrange), so a dof vector is
 the field's values at ``basis.doflocs``.
+
+Interface x = a (``Problem.interface``; a vertical mesh line in 2D): a must be a whole number of
+dx (``interface_column``, a ProblemError otherwise), so no element straddles it and k, rho_c are
+element-wise constants (``element_materials``: the left material for elements whose centroid is
+left of a). Perfect contact needs nothing else (T continuous, the natural condition of the weak
+form gives k1 dT/dx(a-) = k2 dT/dx(a+)). Imperfect contact, conductance h_c (W/(m^2 K)):
+``build_mesh`` duplicates the vertices on x = a (left and right copies; the elements right of a
+take the copies), so the mesh is the disjoint union of the left and right subdomain meshes
+(equivalent to building two meshes and a block system) and every dof on x = a exists twice.
+With the interface term of the weak form
+
+    ∫_Γ h_c (u⁻ - u⁺)(v⁻ - v⁺) ds   added to   ∫ k ∇u·∇v,
+
+(from integrating by parts on each side with the contact law -k1 dT/dx(a-) = h_c (T⁻ - T⁺) =
+-k2 dT/dx(a+)), assembled as h_c Jᵀ M_Γ J: M_Γ the facet mass matrix ∫_Γ u v ds on the left
+copies of the interface facets (named boundary "interface-left"; in 1D the single node, so the
+term is the 2x2 block h_c [[1, -1], [-1, 1]] on (T⁻, T⁺)), J the jump map (J u)_i = u_i - u_twin(i)
+on the left interface dofs (``InterfaceDofs``; the two copies of a facet carry the same trace
+basis, so u⁻ - u⁺ on Γ is the FE function with nodal values J u).
 """
 from __future__ import annotations
 
@@ -42,34 +61,124 @@ def split_xy(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x[0], (x[1] if len(x) == 2 else np.zeros_like(x[0]))
 
 
-def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
-    """Mesh of the problem's box with vertex spacing dx = 1/(n - 1) and its order-p basis.
+def interface_column(problem: Problem, dx: float) -> int | None:
+    """m with a = m dx for the problem's interface (None without one); a clear ProblemError when
+    a is not a whole number of dx (then elements would straddle the interface)."""
+    if problem.interface is None:
+        return None
+    a = problem.interface.x
+    m = a / dx
+    if abs(m - round(m)) > 1e-9 * max(1.0, m):
+        n = int(round(1.0 / dx)) + 1
+        raise ProblemError(f"FEM: interface x = {a:g} is not on a mesh node: a/dx = {m:.6g} with dx = "
+                           f"{dx:.6g} (n = {n}); choose n with (n - 1) a a whole number")
+    return int(round(m))
 
-    The mesh carries the named boundaries left/right (and bottom/top in 2D); ``with_boundaries``
-    is used because ``MeshLine.with_defaults()`` fails on scikit-fem 12 (no attribute 'params').
-    """
-    if order not in (1, 2):
-        raise ProblemError(f"FEM order must be 1 or 2, got {order!r}")
+
+def _centroids_x(mesh) -> np.ndarray:
+    return mesh.p[0, mesh.t].mean(axis=0)
+
+
+def _crack(mesh, a: float, tol: float):
+    """The mesh with its vertices on x = a duplicated; elements right of a use the copies."""
+    on = np.flatnonzero(np.abs(mesh.p[0] - a) < tol)
+    p = np.hstack([mesh.p, mesh.p[:, on]])
+    remap = np.arange(mesh.p.shape[1])
+    remap[on] = mesh.p.shape[1] + np.arange(len(on))
+    t = mesh.t.copy()
+    right = _centroids_x(mesh) > a
+    t[:, right] = remap[t[:, right]]
+    return type(mesh)(p, t)
+
+
+def is_cracked(mesh) -> bool:
+    """Whether ``mesh`` carries duplicated interface vertices (imperfect contact)."""
+    return mesh.boundaries is not None and "interface-left" in mesh.boundaries
+
+
+def build_mesh(problem: Problem, n: int):
+    """Tensor mesh of the problem's box with vertex spacing dx = 1/(n - 1) and the named
+    boundaries left/right (and bottom/top in 2D); with a contact conductance, the interface
+    vertices are duplicated and the boundaries "interface-left"/"interface-right" name the two
+    copies of the interface facets (module doc). ``with_boundaries`` is used because
+    ``MeshLine.with_defaults()`` fails on scikit-fem 12 (no attribute 'params')."""
     dx = lattice_spacing(problem, n)
+    interface_column(problem, dx)
     axes = [np.linspace(0.0, L, int(round(L / dx)) + 1) for L in problem.extent]
     mesh = MeshLine(axes[0]) if problem.dim == 1 else MeshQuad.init_tensor(*axes)
     tol = 1e-9 * dx
+    contact = problem.interface is not None and problem.interface.h_c is not None
+    if contact:
+        mesh = _crack(mesh, problem.interface.x, tol)
     ends = {"left": (0, 0.0), "right": (0, problem.extent[0])}
     if problem.dim == 2:
         ends.update(bottom=(1, 0.0), top=(1, problem.extent[1]))
-    mesh = mesh.with_boundaries({edge: (lambda x, a=axis, v=value: np.abs(x[a] - v) < tol)
-                                 for edge, (axis, value) in ends.items()})
-    return Basis(mesh, ELEMENTS[problem.dim, order]())
+    named: dict = {edge: (lambda x, a=axis, v=value: np.abs(x[a] - v) < tol)
+                   for edge, (axis, value) in ends.items()}
+    if contact:
+        a = problem.interface.x
+        boundary = mesh.boundary_facets()
+        mid = mesh.p[0, mesh.facets[:, boundary]].mean(axis=0)
+        on = boundary[np.abs(mid - a) < tol]
+        side = _centroids_x(mesh)[mesh.f2t[0, on]] > a
+        named.update({"interface-left": on[~side], "interface-right": on[side]})
+    return mesh.with_boundaries(named)
+
+
+def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
+    """The order-p Lagrange basis on ``build_mesh(problem, n)``."""
+    if order not in (1, 2):
+        raise ProblemError(f"FEM order must be 1 or 2, got {order!r}")
+    return Basis(build_mesh(problem, n), ELEMENTS[problem.dim, order]())
 
 
 def element_materials(problem: Problem, basis: CellBasis) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise-constant (k, rho_c) per element, shape (elements,).
-
-    One material for now; an interface case fills these arrays per side of the interface
-    (elements must then not straddle it) and the assembly below is unchanged.
-    """
+    """Piecewise-constant (k, rho_c) per element, shape (elements,): ``problem.material`` left
+    of the interface (element centroid x < a), ``problem.interface.right`` right of it."""
     ones = np.ones(basis.nelems)
-    return problem.material.k * ones, problem.material.rho_c * ones
+    k, rho_c = problem.material.k * ones, problem.material.rho_c * ones
+    if problem.interface is not None:
+        right = _centroids_x(basis.mesh) > problem.interface.x
+        k[right] = problem.interface.right.k
+        rho_c[right] = problem.interface.right.rho_c
+    return k, rho_c
+
+
+@dataclass(frozen=True, eq=False)
+class InterfaceDofs:
+    """The twin dofs of a cracked mesh: ``left[i]`` and ``right[i]`` sit at the same point of
+    x = a (left and right copies), ordered by y."""
+
+    left: np.ndarray
+    right: np.ndarray
+
+    @classmethod
+    def of(cls, basis: CellBasis) -> "InterfaceDofs | None":
+        """None unless the basis lives on a cracked mesh."""
+        mesh = basis.mesh
+        if not is_cracked(mesh):
+            return None
+        sides = []
+        for name in ("interface-left", "interface-right"):
+            dofs = basis.get_dofs(facets=mesh.boundaries[name]).all()
+            y = basis.doflocs[-1, dofs] if mesh.dim() == 2 else np.zeros(len(dofs))
+            sides.append(dofs[np.argsort(y, kind="stable")])
+        left, right = sides
+        if len(left) != len(right) or not np.allclose(basis.doflocs[:, left], basis.doflocs[:, right]):
+            raise AssertionError("interface copies do not pair up")  # a bug in build_mesh
+        return cls(left, right)
+
+
+def contact_matrix(problem: Problem, basis: CellBasis) -> sp.csr_matrix:
+    """h_c Jᵀ M_Γ J, the interface term ∫_Γ h_c (u⁻ - u⁺)(v⁻ - v⁺) ds (module doc)."""
+    twins = InterfaceDofs.of(basis)
+    facet = FacetBasis(basis.mesh, basis.elem, facets=basis.mesh.boundaries["interface-left"])
+    gamma = BilinearForm(lambda u, v, w: u * v).assemble(facet)
+    m = len(twins.left)
+    rows = np.concatenate([twins.left, twins.left])
+    cols = np.concatenate([twins.left, twins.right])
+    J = sp.csr_matrix((np.concatenate([np.ones(m), -np.ones(m)]), (rows, cols)), shape=(basis.N, basis.N))
+    return sp.csr_matrix(problem.interface.h_c * (J.T @ gamma @ J))
 
 
 def _at_quadrature(basis: CellBasis, per_element: np.ndarray) -> np.ndarray:
@@ -127,9 +236,11 @@ class LoadTerm:
 class Discretisation:
     """``M dT/dt + K T = F(t)`` with T = g(t) at ``dirichlet_dofs``.
 
-    ``mass`` M = ∫ rho_c u v (J/K), ``stiffness`` K = ∫ k ∇u·∇v + Σ_Robin ∫ h u v (W/K), F(t)
-    in W, all per m^2 of cross-section in 1D and per m of depth in 2D. Dirichlet dofs on two edges (corners) take the first edge's data in the
-    order left, right, bottom, top.
+    ``mass`` M = ∫ rho_c u v (J/K), ``stiffness`` K = ∫ k ∇u·∇v + Σ_Robin ∫ h u v (+ the contact
+    term h_c Jᵀ M_Γ J on a cracked mesh) (W/K), F(t) in W, all per m^2 of cross-section in 1D and
+    per m of depth in 2D. Dirichlet dofs on two edges (corners) take the first edge's data in the
+    order left, right, bottom, top; with contact, both copies of a Dirichlet bottom/top dof on
+    x = a take the (single-valued) datum g(a, y_edge).
     """
 
     basis: CellBasis
@@ -178,6 +289,8 @@ def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
     k, rho_c = element_materials(problem, basis)
     mass = _mass.assemble(basis, rho_c=_at_quadrature(basis, rho_c))
     stiffness = _diffusion.assemble(basis, k=_at_quadrature(basis, k))
+    if is_cracked(mesh):
+        stiffness = stiffness + contact_matrix(problem, basis)
     terms: list[LoadTerm] = []
     if problem.source is not None:
         terms.append(LoadTerm(basis, problem.source, problem.source.time_dependent))

@@ -1,0 +1,361 @@
+"""``fem-p1`` with a phase change (1D solidification): enthalpy method, backward Euler, Picard.
+
+Unknown: T at the P1 nodes x_i = i dx of [0, L] (scikit-fem ``MeshLine`` / ``ElementLineP1``),
+Dirichlet walls (values g(t) at every step time; the far field T(L, t) of the Stefan cases is
+the exact solution).
+
+Enthalpy per unit volume (J/m^3), smoothed over the mushy interval [T_m - eps/2, T_m + eps/2]
+with the linear liquid fraction f(T) = clip((T - T_m + eps/2)/eps, 0, 1):
+
+    H(T) = ∫ rho_c(T) dT + latent f(T)
+         = rho_c_s (T - T_m) + (rho_c_l - rho_c_s) F(T) + latent f(T),   F(T) = ∫_{-inf}^T f,
+    rho_c(T) = rho_c_s + (rho_c_l - rho_c_s) f(T),    k(T) = k_s + (k_l - k_s) f(T),
+
+so H = rho_c_s (T - T_m) (solid) and latent + rho_c_l (T - T_m) (liquid) outside the interval,
+and H'(T) = rho_c(T) + latent f'(T) (f' = 1/eps inside). ``EnthalpyLaw`` has H, H', k and the
+exact inverse T(H) (piecewise linear; a quadratic inside the interval when rho_c_s != rho_c_l).
+
+Discretisation (W_i = ∫ phi_i, the lumped mass: the usual choice for monotone enthalpy schemes,
+since a consistent mass couples a node's latent release to its neighbours' rows, which is known
+to produce over- and undershoots next to the front; not measured here):
+
+    R_i(T) = W_i (H(T_i) - H(T_i^n)) / dt + Σ_j K_ij(k(T)) T_j = 0     (free nodes i),
+
+K(k) = Σ_e k_e K_e, K_e = (1/h_e) [[1, -1], [-1, 1]] the unit-k P1 element stiffness (the
+assembly ``fem_assembly._diffusion`` gives, tested) and k_e = (k(T_a) + k(T_b))/2 the mean of
+the element's nodal conductivities: one tridiagonal matrix, solved with
+``scipy.linalg.solve_banded``.
+
+Picard iteration on the enthalpy form (Swaminathan & Voller 1992 linearisation, the
+enthalpy-consistent variant): from T^0 = T^n (walls at g(t^{n+1})),
+
+    (diag(W H'(T^k))/dt + K(k(T^k))) δ = -R(T^k)             (free nodes),
+    H^{k+1} = H(T^k) + H'(T^k) δ,    T^{k+1} = T(H^{k+1})      (the exact inverse),
+
+i.e. the linearisation H(T^{k+1}) ≈ H(T^k) + H'(T^k)(T^{k+1} - T^k) is applied to H, and T is
+recovered from H: a node that the linear step would carry across the mushy interval with the
+sensible slope H' = rho_c is put back on the H(T) curve (inside the interval), which is what
+keeps the iteration from stalling or oscillating as eps shrinks (plain apparent heat capacity
+does not do this). The residual is always recomputed from H exactly, so a converged step
+satisfies the discrete enthalpy balance. Stopping rule: max_i |R_i| dt / W_i <= ``TOL`` H_scale
+(an enthalpy error per unit volume; H_scale = latent + max rho_c x max |T - T_m| over the initial
+field and the wall values), at most ``MAX_ITER`` iterations, else a ProblemError (fail loudly).
+
+Mushy width (option ``mushy``, K): default eps = ``MUSHY_FACTOR`` * dx * G, G = |T_m - g_left(t_start)| / L
+(the mean wall-to-far-field gradient scale), i.e. eps ∝ dx, fixed for the run. See
+``tests/test_fem_stefan.py`` for the measured orders at fixed eps and at eps ∝ dx.
+
+Time step (backward Euler is first order in time anyway):
+
+    dt = C dx L / alpha_max,  C = ``DT_FACTOR`` (option ``dt_factor``),
+
+shrunk to land on t_end. With C = 0.05 the temporal part of the stefan-1d front error is ~10 %
+at every level (against a C/4 rerun), T Linf unchanged. Only ``scheme="be"`` is implemented;
+anything else ("cn") is a ProblemError.
+
+Initial state: the nodal enthalpy is the *sharp* enthalpy of the initial field (solid for
+x_i < s(t_start), liquid for x_i >= s(t_start)), and T_i = T(H_i); so the latent content is
+exact at t_start, and nodes inside the mushy band of the front (and, in the one-phase case, the
+liquid at T_m, which reads T_m + eps/2) are moved onto the smoothed curve. Wall nodes: g(t_start).
+
+Front: s(t) = the first T_m crossing from the left wall by linear interpolation between nodes,
+recorded every step (``extra["front_history"]``, subsampled to <= 2000 points as the particle
+front solvers); ``front_error`` = |s(t_end) - s_exact(t_end)| (``problem.exact_front``).
+
+Energy balance. E(t) = Σ_i W_i H(T_i) (all nodes, walls included; latent part latent Σ W_i f_i);
+the heat flow into the body at a wall node b is the consistent FE reaction, the residual of its
+row at the converged step, q_b^{n+1} = W_b (H(T_b^{n+1}) - H(T_b^n))/dt + (K T^{n+1})_b (W/m^2),
+and Q = Σ_n dt (q_left^{n+1} + q_right^{n+1}) (the backward-Euler quadrature of the step).
+``energy_error`` = |ΔE - Q| / |Q|. K has zero row (and column) sums, so summing all rows gives
+ΔE - Q = dt Σ_n Σ_{free i} R_i^n: the defect is the Picard residual left at the steps (the
+discrete scheme is conservative), 1e-15 .. 5e-13 on the Stefan cases at n = 21 .. 321.
+``energy["wall_inflow_exact(_left, _right)"]`` are the exact-solution wall inflows (analytic
+gradient, trapezoid in t over the steps) when the exact solution has a ``grad``: the left-wall
+inflow converges at about first order; in the one-phase case the far-field wall held at T_m
+(the middle of the interval) draws latent heat from the liquid, an O(sqrt(eps)) artefact of the
+centred interval (``tests/test_fem_stefan.py``).
+
+Other ``Solution.extra`` entries: ``front_error_max`` = max over all steps of |s - s_exact|,
+``front_volume`` = Σ W_i (1 - f_i) (the solid volume, an integral front position),
+``picard`` (max / mean / total iterations per step), ``liquid_fraction``, ``mushy`` (eps),
+``interpolate`` (the P1 ``FemField``). ``options`` = scheme, dt_factor, mushy (resolved).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_banded
+from skfem import LinearForm
+
+from solver.front_common import WallValues, energy_error, front_error, history_stride, step_times, subsample
+from solver.problem import Dirichlet, Problem, ProblemError, lattice_spacing
+from solver.solution import Solution
+
+from .fem import BAND_RADIUS, FemField  # fem imports this module only inside its solve
+from .fem_assembly import build_basis
+
+DT_FACTOR = 0.05
+"""Default C of dt = C dx L / alpha_max."""
+MUSHY_FACTOR = 8.0
+"""Default eps = MUSHY_FACTOR dx |T_m - T_wall(t_start)| / L (4 dx on both Stefan cases)."""
+TOL = 1e-10
+"""Picard stopping tolerance (relative enthalpy residual per unit volume)."""
+MAX_ITER = 50
+"""Picard iterations per step before the solve fails."""
+
+
+@dataclass(frozen=True)
+class EnthalpyLaw:
+    """Smoothed H(T), H'(T), k(T) and the inverse T(H) (module doc); eps > 0."""
+
+    T_m: float
+    eps: float
+    latent: float
+    rc_s: float
+    rc_l: float
+    k_s: float
+    k_l: float
+
+    def fraction(self, T: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(T, dtype=float) - self.T_m + 0.5 * self.eps) / self.eps, 0.0, 1.0)
+
+    def enthalpy(self, T: np.ndarray) -> np.ndarray:
+        T = np.asarray(T, dtype=float)
+        z = np.clip(T - self.T_m + 0.5 * self.eps, 0.0, self.eps)  # z = eps f
+        F = np.where(T - self.T_m > 0.5 * self.eps, T - self.T_m, z * z / (2.0 * self.eps))
+        return self.rc_s * (T - self.T_m) + (self.rc_l - self.rc_s) * F + self.latent * z / self.eps
+
+    def capacity(self, T: np.ndarray) -> np.ndarray:
+        """H'(T); inside the closed interval [T_m - eps/2, T_m + eps/2] the latent slope counts."""
+        T = np.asarray(T, dtype=float)
+        f = self.fraction(T)
+        inside = np.abs(T - self.T_m) <= 0.5 * self.eps
+        return self.rc_s + (self.rc_l - self.rc_s) * f + np.where(inside, self.latent / self.eps, 0.0)
+
+    def conductivity(self, T: np.ndarray) -> np.ndarray:
+        return self.k_s + (self.k_l - self.k_s) * self.fraction(T)
+
+    def temperature(self, H: np.ndarray) -> np.ndarray:
+        """The inverse of ``enthalpy`` (H is strictly increasing)."""
+        H = np.asarray(H, dtype=float)
+        eps, half = self.eps, 0.5 * self.eps
+        H_a = -self.rc_s * half
+        H_b = self.latent + self.rc_l * half
+        solid = self.T_m + H / self.rc_s
+        liquid = self.T_m + (H - self.latent) / self.rc_l
+        # inside: (d/(2 eps)) z^2 + (rc_s + latent/eps) z - (H - H_a) = 0, z in [0, eps]
+        a = (self.rc_l - self.rc_s) / (2.0 * eps)
+        b = self.rc_s + self.latent / eps
+        c = np.clip(H - H_a, 0.0, None)
+        z = 2.0 * c / (b + np.sqrt(np.maximum(b * b + 4.0 * a * c, 0.0)))
+        mushy = self.T_m - half + z
+        return np.where(H <= H_a, solid, np.where(H >= H_b, liquid, mushy))
+
+
+def tridiagonal_stiffness(k_e: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(diagonal, off-diagonal) of K = Σ_e k_e/h_e [[1, -1], [-1, 1]] on a 1D P1 mesh."""
+    g = k_e / h
+    diag = np.zeros(len(g) + 1)
+    diag[:-1] += g
+    diag[1:] += g
+    return diag, -g
+
+
+def crossing(x: np.ndarray, T: np.ndarray, T_m: float) -> float:
+    """First T_m crossing from x[0] by linear interpolation (NaN when there is none)."""
+    above = np.flatnonzero(T >= T_m)
+    if len(above) == 0 or above[0] == 0:
+        return float(x[0]) if len(above) else math.nan
+    i = above[0]
+    if T[i] == T[i - 1]:
+        return float(0.5 * (x[i] + x[i - 1]))
+    return float(x[i - 1] + (T_m - T[i - 1]) / (T[i] - T[i - 1]) * (x[i] - x[i - 1]))
+
+
+def check_problem(problem: Problem, scheme: str) -> None:
+    if problem.phase_change is None:
+        raise ProblemError("fem-p1 enthalpy: the problem has no phase_change")
+    if problem.dim != 1:
+        raise ProblemError("fem-p1 enthalpy: phase change is supported in 1D only")
+    if problem.interface is not None:
+        raise ProblemError("fem-p1 enthalpy: a fixed interface together with a phase change is not supported")
+    if problem.source is not None:
+        raise ProblemError("fem-p1 enthalpy: volumetric sources are not supported with a phase change")
+    for edge in ("left", "right"):
+        if not isinstance(problem.boundaries[edge], Dirichlet):
+            raise ProblemError(f"fem-p1 enthalpy: the {edge} wall must be Dirichlet (got "
+                               f"{problem.boundaries[edge].kind}); only first-type walls are implemented")
+    if scheme != "be":
+        raise ProblemError(f"fem-p1 with a phase change: only scheme='be' (backward Euler) is implemented, "
+                           f"got {scheme!r} (Crank-Nicolson oscillates on the enthalpy jump)")
+
+
+def default_mushy(problem: Problem, dx: float) -> float:
+    """eps = MUSHY_FACTOR dx |T_m - g_left(t_start)| / L (module doc)."""
+    wall = WallValues(problem, "left").at_steps(np.array([problem.t_start]))[0]
+    return MUSHY_FACTOR * dx * abs(problem.phase_change.T_m - wall) / problem.extent[0]
+
+
+@dataclass
+class PicardStats:
+    iterations: list
+
+    def summary(self) -> dict:
+        its = np.asarray(self.iterations)
+        return {"max": int(its.max()), "mean": float(its.mean()), "total": int(its.sum()),
+                "tol": TOL, "max_iter": MAX_ITER}
+
+
+def _exact_inflow(problem: Problem, times: np.ndarray, k_left: float,
+                  k_right: float) -> tuple[float, float] | None:
+    """(∫ q_left dt, ∫ q_right dt) of the exact solution (analytic gradient, trapezoid over
+    ``times``); None when the exact solution has no ``grad``."""
+    grad = getattr(problem.exact, "grad", None)
+    if grad is None:
+        return None
+    L = problem.extent[0]
+    q = np.array([(-k_left * float(np.asarray(grad(0.0, 0.0, t)[0])), k_right * float(np.asarray(grad(L, 0.0, t)[0])))
+                  for t in times])
+    w = np.diff(times)
+    return tuple(float(np.sum(0.5 * (q[1:, j] + q[:-1, j]) * w)) for j in (0, 1))
+
+
+def _front_history_error(problem: Problem, times: np.ndarray, s: np.ndarray) -> float | None:
+    """max over every step of |s(t_k) - s_exact(t_k)| (None without an exact front)."""
+    if problem.exact_front is None:
+        return None
+    try:
+        exact = np.asarray(problem.exact_front(times), dtype=float)
+        if exact.shape != times.shape:
+            raise TypeError
+    except (TypeError, ValueError):
+        exact = np.array([problem.exact_front(float(t)) for t in times])
+    return float(np.max(np.abs(s - exact)))
+
+
+def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: float | None = None,
+                     mushy: float | None = None, *, update: str = "enthalpy") -> Solution:
+    """The enthalpy FEM P1 solution (module doc) at dx = 1/(n - 1).
+
+    ``update`` (keyword only, not a registered option): "enthalpy" (the method) or
+    "temperature", the plain apparent-heat-capacity Picard step T^{k+1} = T^k + δ with the same
+    matrix and the same exact residual, kept to show in the tests why it is not used."""
+    start = time.perf_counter()
+    check_problem(problem, scheme)
+    if update not in ("enthalpy", "temperature"):
+        raise ProblemError(f"update must be 'enthalpy' or 'temperature', got {update!r}")
+    pc = problem.phase_change
+    dx = lattice_spacing(problem, n)
+    eps = float(default_mushy(problem, dx) if mushy is None else mushy)
+    if not (math.isfinite(eps) and eps > 0.0):
+        raise ProblemError(f"fem-p1 enthalpy: the mushy width must be > 0 (K), got {mushy!r}")
+    C = DT_FACTOR if dt_factor is None else float(dt_factor)
+    if not (math.isfinite(C) and C > 0.0):
+        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    law = EnthalpyLaw(pc.T_m, eps, pc.latent, pc.solid.rho_c, pc.liquid.rho_c, pc.solid.k, pc.liquid.k)
+
+    basis = build_basis(problem, n, 1)
+    x = basis.doflocs[0]
+    order = np.argsort(x, kind="stable")
+    if not np.array_equal(order, np.arange(len(x))):
+        raise AssertionError("P1 dofs of MeshLine are expected in x order")
+    N = len(x)
+    h = np.diff(x)
+    W = LinearForm(lambda v, w: v).assemble(basis)
+
+    length = problem.extent[0]
+    alpha_max = max(pc.solid.alpha, pc.liquid.alpha)
+    span = problem.t_end - problem.t_start
+    steps = max(1, math.ceil(span / (C * dx * length / alpha_max) * (1 - 1e-12)))
+    dt = span / steps
+    times = step_times(problem.t_start, dt, 0, steps + 1)
+    times[-1] = problem.t_end
+    walls = (WallValues(problem, "left"), WallValues(problem, "right"))
+    gl, gr = (w.at_steps(times) for w in walls)
+
+    T0 = problem.initial(x, np.zeros_like(x), problem.t_start)
+    if not np.all(np.isfinite(T0)):
+        raise ProblemError("the initial field gives a non-finite value")
+    H_sharp = np.where(x < pc.front, pc.solid.rho_c * (T0 - pc.T_m),
+                       pc.latent + pc.liquid.rho_c * (T0 - pc.T_m))
+    T = law.temperature(H_sharp)
+    T[0], T[-1] = gl[0], gr[0]
+    spread = max(np.max(np.abs(T0 - pc.T_m)), np.max(np.abs(gl - pc.T_m)), np.max(np.abs(gr - pc.T_m)))
+    H_scale = pc.latent + max(pc.solid.rho_c, pc.liquid.rho_c) * spread
+    tol = TOL * H_scale
+
+    H = law.enthalpy(T)
+    E0, latent0 = float(W @ H), pc.latent * float(W @ law.fraction(T))
+    s_hist = np.empty(steps + 1)
+    s_hist[0] = crossing(x, T, pc.T_m)
+    Q = np.zeros(2)
+    stats = PicardStats([])
+    ab = np.zeros((3, N - 2))
+    for m in range(1, steps + 1):
+        H_old = H
+        T = T.copy()
+        T[0], T[-1] = gl[m], gr[m]
+        for it in range(MAX_ITER + 1):
+            H = law.enthalpy(T)
+            k_nodes = law.conductivity(T)
+            diag, off = tridiagonal_stiffness(0.5 * (k_nodes[1:] + k_nodes[:-1]), h)
+            KT = diag * T
+            KT[:-1] += off * T[1:]
+            KT[1:] += off * T[:-1]
+            R = W * (H - H_old) / dt + KT
+            worst = float(np.max(np.abs(R[1:-1]) * dt / W[1:-1]))
+            if worst <= tol:
+                break
+            if it == MAX_ITER:
+                raise ProblemError(f"fem-p1 enthalpy: Picard did not converge in {MAX_ITER} iterations at "
+                                   f"step {m} (t = {times[m]:.6g}, dx = {dx:.4g}, eps = {eps:.3g}): "
+                                   f"residual {worst:.3g} > {tol:.3g} (J/m^3)")
+            cap = law.capacity(T)
+            ab[1] = W[1:-1] * cap[1:-1] / dt + diag[1:-1]
+            ab[0, 1:] = off[1:-1]
+            ab[2, :-1] = off[1:-1]
+            delta = solve_banded((1, 1), ab, -R[1:-1])
+            if update == "enthalpy":
+                T[1:-1] = law.temperature(H[1:-1] + cap[1:-1] * delta)
+            else:
+                T[1:-1] += delta
+        stats.iterations.append(it)
+        Q += dt * R[[0, -1]]
+        s_hist[m] = crossing(x, T, pc.T_m)
+    if not np.all(np.isfinite(T)):
+        raise ProblemError(f"fem-p1 enthalpy: the solution became non-finite (dx = {dx:.4g})")
+
+    E1, latent1 = float(W @ H), pc.latent * float(W @ law.fraction(T))
+    inflow = float(Q.sum())
+    d_lat = latent1 - latent0
+    d_sens = (E1 - latent1) - (E0 - latent0)
+    exact_inflow = _exact_inflow(problem, times, pc.solid.k, pc.liquid.k)
+    exact_parts = {} if exact_inflow is None else {
+        "wall_inflow_exact": sum(exact_inflow), "wall_inflow_exact_left": exact_inflow[0],
+        "wall_inflow_exact_right": exact_inflow[1]}
+    energy = {"sensible_change": d_sens, "latent_change": d_lat, "wall_inflow": inflow,
+              "wall_inflow_left": float(Q[0]), "wall_inflow_right": float(Q[1]),
+              "defect": d_sens + d_lat - inflow, **exact_parts,
+              "definition": "E = sum W_i H(T_i) (lumped); wall inflow = time sum of the FE reactions "
+                            "(residual of the Dirichlet rows); energy_error = |dE - Q| / |Q|"}
+    s = float(s_hist[-1])
+    history_error = _front_history_error(problem, times, s_hist)
+    band = (np.minimum(x, length - x) < (BAND_RADIUS - 1e-9) * dx)
+    if math.isfinite(s):
+        band |= np.abs(x - s) < (BAND_RADIUS - 1e-9) * dx
+    extra = {"interpolate": FemField(basis, T.copy()),
+             "front_history": subsample(times, s_hist, history_stride(steps)), "front": s,
+             "front_error": front_error(problem, s) if math.isfinite(s) else math.inf,
+             "front_error_max": history_error, "front_volume": float(W @ (1.0 - law.fraction(T))),
+             "energy": energy, "energy_error": energy_error(d_sens, d_lat, inflow), "mushy": eps,
+             "picard": stats.summary(), "liquid_fraction": law.fraction(T),
+             "wall_values": {"left": walls[0].mode, "right": walls[1].mode},
+             "rule": f"enthalpy P1, lumped mass, BE, Picard (Swaminathan-Voller, T from H); "
+                     f"dt = {C} dx L/alpha_max; eps = {eps:.4g}"}
+    options = {"scheme": scheme, "dt_factor": C, "mushy": eps}
+    return Solution(method="fem-p1", case=problem.name, n=n, nodes=x[:, None].copy(), values=T.copy(),
+                    t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
+                    options=options, band=band, volumes=np.asarray(W, dtype=float), extra=extra)
