@@ -28,8 +28,9 @@ carries its own Dirichlet and Neumann constraints at t: without them FiPy's expl
 insulated faces (FiPy issues 487, 540; measured: first order on dirichlet-1d, no convergence on
 neumann-1d). Time-dependent data are re-evaluated every step.
 
-Default step: cn dt = C dx L / alpha_max (C = 0.05, L the largest extent), be dt = C dx^2 /
-alpha_max (C = 0.5), so the temporal error is O(dx^2) for both; ``dt_factor`` overrides C.
+Default step: cn dt = C dx L / alpha_max (C = 0.05, L the largest extent, alpha_max the largest
+k/rho_c, both materials of an interface), be dt = C dx^2 / alpha_max (C = 0.5), so the temporal
+error is O(dx^2) for both; ``dt_factor`` overrides C.
 steps = ceil(span / dt) and dt is shrunk to land on t_end. Measured temporal / spatial L2 error
 (against a 16x smaller step) on the eight builtin cases at n = 17...81: cn <= 0.10 (worst
 dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at n = 21,
@@ -50,11 +51,46 @@ beta = 0, gamma = q_in (Neumann); beta = h, gamma = h T_inf (Robin). In 2D the x
 closed first, then the y-edge closures are applied to the extended columns, which closes the
 corners; a corner with a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value.
 The field is (bi)linear on the tensor grid of cell centres and boundary lines: second order.
+
+Interfaces (``Problem.interface``, a straight line x = a). Cells take the material of their
+centre (left material for x_c < a). As in the particle methods a must be a whole number of dx
+(``solver.interface.interface_column``, here with at least 2 cells to each wall), so x = a is a
+cell FACE. Face diffusion coefficient: ``k.harmonicFaceValue`` everywhere, which at the
+interface face is 2 k1 k2/(k1 + k2), i.e. the series conductance of the two half cells
+k_eff/dx = 1/(dx/(2 k1) + dx/(2 k2)): exact for perfect contact. Imperfect contact (h_c): the
+interface faces get the series conductance of the two half cells and the contact,
+
+    k_eff/dx = 1 / (dx/(2 k1) + 1/h_c + dx/(2 k2)),
+
+set directly as the value of the face coefficient (a FaceVariable) on those faces. Both are
+exact for piecewise-linear steady states (tested) and second order in L2 (measured, tests).
+Cell centres never sit on x = a, so ``extra["T_right"]`` equals ``values``;
+``extra["interface_band"]`` marks the cells whose centre is within 2.4 dx of x = a, and
+``band`` includes them (boundary and interface band, as the particle methods). Interface
+values from the flux F = k_eff (T_R - T_L)/dx through the face (T_L, T_R the cells at a -+ dx/2,
+F = k dT/dx), linear from each cell centre with that side's slope F/k:
+
+    T^- = T_L + F dx/(2 k1),    T^+ = T_R - F dx/(2 k2)
+
+(T^- = T^+ = (k1 T_L + k2 T_R)/(k1 + k2) for perfect contact, T^- - T^+ = -F/h_c with contact).
+F is first-order accurate (the exact second derivatives jump at a) and enters with a factor
+dx/2, so T^-+ are second order. ``extra["interpolate"]`` is then piecewise (bi)linear on the
+tensor grid [0, centres, a] and [a, centres, L] of each side and returns the LEFT limit at
+x = a; ``extra["interpolate_right"]`` returns the right limit there (elsewhere the same). In 2D
+each side is closed along x at its wall and then along y (the corner rule above); the interface
+values are then computed by the formula above from the (y-closed) columns at a -+ dx/2, rows on
+the y-edges included, except that a Dirichlet y-edge with perfect contact gives its datum at
+(a, y_edge) (the rule of the particle methods, ``solver.interface``).
+
+Phase change (``Problem.phase_change``): dispatched to ``references.fvm_stefan`` (enthalpy
+method, backward Euler only; option ``mushy``). ``scheme`` defaults to "cn" without and "be"
+with a phase change; ``mushy`` is an error without one.
 """
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariable, Grid1D,
@@ -62,6 +98,7 @@ from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariab
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.interpolate import RegularGridInterpolator
 
+from solver.interface import interface_column
 from solver.kernels import SUPPORT
 from solver.particles import Lattice
 from solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, lattice_spacing
@@ -74,6 +111,8 @@ SPH_KAPPA = 1.2
 """h/dx of the SPH methods' default: ``Solution.band`` is the cells within 2h = 2.4 dx of a wall."""
 LU_TOLERANCE = 1e-10
 LU_ITERATIONS = 10
+MIN_CELLS = 2
+"""Cells between the interface and each wall (the wall closure of the interpolation uses two)."""
 
 
 class FVMSolveError(RuntimeError):
@@ -161,14 +200,19 @@ def robin_terms(mesh, data: BoundaryData, k: CellVariable,
 
 
 def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
-                   rho_c: CellVariable, theta: float):
-    """The theta-scheme equation (module doc) and ``update(t, t_new)`` setting its data."""
-    k_face = np.asarray(k.harmonicFaceValue.value)
+                   rho_c: CellVariable, theta: float, k_face: FaceVariable | None = None):
+    """The theta-scheme equation (module doc) and ``update(t, t_new)`` setting its data.
+
+    ``k_face``: the face diffusion coefficient (default ``k.harmonicFaceValue``; with a contact
+    interface, ``face_conductivity``)."""
+    if k_face is None:
+        k_face = k.harmonicFaceValue
+    k_face_values = np.asarray(k_face.value)
     t0 = problem.t_start
-    new = BoundaryData(problem, mesh, k_face, t0)
-    old = BoundaryData(problem, mesh, k_face, t0) if theta < 1.0 else None
+    new = BoundaryData(problem, mesh, k_face_values, t0)
+    old = BoundaryData(problem, mesh, k_face_values, t0) if theta < 1.0 else None
     robin_faces = new.mask(Robin)
-    gamma = k.harmonicFaceValue * FaceVariable(mesh=mesh, value=~robin_faces)
+    gamma = k_face * FaceVariable(mesh=mesh, value=~robin_faces)
     rhs = DiffusionTerm(coeff=theta * gamma)
     levels = [(T, theta, new)] + ([(T.old, 1.0 - theta, old)] if old is not None else [])
     for var, _, data in levels:
@@ -238,10 +282,12 @@ def boundary_value(cond, T1: np.ndarray, T2: np.ndarray, k: np.ndarray, x, y, t:
 
 
 def _close_axis(problem: Problem, E: np.ndarray, K: np.ndarray, axis: int, other: np.ndarray,
-                dx: float, t: float) -> np.ndarray:
-    """E (ny, nx) with boundary values appended at both ends of ``axis`` (1: x, 0: y).
+                dx: float, t: float, edges: tuple[bool, bool] = (True, True)) -> np.ndarray:
+    """E (ny, nx) with boundary values appended at the ends of ``axis`` (1: x, 0: y).
 
-    ``other``: coordinates along the remaining axis; K: the conductivity at the entries of E.
+    ``other``: coordinates along the remaining axis; K: the conductivity at the entries of E;
+    ``edges``: which of the two ends (low, high) are walls (an interface side is closed by
+    ``InterfaceCells.values`` instead).
     """
     lo_edge, hi_edge = ("left", "right") if axis == 1 else ("bottom", "top")
     Em, Km = np.moveaxis(E, axis, 0), np.moveaxis(K, axis, 0)
@@ -250,66 +296,202 @@ def _close_axis(problem: Problem, E: np.ndarray, K: np.ndarray, axis: int, other
         x, y = (s, other) if axis == 1 else (other, s)
         return boundary_value(problem.boundaries[edge], Em[first], Em[second], Km[first], x, y, t, dx)
 
-    lo = close(lo_edge, 0.0, 0, 1)
-    hi = close(hi_edge, problem.extent[1 - axis], -1, -2)
-    return np.moveaxis(np.concatenate([lo[None], Em, hi[None]]), 0, axis)
+    parts = [Em]
+    if edges[0]:
+        parts.insert(0, close(lo_edge, 0.0, 0, 1)[None])
+    if edges[1]:
+        parts.append(close(hi_edge, problem.extent[1 - axis], -1, -2)[None])
+    return np.moveaxis(np.concatenate(parts), 0, axis)
 
 
-def _dirichlet_corners(problem: Problem, E: np.ndarray, axes: list[np.ndarray], t: float) -> None:
+def _dirichlet_corners(problem: Problem, E: np.ndarray, axes: list[np.ndarray], t: float,
+                       x_edges: tuple[str, ...] = ("left", "right")) -> None:
     """A corner of a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value."""
-    for x_edge, i in (("left", 0), ("right", -1)):
+    for x_edge in x_edges:
+        i = 0 if x_edge == "left" else -1
         cond = problem.boundaries[x_edge]
         for y_edge, j in (("bottom", 0), ("top", -1)):
             if isinstance(cond, Dirichlet) and not isinstance(problem.boundaries[y_edge], Dirichlet):
                 E[j, i] = cond.value(axes[0][i], axes[1][j], t)
 
 
-def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray, dx: float):
-    """``points (m, d) -> values (m,)``: the reconstruction of the module doc at t_end."""
+@dataclass(frozen=True)
+class InterfaceCells:
+    """The interface x = a on the cell face after ``column`` cells (module doc).
+
+    ``k_left``/``k_right`` the two conductivities, ``k_eff`` the face coefficient there
+    (harmonic mean, or the series conductance with the contact)."""
+
+    a: float
+    column: int
+    k_left: float
+    k_right: float
+    h_c: float | None
+    dx: float
+
+    @classmethod
+    def for_problem(cls, problem: Problem, n: int) -> "InterfaceCells":
+        iface = problem.interface
+        column = interface_column(problem, Lattice.for_problem(problem, n), min_cells=MIN_CELLS)
+        return cls(iface.x, column, problem.material.k, iface.right.k, iface.h_c,
+                   lattice_spacing(problem, n))
+
+    @property
+    def k_eff(self) -> float:
+        """dx / (dx/(2 k1) + 1/h_c + dx/(2 k2)) (no 1/h_c term for perfect contact)."""
+        contact = 0.0 if self.h_c is None else 1.0 / self.h_c
+        return self.dx / (0.5 * self.dx / self.k_left + contact + 0.5 * self.dx / self.k_right)
+
+    def faces(self, mesh) -> np.ndarray:
+        """Mask of the interior faces on x = a."""
+        fx = np.asarray(mesh.faceCenters.value)[0]
+        return (np.abs(fx - self.a) < 1e-9 * self.dx) & np.asarray(mesh.interiorFaces.value)
+
+    def values(self, T_left: np.ndarray, T_right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T^-, T^+) from the cells at a - dx/2 and a + dx/2 (module doc formula)."""
+        F = self.k_eff * (T_right - T_left) / self.dx
+        return (T_left + F * self.dx / (2.0 * self.k_left),
+                T_right - F * self.dx / (2.0 * self.k_right))
+
+
+def cell_materials(problem: Problem, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(k, rho_c) of cells with centres x: the right material for x > a."""
+    k = np.full(x.shape, problem.material.k)
+    rc = np.full(x.shape, problem.material.rho_c)
+    if problem.interface is not None:
+        right = x > problem.interface.x
+        k[right] = problem.interface.right.k
+        rc[right] = problem.interface.right.rho_c
+    return k, rc
+
+
+def face_conductivity(mesh, k: CellVariable, iface: InterfaceCells | None):
+    """``k.harmonicFaceValue``, with the contact's series conductance on the interface faces."""
+    k_face = k.harmonicFaceValue
+    if iface is None or iface.h_c is None:
+        return k_face
+    values = np.array(k_face.value, dtype=float)
+    values[iface.faces(mesh)] = iface.k_eff
+    return FaceVariable(mesh=mesh, value=values)
+
+
+def _close_y(problem: Problem, E: np.ndarray, K: np.ndarray, xs: np.ndarray, y_axis: np.ndarray,
+             dx: float, t: float, x_edges: tuple[str, ...]) -> np.ndarray:
+    """E (ny, m), closed along x at the walls ``x_edges``, K its conductivities (same shape):
+    the y-closures applied to every column (2D; 1D unchanged), then the Dirichlet corners."""
+    if problem.dim == 1:
+        return E
+    E = _close_axis(problem, E, K, 0, xs, dx, t)
+    _dirichlet_corners(problem, E, [xs, y_axis], t, x_edges)
+    return E
+
+
+def _interface_edge_rows(problem: Problem, iface: "InterfaceCells", minus: np.ndarray, plus: np.ndarray,
+                         t: float) -> None:
+    """2D edge rule at (a, y_edge): a Dirichlet y-edge with perfect contact gives its datum;
+    otherwise the interface formula along x from the closed edge values of the cells at
+    a -+ dx/2 stands (the edge datum at x = a itself would be ambiguous: k1 or k2, which side)."""
+    if problem.dim == 1 or iface.h_c is not None:
+        return
+    for edge, j in (("bottom", 0), ("top", -1)):
+        cond = problem.boundaries[edge]
+        if isinstance(cond, Dirichlet):
+            y = 0.0 if edge == "bottom" else problem.extent[1]
+            minus[j] = plus[j] = cond.value(np.array([iface.a]), np.array([y]), t)[0]
+
+
+def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray, dx: float,
+                      iface: InterfaceCells | None = None, right: bool = False):
+    """``points (m, d) -> values (m,)``: the reconstruction of the module doc at t_end; with an
+    interface the left limit at x = a, or with ``right`` the right limit."""
     t = problem.t_end
     cells = [int(round(L / dx)) for L in problem.extent]
     axes = [np.concatenate([[0.0], (np.arange(m) + 0.5) * dx, [L]])
             for m, L in zip(cells, problem.extent)]  # cell centres and the two walls
     E = values.reshape(cells[::-1] if problem.dim == 2 else [1, cells[0]])  # (ny, nx), ny = 1 in 1D
     K = k_cells.reshape(E.shape)
-    E = _close_axis(problem, E, K, 1, axes[1][1:-1] if problem.dim == 2 else np.zeros(1), dx, t)
-    if problem.dim == 2:
-        E = _close_axis(problem, E, np.pad(K, ((0, 0), (1, 1)), mode="edge"), 0, axes[0], dx, t)
-        _dirichlet_corners(problem, E, axes, t)
-    grid = RegularGridInterpolator(tuple(axes), E.T if problem.dim == 2 else E[0])
+    y_cells = axes[1][1:-1] if problem.dim == 2 else np.zeros(1)
+    y_axis = axes[1] if problem.dim == 2 else None
     upper = np.asarray(problem.extent)
+    if iface is None:
+        E = _close_y(problem, _close_axis(problem, E, K, 1, y_cells, dx, t),
+                     np.pad(K, ((0, 0), (1, 1)), mode="edge"), axes[0], y_axis, dx, t, ("left", "right"))
+        grid = RegularGridInterpolator(tuple(axes), E.T if problem.dim == 2 else E[0])
+        pick = None
+    else:
+        m = iface.column
+        xl = np.concatenate([axes[0][: m + 1], [iface.a]])
+        xr = np.concatenate([[iface.a], axes[0][m + 1:]])
+        El = _close_axis(problem, E[:, :m], K[:, :m], 1, y_cells, dx, t, (True, False))
+        Er = _close_axis(problem, E[:, m:], K[:, m:], 1, y_cells, dx, t, (False, True))
+        El = _close_y(problem, El, np.pad(K[:, :m], ((0, 0), (1, 0)), mode="edge"), xl[:-1], y_axis,
+                      dx, t, ("left",))
+        Er = _close_y(problem, Er, np.pad(K[:, m:], ((0, 0), (0, 1)), mode="edge"), xr[1:], y_axis,
+                      dx, t, ("right",))
+        minus, plus = iface.values(El[:, -1], Er[:, 0])
+        _interface_edge_rows(problem, iface, minus, plus, t)
+        El = np.concatenate([El, minus[:, None]], axis=1)
+        Er = np.concatenate([plus[:, None], Er], axis=1)
+        grids = [RegularGridInterpolator((xs,) if problem.dim == 1 else (xs, y_axis),
+                                         Ei[0] if problem.dim == 1 else Ei.T) for xs, Ei in ((xl, El), (xr, Er))]
+        left, right_grid = grids
+        tol = 1e-9 * dx
+        pick = (left, right_grid, (lambda x: x < iface.a - tol) if right else (lambda x: x <= iface.a + tol))
+        grid = None
 
     def interpolate(points) -> np.ndarray:
         pts = np.asarray(points, dtype=float).reshape(-1, problem.dim)
         slack = 1e-9 * upper
         if np.any(pts < -slack) or np.any(pts > upper + slack):
             raise ProblemError("fvm interpolate: points outside the domain")
-        return grid(np.clip(pts, 0.0, upper))
+        pts = np.clip(pts, 0.0, upper)
+        if pick is None:
+            return grid(pts)
+        lo_grid, hi_grid, on_left = pick
+        out = np.empty(len(pts))
+        mask = on_left(pts[:, 0])
+        a = iface.a
+        if mask.any():
+            out[mask] = lo_grid(np.column_stack([np.minimum(pts[mask, 0], a), pts[mask, 1:]]))
+        if (~mask).any():
+            out[~mask] = hi_grid(np.column_stack([np.maximum(pts[~mask, 0], a), pts[~mask, 1:]]))
+        return out
 
     return interpolate
 
 
-@register("fvm", {"scheme": "cn", "dt_factor": None},
-          "FiPy cell-centred finite volumes, theta-scheme, LU (reference)")
-def solve_fvm(problem: Problem, n: int, scheme: str, dt_factor: float | None) -> Solution:
+def _register_defaults() -> dict:
+    return {"scheme": None, "dt_factor": None, "mushy": None}
+
+
+@register("fvm", _register_defaults(),
+          "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts")
+def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | None,
+              mushy: float | None = None) -> Solution:
     """Solve ``problem`` on (n - 1) cells per unit length to t_end (see the module doc)."""
+    if problem.phase_change is not None:
+        from .fvm_stefan import solve_fvm_stefan
+        return solve_fvm_stefan(problem, n, scheme=scheme or "be", dt_factor=dt_factor, mushy=mushy)
+    if mushy is not None:
+        raise ProblemError("fvm option 'mushy' applies to phase-change cases only")
+    scheme = scheme or "cn"
     start = time.perf_counter()
     if scheme not in THETA:
         raise ProblemError(f"fvm time scheme must be one of {sorted(THETA)}, got {scheme!r}")
-    if problem.interface is not None or problem.phase_change is not None:
-        raise ProblemError(f"fvm does not handle interfaces or phase change yet (case {problem.name!r})")
     mesh, dx = make_mesh(problem, n)
+    iface = InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
     x, y = _xy(nodes.T, problem.dim)
     T0 = problem.initial(x, y, problem.t_start)
     if not np.all(np.isfinite(T0)):
         raise ProblemError("the initial field gives a non-finite value")
     T = CellVariable(mesh=mesh, value=T0, hasOld=True)
-    k = CellVariable(mesh=mesh, value=problem.material.k)
-    rho_c = CellVariable(mesh=mesh, value=problem.material.rho_c)
-    eq, update = build_equation(problem, mesh, T, k, rho_c, THETA[scheme])
+    k_cells, rc_cells = cell_materials(problem, x)
+    k = CellVariable(mesh=mesh, value=k_cells)
+    rho_c = CellVariable(mesh=mesh, value=rc_cells)
+    eq, update = build_equation(problem, mesh, T, k, rho_c, THETA[scheme], face_conductivity(mesh, k, iface))
     span = problem.t_end - problem.t_start
-    alpha_max = float(np.max(k.value / rho_c.value))
+    alpha_max = float(np.max(k_cells / rc_cells))
     dt, steps, C = choose_dt(scheme, dt_factor, dx, max(problem.extent), alpha_max, span)
     solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
     for step in range(steps):
@@ -318,9 +500,17 @@ def solve_fvm(problem: Problem, n: int, scheme: str, dt_factor: float | None) ->
         T.updateOld()
         _checked_solve(eq, T, dt, solver, step)
     values = np.array(T.value, dtype=float)
-    band = Lattice.for_problem(problem, n).wall_distance(nodes) < SUPPORT * SPH_KAPPA * dx
+    radius = SUPPORT * SPH_KAPPA * dx
+    band = Lattice.for_problem(problem, n).wall_distance(nodes) < radius
+    extra = {"interpolate": make_interpolator(problem, values, k_cells, dx, iface)}
+    if iface is not None:
+        near = np.abs(x - iface.a) < radius - 1e-9 * dx
+        band = band | near
+        extra.update(T_right=values.copy(), interface_band=near,
+                     interpolate_right=make_interpolator(problem, values, k_cells, dx, iface, right=True),
+                     interface_rule=("perfect contact: harmonic face k" if iface.h_c is None else
+                                     "contact: face k_eff = dx/(dx/(2k1) + 1/h_c + dx/(2k2))"))
     return Solution(method="fvm", case=problem.name, n=n, nodes=nodes, values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
                     wall_s=time.perf_counter() - start, options={"scheme": scheme, "dt_factor": C},
-                    band=band, volumes=np.array(mesh.cellVolumes, dtype=float),
-                    extra={"interpolate": make_interpolator(problem, values, k.value, dx)})
+                    band=band, volumes=np.array(mesh.cellVolumes, dtype=float), extra=extra)

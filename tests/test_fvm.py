@@ -30,8 +30,8 @@ import pytest
 from references import fvm
 from solver import registry
 from solver.particles import Lattice
-from solver.problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
-                            ProblemError, Robin, lattice_spacing)
+from solver.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
+                            Robin, lattice_spacing)
 from studies import cli
 from studies.cases import get_case
 from studies.norms import error_norms
@@ -218,13 +218,18 @@ def test_bad_options_are_clear_errors(options, match):
         registry.solve(problem("robin-1d"), 21, "fvm", **options)
 
 
-@pytest.mark.parametrize("physics", [
-    {"interface": Interface(x=0.5, right=Material(k=10.0, rho_c=1.0))},
-    {"phase_change": PhaseChange(T_m=0.0, latent=1.0, front=0.5, solid=Material(1.0, 1.0),
-                                 liquid=Material(1.0, 1.0))}])
-def test_interfaces_and_phase_change_are_refused_not_ignored(physics):
-    with pytest.raises(ProblemError, match="interfaces or phase change"):
-        registry.solve(replace(problem("dirichlet-1d"), **physics), 21, "fvm")
+def test_an_interface_is_not_ignored():
+    """The interface cases are tested in tests/test_fvm_interface.py; here only that the second
+    material takes effect (k = 10 on the right changes the field by O(1))."""
+    base = problem("dirichlet-1d")
+    two = replace(base, interface=Interface(x=0.5, right=Material(k=10.0, rho_c=1.0)))
+    a, b = (registry.solve(p, 21, "fvm").values for p in (base, two))
+    assert np.max(np.abs(a - b)) > 0.1
+
+
+def test_mushy_without_a_phase_change_is_a_clear_error():
+    with pytest.raises(ProblemError, match="mushy.*phase-change"):
+        registry.solve(problem("robin-1d"), 21, "fvm", mushy=0.1)
 
 
 def test_too_coarse_grid_is_a_clear_error():
