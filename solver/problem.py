@@ -237,8 +237,15 @@ class Problem:
         return ";".join(parts)
 
     def conditions_summary(self) -> str:
-        """Short text of the edge conditions, e.g. 'left=dirichlet right=robin'."""
-        return " ".join(f"{edge}={self.boundaries[edge].kind}" for edge in self.edges)
+        """Short text of the edge conditions and the internal physics, e.g. 'left=dirichlet right=robin'."""
+        parts = [f"{edge}={self.boundaries[edge].kind}" for edge in self.edges]
+        if self.interface is not None:
+            i = self.interface
+            parts.append(f"interface x={i.x:g} k={self.material.k:g}|{i.right.k:g}"
+                         + (f" h_c={i.h_c:g}" if i.h_c is not None else ""))
+        if self.phase_change is not None:
+            parts.append(f"moving front T_m={self.phase_change.T_m:g}")
+        return " ".join(parts)
 
 
 def lattice_spacing(problem: Problem, n: int) -> float:

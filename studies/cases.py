@@ -147,17 +147,6 @@ def stefan_1phase_1d() -> Problem:
                    "one-phase Neumann solidification: wall T=-1, T_m=T_i=0, k=1, L=1")
 
 
-# Cases of the interface/solidification issue: registered in BUILTIN once every method handles
-# them (until then a solver would silently ignore the interface or the front).
-PENDING: dict[str, Callable[[], Problem]] = {
-    "composite-1d": composite_1d,
-    "contact-1d": contact_1d,
-    "composite-2d": composite_2d,
-    "stefan-1d": stefan_1d,
-    "stefan-1phase-1d": stefan_1phase_1d,
-}
-
-
 BUILTIN: dict[str, Callable[[], Problem]] = {
     "dirichlet-1d": dirichlet_1d,
     "neumann-1d": neumann_1d,
@@ -167,6 +156,11 @@ BUILTIN: dict[str, Callable[[], Problem]] = {
     "neumann-2d": neumann_2d,
     "robin-2d": robin_2d,
     "mixed-2d": mixed_2d,
+    "composite-1d": composite_1d,
+    "contact-1d": contact_1d,
+    "composite-2d": composite_2d,
+    "stefan-1d": stefan_1d,
+    "stefan-1phase-1d": stefan_1phase_1d,
 }
 
 

@@ -131,31 +131,47 @@ def _merge(name: str, parts: list[Study], notes: Iterable[str]) -> Study:
 
 
 def quick_suite() -> Study:
-    """A subset for CI: every fixed-boundary 1D case, two 2D cases, raw vs normalised sph-fdm."""
+    """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
+    and the interface and moving-front cases with sph-fdm and fem-p1."""
     main = build_study("quick", ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"],
                        ["sph-fdm", "sph", "fem-p1", "fvm"], [21, 41, 81, 161], [])
     raw = build_study("quick", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [],
                       {"normalize": [False]})
     two_d = build_study("quick", ["robin-2d", "mixed-2d"], ["sph-fdm"], [], [17, 33, 65])
-    return _merge("quick", [main, raw, two_d],
-                  ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM"])
+    physics = build_study("quick", ["composite-1d", "contact-1d", "stefan-1d"], ["sph-fdm", "fem-p1"],
+                          [21, 41, 81, 161], [])
+    return _merge("quick", [main, raw, two_d, physics],
+                  ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
+                   "(BE with the enthalpy Picard iteration on moving fronts)"])
 
 
 def paper_suite() -> Study:
-    """Every builtin case x every applicable method, a kappa sweep and a time-scheme comparison."""
-    cases = list(BUILTIN)
+    """Every builtin case x every applicable method, a kappa sweep and a time-scheme comparison.
+
+    FiPy on the composite cases (alpha = 10 makes its CN step small and each FiPy step costs
+    ~10 ms) stops at n = 161 (1D) and 65 (2D) to keep the suite within its time budget."""
+    levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
     methods = list(PARTICLE_METHODS + REFERENCE_METHODS)
-    main = build_study("paper", cases, methods, [21, 41, 81, 161, 321], [17, 33, 65, 129])
-    fine_2d = build_study("paper", [c for c in cases if c.endswith("-2d")], ["sph-fdm"], [], [17, 33, 65, 129, 257])
-    kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161, 321], [],
+    composite = ["composite-1d", "composite-2d"]
+    main = build_study("paper", [c for c in BUILTIN if c not in composite], methods, levels_1d, levels_2d)
+    comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d)
+    comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
+    fine_2d = build_study("paper", [c for c in BUILTIN if c.endswith("-2d")], ["sph-fdm"], [], [17, 33, 65, 129, 257])
+    kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], levels_1d, [],
                         {"kappa": [1.0, 1.2, 1.5, 2.0], "normalize": [True, False]})
-    schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], [21, 41, 81, 161, 321], [17, 33, 65, 129],
+    schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], levels_1d, levels_2d,
                           {"scheme": ["explicit", "cn"]})
-    return _merge("paper", [main, fine_2d, kappa, schemes], [
+    enthalpy = build_study("paper", ["stefan-1d", "stefan-1phase-1d"], ["sph"], levels_1d, [], {"kappa": [2.0]})
+    return _merge("paper", [main, comp, comp_fvm, fine_2d, kappa, schemes, enthalpy], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
-        "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D",
+        "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D; "
+        "fvm on the composite cases up to 161 (1D) and 65 (2D)",
         "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
-        "FEM/FVM references: their default Crank-Nicolson steps (see their docstrings)",
+        "FEM/FVM references: their default Crank-Nicolson steps; moving fronts: backward Euler with the "
+        "enthalpy-consistent Picard iteration",
+        "the enthalpy SPH baseline on the Stefan cases also at kappa = 2 (its raw operator stalls at 1.2)",
+        "composite-2d has no exact solution: errors against a FEM P2 reference whose Richardson error "
+        "estimate is stored with every run",
     ])
 
 
