@@ -90,8 +90,11 @@ import numpy as np
 from scipy.linalg import solve_banded
 from skfem import LinearForm
 
-from solver.front_common import WallValues, energy_error, front_error, history_stride, step_times, subsample
-from solver.problem import Dirichlet, Problem, ProblemError, lattice_spacing
+from solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+                                 exact_wall_inflow, front_error, front_history_error, history_stride,
+                                 initial_values, picard_tolerance, step_schedule, subsample)
+from solver.problem import Problem, ProblemError, lattice_spacing
 from solver.solution import Solution
 
 from .fem import BAND_RADIUS, FemField  # fem imports this module only inside its solve
@@ -107,54 +110,6 @@ MAX_ITER = 50
 """Picard iterations per step before the solve fails."""
 
 
-@dataclass(frozen=True)
-class EnthalpyLaw:
-    """Smoothed H(T), H'(T), k(T) and the inverse T(H) (module doc); eps > 0."""
-
-    T_m: float
-    eps: float
-    latent: float
-    rc_s: float
-    rc_l: float
-    k_s: float
-    k_l: float
-
-    def fraction(self, T: np.ndarray) -> np.ndarray:
-        return np.clip((np.asarray(T, dtype=float) - self.T_m + 0.5 * self.eps) / self.eps, 0.0, 1.0)
-
-    def enthalpy(self, T: np.ndarray) -> np.ndarray:
-        T = np.asarray(T, dtype=float)
-        z = np.clip(T - self.T_m + 0.5 * self.eps, 0.0, self.eps)  # z = eps f
-        F = np.where(T - self.T_m > 0.5 * self.eps, T - self.T_m, z * z / (2.0 * self.eps))
-        return self.rc_s * (T - self.T_m) + (self.rc_l - self.rc_s) * F + self.latent * z / self.eps
-
-    def capacity(self, T: np.ndarray) -> np.ndarray:
-        """H'(T); inside the closed interval [T_m - eps/2, T_m + eps/2] the latent slope counts."""
-        T = np.asarray(T, dtype=float)
-        f = self.fraction(T)
-        inside = np.abs(T - self.T_m) <= 0.5 * self.eps
-        return self.rc_s + (self.rc_l - self.rc_s) * f + np.where(inside, self.latent / self.eps, 0.0)
-
-    def conductivity(self, T: np.ndarray) -> np.ndarray:
-        return self.k_s + (self.k_l - self.k_s) * self.fraction(T)
-
-    def temperature(self, H: np.ndarray) -> np.ndarray:
-        """The inverse of ``enthalpy`` (H is strictly increasing)."""
-        H = np.asarray(H, dtype=float)
-        eps, half = self.eps, 0.5 * self.eps
-        H_a = -self.rc_s * half
-        H_b = self.latent + self.rc_l * half
-        solid = self.T_m + H / self.rc_s
-        liquid = self.T_m + (H - self.latent) / self.rc_l
-        # inside: (d/(2 eps)) z^2 + (rc_s + latent/eps) z - (H - H_a) = 0, z in [0, eps]
-        a = (self.rc_l - self.rc_s) / (2.0 * eps)
-        b = self.rc_s + self.latent / eps
-        c = np.clip(H - H_a, 0.0, None)
-        z = 2.0 * c / (b + np.sqrt(np.maximum(b * b + 4.0 * a * c, 0.0)))
-        mushy = self.T_m - half + z
-        return np.where(H <= H_a, solid, np.where(H >= H_b, liquid, mushy))
-
-
 def tridiagonal_stiffness(k_e: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(diagonal, off-diagonal) of K = Σ_e k_e/h_e [[1, -1], [-1, 1]] on a 1D P1 mesh."""
     g = k_e / h
@@ -162,41 +117,6 @@ def tridiagonal_stiffness(k_e: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, n
     diag[:-1] += g
     diag[1:] += g
     return diag, -g
-
-
-def crossing(x: np.ndarray, T: np.ndarray, T_m: float) -> float:
-    """First T_m crossing from x[0] by linear interpolation (NaN when there is none)."""
-    above = np.flatnonzero(T >= T_m)
-    if len(above) == 0 or above[0] == 0:
-        return float(x[0]) if len(above) else math.nan
-    i = above[0]
-    if T[i] == T[i - 1]:
-        return float(0.5 * (x[i] + x[i - 1]))
-    return float(x[i - 1] + (T_m - T[i - 1]) / (T[i] - T[i - 1]) * (x[i] - x[i - 1]))
-
-
-def check_problem(problem: Problem, scheme: str) -> None:
-    if problem.phase_change is None:
-        raise ProblemError("fem-p1 enthalpy: the problem has no phase_change")
-    if problem.dim != 1:
-        raise ProblemError("fem-p1 enthalpy: phase change is supported in 1D only")
-    if problem.interface is not None:
-        raise ProblemError("fem-p1 enthalpy: a fixed interface together with a phase change is not supported")
-    if problem.source is not None:
-        raise ProblemError("fem-p1 enthalpy: volumetric sources are not supported with a phase change")
-    for edge in ("left", "right"):
-        if not isinstance(problem.boundaries[edge], Dirichlet):
-            raise ProblemError(f"fem-p1 enthalpy: the {edge} wall must be Dirichlet (got "
-                               f"{problem.boundaries[edge].kind}); only first-type walls are implemented")
-    if scheme != "be":
-        raise ProblemError(f"fem-p1 with a phase change: only scheme='be' (backward Euler) is implemented, "
-                           f"got {scheme!r} (Crank-Nicolson oscillates on the enthalpy jump)")
-
-
-def default_mushy(problem: Problem, dx: float) -> float:
-    """eps = MUSHY_FACTOR dx |T_m - g_left(t_start)| / L (module doc)."""
-    wall = WallValues(problem, "left").at_steps(np.array([problem.t_start]))[0]
-    return MUSHY_FACTOR * dx * abs(problem.phase_change.T_m - wall) / problem.extent[0]
 
 
 @dataclass
@@ -209,33 +129,6 @@ class PicardStats:
                 "tol": TOL, "max_iter": MAX_ITER}
 
 
-def _exact_inflow(problem: Problem, times: np.ndarray, k_left: float,
-                  k_right: float) -> tuple[float, float] | None:
-    """(∫ q_left dt, ∫ q_right dt) of the exact solution (analytic gradient, trapezoid over
-    ``times``); None when the exact solution has no ``grad``."""
-    grad = getattr(problem.exact, "grad", None)
-    if grad is None:
-        return None
-    L = problem.extent[0]
-    q = np.array([(-k_left * float(np.asarray(grad(0.0, 0.0, t)[0])), k_right * float(np.asarray(grad(L, 0.0, t)[0])))
-                  for t in times])
-    w = np.diff(times)
-    return tuple(float(np.sum(0.5 * (q[1:, j] + q[:-1, j]) * w)) for j in (0, 1))
-
-
-def _front_history_error(problem: Problem, times: np.ndarray, s: np.ndarray) -> float | None:
-    """max over every step of |s(t_k) - s_exact(t_k)| (None without an exact front)."""
-    if problem.exact_front is None:
-        return None
-    try:
-        exact = np.asarray(problem.exact_front(times), dtype=float)
-        if exact.shape != times.shape:
-            raise TypeError
-    except (TypeError, ValueError):
-        exact = np.array([problem.exact_front(float(t)) for t in times])
-    return float(np.max(np.abs(s - exact)))
-
-
 def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: float | None = None,
                      mushy: float | None = None, *, update: str = "enthalpy") -> Solution:
     """The enthalpy FEM P1 solution (module doc) at dx = 1/(n - 1).
@@ -244,18 +137,13 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     "temperature", the plain apparent-heat-capacity Picard step T^{k+1} = T^k + δ with the same
     matrix and the same exact residual, kept to show in the tests why it is not used."""
     start = time.perf_counter()
-    check_problem(problem, scheme)
-    if update not in ("enthalpy", "temperature"):
-        raise ProblemError(f"update must be 'enthalpy' or 'temperature', got {update!r}")
+    check_front_problem(problem, scheme, "fem-p1 enthalpy", subject="phase change", allowed="be",
+                        reason=ENTHALPY_BE_REASON)
     pc = problem.phase_change
     dx = lattice_spacing(problem, n)
-    eps = float(default_mushy(problem, dx) if mushy is None else mushy)
-    if not (math.isfinite(eps) and eps > 0.0):
-        raise ProblemError(f"fem-p1 enthalpy: the mushy width must be > 0 (K), got {mushy!r}")
-    C = DT_FACTOR if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0.0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
-    law = EnthalpyLaw(pc.T_m, eps, pc.latent, pc.solid.rho_c, pc.liquid.rho_c, pc.solid.k, pc.liquid.k)
+    law, C, steps, dt = enthalpy_setup(problem, dx, "fem-p1 enthalpy", update=update, mushy=mushy,
+                                       mushy_factor=MUSHY_FACTOR, dt_factor=dt_factor, dt_default=DT_FACTOR)
+    eps = law.eps
 
     basis = build_basis(problem, n, 1)
     x = basis.doflocs[0]
@@ -267,25 +155,14 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     W = LinearForm(lambda v, w: v).assemble(basis)
 
     length = problem.extent[0]
-    alpha_max = max(pc.solid.alpha, pc.liquid.alpha)
-    span = problem.t_end - problem.t_start
-    steps = max(1, math.ceil(span / (C * dx * length / alpha_max) * (1 - 1e-12)))
-    dt = span / steps
-    times = step_times(problem.t_start, dt, 0, steps + 1)
-    times[-1] = problem.t_end
-    walls = (WallValues(problem, "left"), WallValues(problem, "right"))
-    gl, gr = (w.at_steps(times) for w in walls)
+    times, walls, gl, gr = step_schedule(problem, dt, steps)
 
-    T0 = problem.initial(x, np.zeros_like(x), problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
+    T0 = initial_values(problem, x)
     H_sharp = np.where(x < pc.front, pc.solid.rho_c * (T0 - pc.T_m),
                        pc.latent + pc.liquid.rho_c * (T0 - pc.T_m))
     T = law.temperature(H_sharp)
     T[0], T[-1] = gl[0], gr[0]
-    spread = max(np.max(np.abs(T0 - pc.T_m)), np.max(np.abs(gl - pc.T_m)), np.max(np.abs(gr - pc.T_m)))
-    H_scale = pc.latent + max(pc.solid.rho_c, pc.liquid.rho_c) * spread
-    tol = TOL * H_scale
+    tol = picard_tolerance(problem, TOL, T0, gl, gr)
 
     H = law.enthalpy(T)
     E0, latent0 = float(W @ H), pc.latent * float(W @ law.fraction(T))
@@ -332,7 +209,7 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     inflow = float(Q.sum())
     d_lat = latent1 - latent0
     d_sens = (E1 - latent1) - (E0 - latent0)
-    exact_inflow = _exact_inflow(problem, times, pc.solid.k, pc.liquid.k)
+    exact_inflow = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k)
     exact_parts = {} if exact_inflow is None else {
         "wall_inflow_exact": sum(exact_inflow), "wall_inflow_exact_left": exact_inflow[0],
         "wall_inflow_exact_right": exact_inflow[1]}
@@ -342,7 +219,7 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
               "definition": "E = sum W_i H(T_i) (lumped); wall inflow = time sum of the FE reactions "
                             "(residual of the Dirichlet rows); energy_error = |dE - Q| / |Q|"}
     s = float(s_hist[-1])
-    history_error = _front_history_error(problem, times, s_hist)
+    history_error = front_history_error(problem, times, s_hist)
     band = (np.minimum(x, length - x) < (BAND_RADIUS - 1e-9) * dx)
     if math.isfinite(s):
         band |= np.abs(x - s) < (BAND_RADIUS - 1e-9) * dx

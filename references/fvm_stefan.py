@@ -77,16 +77,18 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from fipy import CellVariable, DiffusionTerm, FaceVariable
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
-from solver.front_common import WallValues, energy_error, front_error, history_stride, subsample
+from solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+                                 exact_wall_inflow, front_error, front_history_error, history_stride,
+                                 initial_values, picard_tolerance, step_schedule, subsample)
 from solver.kernels import SUPPORT
-from solver.problem import Dirichlet, Problem, ProblemError
+from solver.problem import Problem, ProblemError
 from solver.solution import Solution
 
 DT_FACTOR = 0.05
@@ -103,52 +105,6 @@ SPH_KAPPA = 1.2
 
 class FVMPicardError(RuntimeError):
     """The Picard iteration of a time step did not reach its tolerance within MAX_ITER."""
-
-
-@dataclass(frozen=True)
-class EnthalpyLaw:
-    """Smoothed H(T), H'(T), f(T), k(T) and the inverse T(H) (module doc); eps > 0."""
-
-    T_m: float
-    eps: float
-    latent: float
-    rc_s: float
-    rc_l: float
-    k_s: float
-    k_l: float
-
-    def fraction(self, T):
-        return np.clip((np.asarray(T, dtype=float) - self.T_m + 0.5 * self.eps) / self.eps, 0.0, 1.0)
-
-    def enthalpy(self, T):
-        T = np.asarray(T, dtype=float)
-        z = np.clip(T - self.T_m + 0.5 * self.eps, 0.0, self.eps)  # eps f
-        F = np.where(T - self.T_m > 0.5 * self.eps, T - self.T_m, z * z / (2.0 * self.eps))
-        return self.rc_s * (T - self.T_m) + (self.rc_l - self.rc_s) * F + self.latent * z / self.eps
-
-    def capacity(self, T):
-        """H'(T); on the closed interval [T_m - eps/2, T_m + eps/2] the latent slope counts."""
-        T = np.asarray(T, dtype=float)
-        inside = np.abs(T - self.T_m) <= 0.5 * self.eps
-        return self.rc_s + (self.rc_l - self.rc_s) * self.fraction(T) + np.where(inside, self.latent / self.eps, 0.0)
-
-    def conductivity(self, T):
-        return self.k_s + (self.k_l - self.k_s) * self.fraction(T)
-
-    def temperature(self, H):
-        """The inverse of ``enthalpy`` (H strictly increasing)."""
-        H = np.asarray(H, dtype=float)
-        eps, half = self.eps, 0.5 * self.eps
-        H_a = -self.rc_s * half
-        H_b = self.latent + self.rc_l * half
-        solid = self.T_m + H / self.rc_s
-        liquid = self.T_m + (H - self.latent) / self.rc_l
-        # inside: z = eps f solves ((rc_l - rc_s)/(2 eps)) z^2 + (rc_s + latent/eps) z = H - H_a
-        a = (self.rc_l - self.rc_s) / (2.0 * eps)
-        b = self.rc_s + self.latent / eps
-        c = np.clip(H - H_a, 0.0, None)
-        z = 2.0 * c / (b + np.sqrt(np.maximum(b * b + 4.0 * a * c, 0.0)))
-        return np.where(H <= H_a, solid, np.where(H >= H_b, liquid, self.T_m - half + z))
 
 
 class FiPyOperator:
@@ -219,70 +175,12 @@ class FiPyOperator:
         return out
 
 
-def check_problem(problem: Problem, scheme: str) -> None:
-    if problem.phase_change is None:
-        raise ProblemError("fvm enthalpy: the problem has no phase_change")
-    if problem.dim != 1:
-        raise ProblemError("fvm enthalpy: phase change is supported in 1D only")
-    if problem.interface is not None:
-        raise ProblemError("fvm enthalpy: a fixed interface together with a phase change is not supported")
-    if problem.source is not None:
-        raise ProblemError("fvm enthalpy: volumetric sources are not supported with a phase change")
-    for edge in ("left", "right"):
-        if not isinstance(problem.boundaries[edge], Dirichlet):
-            raise ProblemError(f"fvm enthalpy: the {edge} wall must be Dirichlet (got "
-                               f"{problem.boundaries[edge].kind}); only first-type walls are implemented")
-    if scheme != "be":
-        raise ProblemError(f"fvm with a phase change: only scheme='be' (backward Euler) is implemented, "
-                           f"got {scheme!r} (Crank-Nicolson oscillates on the enthalpy jump)")
-
-
-def default_mushy(problem: Problem, dx: float) -> float:
-    """eps = MUSHY_CELLS dx |T_m - g_left(t_start)| / L (module doc)."""
-    wall = WallValues(problem, "left").at_steps(np.array([problem.t_start]))[0]
-    return MUSHY_CELLS * dx * abs(problem.phase_change.T_m - wall) / problem.extent[0]
-
-
 def initial_enthalpy(x: np.ndarray, T0: np.ndarray, dx: float, pc) -> np.ndarray:
     """Sensible part rho_c (T0 - T_m) of the phase at the centre, latent part latent x the
     liquid length fraction of the cell, clip((x_P + dx/2 - s0)/dx, 0, 1) (module doc)."""
     phase_rc = np.where(x < pc.front, pc.solid.rho_c, pc.liquid.rho_c)
     liquid = np.clip((x + 0.5 * dx - pc.front) / dx, 0.0, 1.0)
     return phase_rc * (T0 - pc.T_m) + pc.latent * liquid
-
-
-def crossing(x: np.ndarray, T: np.ndarray, T_m: float) -> float:
-    """First T_m crossing from x[0] by linear interpolation (NaN when there is none)."""
-    above = np.flatnonzero(T >= T_m)
-    if len(above) == 0:
-        return math.nan
-    i = above[0]
-    if i == 0:
-        return float(x[0])
-    if T[i] == T[i - 1]:
-        return float(0.5 * (x[i] + x[i - 1]))
-    return float(x[i - 1] + (T_m - T[i - 1]) / (T[i] - T[i - 1]) * (x[i] - x[i - 1]))
-
-
-def _exact_inflow(problem: Problem, times: np.ndarray, k_left: float,
-                  k_right: float) -> tuple[float, float] | None:
-    """(Q_left, Q_right) of the exact solution (analytic gradient at the walls, trapezoid over
-    ``times``); None when the exact solution has no ``grad``."""
-    grad = getattr(problem.exact, "grad", None)
-    if grad is None:
-        return None
-    L = problem.extent[0]
-    q = np.array([(-k_left * float(np.asarray(grad(0.0, 0.0, t)[0])), k_right * float(np.asarray(grad(L, 0.0, t)[0])))
-                  for t in times])
-    w = np.diff(times)
-    return tuple(float(np.sum(0.5 * (q[1:, j] + q[:-1, j]) * w)) for j in (0, 1))
-
-
-def _front_history_error(problem: Problem, times: np.ndarray, s: np.ndarray) -> float | None:
-    if problem.exact_front is None:
-        return None
-    exact = np.array([problem.exact_front(float(t)) for t in times])
-    return float(np.max(np.abs(s - exact)))
 
 
 def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: float | None = None,
@@ -295,40 +193,24 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     from .fvm import make_mesh  # fvm imports this module lazily
 
     start = time.perf_counter()
-    check_problem(problem, scheme)
-    if update not in ("enthalpy", "temperature"):
-        raise ProblemError(f"update must be 'enthalpy' or 'temperature', got {update!r}")
+    check_front_problem(problem, scheme, "fvm enthalpy", subject="phase change", allowed="be",
+                        reason=ENTHALPY_BE_REASON)
     pc = problem.phase_change
     mesh, dx = make_mesh(problem, n)
-    eps = float(default_mushy(problem, dx) if mushy is None else mushy)
-    if not (math.isfinite(eps) and eps > 0.0):
-        raise ProblemError(f"fvm enthalpy: the mushy width must be > 0 (K), got {mushy!r}")
-    C = DT_FACTOR if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0.0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
-    law = EnthalpyLaw(pc.T_m, eps, pc.latent, pc.solid.rho_c, pc.liquid.rho_c, pc.solid.k, pc.liquid.k)
+    law, C, steps, dt = enthalpy_setup(problem, dx, "fvm enthalpy", update=update, mushy=mushy,
+                                       mushy_factor=MUSHY_CELLS, dt_factor=dt_factor, dt_default=DT_FACTOR)
+    eps = law.eps
     op = FiPyOperator(mesh)
     N = op.N
     x = np.asarray(mesh.cellCenters.value)[0].copy()
     V = np.asarray(mesh.cellVolumes, dtype=float)
     length = problem.extent[0]
-    alpha_max = max(pc.solid.alpha, pc.liquid.alpha)
-    span = problem.t_end - problem.t_start
-    steps = max(1, math.ceil(span / (C * dx * length / alpha_max) * (1 - 1e-12)))
-    dt = span / steps
-    times = problem.t_start + dt * np.arange(steps + 1)
-    times[-1] = problem.t_end
-    walls = (WallValues(problem, "left"), WallValues(problem, "right"))
-    g_left, g_right = (w.at_steps(times) for w in walls)
+    times, walls, g_left, g_right = step_schedule(problem, dt, steps)
 
-    T0 = problem.initial(x, np.zeros_like(x), problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
+    T0 = initial_values(problem, x)
     H = initial_enthalpy(x, T0, dx, pc)
     T = law.temperature(H)
-    spread = max(np.max(np.abs(T0 - pc.T_m)), np.max(np.abs(g_left - pc.T_m)), np.max(np.abs(g_right - pc.T_m)))
-    H_scale = pc.latent + max(pc.solid.rho_c, pc.liquid.rho_c) * spread
-    tol = TOL * H_scale
+    tol = picard_tolerance(problem, TOL, T0, g_left, g_right)
     E0 = float(np.sum(V * law.enthalpy(T)))
     L0 = float(np.sum(V * pc.latent * law.fraction(T)))
     wall_x = np.concatenate([[0.0], x, [length]])
@@ -378,7 +260,7 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     L1 = float(np.sum(V * pc.latent * law.fraction(T)))
     s = float(s_hist[-1])
     Q = Q_left + Q_right
-    exact_Q = _exact_inflow(problem, times, pc.solid.k, pc.liquid.k)
+    exact_Q = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k)
     energy = {"sensible_change": (E1 - L1) - (E0 - L0), "latent_change": L1 - L0, "wall_inflow": Q,
               "wall_inflow_left": Q_left, "wall_inflow_right": Q_right, "defect": E1 - E0 - Q}
     if exact_Q is not None:
@@ -389,7 +271,7 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     hist = subsample(times, s_hist, history_stride(steps))
     values = np.array(T, dtype=float)
     extra = {"front_history": hist, "front": s, "front_error": front_error(problem, s),
-             "front_history_error": _front_history_error(problem, times, s_hist),
+             "front_history_error": front_history_error(problem, times, s_hist),
              "energy": energy, "energy_error": energy_error(energy["sensible_change"], energy["latent_change"], Q),
              "mushy": eps, "update": update,
              "picard": {"max": int(iterations.max()), "mean": float(iterations.mean()),

@@ -46,8 +46,8 @@ import numpy as np
 
 from . import defects, stepping
 from ._jit import jit
-from .front_common import (WallValues, check_front_problem, energy_error, front_error, history_stride,
-                           step_times, subsample)
+from .front_common import (check_front_problem, default_mushy, energy_error, front_error, history_stride,
+                           initial_values, step_count, step_schedule, subsample)
 from .kernels import SUPPORT
 from .operators import morris_pairs, second_moment
 from .particles import Lattice
@@ -151,12 +151,6 @@ def _steps(H, T, f, k, dt, gl, gr, dx, T_m, eps, latent, rc_s, rc_l, k_s, k_l,
     return 0
 
 
-def default_mushy(problem: Problem) -> float:
-    g = WallValues(problem, "left")
-    wall = g.at_steps(np.array([problem.t_start]))[0]
-    return MUSHY_FRACTION * abs(problem.phase_change.T_m - wall)
-
-
 def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool = False,
                    scheme: str = "explicit", dt_factor: float | None = None,
                    mushy: float | None = None) -> Solution:
@@ -166,7 +160,7 @@ def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool
     start = time.perf_counter()
     check_front_problem(problem, scheme, "sph")
     pc = problem.phase_change
-    eps = default_mushy(problem) if mushy is None else float(mushy)
+    eps = default_mushy(problem, MUSHY_FRACTION) if mushy is None else float(mushy)
     if not (math.isfinite(eps) and eps >= 0.0):
         raise ProblemError(f"mushy interval width must be >= 0, got {mushy!r}")
     C = stepping.DEFAULT_DT_FACTOR["explicit"] if dt_factor is None else float(dt_factor)
@@ -185,17 +179,10 @@ def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool
     k_max = max(pc.solid.k, pc.liquid.k)
     rc_min = min(pc.solid.rho_c, pc.liquid.rho_c)
     dt_max = rc_min / (k_max * float(np.max(np.bincount(i, w, minlength=N))))
-    span = problem.t_end - problem.t_start
-    steps = max(1, math.ceil(span / (C * dt_max) * (1 - 1e-12)))
-    dt = span / steps
+    steps, dt = step_count(problem, C * dt_max)
 
-    t_hist = step_times(problem.t_start, dt, 0, steps + 1)
-    t_hist[-1] = problem.t_end
-    walls = (WallValues(problem, "left"), WallValues(problem, "right"))
-    gl, gr = (wv.at_steps(t_hist) for wv in walls)
-    T0 = problem.initial(x, np.zeros_like(x), problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
+    t_hist, walls, gl, gr = step_schedule(problem, dt, steps)
+    T0 = initial_values(problem, x)
     H = np.where(x < pc.front, pc.solid.rho_c * (T0 - pc.T_m), pc.latent + pc.liquid.rho_c * (T0 - pc.T_m))
     T, f, k = np.empty(N), np.empty(N), np.empty(N)
     args = (pc.T_m, eps, pc.latent, pc.solid.rho_c, pc.liquid.rho_c, pc.solid.k, pc.liquid.k)

@@ -57,8 +57,8 @@ import numpy as np
 
 from . import defects
 from ._jit import jit
-from .front_common import (WallValues, check_front_problem, energy_error, front_error, history_stride,
-                           step_times, subsample)
+from .front_common import (check_front_problem, energy_error, front_error, history_stride, initial_values,
+                           step_count, step_schedule, subsample)
 from .kernels import SUPPORT
 from .operators import morris_pairs, second_moment
 from .particles import Lattice
@@ -288,9 +288,7 @@ def initial_state(st: FrontSetup, left: float, right: float) -> tuple[np.ndarray
     """Initial field at the particles, the wall values at t_start and the slaved particles set."""
     problem = st.problem
     x = st.x
-    T = problem.initial(x, np.zeros_like(x), problem.t_start)
-    if not np.all(np.isfinite(T)):
-        raise ProblemError("the initial field gives a non-finite value")
+    T = initial_values(problem, x)
     T[0], T[-1] = left, right
     s = float(problem.phase_change.front)
     js, fs, fl = _locate(s, st.dx, len(T), st.theta)
@@ -324,10 +322,7 @@ class Run:
 def integrate(st: FrontSetup, dt: float, steps: int) -> Run:
     """Advance from t_start by ``steps`` steps of ``dt`` (no stability check: see the module doc)."""
     problem, pc = st.problem, st.problem.phase_change
-    t_hist = step_times(problem.t_start, dt, 0, steps + 1)
-    t_hist[-1] = problem.t_end
-    walls = (WallValues(problem, "left"), WallValues(problem, "right"))
-    g_left, g_right = (w.at_steps(t_hist) for w in walls)
+    t_hist, walls, g_left, g_right = step_schedule(problem, dt, steps)
     T, s = initial_state(st, g_left[0], g_right[0])
     T0, s0 = T.copy(), s
     js = _locate(s, st.dx, len(T), st.theta)[0]
@@ -359,9 +354,7 @@ def solve_front_tracking(problem: Problem, n: int, kappa: float = 1.2, normalize
         raise ProblemError(f"dt_factor must be in (0, 1] (dt = dt_factor * dt_max, the near-front "
                            f"stability limit), got {dt_factor!r}")
     st = setup(problem, n, kappa, normalize, theta)
-    span = problem.t_end - problem.t_start
-    steps = max(1, math.ceil(span / (C * st.dt_max) * (1 - 1e-12)))
-    dt = span / steps
+    steps, dt = step_count(problem, C * st.dt_max)
     run = integrate(st, dt, steps)
     T, s, T0, s0, Q_left, Q_right = run.T, run.s, run.T0, run.s0, run.Q_left, run.Q_right
     pc = problem.phase_change

@@ -71,9 +71,10 @@ def run_one(spec: RunSpec) -> RunOutput:
                           "traceback": traceback.format_exc(limit=8)})
 
 
-REFERENCE_FOR_ERROR = 1e-5
+REFERENCE_FOR_ERROR = 5e-5
 """Cases without an exact solution are measured against a FEM P2 reference whose estimated error
-is at most REFERENCE_FOR_ERROR / 50 (references.reference); its estimate is stored with every run."""
+is at most REFERENCE_FOR_ERROR / 50 (references.reference); its estimate is stored with every run
+so that the report can check it is 50x below each run's own error."""
 
 
 def _reference(problem) -> tuple[Callable | None, dict]:
@@ -84,6 +85,16 @@ def _reference(problem) -> tuple[Callable | None, dict]:
     ref = reference_solution(problem, REFERENCE_FOR_ERROR)
     return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,
                                "reference_error_estimate": ref.error_estimate}
+
+
+def _prepare_references(todo: Iterable[RunSpec]) -> None:
+    """Compute (and cache on disk) the FEM reference of every case without an exact solution
+    once, in the coordinator, so that parallel workers read it instead of each computing it."""
+    for case in dict.fromkeys(spec.case for spec in todo):
+        problem = load_case(case)
+        if problem.exact is None:
+            print(f"sphfdm: computing the FEM P2 reference of {problem.name} (cached)", file=sys.stderr)
+            _reference(problem)
 
 
 def _store_key(store: ResultStore, spec: RunSpec, case_text: str) -> str:
@@ -144,6 +155,7 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
     for problem in store.scan():
         print(f"sphfdm: store: {problem}; the run will be recomputed", file=sys.stderr)
     todo, keys = pending_runs(study, store)
+    _prepare_references(todo)
     progress = progress or Progress(len(todo))
     if executor == "local" and workers <= 1:
         for spec in todo:

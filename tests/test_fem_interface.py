@@ -22,11 +22,12 @@ from references import exact
 from references.fem import l2_error_quadrature, solve_fem
 from references.fem_assembly import InterfaceDofs, assemble, build_basis, split_xy
 from references.reference import ReferenceSettings, reference_solution
-from solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError
+from solver.problem import Field, Problem, ProblemError
 from solver.registry import solve
 from studies.cases import composite_1d, composite_2d, contact_1d, stefan_1d
 from studies.norms import problem_norms
 from studies.orders import fit_order
+from tests.interface_fields import PiecewiseLinear
 
 LEVELS = (11, 21, 41)
 EXPECTED = {1: 2.0, 2: 3.0}
@@ -37,51 +38,6 @@ DT_FACTOR = 0.01  # CN temporal error well below the spatial one (as tests/test_
 # ------------------------------------------------------------------------------------------
 # piecewise-linear steady states
 # ------------------------------------------------------------------------------------------
-
-@dataclasses.dataclass(frozen=True)
-class PiecewiseLinear:
-    """T⁻ = A + B1 x + C y (x < a, k1), T⁺ = T⁻(a) + J + B2 (x - a) + C y (x > a, k2) with
-    k1 B1 = k2 B2 and the contact jump J = T⁺(a) - T⁻(a) = k1 B1 / h_c (0 for perfect contact):
-    harmonic on each side, flux-continuous, and -k1 T'(a-) = h_c (T⁻ - T⁺)."""
-
-    a: float = 0.4
-    k1: float = 1.0
-    k2: float = 4.0
-    h_c: float | None = None
-    A: float = 0.3
-    B1: float = 0.8
-    C: float = 0.0
-
-    @property
-    def jump(self) -> float:
-        return 0.0 if self.h_c is None else self.k1 * self.B1 / self.h_c
-
-    def left(self, x, y, t=0.0):
-        return self.A + self.B1 * np.asarray(x) + self.C * np.asarray(y)
-
-    def right(self, x, y, t=0.0):
-        B2 = self.k1 * self.B1 / self.k2
-        return (self.A + self.B1 * self.a + self.jump + B2 * (np.asarray(x) - self.a)
-                + self.C * np.asarray(y))
-
-    def __call__(self, x, y, t=0.0):  # the left value on x = a, as Problem.exact
-        x = np.asarray(x, dtype=float)
-        return np.where(x > self.a, self.right(x, y), self.left(x, y))
-
-    def problem(self, dim: int) -> Problem:
-        f = Field.function
-        bc = {"left": Dirichlet(f(self.left, "pl:left", False)),
-              "right": Dirichlet(f(self.right, "pl:right", False))}
-        if dim == 2:
-            k = lambda x: np.where(np.asarray(x) > self.a, self.k2, self.k1)  # noqa: E731
-            bc["bottom"] = Neumann(f(lambda x, y, t: -k(x) * self.C, "pl:q-bottom", False))
-            bc["top"] = Neumann(f(lambda x, y, t: k(x) * self.C, "pl:q-top", False))
-        return Problem(name=f"pl-{dim}d", extent=(1.0,) * dim, material=Material(self.k1, 1.0),
-                       boundaries=bc, initial=f(self, "pl:T0", False), t_end=0.05, exact=self,
-                       exact_right=lambda x, y, t: np.where(np.asarray(x) >= self.a, self.right(x, y),
-                                                            self.left(x, y)),
-                       interface=Interface(self.a, Material(self.k2, 2.0), self.h_c))
-
 
 def _steady(problem: Problem, n: int, order: int) -> np.ndarray:
     """The discrete steady state K_ff T_f = F_f - K_fd g (all dofs)."""

@@ -21,7 +21,6 @@ in a different order).
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import replace
 from functools import lru_cache
 
@@ -32,10 +31,11 @@ from fipy import CellVariable
 from references import exact, fvm
 from solver import registry
 from solver.particles import Lattice
-from solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError
+from solver.problem import Field, Interface, Material, Problem, ProblemError
 from studies.cases import composite_1d, composite_2d, contact_1d
 from studies.norms import error_norms, problem_norms
 from studies.orders import pairwise_orders
+from tests.interface_fields import PiecewiseLinear
 
 LEVELS = {"composite-1d": (11, 21, 41), "contact-1d": (21, 41, 81)}
 BUILDERS = {"composite-1d": composite_1d, "contact-1d": contact_1d}
@@ -49,54 +49,6 @@ def problem(name: str) -> Problem:
 @lru_cache(maxsize=None)
 def solve(name: str, n: int):
     return registry.solve(problem(name), n, "fvm")
-
-
-@dataclasses.dataclass(frozen=True)
-class PiecewiseLinear:
-    """T- = A + B1 x + C y (x < a, k1), T+ = T-(a) + J + B2 (x - a) + C y (x > a, k2) with
-    k1 B1 = k2 B2 and the contact jump J = T+(a) - T-(a) = k1 B1 / h_c (0 for perfect contact)."""
-
-    a: float = 0.4
-    k1: float = 1.0
-    k2: float = 4.0
-    h_c: float | None = None
-    A: float = 0.3
-    B1: float = 0.8
-    C: float = 0.0
-
-    @property
-    def jump(self) -> float:
-        return 0.0 if self.h_c is None else self.k1 * self.B1 / self.h_c
-
-    def left(self, x, y, t=0.0):
-        return self.A + self.B1 * np.asarray(x) + self.C * np.asarray(y)
-
-    def right(self, x, y, t=0.0):
-        B2 = self.k1 * self.B1 / self.k2
-        return self.A + self.B1 * self.a + self.jump + B2 * (np.asarray(x) - self.a) + self.C * np.asarray(y)
-
-    def __call__(self, x, y, t=0.0):  # left value on x = a, as Problem.exact
-        x = np.asarray(x, dtype=float)
-        return np.where(x > self.a, self.right(x, y), self.left(x, y))
-
-    def right_limit(self, x, y, t=0.0):
-        x = np.asarray(x, dtype=float)
-        return np.where(x >= self.a, self.right(x, y), self.left(x, y))
-
-    def problem(self, dim: int, top_dirichlet: bool = False) -> Problem:
-        f = Field.function
-        bc = {"left": Dirichlet(f(self.left, "pl:left", False)),
-              "right": Dirichlet(f(self.right, "pl:right", False))}
-        if dim == 2:
-            k = lambda x: np.where(np.asarray(x) > self.a, self.k2, self.k1)  # noqa: E731
-            bc["bottom"] = Neumann(f(lambda x, y, t: -k(x) * self.C, "pl:q-bottom", False))
-            bc["top"] = Neumann(f(lambda x, y, t: k(x) * self.C, "pl:q-top", False))
-            if top_dirichlet:
-                bc["top"] = Dirichlet(f(self, "pl:top", False))
-        return Problem(name=f"pl-{dim}d", extent=(1.0,) * dim, material=Material(self.k1, 1.0),
-                       boundaries=bc, initial=f(self, "pl:T0", False), t_end=0.05, exact=self,
-                       exact_right=self.right_limit,
-                       interface=Interface(self.a, Material(self.k2, 2.0), self.h_c))
 
 
 @pytest.mark.parametrize("scheme", ["cn", "be"])

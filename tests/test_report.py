@@ -16,15 +16,11 @@ from studies.report import ReportError, build_report
 from studies.store import ResultStore
 from studies.suites import Study, build_study
 from studies.sweep import run_study
+from tests.helpers import QuietProgress, sine_slab_toml
 
 EVIL = "<script>alert(1)</script>"
 NOTE = "note with <b>markup</b> & an ampersand"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
-
-
-class Quiet:
-    def update(self, label, status):
-        pass
 
 
 class Collector(HTMLParser):
@@ -73,24 +69,7 @@ def tiny(tmp_path_factory):
     name, robin-2d, and runs that fail; its report as HTML and PDF."""
     root = tmp_path_factory.mktemp("report")
     case = root / "evil.toml"
-    case.write_text(f'''name = "{EVIL}"
-dim = 1
-extent = [1.0]
-t_end = 0.05
-[material]
-k = 1
-rho_c = 1
-[boundary.left]
-type = "dirichlet"
-value = 0
-[boundary.right]
-type = "dirichlet"
-value = 0
-[initial]
-T = "sin(pi*x)"
-[exact]
-T = "exp(-pi**2*t)*sin(pi*x)"
-''')
+    case.write_text(sine_slab_toml(EVIL))
     parts = [build_study("tiny", ["dirichlet-1d"], ["sph-fdm", "sph"], [21, 41, 81, 161], []),
              build_study("tiny", ["dirichlet-1d"], ["sph-fdm"], [21, 41, 81, 161], [], {"normalize": [False]}),
              build_study("tiny", [str(case)], ["sph-fdm"], [21, 41], []),
@@ -98,7 +77,7 @@ T = "exp(-pi**2*t)*sin(pi*x)"
              build_study("tiny", ["robin-1d"], ["sph-fdm"], [4, 21], [])]  # n = 4 fails
     study = Study("tiny", tuple(r for p in parts for r in p.runs), (NOTE,))
     store = ResultStore(root / "store")
-    keys = run_study(study, store, progress=Quiet())
+    keys = run_study(study, store, progress=QuietProgress())
     write_manifest(store, study, keys)
     paths = build_report(store.path, root / "out")
     html_path, pdf_path = paths

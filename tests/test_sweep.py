@@ -15,6 +15,7 @@ from studies.cli import main
 from studies.store import ResultStore
 from studies.suites import StudyError, build_study, load_study_file, quick_suite
 from studies.sweep import run_study, study_records
+from tests.helpers import QuietProgress, sine_slab_toml
 
 NORMS = ("linf", "l2", "l2_rel", "band_linf")
 
@@ -27,32 +28,9 @@ def by_identity(records):
     return {(r["case"], r["method"], json.dumps(r["options"], sort_keys=True), r["n"]): r for r in records}
 
 
-def quiet_progress():
-    class Quiet:
-        def update(self, label, status):
-            pass
-    return Quiet()
-
-
 def test_study_file(tmp_path):
     case = tmp_path / "slab.toml"
-    case.write_text('''dim = 1
-extent = [1.0]
-t_end = 0.05
-[material]
-k = 1
-rho_c = 1
-[boundary.left]
-type = "dirichlet"
-value = 0
-[boundary.right]
-type = "dirichlet"
-value = 0
-[initial]
-T = "sin(pi*x)"
-[exact]
-T = "exp(-pi**2*t)*sin(pi*x)"
-''')
+    case.write_text(sine_slab_toml())
     study_file = tmp_path / "study.toml"
     study_file.write_text('''name = "mine"
 cases = ["robin-1d", "slab.toml"]
@@ -78,7 +56,7 @@ normalize = true
 def test_failed_runs_are_recorded_and_the_study_goes_on(tmp_path):
     study = build_study("fails", ["robin-1d"], ["sph-fdm"], [4, 21], [])  # n = 4 is too small for the kernel
     store = ResultStore(tmp_path)
-    keys = run_study(study, store, progress=quiet_progress())
+    keys = run_study(study, store, progress=QuietProgress())
     records = by_identity(study_records(study, store, keys))
     bad = records[("robin-1d", "sph-fdm", "{}", 4)]
     assert bad["status"] == "failed" and "n too small" in bad["reason"]
@@ -88,11 +66,11 @@ def test_failed_runs_are_recorded_and_the_study_goes_on(tmp_path):
 def test_rerun_skips_stored_runs_and_recomputes_a_corrupt_record(tmp_path):
     study = small_study()
     store = ResultStore(tmp_path)
-    keys = run_study(study, store, progress=quiet_progress())
+    keys = run_study(study, store, progress=QuietProgress())
     first = {k: store.get(k)["timestamp_utc"] for k in keys.values()}
     victim = next(iter(keys.values()))
     (tmp_path / "records" / f"{victim}.json").write_text('{"truncated": ')
-    run_study(study, store, progress=quiet_progress())
+    run_study(study, store, progress=QuietProgress())
     again = {k: store.get(k)["timestamp_utc"] for k in keys.values()}
     assert again[victim] != first[victim]
     assert all(again[k] == first[k] for k in keys.values() if k != victim)
@@ -123,7 +101,7 @@ def test_resume_after_kill_gives_the_uninterrupted_table(tmp_path):
     study = load_study_file(study_file)
     resumed = by_identity(study_records(study, store))
     fresh_store = ResultStore(tmp_path / "fresh")
-    fresh = by_identity(study_records(study, fresh_store, run_study(study, fresh_store, progress=quiet_progress())))
+    fresh = by_identity(study_records(study, fresh_store, run_study(study, fresh_store, progress=QuietProgress())))
     assert resumed.keys() == fresh.keys() and len(resumed) == total
     for ident, rec in fresh.items():
         for norm in NORMS:
@@ -133,8 +111,8 @@ def test_resume_after_kill_gives_the_uninterrupted_table(tmp_path):
 def test_dask_local_cluster_gives_the_same_stored_errors(tmp_path):
     study = small_study()
     local_store, dask_store = ResultStore(tmp_path / "local"), ResultStore(tmp_path / "dask")
-    local = by_identity(study_records(study, local_store, run_study(study, local_store, progress=quiet_progress())))
-    keys = run_study(study, dask_store, executor="dask", workers=2, progress=quiet_progress())
+    local = by_identity(study_records(study, local_store, run_study(study, local_store, progress=QuietProgress())))
+    keys = run_study(study, dask_store, executor="dask", workers=2, progress=QuietProgress())
     distributed = by_identity(study_records(study, dask_store, keys))
     assert local.keys() == distributed.keys()
     for ident, rec in local.items():
