@@ -78,6 +78,8 @@ def applicable(method: str, problem: Problem) -> bool:
     if problem.phase_change is not None:
         return method in ("sph-fdm", "sph", "fem-p1", "fvm")
     if problem.interface is not None:
+        if problem.interface.h_c is not None:  # the harmonic-mean pair forms have no contact resistance
+            return method not in ("sph-ghost", "sph", "cspm")
         return method != "sph-ghost"
     return True
 

@@ -24,7 +24,7 @@ EXTRA_LEVELS = {("neumann-1d", 1.5): [161, 321, 641]}
 @pytest.mark.parametrize("case", CASES_1D + CASES_2D)
 def test_sph_fdm_is_second_order_in_linf_and_band(case, kappa):
     """SPEC C2/C3: order >= 1.8 over the finest pair, whole domain and boundary band."""
-    if (case, kappa) == ("neumann-2d", 1.5):
+    if case == "neumann-2d":
         pytest.skip("pre-asymptotic up to n = 257 with explicit Euler; see the CN test below")
     levels = EXTRA_LEVELS.get((case, kappa), LEVELS_1D if case.endswith("1d") else LEVELS_2D)
     study = convergence(case, "sph-fdm", levels, kappa=kappa)
@@ -33,14 +33,18 @@ def test_sph_fdm_is_second_order_in_linf_and_band(case, kappa):
     assert np.all(np.diff(study.linf) < 0)
 
 
-def test_sph_fdm_neumann_2d_kappa_1_5_spatial_order_with_cn():
-    """neumann-2d at kappa = 1.5 is slow to reach its asymptotic range.
+@pytest.mark.parametrize("kappa", [1.2, 1.5])
+def test_sph_fdm_neumann_2d_spatial_order_with_cn(kappa):
+    """neumann-2d is slow to reach its asymptotic range (largest error near the corners, a few
+    particles inside the band).
 
-    Measured: explicit Euler gives pairwise orders 2.77, 0.99, 1.52, 1.77 over n = 17..257 (the
-    temporal and spatial errors partly cancel); Crank-Nicolson (dt ~ dx, temporal error far below
-    the spatial one) gives 0.77, 1.40, 1.70, 1.85. The test checks the spatial order with CN.
+    Measured pairwise L-inf orders over n = 17..257 with explicit Euler: kappa = 1.2: 3.70, 2.07,
+    1.25, 1.65; kappa = 1.5: 2.77, 0.99, 1.52, 1.77 (the temporal and spatial errors partly
+    cancel). With Crank-Nicolson (dt ~ dx, temporal error far below the spatial one): kappa = 1.2:
+    1.40, 1.70, 1.85 over n = 33..257; kappa = 1.5: 0.77, 1.40, 1.70, 1.85. The test checks the
+    spatial order with CN over the finest pair; the paper report shows the explicit finding.
     """
-    study = convergence("neumann-2d", "sph-fdm", [129, 257], kappa=1.5, scheme="cn")
+    study = convergence("neumann-2d", "sph-fdm", [129, 257], kappa=kappa, scheme="cn")
     assert study.orders("linf")[-1] >= 1.8, study
 
 
