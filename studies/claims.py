@@ -28,6 +28,10 @@ a verdict per family, and the families of a claim into the claim's verdict:
   families (normalize=False, the paper-literal operator) get their own verdict by the same rule,
   shown beside the deciding one: that the raw operator stalls is a finding, not a footnote.
 * Cases of a claim that were not run are listed; the verdict is over the cases that were run.
+* Cases without an exact solution are measured against a FEM P2 reference whose Richardson
+  error estimate is stored with each run; a family counts only if every run's L∞ error is at
+  least ``REFERENCE_MARGIN`` (50) times that estimate, else a verdict of *holds* becomes
+  *inconclusive* ("reference not accurate enough").
 """
 from __future__ import annotations
 
@@ -41,6 +45,7 @@ from .tables import Family
 
 SECOND_ORDER = 1.8
 LOW_ORDER = 1.5
+REFERENCE_MARGIN = 50.0
 VERDICTS = ("holds", "fails", "inconclusive")
 STALLED = ("floor", "diverging")
 
@@ -257,7 +262,23 @@ def evidence_for(spec: ClaimSpec, family: Family) -> Evidence:
         verdict, why = judge_loses_accuracy(primary)
     else:
         verdict, why = judge_second_order(primary, secondary)
+    verdict, why = _check_reference(family, verdict, why)
     return Evidence(family, primary, secondary, verdict, why)
+
+
+def _check_reference(family: Family, verdict: str, why: str) -> tuple[str, str]:
+    """Downgrade 'holds' when a FEM reference is not REFERENCE_MARGIN x below a run's error."""
+    estimates = [(r["n"], r.get("linf"), r.get("reference_error_estimate")) for r in family.records]
+    used = [(n, e, est) for n, e, est in estimates if est is not None]
+    if not used:
+        return verdict, why
+    short = [f"n={n}: error {e:.2e} < {REFERENCE_MARGIN:g} x estimate {est:.2e}"
+             for n, e, est in used if e is not None and e < REFERENCE_MARGIN * est]
+    if short:
+        return ("inconclusive" if verdict == "holds" else verdict), why + "; reference not accurate enough (" + \
+            "; ".join(short) + ")"
+    worst = max(est for _, _, est in used)
+    return verdict, why + f"; against the FEM P2 reference (estimated error ≤ {worst:.1e}, ≥ {REFERENCE_MARGIN:g}x below every run)"
 
 
 def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str, str]:

@@ -152,13 +152,14 @@ def paper_suite() -> Study:
 
     FiPy on the composite cases (alpha = 10 makes its CN step small and each FiPy step costs
     ~10 ms) stops at n = 161 in 1D; composite-2d (measured against a FEM P2 reference) stops at
-    n = 65 for every method, to keep the suite within its time budget."""
+    n = 65 for every method but sph-fdm (129), to keep the suite within its time budget."""
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
     methods = list(PARTICLE_METHODS + REFERENCE_METHODS)
     composite = ["composite-1d", "composite-2d"]
     main = build_study("paper", [c for c in BUILTIN if c not in composite], methods, levels_1d, levels_2d)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
+    comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
     fine_2d = build_study("paper", [c for c in BUILTIN if c.endswith("-2d") and c not in composite], ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
     kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], levels_1d, [],
@@ -166,10 +167,10 @@ def paper_suite() -> Study:
     schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], levels_1d, levels_2d,
                           {"scheme": ["explicit", "cn"]})
     enthalpy = build_study("paper", ["stefan-1d", "stefan-1phase-1d"], ["sph"], levels_1d, [], {"kappa": [2.0]})
-    return _merge("paper", [main, comp, comp_fvm, fine_2d, kappa, schemes, enthalpy], [
+    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D; "
-        "fvm on composite-1d up to n = 161; composite-2d up to n = 65 for every method",
+        "fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 129) for every method",
         "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
         "FEM/FVM references: their default Crank-Nicolson steps; moving fronts: backward Euler with the "
         "enthalpy-consistent Picard iteration",
