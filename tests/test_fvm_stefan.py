@@ -238,7 +238,7 @@ def test_solution_layout_and_front_history():
     assert np.all(sol.band[np.abs(sol.x - sol.extra["front"]) < 2 * dx]) and sol.band[0] and sol.band[-1]
     assert not sol.band[np.argmin(np.abs(sol.x - 0.6))]
     interp = sol.extra["interpolate"](np.array([0.0, sol.x[10], 2.0]))
-    assert interp == pytest.approx([-1.0, sol.values[10], p.exact(2.0, 0.0, p.t_end)])
+    assert interp == pytest.approx([-1.0, float(sol.values[10]), float(p.exact(2.0, 0.0, p.t_end))])
     norms = problem_norms(p, sol)
     assert norms["front_error"] == sol.extra["front_error"] and norms["energy_error"] == sol.extra["energy_error"]
 
