@@ -5,7 +5,6 @@ solutions in ``references.exact`` (eigenvalues solved from their equations there
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
