@@ -163,13 +163,26 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
             _write(store, keys[spec], out)
             progress.update(spec.label(), out.record["status"])
     elif executor == "local":
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
             _drain(pool.submit, as_completed, todo, keys, store, progress)
     elif executor == "dask":
         _run_dask(todo, keys, store, progress, workers, scheduler)
     else:
         raise ValueError(f"unknown executor {executor!r} (local, dask)")
     return keys
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool-worker initializer: exit when the coordinator is gone (e.g. killed with SIGKILL),
+    instead of lingering as an orphan."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _drain(submit: Callable, completed: Callable, todo: Iterable[RunSpec], keys, store, progress) -> None:
