@@ -14,7 +14,7 @@ Boundary sign conventions (n is the outward normal):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Mapping, Union
 
 import numpy as np
@@ -178,7 +178,6 @@ class Problem:
     source: Field | None = None
     exact: ArrayFn | None = None
     description: str = ""
-    metadata: Mapping[str, object] = field(default_factory=dict)
     interface: Interface | None = None
     phase_change: PhaseChange | None = None
     exact_front: Callable[[float], float] | None = None

@@ -336,6 +336,11 @@ class ResultStore:
         _atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
         return path
 
+    def has_field(self, key: str) -> bool:
+        """Whether a per-node field is stored for ``key`` (without reading it)."""
+        self._record_path(key)
+        return (self.fields_dir / f"{key}.npz").exists()
+
     def load_field(self, key: str) -> dict | None:
         """{"nodes", "values", "exact" (or None), "extra": {name: array}} or None if absent."""
         self._record_path(key)

@@ -134,8 +134,10 @@ def pending_runs(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[
         if spec.case not in texts:
             texts[spec.case] = load_case(spec.case).describe()
         keys[spec] = _store_key(store, spec, texts[spec.case])
-        if not store.has(keys[spec]) or (spec.keep_field and store.get(keys[spec]).get("status") == "ok"
-                                          and store.load_field(keys[spec]) is None):
+        record = store.get(keys[spec])
+        missing_field = spec.keep_field and record is not None and record["status"] == "ok" \
+            and not store.has_field(keys[spec])
+        if record is None or missing_field:
             todo.append(spec)
     return todo, keys
 
