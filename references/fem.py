@@ -56,6 +56,7 @@ from skfem import Basis, CellBasis, Functional, LinearForm
 
 from solver.particles import Lattice
 from solver.problem import Problem, ProblemError, initial_values, lattice_spacing
+from solver.stepping import steps_for
 from solver.registry import register
 from solver.solution import Solution
 
@@ -77,8 +78,7 @@ def choose_dt(scheme: str, order: int, dt_factor: float | None, dx: float, lengt
     if not (math.isfinite(C) and C > 0):
         raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
     target = C * length ** 2 / alpha_max * (dx / length) ** DT_EXPONENT[scheme, order]
-    steps = max(1, math.ceil(span / target * (1 - 1e-12)))
-    return span / steps, steps, C
+    return (*steps_for(span, target), C)
 
 
 def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,

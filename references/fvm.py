@@ -101,9 +101,10 @@ from scipy.interpolate import RegularGridInterpolator
 from solver.interface import interface_column
 from solver.kernels import SUPPORT
 from solver.particles import Lattice
-from solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, lattice_spacing
+from solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
 from solver.registry import register
 from solver.solution import Solution
+from solver.stepping import steps_for
 
 THETA = {"be": 1.0, "cn": 0.5}
 DEFAULT_DT_FACTOR = {"be": 0.5, "cn": 0.05}
@@ -252,8 +253,7 @@ def choose_dt(scheme: str, dt_factor: float | None, dx: float, length: float,
     if not (math.isfinite(C) and C > 0):
         raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
     target = C * (dx * length if scheme == "cn" else dx * dx) / alpha_max
-    steps = max(1, math.ceil(span / target * (1 - 1e-12)))
-    return span / steps, steps, C
+    return (*steps_for(span, target), C)
 
 
 def _checked_solve(eq, T: CellVariable, dt: float, solver: LinearLUSolver, step: int) -> None:
@@ -460,11 +460,7 @@ def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray,
     return interpolate
 
 
-def _register_defaults() -> dict:
-    return {"scheme": None, "dt_factor": None, "mushy": None}
-
-
-@register("fvm", _register_defaults(),
+@register("fvm", {"scheme": None, "dt_factor": None, "mushy": None},
           "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts")
 def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | None,
               mushy: float | None = None) -> Solution:
@@ -482,9 +478,7 @@ def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | N
     iface = InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
     x, y = _xy(nodes.T, problem.dim)
-    T0 = problem.initial(x, y, problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
+    T0 = initial_values(problem, nodes)
     T = CellVariable(mesh=mesh, value=T0, hasOld=True)
     k_cells, rc_cells = cell_materials(problem, x)
     k = CellVariable(mesh=mesh, value=k_cells)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import Dirichlet, Problem, ProblemError
+from .problem import initial_values as problem_initial_values
+from .stepping import steps_for
 
 HISTORY_POINTS = 2000
 """Front history is stored every ``ceil(steps / HISTORY_POINTS)`` steps, the last one included."""
@@ -63,10 +65,7 @@ def check_front_problem(problem: Problem, scheme: str, method: str, *, subject: 
 
 def initial_values(problem: Problem, x: np.ndarray) -> np.ndarray:
     """The initial field at the 1D points ``x`` at t_start; ProblemError if a value is not finite."""
-    T0 = problem.initial(x, np.zeros_like(x), problem.t_start)
-    if not np.all(np.isfinite(T0)):
-        raise ProblemError("the initial field gives a non-finite value")
-    return T0
+    return problem_initial_values(problem, np.asarray(x, dtype=float)[:, None])
 
 
 def default_mushy(problem: Problem, factor: float, dx: float | None = None) -> float:
@@ -169,9 +168,8 @@ def picard_tolerance(problem: Problem, rel_tol: float, *fields: np.ndarray) -> f
 def step_count(problem: Problem, dt_target: float) -> tuple[int, float]:
     """(steps, dt): the fewest steps of at most ``dt_target`` over [t_start, t_end] (at least one;
     a relative 1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
-    span = problem.t_end - problem.t_start
-    steps = max(1, math.ceil(span / dt_target * (1 - 1e-12)))
-    return steps, span / steps
+    dt, steps = steps_for(problem.t_end - problem.t_start, dt_target)
+    return steps, dt
 
 
 def step_schedule(problem: Problem, dt: float,

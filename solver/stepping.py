@@ -123,13 +123,6 @@ def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, st
                         np.asarray(b, dtype=float), float(dt), int(steps))
 
 
-@dataclass(frozen=True)
-class StepResult:
-    T: np.ndarray
-    dt: float
-    steps: int
-
-
 def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float, length: float,
               alpha_max: float, span: float) -> tuple[float, int]:
     """(dt, steps) for ``scheme`` with the rules in the module doc."""
@@ -144,6 +137,12 @@ def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float,
         target = C * stable_dt(A)
     else:
         target = C * dx * length / alpha_max
+    return steps_for(span, target)
+
+
+def steps_for(span: float, target: float) -> tuple[float, int]:
+    """(dt, steps): the fewest steps of at most ``target`` over ``span`` (at least one; a relative
+    1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
     steps = max(1, math.ceil(span / target * (1 - 1e-12)))
     return span / steps, steps
 

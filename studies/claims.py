@@ -204,10 +204,6 @@ def metric_fit(family: Family, key: str) -> AsymptoticFit:
     return asymptotic_fit(family.dx, values, labels=list(family.n))
 
 
-def _lo_hi(m: Metric) -> tuple[float, float]:
-    return m.ci
-
-
 def _stall_text(m: Metric) -> str:
     if m.status == "floor":
         return f"{m.name} error floor at {m.fit.floor_value:.2e} K" if m.key != "front_error" else \
@@ -220,14 +216,14 @@ def judge_second_order(primary: Metric, secondary: Metric, threshold: float = SE
     metrics = (primary, secondary)
     fails = [_stall_text(m) for m in metrics if m.status in STALLED]
     for m in metrics:
-        lo, hi = _lo_hi(m)
+        lo, hi = m.ci
         if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
             fails.append(f"{m.name} CI upper bound {hi:.3f} < {threshold:g}")
     if fails:
         return "fails", "; ".join(fails)
     unsure = []
     for m in metrics:
-        lo, hi = _lo_hi(m)
+        lo, hi = m.ci
         if m.fit.fit is None:
             unsure.append(f"{m.name}: no fit ({m.fit.reason or m.status})")
         elif not np.isfinite(lo):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import os
@@ -22,16 +23,15 @@ from solver.problem import Problem, ProblemError
 from solver.solution import Solution
 
 from .cases import BUILTIN, UnknownCase, get_case, load_case
-from .export import write_field
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .manifest import write_manifest
-from .report import ReportError, build_report
+from .report_data import ReportError
 from .norms import problem_norms, reference_values
-from .store import ResultStore
-from .suites import SUITES, Study, StudyError, load_study_file
+from .store import ResultStore, atomic_write
+from .suites import PARTICLE_METHODS, SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
-from .tables import format_study
+from .tables import family_key, format_study
 
 USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError)
 DEFAULT_STORE = "results/store"
@@ -176,12 +176,11 @@ def _save_front(path: Path, problem: Problem, solution: Solution) -> None:
 
 
 def _write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(rows.tolist())
-    tmp.replace(path)
+    buffer = io.StringIO(newline="")
+    writer = csv.writer(buffer)
+    writer.writerow(header)
+    writer.writerows(rows.tolist())
+    atomic_write(path, lambda fh: fh.write(buffer.getvalue().encode()))
 
 
 def _fmt(value) -> str:
@@ -260,6 +259,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
+    from .report import build_report  # matplotlib and WeasyPrint only when reporting
+
     code = _run_study(SUITES["paper"](), args)
     for path in build_report(args.store, args.out, args.format, "paper"):
         print(path)
@@ -267,6 +268,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from .report import build_report
+
     for path in build_report(args.store, args.out, args.format, args.study):
         print(path)
     return 0
@@ -321,6 +324,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     if field is None:
         raise UsageError(f"no field stored for n={args.level}: fields are kept for the finest level of each run family")
     out = args.out or Path(f"{args.case}_{args.method}_n{args.level}.{args.format}")
+    from .export import write_field  # meshio only when exporting
+
     print(write_field(out, field, args.format))
     return 0
 
@@ -336,11 +341,9 @@ def cmd_gate(args: argparse.Namespace) -> int:
     if args.self_test:
         import tempfile
 
-        from .suites import PARTICLE_METHODS, quick_suite
-        gated = {g.identity() for g in gates if g.method in PARTICLE_METHODS}
-        quick = quick_suite()
-        runs = tuple(r for r in quick.runs if (Path(r.case).name, r.method, json.dumps(r.options_dict, sort_keys=True)) in gated)
         particle_gates = [g for g in gates if g.method in PARTICLE_METHODS]
+        gated = {g.identity() for g in particle_gates}
+        runs = tuple(r for r in SUITES["quick"]().runs if family_key(r.case, r.method, r.options_dict) in gated)
         with tempfile.TemporaryDirectory(prefix="sphfdm-selftest-") as work:
             results = self_test(particle_gates, baseline, Study("gate-self-test", runs), Path(work))
         ok = results[0][1] == 0 and all(failed > 0 for _, failed in results[1:])

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .store import ResultStore, provenance
-from .tables import Family, families
+from .tables import Family, families, family_key
 
 HERE = Path(__file__).parent
 DEFAULT_GATES = HERE / "gates.toml"
@@ -48,7 +48,7 @@ class Gate:
         return f"{self.case}/{self.method}" + (f"[{opts}]" if opts else "")
 
     def identity(self) -> tuple:
-        return (self.case, self.method, json.dumps(self.options, sort_keys=True))
+        return family_key(self.case, self.method, self.options)
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def _store_families(store_dir: Path, allow_defects: bool = False) -> dict[tuple,
     poisoned = sorted({r["defects"] for r in records if r.get("defects")})
     if poisoned and not allow_defects:
         raise GateUsageError(f"the store holds runs made with injected defects ({', '.join(poisoned)})")
-    return {(f.case, f.method, json.dumps(f.options, sort_keys=True)): f for f in families(records)}
+    return {f.key: f for f in families(records)}
 
 
 def _bound_check(gate: Gate, name: str, measured: float, bound: float, lower: bool, detail: str) -> Check:
@@ -105,7 +105,7 @@ def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
                 allow_defects: bool = False) -> list[Check]:
     """Every bound of every gate against the store (and the baseline for error ratios)."""
     fams = _store_families(store_dir, allow_defects)
-    base = {(e["case"], e["method"], json.dumps(e["options"], sort_keys=True)): e
+    base = {family_key(e["case"], e["method"], e["options"]): e
             for e in (baseline or {}).get("entries", [])}
     checks: list[Check] = []
     for gate in gates:

@@ -5,11 +5,9 @@ The report and the gate read a study's records through its manifest, never by re
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
-from .store import ResultStore
+from .store import ResultStore, atomic_write
 from .suites import RunSpec, Study
 
 
@@ -23,10 +21,7 @@ def write_manifest(store: ResultStore, study: Study, keys: dict[RunSpec, str]) -
     data = {"name": study.name, "notes": list(study.notes),
             "runs": [{"case": s.case, "method": s.method, "options": s.options_dict, "n": s.n, "key": keys[s]}
                      for s in study.runs]}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=1)
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=1).encode()))
     return path
 
 

@@ -3,7 +3,6 @@ every run, and case names made unique when two definitions share a name."""
 from __future__ import annotations
 
 import json
-import warnings
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,10 +51,7 @@ def load_study(store_dir: Path, study: str | None = None) -> StudyData:
     if not (store_dir / "records").is_dir():
         raise ReportError(f"no results store at {store_dir}")
     store = ResultStore(store_dir)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        records = store.records()
-    problems = store.scan()
+    records, problems = store.walk()
     if not records:
         raise ReportError(f"results store {store_dir} has no valid records")
     name = _choose(store, study)

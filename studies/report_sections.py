@@ -19,7 +19,6 @@ from .report_data import StudyData, builtin_problem
 from .report_template import figure, order_cell, sci, table, verdict_badge
 from .tables import Family
 
-FORMATS = ("html", "pdf")
 SPEC_CASE_ORDER = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "dirichlet-2d", "neumann-2d",
                    "robin-2d", "mixed-2d", "composite-1d", "contact-1d", "composite-2d", "stefan-1d",
                    "stefan-1phase-1d")

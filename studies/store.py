@@ -131,7 +131,7 @@ def _decode(record: dict) -> dict:
     return record
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
     """write(fh) into a temp file beside ``path``, fsync, then os.replace onto ``path``."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -221,7 +221,7 @@ class ResultStore:
         if nonfinite:
             data["_nonfinite"] = nonfinite
         text = json.dumps(data, indent=1, allow_nan=False).encode()
-        _atomic_write(self._record_path(key), lambda fh: fh.write(text))
+        atomic_write(self._record_path(key), lambda fh: fh.write(text))
         return key
 
     def _load(self, path: Path) -> tuple[dict | None, StoreProblem | None]:
@@ -256,7 +256,8 @@ class ResultStore:
         """True only for a complete, valid record (any status); corrupt ones are recomputed."""
         return self.get(key) is not None
 
-    def _walk(self) -> tuple[list[dict], list[StoreProblem]]:
+    def walk(self) -> tuple[list[dict], list[StoreProblem]]:
+        """(valid records, files that do not count) in one pass over the store."""
         good, bad = [], []
         for path in sorted(self.records_dir.glob("*.json")):
             rec, problem = self._load(path)
@@ -273,11 +274,11 @@ class ResultStore:
 
     def scan(self) -> list[StoreProblem]:
         """Every record file that does not count (corrupt, partial, mismatched), never raising."""
-        return self._walk()[1]
+        return self.walk()[1]
 
     def records(self) -> list[dict]:
         """All valid records, sorted by file name; warns once about files that do not count."""
-        good, bad = self._walk()
+        good, bad = self.walk()
         if bad:
             warnings.warn(f"{len(bad)} record file(s) in {self.records_dir} ignored: "
                           + "; ".join(f"{Path(p.path).name}: {p.kind}" for p in bad[:5]),
@@ -313,9 +314,9 @@ class ResultStore:
         frame = self.table()
         path = Path(path) if path is not None else self.path / f"table.{fmt}"
         if fmt == "csv":
-            _atomic_write(path, lambda fh: fh.write(frame.to_csv(index=False).encode()))
+            atomic_write(path, lambda fh: fh.write(frame.to_csv(index=False).encode()))
         elif fmt == "parquet":
-            _atomic_write(path, lambda fh: frame.to_parquet(fh, index=False))  # needs pyarrow
+            atomic_write(path, lambda fh: frame.to_parquet(fh, index=False))  # needs pyarrow
         else:
             raise ValueError(f"fmt must be 'csv' or 'parquet', got {fmt!r}")
         return path
@@ -333,7 +334,7 @@ class ResultStore:
             raise TypeError("field arrays must be numeric")
         self.fields_dir.mkdir(parents=True, exist_ok=True)
         path = self.fields_dir / f"{key}.npz"
-        _atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
+        atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
         return path
 
     def has_field(self, key: str) -> bool:

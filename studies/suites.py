@@ -50,10 +50,6 @@ class RunSpec:
     def options_dict(self) -> dict[str, Any]:
         return dict(self.options)
 
-    @property
-    def family(self) -> tuple[str, str, tuple]:
-        return (self.case, self.method, self.options)
-
     def label(self) -> str:
         opts = " ".join(f"{k}={v}" for k, v in self.options)
         return f"{Path(self.case).stem if self.case.endswith('.toml') else self.case} {self.method} n={self.n}" + (
@@ -65,12 +61,6 @@ class Study:
     name: str
     runs: tuple[RunSpec, ...]
     notes: tuple[str, ...] = field(default_factory=tuple)
-
-    def families(self) -> dict[tuple, list[RunSpec]]:
-        out: dict[tuple, list[RunSpec]] = {}
-        for run in self.runs:
-            out.setdefault(run.family, []).append(run)
-        return out
 
 
 def applicable(method: str, problem: Problem) -> bool:

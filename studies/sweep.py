@@ -87,11 +87,10 @@ def _reference(problem) -> tuple[Callable | None, dict]:
                                "reference_error_estimate": ref.error_estimate}
 
 
-def _prepare_references(todo: Iterable[RunSpec]) -> None:
+def _prepare_references(problems: Iterable) -> None:
     """Compute (and cache on disk) the FEM reference of every case without an exact solution
     once, in the coordinator, so that parallel workers read it instead of each computing it."""
-    for case in dict.fromkeys(spec.case for spec in todo):
-        problem = load_case(case)
+    for problem in problems:
         if problem.exact is None:
             print(f"sphfdm: computing the FEM P2 reference of {problem.name} (cached)", file=sys.stderr)
             _reference(problem)
@@ -127,19 +126,24 @@ def _clock(seconds: float) -> str:
 
 def pending_runs(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str]]:
     """Runs without a valid stored record, and the store key of every run."""
+    return _pending(study, store)[:2]
+
+
+def _pending(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str], dict]:
+    """(runs to do, key of every run, Problem of every case to do)."""
     keys: dict[RunSpec, str] = {}
-    texts: dict[str, str] = {}
+    problems: dict[str, object] = {}
     todo = []
     for spec in study.runs:
-        if spec.case not in texts:
-            texts[spec.case] = load_case(spec.case).describe()
-        keys[spec] = _store_key(store, spec, texts[spec.case])
+        if spec.case not in problems:
+            problems[spec.case] = load_case(spec.case)
+        keys[spec] = _store_key(store, spec, problems[spec.case].describe())
         record = store.get(keys[spec])
         missing_field = spec.keep_field and record is not None and record["status"] == "ok" \
             and not store.has_field(keys[spec])
         if record is None or missing_field:
             todo.append(spec)
-    return todo, keys
+    return todo, keys, {spec.case: problems[spec.case] for spec in todo}
 
 
 def _write(store: ResultStore, key: str, out: RunOutput) -> None:
@@ -156,8 +160,8 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
     """Run every pending run of ``study`` into ``store``; returns the key of every run."""
     for problem in store.scan():
         print(f"sphfdm: store: {problem}; the run will be recomputed", file=sys.stderr)
-    todo, keys = pending_runs(study, store)
-    _prepare_references(todo)
+    todo, keys, todo_problems = _pending(study, store)
+    _prepare_references(todo_problems.values())
     progress = progress or Progress(len(todo))
     if executor == "local" and workers <= 1:
         for spec in todo:

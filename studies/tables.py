@@ -30,9 +30,18 @@ class Family:
     records: tuple[dict, ...]
 
     @property
+    def key(self) -> tuple[str, str, str]:
+        return family_key(self.case, self.method, self.options)
+
+    @property
     def label(self) -> str:
         opts = ", ".join(f"{k}={v}" for k, v in sorted(self.options.items()))
         return f"{self.method}" + (f" ({opts})" if opts else "")
+
+
+def family_key(case: str, method: str, options: dict) -> tuple[str, str, str]:
+    """The identity of a run family: (case, method, options as canonical JSON)."""
+    return (case, method, json.dumps(options, sort_keys=True))
 
 
 def _floats(records, key) -> np.ndarray:
@@ -45,7 +54,7 @@ def families(records: Iterable[dict]) -> list[Family]:
     for r in records:
         if r.get("status") != "ok":
             continue
-        groups.setdefault((r["case"], r["method"], json.dumps(r["options"], sort_keys=True)), []).append(r)
+        groups.setdefault(family_key(r["case"], r["method"], r["options"]), []).append(r)
     out = []
     for (case, method, opts), rs in groups.items():
         rs = sorted(rs, key=lambda r: r["n"])
@@ -57,7 +66,7 @@ def families(records: Iterable[dict]) -> list[Family]:
                           asymptotic_fit(dx, linf, labels=list(n)) if len(rs) >= 2 else _none_fit(),
                           asymptotic_fit(dx, band, labels=list(n)) if len(rs) >= 2 else _none_fit(),
                           tuple(rs)))
-    return sorted(out, key=lambda f: (f.case, f.method, json.dumps(f.options, sort_keys=True)))
+    return sorted(out, key=lambda f: f.key)
 
 
 def _none_fit() -> AsymptoticFit:
