@@ -1,1 +1,1 @@
-"""Reference solutions (exact, FEM and FVM) for the SPH-FDM verification suite."""
+"""Reference solutions (exact, FEM and FVM) and the builtin cases of the verification suite."""

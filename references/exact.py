@@ -650,20 +650,3 @@ def neumann_2d_flux_in(edge: Edge) -> Callable[[ArrayLike, ArrayLike, float], Ar
     """neumann-2d's flux into the body on an edge (k = 1): left 0.5, right -0.5,
     bottom -0.25, top 0.25, evaluated from the exact solution."""
     return flux_into_body(neumann_2d(), edge)
-
-
-BUILTIN_EXACT: dict[str, Callable[[], ExactSolution]] = {
-    "dirichlet-1d": dirichlet_1d,
-    "neumann-1d": neumann_1d,
-    "robin-1d": robin_1d,
-    "robin-dirichlet-1d": robin_dirichlet_1d,
-    "dirichlet-2d": dirichlet_2d,
-    "neumann-2d": neumann_2d,
-    "robin-2d": robin_2d,
-    "mixed-2d": mixed_2d,
-    "composite-1d": composite_1d,
-    "contact-1d": contact_1d,
-    "stefan-1d": stefan_two_phase,
-    "stefan-1phase-1d": stefan_one_phase,
-}
-"""Exact solution builders by SPEC section 3 case name (composite-2d has none: FEM reference)."""

@@ -5,15 +5,14 @@ import time
 
 import numpy as np
 
-from solver.particles import Lattice
-from solver.problem import Problem, ProblemError
-from solver.registry import register
-from solver.solution import Solution
-from solver.sph import band_mask
+from sphfdm.solver.band import DEFAULT_KAPPA
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.solution import Solution
+from sphfdm.solver.sph import band_mask
 
 
-@register("exact", {"kappa": 1.2}, "the exact solution sampled on the lattice (no time stepping)")
-def solve_exact(problem: Problem, n: int, kappa: float) -> Solution:
+def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solution:
     """Sample ``problem.exact`` at the lattice nodes; ``kappa`` only sets the reported band."""
     if problem.exact is None:
         raise ProblemError(f"case {problem.name!r} has no exact solution")

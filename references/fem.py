@@ -25,22 +25,22 @@ dominates at fine levels, so ``be`` + P2 is for temporal-order studies, not for 
 The number of steps is ceil(span / dt) and dt is shrunk to land on t_end.
 
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
-summing to the domain size; ``extra["interpolate"]`` is a ``FemField`` evaluating T_h anywhere.
+summing to the domain size; ``Solution.interpolant`` is a ``FemField`` evaluating T_h anywhere.
 
 Interfaces (``fem_assembly`` module doc for the discretisation). ``Solution.nodes`` are the dof
 locations, each once: with a contact conductance the interface dofs exist twice (left and right
-copies); ``values`` holds the left copy there and ``extra["T_right"]`` the right-side value at
+copies); ``values`` holds the left copy there and ``Solution.interface.T_right`` the right-side value at
 every node (equal to ``values`` except at the interface nodes with contact), the volume of an
 interface node is the sum of both copies' lumped weights, and ``dofs`` counts both copies.
-``extra["interface_band"]`` marks the nodes within 2.4 dx of x = a (as the particle methods'
-2h at kappa = 1.2), and ``band`` includes them (boundary and interface band, as the particle
+``Solution.interface.band`` marks the nodes within 2h of x = a at the particle
+methods' default kappa (``solver.band``), and ``band`` includes them (boundary and interface band, as the particle
 methods). Initial values of the right copies: the right-side limit of the initial field,
 2 T0(a + d) - T0(a + 2d) with d = 1e-6 dx (linear extrapolation, error ~ d^2 T0''; the field at
 x = a itself is its left value, as ``Problem.exact``). The ``FemField`` of a cracked mesh
 returns the left value at points on x = a.
 
-Phase change (``Problem.phase_change``): ``fem-p1`` dispatches to ``references.fem_stefan``
-(enthalpy method, backward Euler only); ``fem-p2`` raises "phase change: use fem-p1".
+Phase change (``Problem.phase_change``): ``fem-p1``'s moving-front strategy is ``references.fem_stefan``
+(enthalpy method, backward Euler only); ``fem-p2`` has none (``references.methods``).
 """
 from __future__ import annotations
 
@@ -54,29 +54,23 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, CellBasis, Functional, LinearForm
 
-from solver.particles import Lattice
-from solver.problem import Problem, ProblemError, initial_values, lattice_spacing
-from solver.stepping import steps_for
-from solver.registry import register
-from solver.solution import Solution
+from sphfdm.solver.band import band_mask as nodes_in_band, near_line
+from sphfdm.solver.problem import Problem, ProblemError, initial_values, lattice_spacing
+from sphfdm.solver.stepping import checked_dt_factor, steps_for, time_scheme
+from sphfdm.solver.solution import InterfaceFields, Solution
 
 from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
 
-THETA = {"be": 1.0, "cn": 0.5}
+IMPLICIT = ("be", "cn")
 DT_EXPONENT = {("cn", 1): 1.0, ("cn", 2): 1.5, ("be", 1): 2.0, ("be", 2): 2.0}
 DEFAULT_DT_FACTOR = 0.05
-BAND_RADIUS = 2.4
-"""Band = nodes closer than 2.4 dx to the boundary: 2h at the SPH default kappa = h/dx = 1.2."""
 
 
 def choose_dt(scheme: str, order: int, dt_factor: float | None, dx: float, length: float,
               alpha_max: float, span: float) -> tuple[float, int, float]:
     """(dt, steps, C) by the rule in the module docstring."""
-    if scheme not in THETA:
-        raise ProblemError(f"FEM time scheme must be one of {sorted(THETA)}, got {scheme!r}")
-    C = DEFAULT_DT_FACTOR if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    time_scheme(scheme, IMPLICIT)
+    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR)
     target = C * length ** 2 / alpha_max * (dx / length) ** DT_EXPONENT[scheme, order]
     return (*steps_for(span, target), C)
 
@@ -165,7 +159,7 @@ def _probes_tensor(basis: CellBasis, x: np.ndarray) -> sp.coo_matrix:
 
 def l2_error_quadrature(solution: Solution, exact: Callable) -> float:
     """True L2 error ||T_h - T_exact||_{L2(domain)} at ``solution.t`` of a FEM Solution."""
-    return solution.extra["interpolate"].l2_distance(exact, solution.t)
+    return solution.interpolant.l2_distance(exact, solution.t)
 
 
 def node_layout(basis: CellBasis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -202,8 +196,7 @@ def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
 
 
 def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values: np.ndarray,
-                  dt: float, steps: int, wall_s: float, options: dict,
-                  extra: dict | None = None) -> Solution:
+                  dt: float, steps: int, wall_s: float, options: dict) -> Solution:
     """Wrap FEM dof values at t_end as a Solution (nodes = the dof locations, each once; module
     doc for interfaces)."""
     dx = lattice_spacing(problem, n)
@@ -211,28 +204,24 @@ def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values
     nodes = np.ascontiguousarray(basis.doflocs[:, primary].T)
     lumped = LinearForm(lambda v, w: v).assemble(basis)
     volumes = np.bincount(owner, weights=lumped, minlength=len(primary))
-    band = Lattice.for_problem(problem, n).wall_distance(nodes) < (BAND_RADIUS - 1e-9) * dx
-    fields = {"interpolate": FemField(basis, values)}
-    if problem.interface is not None:
-        near = np.abs(nodes[:, 0] - problem.interface.x) < (BAND_RADIUS - 1e-9) * dx
-        band = band | near
-        fields.update(T_right=values[right].copy(), interface_band=near)
-    fields.update(extra or {})
+    lines = () if problem.interface is None else (problem.interface.x,)
+    interface = None if problem.interface is None else InterfaceFields(
+        T_right=values[right].copy(), band=near_line(nodes, problem.interface.x, dx))
     return Solution(method=f"fem-p{order}", case=problem.name, n=n,
                     nodes=nodes, values=values[primary].copy(), t=problem.t_end, dx=dx, dt=dt,
-                    steps=steps, dofs=int(basis.N), wall_s=wall_s, options=options, band=band,
-                    volumes=volumes, extra=fields)
+                    steps=steps, dofs=int(basis.N), wall_s=wall_s, options=options,
+                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines), volumes=volumes,
+                    interface=interface, interpolant=FemField(basis, values))
 
 
 def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
               dt_factor: float | None = None) -> Solution:
     """Solve ``problem`` with Lagrange P``order`` (Q``order`` in 2D) elements on dx = 1/(n-1).
 
-    Interfaces (perfect or imperfect contact) are handled (module doc); a phase change is not
-    (``references.fem_stefan``, through the registered ``fem-p1``): a ProblemError."""
+    Interfaces (perfect or imperfect contact) are handled (module doc); a phase change is the
+    moving-front strategy's (``references.fem_stefan``)."""
     if problem.phase_change is not None:
-        raise ProblemError("phase change: use fem-p1" if order != 1 else
-                           "solve_fem does not handle a phase change: use the registered fem-p1 "
+        raise ProblemError("solve_fem solves fixed domains; a phase change is fem-p1's moving-front strategy "
                            "(references.fem_stefan)")
     start = time.perf_counter()
     basis = build_basis(problem, n, order)
@@ -241,28 +230,6 @@ def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
     dt, steps, C = choose_dt(scheme, order, dt_factor, lattice_spacing(problem, n),
                              max(problem.extent), disc.alpha_max, span)
     T0 = initial_dofs(problem, basis, lattice_spacing(problem, n))
-    T = theta_steps(disc, T0, problem.t_start, dt, steps, THETA[scheme])
+    T = theta_steps(disc, T0, problem.t_start, dt, steps, time_scheme(scheme).theta)
     return make_solution(problem, n, order, basis, T, dt, steps, time.perf_counter() - start,
                          {"scheme": scheme, "dt_factor": C})
-
-
-def _register(order: int, summary: str) -> None:
-    """``scheme`` None = "cn" (fixed domains) / "be" (phase change, fem-p1 only); ``mushy``
-    (fem-p1) applies to phase-change cases only."""
-    def solve(problem: Problem, n: int, scheme: str | None, dt_factor: float | None,
-              mushy: float | None = None) -> Solution:
-        if problem.phase_change is not None:
-            if order != 1:
-                raise ProblemError("phase change: use fem-p1")
-            from .fem_stefan import solve_fem_stefan
-            return solve_fem_stefan(problem, n, scheme=scheme or "be", dt_factor=dt_factor, mushy=mushy)
-        if mushy is not None:
-            raise ProblemError("option 'mushy' applies to phase-change cases only")
-        return solve_fem(problem, n, order, scheme or "cn", dt_factor)
-
-    defaults = {"scheme": None, "dt_factor": None, **({"mushy": None} if order == 1 else {})}
-    register(f"fem-p{order}", defaults, summary)(solve)
-
-
-_register(1, "FEM reference: P1 (1D) / Q1 (2D) Lagrange elements, theta-scheme (scikit-fem)")
-_register(2, "FEM reference: P2 (1D) / Q2 (2D) Lagrange elements, theta-scheme (scikit-fem)")

@@ -59,26 +59,27 @@ exact at t_start, and nodes inside the mushy band of the front (and, in the one-
 liquid at T_m, which reads T_m + eps/2) are moved onto the smoothed curve. Wall nodes: g(t_start).
 
 Front: s(t) = the first T_m crossing from the left wall by linear interpolation between nodes,
-recorded every step (``extra["front_history"]``, subsampled to <= 2000 points as the particle
-front solvers); ``front_error`` = |s(t_end) - s_exact(t_end)| (``problem.exact_front``).
+recorded every step (``Solution.front``, a ``FrontResult``: history subsampled to <= 2000 points
+as the particle front solvers, ``error`` = |s(t_end) - s_exact(t_end)|, ``history_error`` the
+max over all steps).
 
 Energy balance. E(t) = Σ_i W_i H(T_i) (all nodes, walls included; latent part latent Σ W_i f_i);
 the heat flow into the body at a wall node b is the consistent FE reaction, the residual of its
 row at the converged step, q_b^{n+1} = W_b (H(T_b^{n+1}) - H(T_b^n))/dt + (K T^{n+1})_b (W/m^2),
 and Q = Σ_n dt (q_left^{n+1} + q_right^{n+1}) (the backward-Euler quadrature of the step).
-``energy_error`` = |ΔE - Q| / |Q|. K has zero row (and column) sums, so summing all rows gives
+``Solution.energy.error`` = |ΔE - Q| / |Q|. K has zero row (and column) sums, so summing all rows gives
 ΔE - Q = dt Σ_n Σ_{free i} R_i^n: the defect is the Picard residual left at the steps (the
 discrete scheme is conservative), 1e-15 .. 5e-13 on the Stefan cases at n = 21 .. 321.
-``energy["wall_inflow_exact(_left, _right)"]`` are the exact-solution wall inflows (analytic
+``energy.wall_inflow_exact(_left, _right)`` are the exact-solution wall inflows (analytic
 gradient, trapezoid in t over the steps) when the exact solution has a ``grad``: the left-wall
 inflow converges at about first order; in the one-phase case the far-field wall held at T_m
 (the middle of the interval) draws latent heat from the liquid, an O(sqrt(eps)) artefact of the
 centred interval (``tests/test_fem_stefan.py``).
 
-Other ``Solution.extra`` entries: ``front_error_max`` = max over all steps of |s - s_exact|,
-``front_volume`` = Σ W_i (1 - f_i) (the solid volume, an integral front position),
-``picard`` (max / mean / total iterations per step), ``liquid_fraction``, ``mushy`` (eps),
-``interpolate`` (the P1 ``FemField``). ``options`` = scheme, dt_factor, mushy (resolved).
+``Solution.diagnostics``: ``front_volume`` = Σ W_i (1 - f_i) (the solid volume, an integral front
+position), ``picard`` (max / mean / total iterations per step), ``liquid_fraction``, ``mushy``
+(eps); ``Solution.interpolant`` is the P1 ``FemField``. ``options`` = scheme, dt_factor, mushy
+(resolved).
 """
 from __future__ import annotations
 
@@ -90,14 +91,15 @@ import numpy as np
 from scipy.linalg import solve_banded
 from skfem import LinearForm
 
-from solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
-from solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
-                                 exact_wall_inflow, front_error, front_history_error, history_stride,
-                                 initial_values, picard_tolerance, step_schedule, subsample)
-from solver.problem import Problem, ProblemError, lattice_spacing
-from solver.solution import Solution
+from sphfdm.solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from sphfdm.solver.band import band_mask as nodes_in_band
+from sphfdm.solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+                                        exact_wall_inflow, front_result, initial_values, picard_failure,
+                                        picard_tolerance, step_schedule)
+from sphfdm.solver.problem import Problem, ProblemError, lattice_spacing
+from sphfdm.solver.solution import EnergyBalance, Solution
 
-from .fem import BAND_RADIUS, FemField  # fem imports this module only inside its solve
+from .fem import FemField
 from .fem_assembly import build_basis
 
 DT_FACTOR = 0.05
@@ -187,9 +189,7 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
             if worst <= tol:
                 break
             if it == MAX_ITER:
-                raise ProblemError(f"fem-p1 enthalpy: Picard did not converge in {MAX_ITER} iterations at "
-                                   f"step {m} (t = {times[m]:.6g}, dx = {dx:.4g}, eps = {eps:.3g}): "
-                                   f"residual {worst:.3g} > {tol:.3g} (J/m^3)")
+                raise picard_failure("fem-p1", m, times[m], dx, eps, worst, tol, MAX_ITER)
             cap = law.capacity(T)
             ab[1] = W[1:-1] * cap[1:-1] / dt + diag[1:-1]
             ab[0, 1:] = off[1:-1]
@@ -209,30 +209,22 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     inflow = float(Q.sum())
     d_lat = latent1 - latent0
     d_sens = (E1 - latent1) - (E0 - latent0)
-    exact_inflow = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k)
-    exact_parts = {} if exact_inflow is None else {
-        "wall_inflow_exact": sum(exact_inflow), "wall_inflow_exact_left": exact_inflow[0],
-        "wall_inflow_exact_right": exact_inflow[1]}
-    energy = {"sensible_change": d_sens, "latent_change": d_lat, "wall_inflow": inflow,
-              "wall_inflow_left": float(Q[0]), "wall_inflow_right": float(Q[1]),
-              "defect": d_sens + d_lat - inflow, **exact_parts,
-              "definition": "E = sum W_i H(T_i) (lumped); wall inflow = time sum of the FE reactions "
-                            "(residual of the Dirichlet rows); energy_error = |dE - Q| / |Q|"}
+    exact_inflow = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k) or (None, None)
+    energy = EnergyBalance(sensible_change=d_sens, latent_change=d_lat, wall_inflow_left=float(Q[0]),
+                           wall_inflow_right=float(Q[1]), error=energy_error(d_sens, d_lat, inflow),
+                           wall_inflow_exact_left=exact_inflow[0], wall_inflow_exact_right=exact_inflow[1],
+                           definition="E = sum W_i H(T_i) (lumped); wall inflow = time sum of the FE reactions "
+                                      "(residual of the Dirichlet rows); energy_error = |dE - Q| / |Q|")
     s = float(s_hist[-1])
-    history_error = front_history_error(problem, times, s_hist)
-    band = (np.minimum(x, length - x) < (BAND_RADIUS - 1e-9) * dx)
-    if math.isfinite(s):
-        band |= np.abs(x - s) < (BAND_RADIUS - 1e-9) * dx
-    extra = {"interpolate": FemField(basis, T.copy()),
-             "front_history": subsample(times, s_hist, history_stride(steps)), "front": s,
-             "front_error": front_error(problem, s) if math.isfinite(s) else math.inf,
-             "front_error_max": history_error, "front_volume": float(W @ (1.0 - law.fraction(T))),
-             "energy": energy, "energy_error": energy_error(d_sens, d_lat, inflow), "mushy": eps,
-             "picard": stats.summary(), "liquid_fraction": law.fraction(T),
-             "wall_values": {"left": walls[0].mode, "right": walls[1].mode},
-             "rule": f"enthalpy P1, lumped mass, BE, Picard (Swaminathan-Voller, T from H); "
-                     f"dt = {C} dx L/alpha_max; eps = {eps:.4g}"}
+    band = nodes_in_band(x[:, None], (length,), dx, lines=(s,) if math.isfinite(s) else ())
+    diagnostics = {"front_volume": float(W @ (1.0 - law.fraction(T))), "mushy": eps,
+                   "picard": stats.summary(), "liquid_fraction": law.fraction(T),
+                   "rule": f"enthalpy P1, lumped mass, BE, Picard (Swaminathan-Voller, T from H); "
+                           f"dt = {C} dx L/alpha_max; eps = {eps:.4g}"}
     options = {"scheme": scheme, "dt_factor": C, "mushy": eps}
     return Solution(method="fem-p1", case=problem.name, n=n, nodes=x[:, None].copy(), values=T.copy(),
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
-                    options=options, band=band, volumes=np.asarray(W, dtype=float), extra=extra)
+                    options=options, band=band, volumes=np.asarray(W, dtype=float), energy=energy,
+                    front=front_result(problem, times, s_hist, steps, (walls[0].mode, walls[1].mode),
+                                       with_history_error=True),
+                    interpolant=FemField(basis, T.copy()), diagnostics=diagnostics)

@@ -40,7 +40,7 @@ Linear solver: ``fipy.solvers.scipy.LinearLUSolver`` (sparse LU with residual re
 chosen explicitly so that no iterative solver can return an unconverged answer; a step whose
 refinement does not reach |L x - b| <= 1e-10 |b| raises ``FVMSolveError``.
 
-Reconstruction (``Solution.extra["interpolate"]``, points (m, d) -> values (m,)): the cell
+Reconstruction (``Solution.interpolant``, points (m, d) -> values (m,)): the cell
 values are extended by values on the boundary lines x = 0, Lx (and y = 0, Ly): the Dirichlet
 data, or for Neumann / Robin the quadratic T(s) through the two nearest cell centres (s = dx/2,
 3 dx/2 along the inward normal s) that satisfies the condition at s = 0, which gives
@@ -64,8 +64,8 @@ interface faces get the series conductance of the two half cells and the contact
 
 set directly as the value of the face coefficient (a FaceVariable) on those faces. Both are
 exact for piecewise-linear steady states (tested) and second order in L2 (measured, tests).
-Cell centres never sit on x = a, so ``extra["T_right"]`` equals ``values``;
-``extra["interface_band"]`` marks the cells whose centre is within 2.4 dx of x = a, and
+Cell centres never sit on x = a, so ``Solution.interface.T_right`` equals ``values``;
+``Solution.interface.band`` marks the cells whose centre is within 2.4 dx of x = a, and
 ``band`` includes them (boundary and interface band, as the particle methods). Interface
 values from the flux F = k_eff (T_R - T_L)/dx through the face (T_L, T_R the cells at a -+ dx/2,
 F = k dT/dx), linear from each cell centre with that side's slope F/k:
@@ -74,16 +74,16 @@ F = k dT/dx), linear from each cell centre with that side's slope F/k:
 
 (T^- = T^+ = (k1 T_L + k2 T_R)/(k1 + k2) for perfect contact, T^- - T^+ = -F/h_c with contact).
 F is first-order accurate (the exact second derivatives jump at a) and enters with a factor
-dx/2, so T^-+ are second order. ``extra["interpolate"]`` is then piecewise (bi)linear on the
+dx/2, so T^-+ are second order. ``Solution.interpolant`` is then piecewise (bi)linear on the
 tensor grid [0, centres, a] and [a, centres, L] of each side and returns the LEFT limit at
-x = a; ``extra["interpolate_right"]`` returns the right limit there (elsewhere the same). In 2D
+x = a; ``Solution.interpolant_right`` returns the right limit there (elsewhere the same). In 2D
 each side is closed along x at its wall and then along y (the corner rule above); the interface
 values are then computed by the formula above from the (y-closed) columns at a -+ dx/2, rows on
 the y-edges included, except that a Dirichlet y-edge with perfect contact gives its datum at
 (a, y_edge) (the rule of the particle methods, ``solver.interface``).
 
-Phase change (``Problem.phase_change``): dispatched to ``references.fvm_stefan`` (enthalpy
-method, backward Euler only; option ``mushy``). ``scheme`` defaults to "cn" without and "be"
+Phase change (``Problem.phase_change``): ``fvm``'s moving-front strategy is
+``references.fvm_stefan`` (enthalpy method, backward Euler only; option ``mushy``). ``scheme`` defaults to "cn" without and "be"
 with a phase change; ``mushy`` is an error without one.
 """
 from __future__ import annotations
@@ -98,18 +98,15 @@ from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariab
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.interpolate import RegularGridInterpolator
 
-from solver.interface import interface_column
-from solver.kernels import SUPPORT
-from solver.particles import Lattice
-from solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
-from solver.registry import register
-from solver.solution import Solution
-from solver.stepping import steps_for
+from sphfdm.solver.interface import interface_column
+from sphfdm.solver.band import band_mask as nodes_in_band, near_line
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
+from sphfdm.solver.solution import InterfaceFields, Solution
+from sphfdm.solver.stepping import checked_dt_factor, steps_for, time_scheme
 
-THETA = {"be": 1.0, "cn": 0.5}
+IMPLICIT = ("be", "cn")
 DEFAULT_DT_FACTOR = {"be": 0.5, "cn": 0.05}
-SPH_KAPPA = 1.2
-"""h/dx of the SPH methods' default: ``Solution.band`` is the cells within 2h = 2.4 dx of a wall."""
 LU_TOLERANCE = 1e-10
 LU_ITERATIONS = 10
 MIN_CELLS = 2
@@ -249,9 +246,7 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
 def choose_dt(scheme: str, dt_factor: float | None, dx: float, length: float,
               alpha_max: float, span: float) -> tuple[float, int, float]:
     """(dt, steps, C) with the rules of the module doc."""
-    C = DEFAULT_DT_FACTOR[scheme] if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR[scheme])
     target = C * (dx * length if scheme == "cn" else dx * dx) / alpha_max
     return (*steps_for(span, target), C)
 
@@ -460,20 +455,10 @@ def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray,
     return interpolate
 
 
-@register("fvm", {"scheme": None, "dt_factor": None, "mushy": None},
-          "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts")
-def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | None,
-              mushy: float | None = None) -> Solution:
-    """Solve ``problem`` on (n - 1) cells per unit length to t_end (see the module doc)."""
-    if problem.phase_change is not None:
-        from .fvm_stefan import solve_fvm_stefan
-        return solve_fvm_stefan(problem, n, scheme=scheme or "be", dt_factor=dt_factor, mushy=mushy)
-    if mushy is not None:
-        raise ProblemError("fvm option 'mushy' applies to phase-change cases only")
-    scheme = scheme or "cn"
+def solve_fvm(problem: Problem, n: int, scheme: str = "cn", dt_factor: float | None = None) -> Solution:
+    """Solve ``problem`` (fixed domain) on (n - 1) cells per unit length to t_end (module doc)."""
     start = time.perf_counter()
-    if scheme not in THETA:
-        raise ProblemError(f"fvm time scheme must be one of {sorted(THETA)}, got {scheme!r}")
+    theta = time_scheme(scheme, IMPLICIT).theta
     mesh, dx = make_mesh(problem, n)
     iface = InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
@@ -483,7 +468,7 @@ def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | N
     k_cells, rc_cells = cell_materials(problem, x)
     k = CellVariable(mesh=mesh, value=k_cells)
     rho_c = CellVariable(mesh=mesh, value=rc_cells)
-    eq, update = build_equation(problem, mesh, T, k, rho_c, THETA[scheme], face_conductivity(mesh, k, iface))
+    eq, update = build_equation(problem, mesh, T, k, rho_c, theta, face_conductivity(mesh, k, iface))
     span = problem.t_end - problem.t_start
     alpha_max = float(np.max(k_cells / rc_cells))
     dt, steps, C = choose_dt(scheme, dt_factor, dx, max(problem.extent), alpha_max, span)
@@ -494,17 +479,18 @@ def solve_fvm(problem: Problem, n: int, scheme: str | None, dt_factor: float | N
         T.updateOld()
         _checked_solve(eq, T, dt, solver, step)
     values = np.array(T.value, dtype=float)
-    radius = SUPPORT * SPH_KAPPA * dx
-    band = Lattice.for_problem(problem, n).wall_distance(nodes) < radius
-    extra = {"interpolate": make_interpolator(problem, values, k_cells, dx, iface)}
+    lines = () if iface is None else (iface.a,)
+    interface = right = None
+    diagnostics = {}
     if iface is not None:
-        near = np.abs(x - iface.a) < radius - 1e-9 * dx
-        band = band | near
-        extra.update(T_right=values.copy(), interface_band=near,
-                     interpolate_right=make_interpolator(problem, values, k_cells, dx, iface, right=True),
-                     interface_rule=("perfect contact: harmonic face k" if iface.h_c is None else
-                                     "contact: face k_eff = dx/(dx/(2k1) + 1/h_c + dx/(2k2))"))
+        interface = InterfaceFields(T_right=values.copy(), band=near_line(nodes, iface.a, dx))
+        right = make_interpolator(problem, values, k_cells, dx, iface, right=True)
+        diagnostics["interface_rule"] = ("perfect contact: harmonic face k" if iface.h_c is None else
+                                         "contact: face k_eff = dx/(dx/(2k1) + 1/h_c + dx/(2k2))")
     return Solution(method="fvm", case=problem.name, n=n, nodes=nodes, values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
                     wall_s=time.perf_counter() - start, options={"scheme": scheme, "dt_factor": C},
-                    band=band, volumes=np.array(mesh.cellVolumes, dtype=float), extra=extra)
+                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines),
+                    volumes=np.array(mesh.cellVolumes, dtype=float), interface=interface,
+                    interpolant=make_interpolator(problem, values, k_cells, dx, iface),
+                    interpolant_right=right, diagnostics=diagnostics)

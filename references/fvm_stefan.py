@@ -42,7 +42,7 @@ back on the H(T) curve (plain apparent heat capacity, T^{k+1} = T~, oscillates o
 shrinks: tested, keyword ``update="temperature"``). The residual R(T^{k+1}) is recomputed from H
 exactly with k(T^{k+1}); stopping rule max_P |R_P| dt/V <= ``TOL`` H_scale (an enthalpy error per
 unit volume; H_scale = latent + max rho_c x max |T - T_m| over the initial field and the wall
-values), at most ``MAX_ITER`` iterations per step, else ``FVMPicardError`` (fails loudly).
+values), at most ``MAX_ITER`` iterations per step, else ``PicardError`` (fails loudly).
 
 Mushy width (option ``mushy``, K): default eps = ``MUSHY_CELLS`` dx |T_m - g_left(t_start)| / L
 (eps proportional to dx; 0.5 dx K/m on the Stefan cases), fixed for the run.
@@ -59,8 +59,8 @@ latent dx/2: measured, it doubles the early front error, max over t 1.8e-2 vs 1.
 
 Front: the first T_m crossing from the cold wall, by linear interpolation between the wall
 value (x = 0), the cell centres and the far wall value (x = L), recorded every step
-(``extra["front_history"]``, subsampled to <= 2000 points as the particle front solvers);
-``front_error`` = |s(t_end) - s_exact(t_end)|, ``front_history_error`` the max over all steps.
+(``Solution.front``: history subsampled to <= 2000 points as the particle front solvers,
+``error`` = |s(t_end) - s_exact(t_end)|, ``history_error`` the max over all steps).
 
 Energy balance: E = sum_P V H(T_P) (latent part latent sum V f); heat flow into the body at a
 wall, from the face gradient the scheme uses (two-point, face value g at distance dx/2),
@@ -83,13 +83,13 @@ from fipy import CellVariable, DiffusionTerm, FaceVariable
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
-from solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
-from solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
-                                 exact_wall_inflow, front_error, front_history_error, history_stride,
-                                 initial_values, picard_tolerance, step_schedule, subsample)
-from solver.kernels import SUPPORT
-from solver.problem import Problem, ProblemError
-from solver.solution import Solution
+from sphfdm.solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from sphfdm.solver.band import band_mask as nodes_in_band
+from sphfdm.solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+                                 exact_wall_inflow, front_result, picard_failure,
+                                 initial_values, picard_tolerance, step_schedule)
+from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.solution import EnergyBalance, Solution
 
 DT_FACTOR = 0.05
 """Default C of dt = C dx L / alpha_max."""
@@ -99,12 +99,6 @@ TOL = 1e-10
 """Picard stopping tolerance (enthalpy residual per unit volume, relative to H_scale)."""
 MAX_ITER = 50
 """Picard iterations per step before the solve fails."""
-SPH_KAPPA = 1.2
-"""Band = cells within 2h = 2.4 dx of a wall or of the front (as ``references.fvm``)."""
-
-
-class FVMPicardError(RuntimeError):
-    """The Picard iteration of a time step did not reach its tolerance within MAX_ITER."""
 
 
 class FiPyOperator:
@@ -246,9 +240,7 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
         else:
             it = MAX_ITER + 1
         if not (math.isfinite(res) and res <= tol):
-            raise FVMPicardError(f"fvm enthalpy step {step} (t = {times[step + 1]:.6g}, n = {n}, eps = {eps:.3g}, "
-                                 f"update = {update}): Picard residual {res:.3e} > {tol:.3e} after "
-                                 f"{min(it, MAX_ITER)} iterations (MAX_ITER = {MAX_ITER})")
+            raise picard_failure("fvm", step + 1, times[step + 1], dx, eps, res, tol, MAX_ITER)
         iterations[step] = it
         T = Tk
         q_l, q_r = op.wall_flows(T, k_new, gl, gr)
@@ -260,31 +252,27 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
     L1 = float(np.sum(V * pc.latent * law.fraction(T)))
     s = float(s_hist[-1])
     Q = Q_left + Q_right
-    exact_Q = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k)
-    energy = {"sensible_change": (E1 - L1) - (E0 - L0), "latent_change": L1 - L0, "wall_inflow": Q,
-              "wall_inflow_left": Q_left, "wall_inflow_right": Q_right, "defect": E1 - E0 - Q}
-    if exact_Q is not None:
-        energy.update(wall_inflow_exact=exact_Q[0] + exact_Q[1], wall_inflow_left_exact=exact_Q[0],
-                      wall_inflow_right_exact=exact_Q[1])
-    radius = SUPPORT * SPH_KAPPA * dx
-    band = (np.minimum(x, length - x) < radius) | (np.abs(x - s) < radius)
-    hist = subsample(times, s_hist, history_stride(steps))
+    exact_Q = exact_wall_inflow(problem, times, pc.solid.k, pc.liquid.k) or (None, None)
+    d_sens, d_lat = (E1 - L1) - (E0 - L0), L1 - L0
+    energy = EnergyBalance(sensible_change=d_sens, latent_change=d_lat, wall_inflow_left=Q_left,
+                           wall_inflow_right=Q_right, error=energy_error(d_sens, d_lat, Q),
+                           wall_inflow_exact_left=exact_Q[0], wall_inflow_exact_right=exact_Q[1],
+                           definition="E = sum V_i H(T_i); wall inflow = time sum of the second-order "
+                                      "wall heat flows")
+    band = nodes_in_band(x[:, None], (length,), dx, lines=(s,))
     values = np.array(T, dtype=float)
-    extra = {"front_history": hist, "front": s, "front_error": front_error(problem, s),
-             "front_history_error": front_history_error(problem, times, s_hist),
-             "energy": energy, "energy_error": energy_error(energy["sensible_change"], energy["latent_change"], Q),
-             "mushy": eps, "update": update,
-             "picard": {"max": int(iterations.max()), "mean": float(iterations.mean()),
-                        "total": int(iterations.sum()), "tol": TOL, "max_iter": MAX_ITER},
-             "wall_values": {"left": walls[0].mode, "right": walls[1].mode},
-             "interpolate": _interpolator(wall_x, np.concatenate([[g_left[-1]], values, [g_right[-1]]])),
-             "enthalpy_rule": f"BE enthalpy, Picard (H-consistent), eps = {eps:.4g} K, "
-                              f"dt = {C} dx L/alpha_max, FiPy operator (assembled once) + solve_banded"}
+    diagnostics = {"mushy": eps, "update": update,
+                   "picard": {"max": int(iterations.max()), "mean": float(iterations.mean()),
+                              "total": int(iterations.sum()), "tol": TOL, "max_iter": MAX_ITER},
+                   "enthalpy_rule": f"BE enthalpy, Picard (H-consistent), eps = {eps:.4g} K, "
+                                    f"dt = {C} dx L/alpha_max, FiPy operator (assembled once) + solve_banded"}
     return Solution(method="fvm", case=problem.name, n=n, nodes=x[:, None].copy(), values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
                     options={"scheme": scheme, "dt_factor": C, "mushy": eps}, band=band, volumes=V.copy(),
-                    extra=extra)
-
+                    energy=energy, diagnostics=diagnostics,
+                    front=front_result(problem, times, s_hist, steps, (walls[0].mode, walls[1].mode),
+                                       with_history_error=True),
+                    interpolant=_interpolator(wall_x, np.concatenate([[g_left[-1]], values, [g_right[-1]]])))
 
 def _interpolator(xs: np.ndarray, Ts: np.ndarray):
     """Piecewise-linear T at t_end through the wall values and the cell centres."""

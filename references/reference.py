@@ -35,8 +35,8 @@ from typing import Callable
 import numpy as np
 from skfem import Basis
 
-from solver.problem import Problem, ProblemError
-from solver.solution import Solution
+from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.solution import Solution
 
 from . import fem
 from .fem_assembly import build_basis
@@ -130,7 +130,7 @@ def level_solution(problem: Problem, n: int, settings: ReferenceSettings) -> Sol
 
 def gauss_points(solution: Solution) -> np.ndarray:
     """The 4 Gauss-Legendre points per axis of every element of a FEM solution's mesh, (m, d)."""
-    basis = solution.extra["interpolate"].basis
+    basis = solution.interpolant.basis
     quad = Basis(basis.mesh, basis.elem, intorder=7)
     return np.asarray(quad.global_coordinates()).reshape(solution.dim, -1).T
 
@@ -138,7 +138,7 @@ def gauss_points(solution: Solution) -> np.ndarray:
 def richardson_estimate(coarse: Solution, fine: Solution, order: float = ORDER) -> float:
     """max |T_fine - T_coarse| over the fine Gauss points, divided by 2^order - 1 (dx ratio 2)."""
     points = gauss_points(fine)
-    diff = fine.extra["interpolate"](points) - coarse.extra["interpolate"](points)
+    diff = fine.interpolant(points) - coarse.interpolant(points)
     return float(np.max(np.abs(diff))) / (2.0 ** order - 1.0)
 
 
@@ -156,7 +156,7 @@ class ReferenceSolution:
 
     def interpolate(self, points: np.ndarray) -> np.ndarray:
         """T_ref at ``points`` (m, d) -> (m,)."""
-        return self.solution.extra["interpolate"](points)
+        return self.solution.interpolant(points)
 
     def as_callable(self) -> Callable[[np.ndarray, np.ndarray, float], np.ndarray]:
         """T(x, y, t) usable as a norm reference; only t = t_end is available."""

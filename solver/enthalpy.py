@@ -46,13 +46,13 @@ import numpy as np
 
 from . import defects, stepping
 from ._jit import jit
-from .front_common import (check_front_problem, default_mushy, energy_error, front_error, history_stride,
-                           initial_values, step_count, step_schedule, subsample)
-from .kernels import SUPPORT
+from .band import band_mask as nodes_in_band
+from .front_common import (check_front_problem, default_mushy, energy_error, front_result, initial_values,
+                           step_count, step_schedule)
 from .operators import morris_pairs, second_moment
-from .particles import Lattice
+from .particles import Lattice, check_resolution
 from .problem import Problem, ProblemError
-from .solution import Solution
+from .solution import EnergyBalance, Solution
 
 MUSHY_FRACTION = 0.05
 """Default mushy width eps as a fraction of |T_m - T(0, t_start)|."""
@@ -155,8 +155,6 @@ def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool
                    scheme: str = "explicit", dt_factor: float | None = None,
                    mushy: float | None = None) -> Solution:
     """Enthalpy-form SPH (module doc) at resolution dx = 1/(n - 1)."""
-    from .sph import check_resolution  # sph dispatches here lazily: no import cycle at load time
-
     start = time.perf_counter()
     check_front_problem(problem, scheme, "sph")
     pc = problem.phase_change
@@ -206,18 +204,16 @@ def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool
     inflow = float(acc[0] + acc[1])
     d_sens, d_lat = (E1 - latent1) - (E0 - latent0), latent1 - latent0
     s = float(s_hist[-1])
-    energy = {"sensible_change": d_sens, "latent_change": d_lat, "wall_inflow": inflow,
-              "wall_inflow_left": float(acc[0]), "wall_inflow_right": float(acc[1]),
-              "defect": d_sens + d_lat - inflow, "discrete_inflow": float(acc[4]),
-              "discrete_defect": abs(H_int1 - H_int0 - acc[4]) / max(abs(acc[4]), 1e-300)}
-    h2 = SUPPORT * kappa * dx
-    band = lattice.near_boundary(h2) | (np.abs(x - s) < h2 if math.isfinite(s) else False)
-    extra = {"front_history": subsample(t_hist, s_hist, history_stride(steps)), "front": s,
-             "front_error": front_error(problem, s) if math.isfinite(s) else math.inf,
-             "energy": energy, "energy_error": energy_error(d_sens, d_lat, inflow), "mushy": eps,
-             "dt_max": dt_max, "liquid_fraction": f.copy(),
-             "wall_values": {"left": walls[0].mode, "right": walls[1].mode}}
+    energy = EnergyBalance(sensible_change=d_sens, latent_change=d_lat, wall_inflow_left=float(acc[0]),
+                           wall_inflow_right=float(acc[1]), error=energy_error(d_sens, d_lat, inflow),
+                           definition="E = sum V_i H_i; wall inflow = time integral of the second-order "
+                                      "wall heat flows")
+    band = nodes_in_band(lattice.nodes, lattice.extent, dx, kappa, (s,) if math.isfinite(s) else ())
+    diagnostics = {"mushy": eps, "dt_max": dt_max, "liquid_fraction": f.copy(),
+                   "discrete_inflow": float(acc[4]),
+                   "discrete_defect": abs(H_int1 - H_int0 - acc[4]) / max(abs(acc[4]), 1e-300)}
     options = {"kappa": kappa, "normalize": normalize, "scheme": scheme, "dt_factor": C, "mushy": eps}
     return Solution(method="sph", case=problem.name, n=n, nodes=lattice.nodes, values=T.copy(),
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
-                    options=options, band=band, volumes=V, extra=extra)
+                    options=options, band=band, volumes=V, energy=energy, diagnostics=diagnostics,
+                    front=front_result(problem, t_hist, s_hist, steps, (walls[0].mode, walls[1].mode)))

@@ -9,7 +9,7 @@ enthalpy references (``references.fem_stefan``, ``references.fvm_stefan``).
   (``EnthalpyLaw``), the T_m crossing of a nodal field (``crossing``);
 * the second-order wall heat flow (SPEC Eq. 7-8 one-sided quadratic), the exact-solution wall
   inflows (``exact_wall_inflow``), the energy error;
-* front-history subsampling and errors, and the ``Solution.extra`` entries common to the solvers.
+* front-history subsampling and errors, and the ``FrontResult`` every front solver returns.
 
 Wall heat flow (W/m^2, positive into the body; computed inside each solver's jitted step), from
 the quadratic through the wall particle and the next two particles (spacing dx), second order:
@@ -30,7 +30,20 @@ import numpy as np
 
 from .problem import Dirichlet, Problem, ProblemError
 from .problem import initial_values as problem_initial_values
+from .solution import FrontResult
 from .stepping import steps_for
+
+class PicardError(ProblemError):
+    """A Picard iteration of an enthalpy time step did not reach its tolerance."""
+
+
+def picard_failure(method: str, step: int, t: float, dx: float, eps: float, residual: float, tol: float,
+                   iterations: int) -> PicardError:
+    """The one error of every enthalpy solver whose Picard iteration fails at time step ``step``
+    (1-based; ``t`` its end time, ``eps`` the mushy width in K)."""
+    return PicardError(f"{method} enthalpy: Picard did not converge in {iterations} iterations at step {step} "
+                       f"(t = {t:.6g}, dx = {dx:.4g}, eps = {eps:.3g}): residual {residual:.3g} > {tol:.3g}")
+
 
 HISTORY_POINTS = 2000
 """Front history is stored every ``ceil(steps / HISTORY_POINTS)`` steps, the last one included."""
@@ -193,6 +206,19 @@ def subsample(t: np.ndarray, s: np.ndarray, stride: int) -> tuple[np.ndarray, np
     keep[::stride] = True
     keep[-1] = True
     return t[keep].copy(), s[keep].copy()
+
+
+def front_result(problem: Problem, times: np.ndarray, s_hist: np.ndarray, steps: int,
+                 wall_modes: tuple[str, str], *, with_history_error: bool = False) -> FrontResult:
+    """The ``FrontResult`` of a front history (one position per step time): subsampled history,
+    final position, its error against the exact front (inf if the front was lost), and with
+    ``with_history_error`` the largest error over every step."""
+    s = float(s_hist[-1])
+    t_sub, s_sub = subsample(times, s_hist, history_stride(steps))
+    return FrontResult(times=t_sub, positions=s_sub, position=s,
+                       error=front_error(problem, s) if math.isfinite(s) else math.inf,
+                       history_error=front_history_error(problem, times, s_hist) if with_history_error else None,
+                       wall_modes=dict(zip(("left", "right"), wall_modes)))
 
 
 def front_error(problem: Problem, s_end: float) -> float | None:

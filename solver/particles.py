@@ -5,7 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import Problem, lattice_spacing
+from .band import inside, wall_distance
+from .problem import Problem, ProblemError, lattice_spacing
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,22 +55,18 @@ class Lattice:
 
     def wall_distance(self, points: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) from each point to the nearest edge of the box."""
-        pts = self.nodes if points is None else points
-        dist = np.minimum(pts[:, 0], self.extent[0] - pts[:, 0])
-        if self.dim == 2:
-            dist = np.minimum(dist, np.minimum(pts[:, 1], self.extent[1] - pts[:, 1]))
-        return dist
+        return wall_distance(self.nodes if points is None else points, self.extent)
 
     def on_boundary(self) -> np.ndarray:
         return self.wall_distance() < 1e-9 * self.dx
 
     def near_boundary(self, radius: float) -> np.ndarray:
         """Nodes whose distance to the boundary is < radius (support of radius crosses it)."""
-        return self.wall_distance() < radius - 1e-9 * self.dx
+        return inside(self.wall_distance(), radius, self.dx)
 
     def near_interface(self, a: float, radius: float) -> np.ndarray:
         """Nodes whose distance |x - a| to the interface line x = a is < radius."""
-        return np.abs(self.nodes[:, 0] - a) < radius - 1e-9 * self.dx
+        return inside(np.abs(self.nodes[:, 0] - a), radius, self.dx)
 
     @property
     def volumes(self) -> np.ndarray:
@@ -89,6 +86,16 @@ class Lattice:
         j = np.arange(ny)
         return {"left": self.index(0, j), "right": self.index(nx - 1, j),
                 "bottom": self.index(i, 0), "top": self.index(i, ny - 1)}[edge]
+
+
+def check_resolution(lattice: Lattice, kappa: float) -> None:
+    """Every axis must hold a full kernel support (4h) and the three closure particles."""
+    if not (np.isfinite(kappa) and kappa > 0):
+        raise ProblemError(f"kappa = h/dx must be positive, got {kappa!r}")
+    for m in lattice.shape:
+        if m - 1 < max(4.0 * kappa, 2):
+            raise ProblemError(f"n too small for the kernel support: an axis has {m} particles but "
+                               f"needs at least {int(np.ceil(4 * kappa)) + 1} at kappa = {kappa}")
 
 
 INWARD = {"left": (0, +1), "right": (0, -1), "bottom": (1, +1), "top": (1, -1)}

@@ -30,16 +30,16 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import defects, stepping
+from .band import band_mask as nodes_in_band, near_line
 from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
 from .interface import InterfaceLayout, interface_column, interface_relations, node_materials
 from .kernels import SUPPORT
 from .operators import fdm_rows, morris_rows
-from .particles import Lattice
+from .particles import Lattice, check_resolution
 from .problem import Problem, ProblemError, initial_values
-from .registry import register
-from .solution import Solution
+from .solution import InterfaceFields, Solution
 
 
 @dataclass(frozen=True)
@@ -59,16 +59,6 @@ VARIANTS = {
 }
 
 
-def check_resolution(lattice: Lattice, kappa: float) -> None:
-    """Every axis must hold a full kernel support (4h) and the three closure particles."""
-    if not (np.isfinite(kappa) and kappa > 0):
-        raise ProblemError(f"kappa = h/dx must be positive, got {kappa!r}")
-    for m in lattice.shape:
-        if m - 1 < max(4.0 * kappa, 2):
-            raise ProblemError(f"n too small for the kernel support: an axis has {m} particles but "
-                               f"needs at least {int(np.ceil(4 * kappa)) + 1} at kappa = {kappa}")
-
-
 @dataclass(frozen=True, eq=False)
 class Assembly:
     """The reduced system and where the interface values live (``layout``, sph-fdm only)."""
@@ -78,17 +68,22 @@ class Assembly:
     layout: InterfaceLayout | None = None
 
 
-def _check_interface(problem: Problem, variant: Variant) -> None:
-    """Clear errors for the interface combinations a particle method does not support."""
+def interface_reason(problem: Problem, variant: Variant) -> str | None:
+    """Why a particle variant cannot solve ``problem``'s interface, or None."""
     if problem.interface is None:
-        return
-    name = next((k for k, v in VARIANTS.items() if v == variant), "this variant")
+        return None
     if variant.boundary == "ghost":
-        raise ProblemError(f"method {name!r} is not supported for interfaces (mirror particles have no "
-                           f"interface counterpart); use sph-fdm, sph or cspm")
+        return "mirror particles have no interface counterpart (use sph-fdm, sph or cspm)"
     if not variant.band_fdm and problem.interface.h_c is not None:
-        raise ProblemError(f"method {name!r} does not support a contact conductance h_c at the interface "
-                           f"(its harmonic-mean pair form has no contact resistance); use sph-fdm")
+        return ("its harmonic-mean pair form has no contact resistance, so a contact conductance h_c "
+                "is not supported (use sph-fdm)")
+    return None
+
+
+def _check_interface(problem: Problem, variant: Variant) -> None:
+    reason = interface_reason(problem, variant)
+    if reason is not None:
+        raise ProblemError(f"interface not supported: {reason}")
 
 
 def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float, normalize: bool) -> Assembly:
@@ -174,21 +169,17 @@ def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndar
 
 
 def band_mask(problem: Problem, lattice: Lattice, kappa: float) -> np.ndarray:
-    """Nodes within 2h of a boundary or of the interface (the band of the norms, SPEC §5)."""
-    radius = SUPPORT * kappa * lattice.dx
-    band = lattice.near_boundary(radius)
-    if problem.interface is not None:
-        band |= lattice.near_interface(problem.interface.x, radius)
-    return band
+    """Nodes within 2h of a boundary or of the interface (``solver.band``)."""
+    lines = () if problem.interface is None else (problem.interface.x,)
+    return nodes_in_band(lattice.nodes, lattice.extent, lattice.dx, kappa, lines)
 
 
 def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize: bool,
                     scheme: str, dt_factor: float | None) -> Solution:
     """Solve ``problem`` with the particle method ``name`` (see the module table).
 
-    With an interface, ``extra["T_right"]`` holds the right-side value at every node (T^+ at
-    the interface column with contact, the node value elsewhere) and ``extra["interface_band"]``
-    the nodes within 2h of the interface.
+    With an interface, ``Solution.interface`` holds the right-side value at every node (T^+ at
+    the interface column with contact, the node value elsewhere) and the interface band.
     """
     start = time.perf_counter()
     lattice = Lattice.for_problem(problem, n)
@@ -206,49 +197,14 @@ def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize
                            problem.t_start, dt, steps, scheme)
     full = system.full_field(T, problem.t_end, built.size)
     values = full[: lattice.size]
-    extra = {}
+    interface = None
     if problem.interface is not None:
-        radius = SUPPORT * kappa * lattice.dx
-        extra["T_right"] = (built.layout.right_values(lattice, full) if built.layout is not None
-                            else values.copy())
-        extra["interface_band"] = lattice.near_interface(problem.interface.x, radius)
+        interface = InterfaceFields(
+            T_right=(built.layout.right_values(lattice, full) if built.layout is not None else values.copy()),
+            band=near_line(lattice.nodes, problem.interface.x, lattice.dx, kappa))
     options = {"kappa": kappa, "normalize": normalize, "scheme": scheme,
                "dt_factor": stepping.DEFAULT_DT_FACTOR[scheme] if dt_factor is None else dt_factor}
     return Solution(method=name, case=problem.name, n=n, nodes=lattice.nodes, values=values,
                     t=problem.t_end, dx=lattice.dx, dt=dt, steps=steps, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options=options,
-                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, extra=extra)
-
-
-def _solve_phase_change(problem: Problem, n: int, name: str, options: dict) -> Solution:
-    """Moving fronts: front tracking for sph-fdm, the enthalpy baseline for sph."""
-    if name == "sph-fdm":
-        from .stefan import solve_front_tracking
-        return solve_front_tracking(problem, n, **options)
-    if name == "sph":
-        from .enthalpy import solve_enthalpy
-        return solve_enthalpy(problem, n, **options)
-    raise ProblemError(f"method {name!r} does not support phase change (use sph-fdm or sph)")
-
-
-def _register(name: str, normalize: bool, summary: str, phase_options: dict | None = None) -> None:
-    """Register a particle method; ``phase_options`` apply to phase-change cases only."""
-    defaults = {"kappa": 1.2, "normalize": normalize, "scheme": "explicit", "dt_factor": None}
-    extra = dict(phase_options or {})
-
-    def solve(problem: Problem, n: int, **options) -> Solution:
-        if problem.phase_change is not None:
-            return _solve_phase_change(problem, n, name, options)
-        given = sorted(k for k in extra if options.pop(k, None) is not None)
-        if given:
-            raise ProblemError(f"option {given[0]!r} applies to phase-change cases only")
-        return solve_particles(problem, n, name, **options)
-
-    register(name, {**defaults, **extra}, summary)(solve)
-
-
-_register("sph-fdm", True, "SPH interior + FDM boundary band + Eq. 7-8 closures (the paper's method)")
-_register("sph", False, "SPH with the kernel truncated at the boundary, two-point closures; enthalpy SPH for fronts",
-          phase_options={"mushy": None})
-_register("sph-ghost", False, "SPH with mirror (ghost) particles outside the boundary")
-_register("cspm", True, "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures")
+                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, interface=interface)

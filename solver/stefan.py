@@ -57,13 +57,13 @@ import numpy as np
 
 from . import defects
 from ._jit import jit
-from .front_common import (check_front_problem, energy_error, front_error, history_stride, initial_values,
-                           step_count, step_schedule, subsample)
-from .kernels import SUPPORT
+from .band import band_mask as nodes_in_band, band_radius
+from .front_common import (check_front_problem, energy_error, front_result, initial_values, step_count,
+                           step_schedule)
 from .operators import morris_pairs, second_moment
 from .particles import Lattice
 from .problem import Problem, ProblemError
-from .solution import Solution
+from .solution import EnergyBalance, Solution
 
 THETA = 0.5
 """Slaving threshold: particles with delta < THETA dx from the front are not integrated."""
@@ -330,7 +330,7 @@ def integrate(st: FrontSetup, dt: float, steps: int) -> Run:
     acc = np.array([0.0, 0.0, q_left, q_right])
     s_hist = np.empty(steps + 1)
     s_hist[0] = s
-    band = SUPPORT * st.kappa * st.dx
+    band = band_radius(st.dx, st.kappa)
     done = 0
     while done < steps:
         m = min(CHUNK, steps - done)
@@ -362,20 +362,17 @@ def solve_front_tracking(problem: Problem, n: int, kappa: float = 1.2, normalize
     E0 = sensible_heat(T0, s0, dx, pc.T_m, pc.solid.rho_c, pc.liquid.rho_c)
     E1 = sensible_heat(T, s, dx, pc.T_m, pc.solid.rho_c, pc.liquid.rho_c)
     d_latent = -pc.latent * (s - s0)
-    inflow = Q_left + Q_right
-    energy = {"sensible_change": E1 - E0, "latent_change": d_latent, "wall_inflow": inflow,
-              "wall_inflow_left": Q_left, "wall_inflow_right": Q_right,
-              "defect": E1 - E0 + d_latent - inflow}
-    x = st.x
-    band = st.lattice.near_boundary(SUPPORT * st.kappa * dx) | (np.abs(x - s) < SUPPORT * st.kappa * dx)
-    hist = subsample(run.t_hist, run.s_hist, history_stride(steps))
-    extra = {"front_history": hist, "front": s, "front_error": front_error(problem, s),
-             "energy": energy, "energy_error": energy_error(E1 - E0, d_latent, inflow),
-             "theta": st.theta, "dt_max": st.dt_max, "wall_values": dict(zip(("left", "right"), run.wall_modes)),
-             "near_front_rule": f"slave delta < {st.theta} dx; Shortley-Weller next; "
-                                f"dt = {C} * min(theta dx^2/(2 alpha_max), 1/(alpha_max sum w))"}
+    energy = EnergyBalance(sensible_change=E1 - E0, latent_change=d_latent, wall_inflow_left=Q_left,
+                           wall_inflow_right=Q_right, error=energy_error(E1 - E0, d_latent, Q_left + Q_right),
+                           definition="sensible heat by the trapezoid rule on each phase; wall inflow = "
+                                      "time integral of the second-order wall heat flows")
+    band = nodes_in_band(st.lattice.nodes, st.lattice.extent, dx, st.kappa, (s,))
+    diagnostics = {"theta": st.theta, "dt_max": st.dt_max,
+                   "near_front_rule": f"slave delta < {st.theta} dx; Shortley-Weller next; "
+                                      f"dt = {C} * min(theta dx^2/(2 alpha_max), 1/(alpha_max sum w))"}
     options = {"kappa": kappa, "normalize": normalize, "scheme": scheme, "dt_factor": C}
     return Solution(method="sph-fdm", case=problem.name, n=n, nodes=st.lattice.nodes, values=T,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=st.lattice.size + 1,
                     wall_s=time.perf_counter() - start, options=options, band=band,
-                    volumes=st.lattice.volumes, extra=extra)
+                    volumes=st.lattice.volumes, energy=energy, diagnostics=diagnostics,
+                    front=front_result(problem, run.t_hist, run.s_hist, steps, run.wall_modes))

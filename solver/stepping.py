@@ -21,9 +21,43 @@ import scipy.sparse.linalg as spla
 from ._jit import jit
 from .problem import ProblemError
 
+
+
+@dataclass(frozen=True)
+class TimeScheme:
+    """A time scheme by name: forward Euler (``theta`` None) or the theta-scheme with that theta."""
+
+    name: str
+    theta: float | None
+    summary: str
+
+    @property
+    def implicit(self) -> bool:
+        return self.theta is not None
+
+
+SCHEMES: dict[str, TimeScheme] = {s.name: s for s in (
+    TimeScheme("explicit", None, "forward Euler at a fraction of the stable step"),
+    TimeScheme("be", 1.0, "backward Euler (theta = 1), first order, L-stable"),
+    TimeScheme("cn", 0.5, "Crank-Nicolson (theta = 1/2), second order"),
+)}
 DEFAULT_DT_FACTOR = {"explicit": 0.5, "be": 0.05, "cn": 0.05}
-THETA = {"be": 1.0, "cn": 0.5}
-SCHEMES = ("explicit", "be", "cn")
+"""The particle methods' default dt factor per scheme (module doc)."""
+
+
+def time_scheme(name: str, allowed: tuple[str, ...] = tuple(SCHEMES)) -> TimeScheme:
+    """The scheme called ``name`` if it is one of ``allowed``, else a ProblemError listing them."""
+    if name not in allowed:
+        raise ProblemError(f"unknown time scheme {name!r}; choose one of {list(allowed)}")
+    return SCHEMES[name]
+
+
+def checked_dt_factor(value: float | None, default: float) -> float:
+    """The dt factor C (``default`` when None), checked to be a positive finite number."""
+    C = default if value is None else float(value)
+    if not (math.isfinite(C) and C > 0):
+        raise ProblemError(f"dt factor must be positive, got {value!r}")
+    return C
 
 
 def stable_dt(A: sp.csr_matrix) -> float:
@@ -126,11 +160,7 @@ def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, st
 def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float, length: float,
               alpha_max: float, span: float) -> tuple[float, int]:
     """(dt, steps) for ``scheme`` with the rules in the module doc."""
-    if scheme not in SCHEMES:
-        raise ProblemError(f"unknown time scheme {scheme!r}; choose one of {list(SCHEMES)}")
-    C = DEFAULT_DT_FACTOR[scheme] if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
+    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR[time_scheme(scheme).name])
     if scheme == "explicit":
         if C > 1.0:
             raise ProblemError(f"dt factor {C} exceeds the explicit stability limit (must be <= 1)")
@@ -159,7 +189,7 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
         for k in range(steps):
             T = euler_steps(split, T, forcing(t0 + k * dt), dt, 1)
         return T
-    theta = THETA[scheme]
+    theta = time_scheme(scheme).theta
     I = sp.identity(A.shape[0], format="csc")
     lu = spla.splu(sp.csc_matrix(I - theta * dt * A))
     B = sp.csr_matrix(I + (1.0 - theta) * dt * A)

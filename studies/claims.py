@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sphfdm import registry
+
 from .orders import AsymptoticFit, asymptotic_fit
 from .tables import Family
 
@@ -49,39 +51,38 @@ REFERENCE_MARGIN = 50.0
 VERDICTS = ("holds", "fails", "inconclusive")
 STALLED = ("floor", "diverging")
 
-FIXED_BOUNDARY = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d",
-                  "dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d")
-
-
 @dataclass(frozen=True)
 class ClaimSpec:
-    """What a claim is tested on: one method on named builtin cases, with one rule."""
+    """What a claim is tested on: one method on the registered cases that name the claim
+    (``Case.claims``), with one rule."""
 
     id: str
     statement: str
     method: str
-    cases: tuple[str, ...]
     rule: str            # "second-order" or "loses-accuracy"
     secondary: str       # record key of the second fitted metric
     split_normalize: bool
 
+    @property
+    def cases(self) -> tuple[str, ...]:
+        return tuple(name for name, case in registry.cases().items() if self.id in case.claims)
+
 
 CLAIMS: tuple[ClaimSpec, ...] = (
     ClaimSpec("C1", "SPH with a kernel truncated at the boundary loses accuracy there "
-              "(zero- or first-order).", "sph", FIXED_BOUNDARY, "loses-accuracy", "band_linf", False),
+              "(zero- or first-order).", "sph", "loses-accuracy", "band_linf", False),
     ClaimSpec("C2", "SPH in the interior + FDM in the boundary band is second order in the whole "
               "domain, band included, for first-type (Dirichlet) boundaries.", "sph-fdm",
-              ("dirichlet-1d", "dirichlet-2d"), "second-order", "band_linf", True),
+              "second-order", "band_linf", True),
     ClaimSpec("C3", "Second- and third-type (Neumann, Robin) boundaries turned into first-type ones "
               "by the local quadratic (Eq. 7–8) keep second order.", "sph-fdm",
-              ("neumann-1d", "robin-1d", "robin-dirichlet-1d", "neumann-2d", "robin-2d", "mixed-2d"),
               "second-order", "band_linf", True),
     ClaimSpec("C4", "The same treatment handles a discontinuous interface inside the domain "
               "(second order, interface band included).", "sph-fdm",
-              ("composite-1d", "contact-1d", "composite-2d"), "second-order", "band_linf", True),
+              "second-order", "band_linf", True),
     ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
               "(second order in temperature and front position).", "sph-fdm",
-              ("stefan-1d", "stefan-1phase-1d"), "second-order", "front_error", True),
+              "second-order", "front_error", True),
 )
 
 METRIC_NAMES = {"linf": "L∞", "band_linf": "band L∞", "front_error": "front |s − s_exact|"}

@@ -1,4 +1,4 @@
-"""The ``sphfdm`` command line (also ``python -m studies``).
+"""The ``sphfdm`` command line (also ``python -m sphfdm``).
 
 Bad arguments or cases exit with status 2 and one line on stderr, no traceback, nothing written.
 """
@@ -16,20 +16,21 @@ from typing import Sequence
 
 import numpy as np
 
-from solver import registry
-from solver.case_file import CaseFileError
-from solver.expressions import ExpressionError
-from solver.problem import Problem, ProblemError
-from solver.solution import Solution
+from sphfdm import registry
+from sphfdm.solver.case_file import CaseFileError
+from sphfdm.solver.expressions import ExpressionError
+from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.method import Method
+from sphfdm.solver.solution import Solution
 
-from .cases import BUILTIN, UnknownCase, get_case, load_case
+from sphfdm.registry import UnknownCase, load_case
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .manifest import write_manifest
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
 from .store import ResultStore, atomic_write
-from .suites import PARTICLE_METHODS, SUITES, Study, StudyError, load_study_file
+from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
 from .tables import family_key, format_study
 
@@ -53,15 +54,10 @@ def _build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="solve one case with one method and print its errors")
     where = run.add_mutually_exclusive_group(required=True)
     where.add_argument("case", nargs="?", help="builtin case name (see 'sphfdm cases')")
-    where.add_argument("--case-file", type=Path, help="user case in TOML (SPEC §4)")
+    where.add_argument("--case-file", type=Path, help="user case in TOML (docs/formats.md)")
     run.add_argument("--method", default="sph-fdm", help="registered method (default sph-fdm)")
     run.add_argument("--n", type=int, required=True, help="particles per unit length: dx = 1/(n-1)")
-    run.add_argument("--kappa", type=float, help="h/dx (SPH methods; default 1.2)")
-    run.add_argument("--normalize", action=argparse.BooleanOptionalAction, default=None,
-                     help="moment-normalise the interior SPH Laplacian")
-    run.add_argument("--scheme", choices=("explicit", "be", "cn"), help="time scheme")
-    run.add_argument("--dt-factor", type=float, help="time-step factor: explicit = fraction of the stable step; be/cn: see the method docstring")
-    run.add_argument("--mushy", type=float, help="enthalpy baselines: width of the mushy interval (K)")
+    _add_method_options(run)
     run.add_argument("--save", type=Path, help="write one CSV row per node")
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
@@ -113,6 +109,22 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_method_options(p: argparse.ArgumentParser) -> None:
+    """One flag per option of the registered methods (``Method.options``), named --name-with-dashes."""
+    takers: dict[str, list[str]] = {}
+    for method in registry.methods().values():
+        for spec in method.specs:
+            takers.setdefault(spec.name, []).append(method.name)
+    for name, spec in registry.option_specs().items():
+        choices = sorted({c for m in registry.methods().values() for s in m.specs
+                          if s.name == name and s.choices for c in s.choices}) or None
+        help = f"{spec.help} [{', '.join(takers[name])}]"
+        if spec.kind is bool:
+            p.add_argument(spec.flag, dest=name, action=argparse.BooleanOptionalAction, default=None, help=help)
+        else:
+            p.add_argument(spec.flag, dest=name, type=spec.kind, choices=choices, default=None, help=help)
+
+
 def _add_store(p: argparse.ArgumentParser) -> None:
     p.add_argument("--store", type=Path, default=Path(os.environ.get("SPHFDM_STORE", DEFAULT_STORE)),
                    help=f"results store directory (default $SPHFDM_STORE or {DEFAULT_STORE})")
@@ -130,14 +142,12 @@ def _add_executor(p: argparse.ArgumentParser) -> None:
                    help="processes (local pool or LocalCluster; default: the number of cores)")
 
 
-def _method_options(args: argparse.Namespace, method: registry.Method) -> dict:
-    given = {"kappa": args.kappa, "normalize": args.normalize, "scheme": args.scheme,
-             "dt_factor": args.dt_factor, "mushy": args.mushy}
-    given = {k: v for k, v in given.items() if v is not None}
+def _method_options(args: argparse.Namespace, method: Method) -> dict:
+    """The method options given as flags; a flag the method does not take is a UsageError."""
+    given = {name: getattr(args, name) for name in registry.option_specs() if getattr(args, name) is not None}
     unsupported = sorted(set(given) - set(method.defaults))
     if unsupported:
-        flag = "--" + unsupported[0].replace("_", "-")
-        raise UsageError(f"method {method.name!r} does not take {flag}")
+        raise UsageError(f"method {method.name!r} does not take --{unsupported[0].replace('_', '-')}")
     return given
 
 
@@ -158,8 +168,8 @@ def _save_csv(path: Path, problem: Problem, solution: Solution) -> None:
     if problem.exact is not None:
         columns.append(reference_values(solution, problem.exact))
         header.append("T_exact")
-    if "T_right" in solution.extra:  # interface: right-side value (differs at a contact jump)
-        columns.append(np.asarray(solution.extra["T_right"]))
+    if solution.interface is not None:  # interface: right-side value (differs at a contact jump)
+        columns.append(np.asarray(solution.interface.T_right))
         header.append("T_right")
         if problem.exact_right is not None:
             columns.append(reference_values(solution, problem.exact_right))
@@ -168,9 +178,9 @@ def _save_csv(path: Path, problem: Problem, solution: Solution) -> None:
 
 
 def _save_front(path: Path, problem: Problem, solution: Solution) -> None:
-    if "front_history" not in solution.extra:
+    if solution.front is None:
         raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
-    t, s = (np.asarray(v, dtype=float) for v in solution.extra["front_history"])
+    t, s = solution.front.times, solution.front.positions
     exact = np.array([problem.exact_front(v) for v in t]) if problem.exact_front else np.full(len(t), np.nan)
     _write_csv(path, ["t", "s", "s_exact"], np.column_stack([t, s, exact]))
 
@@ -188,15 +198,16 @@ def _fmt(value) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    method = registry.get(args.method)
+    method = registry.get_method(args.method)
     options = _method_options(args, method)
+    method.make_options(options)  # bad values before any file is read
     for flag, path in (("--save", args.save), ("--save-front", args.save_front)):
         if path is not None and not path.parent.exists():
             raise UsageError(f"{flag}: directory {path.parent} does not exist")
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
     if args.save_front is not None and problem.phase_change is None:
         raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
-    solution = registry.solve(problem, args.n, args.method, **options)
+    solution = method.solve(problem, args.n, options)
     record = run_record(problem, solution)
     if args.save is not None:
         _save_csv(args.save, problem, solution)
@@ -223,16 +234,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_cases(args: argparse.Namespace) -> int:
-    print(f"{'name':<20} {'dim':>3}  {'exact':<5}  conditions")
-    for name in BUILTIN:
-        p = get_case(name)
-        print(f"{name:<20} {p.dim:>3}  {'yes' if p.has_exact else 'no':<5}  {p.conditions_summary()}")
+    print(f"{'name':<20} {'dim':>3}  {'exact':<5}  {'claims':<7}  conditions")
+    for name, case in registry.cases().items():
+        p = case.problem()
+        print(f"{name:<20} {p.dim:>3}  {'yes' if p.has_exact else 'no':<5}  {','.join(case.claims) or '-':<7}  "
+              f"{p.conditions_summary()}")
     return 0
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
     for name, m in sorted(registry.methods().items()):
-        print(f"{name:<10} {m.summary}")
+        print(f"{name:<10} {m.kind:<9}  {m.summary}")
     return 0
 
 
@@ -341,7 +353,8 @@ def cmd_gate(args: argparse.Namespace) -> int:
     if args.self_test:
         import tempfile
 
-        particle_gates = [g for g in gates if g.method in PARTICLE_METHODS]
+        particle_gates = [g for g in gates if g.method in registry.methods()
+                          and registry.get_method(g.method).kind == "particle"]
         gated = {g.identity() for g in particle_gates}
         runs = tuple(r for r in SUITES["quick"]().runs if family_key(r.case, r.method, r.options_dict) in gated)
         with tempfile.TemporaryDirectory(prefix="sphfdm-selftest-") as work:
@@ -368,6 +381,8 @@ COMMANDS = {"gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
+        for problem in registry.plugin_problems():
+            print(f"sphfdm: warning: {problem}", file=sys.stderr)
         args = _build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except UsageError as err:

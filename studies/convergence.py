@@ -5,9 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solver import registry
+from sphfdm import registry
 
-from .cases import get_case
+from sphfdm.registry import get_case
 from .norms import problem_norms
 from .orders import pairwise_orders
 

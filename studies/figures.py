@@ -1,8 +1,8 @@
 """Report figures (matplotlib, Agg, no pyplot state): PNG bytes from stored families and fields.
 
-One mapping, ``METHOD_STYLE``, gives every method its colour (Okabe–Ito, colour-blind safe),
-marker and line style, so a method looks the same in every figure and stays distinguishable in
-grey print. ``StyleBook`` derives the look of option variants of a method (raw vs normalised,
+Every method declares its colour (Okabe–Ito, colour-blind safe), marker and line style
+(``Method.style``), so a method looks the same in every figure and stays distinguishable in grey
+print; a method without one (a plugin, or one no longer installed) gets a spare style. ``StyleBook`` derives the look of option variants of a method (raw vs normalised,
 κ, scheme) from it once per report: variant 0 (the method's default options) is drawn as the
 method's style; further variants keep the colour and marker, with open markers and their own
 dash pattern. Units: dx and x, y, s in m; t and wall time in s; errors and T in K.
@@ -22,20 +22,12 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
 from matplotlib.tri import Triangulation
 
+from sphfdm import registry
+
 from .claims import metric_fit
 from .orders import AsymptoticFit
 from .tables import Family
 
-METHOD_STYLE: dict[str, dict] = {
-    "sph-fdm": {"color": "#0072B2", "marker": "o", "linestyle": "-"},
-    "sph": {"color": "#D55E00", "marker": "s", "linestyle": "--"},
-    "sph-ghost": {"color": "#CC79A7", "marker": "^", "linestyle": "-."},
-    "cspm": {"color": "#009E73", "marker": "D", "linestyle": ":"},
-    "fem-p1": {"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
-    "fem-p2": {"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
-    "fvm": {"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
-    "exact": {"color": "#777777", "marker": "*", "linestyle": "-"},
-}
 _SPARE = [{"color": c, "marker": m, "linestyle": "-"} for c, m in
           (("#F0E442", "h"), ("#999999", "p"), ("#882255", "<"), ("#44AA99", ">"))]
 VARIANT_DASHES = [(0, (4, 2)), (0, (1, 1.2)), (0, (6, 2, 1, 2)), (0, (2, 2, 6, 2)), (0, (8, 2)),
@@ -49,7 +41,7 @@ def _options_key(options: dict) -> str:
 
 
 class StyleBook:
-    """The line style of every family of a report, fixed once from ``METHOD_STYLE``."""
+    """The line style of every family of a report, fixed once from the methods' styles."""
 
     def __init__(self, families: Iterable[Family]):
         variants: dict[str, list[str]] = {}
@@ -66,8 +58,9 @@ class StyleBook:
         self._spare: dict[str, dict] = {}
 
     def method_style(self, method: str) -> dict:
-        if method in METHOD_STYLE:
-            return dict(METHOD_STYLE[method])
+        declared = registry.methods().get(method)
+        if declared is not None and {"color", "marker", "linestyle"} <= set(declared.style):
+            return dict(declared.style)
         if method not in self._spare:
             self._spare[method] = _SPARE[len(self._spare) % len(_SPARE)]
         return dict(self._spare[method])

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from solver.solution import Solution
+from sphfdm.solver.solution import Solution
 
 NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
 
@@ -28,22 +28,21 @@ def error_norms(solution: Solution, reference: Callable | None,
     """The norms above; every value is None when there is no reference.
 
     ``reference_right`` is the right-side limit at an interface with a temperature jump (the
-    exact solution elsewhere); it is compared with ``solution.extra["T_right"]``.
+    exact solution elsewhere); it is compared with ``solution.interface.T_right``.
     """
     if reference is None:
         return dict.fromkeys(NORM_KEYS)
     ref = reference_values(solution, reference)
     err = np.abs(solution.values - ref)
-    if "T_right" in solution.extra:
+    if solution.interface is not None:
         right_ref = reference_values(solution, reference_right or reference)
-        err = np.maximum(err, np.abs(np.asarray(solution.extra["T_right"]) - right_ref))
+        err = np.maximum(err, np.abs(np.asarray(solution.interface.T_right) - right_ref))
     l2 = float(np.sqrt(np.sum(solution.volumes * np.abs(solution.values - ref) ** 2)))
     ref_l2 = float(np.sqrt(np.sum(solution.volumes * ref ** 2)))
     norms = {"linf": float(np.max(err)), "l2": l2, "l2_rel": l2 / ref_l2 if ref_l2 > 0 else None,
              "band_linf": float(np.max(err[solution.band])) if np.any(solution.band) else None}
-    interface_band = solution.extra.get("interface_band")
-    if interface_band is not None and np.any(interface_band):
-        norms["interface_linf"] = float(np.max(err[np.asarray(interface_band)]))
+    if solution.interface is not None and np.any(solution.interface.band):
+        norms["interface_linf"] = float(np.max(err[np.asarray(solution.interface.band)]))
     return norms
 
 
@@ -58,7 +57,8 @@ def problem_norms(problem, solution: Solution, reference: Callable | None = None
         norms = error_norms(solution, problem.exact, problem.exact_right)
     else:
         norms = error_norms(solution, reference)
-    for key in STEFAN_KEYS:
-        if key in solution.extra:
-            norms[key] = solution.extra[key]
+    if solution.front is not None:
+        norms["front_error"] = solution.front.error
+    if solution.energy is not None:
+        norms["energy_error"] = solution.energy.error
     return norms

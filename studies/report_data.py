@@ -7,7 +7,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cases as case_registry
+from sphfdm import registry
 from .manifest import manifest_path, read_manifest, studies_in
 from .store import ResultStore, StoreProblem
 
@@ -106,14 +106,13 @@ def disambiguate(records: list[dict]) -> list[dict]:
 
 
 def builtin_problem(name: str):
-    """The builtin (or pending builtin) Problem of that name, built without solving, or None."""
-    builders = case_registry.BUILTIN
-    builder = builders.get(name)
-    if builder is None:
+    """The registered (builtin or plugin) Problem of that name, built without solving, or None."""
+    case = registry.cases().get(name)
+    if case is None:
         return None
     try:
-        return builder()
-    except Exception:  # a broken builtin must not break the report
+        return case.problem()
+    except Exception:  # a broken case must not break the report
         return None
 
 

@@ -14,14 +14,13 @@ import numpy as np
 from . import figures
 from .claims import ClaimResult, metric_fit, short_rule
 from .figures import StyleBook
+from sphfdm import registry
+from sphfdm.solver.band import band_radius
 from .orders import pairwise_orders
 from .report_data import StudyData, builtin_problem
 from .report_template import figure, order_cell, sci, table, verdict_badge
 from .tables import Family
 
-SPEC_CASE_ORDER = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "dirichlet-2d", "neumann-2d",
-                   "robin-2d", "mixed-2d", "composite-1d", "contact-1d", "composite-2d", "stefan-1d",
-                   "stefan-1phase-1d")
 PROFILE_MAX = 6
 PROVENANCE = (("code", (("commit", "git_commit"), ("uncommitted changes", "git_dirty"), ("sphfdm", "sphfdm_version"))),
               ("libraries", (("Python", "python_version"), ("NumPy", "numpy_version"), ("SciPy", "scipy_version"),
@@ -32,7 +31,7 @@ RECONSTRUCTION = ("The source paper (Bai, Rao, Xu, Chen, “SPH-FDM boundary for
                   "homogeneous media with a discontinuous interface”, Int. J. Heat Mass Transfer 117 (2018) "
                   "517–526) survives only up to its Eq. (8). The paper's examples after Eq. (8) are reconstructed: "
                   "the cases, their exact solutions and everything the method does beyond Eq. (8) here are a "
-                  "faithful reconstruction (SPEC §1–§3), not the paper's own numbers.")
+                  "faithful reconstruction (docs/method.md, docs/cases.md, docs/claims.md), not the paper's own numbers.")
 
 
 def _opts(options: dict) -> str:
@@ -58,18 +57,18 @@ def _short_options(f: Family) -> str:
     return ", ".join(parts) or "defaults"
 
 
-def _dim(case_text: str) -> int:
-    m = re.search(r";extent=\[([^\]]*)\]", case_text)
-    return len(m.group(1).split(",")) if m else 1
+def _dim(record: dict) -> int | None:
+    """The dimension of a record's case (None for a failed run whose case did not load)."""
+    return (record.get("case_tags") or {}).get("dim")
 
 
-def _interface_x(case_text: str) -> float | None:
-    m = re.search(r";interface=Interface\(x=([-+0-9.eE]+)", case_text)
-    return float(m.group(1)) if m else None
+def _interface_x(record: dict) -> float | None:
+    return (record.get("case_tags") or {}).get("interface_x")
 
 
 def case_order(names: Iterable[str]) -> list[str]:
-    rank = {n: i for i, n in enumerate(SPEC_CASE_ORDER)}
+    """The registered cases in registry order, then the others by name."""
+    rank = {n: i for i, n in enumerate(registry.cases())}
     return sorted(set(names), key=lambda n: (rank.get(n, len(rank)), n))
 
 
@@ -90,7 +89,7 @@ def header_section(data: StudyData, records: list[dict]) -> str:
         rec = case_of_key.get(run.get("key"))
         label = rec["case"] if rec else str(run["case"])
         row = per_case.setdefault(label, {"methods": set(), "levels": set(), "options": set(),
-                                          "dim": _dim(rec["case_text"]) if rec else None})
+                                          "dim": _dim(rec) if rec else None})
         row["methods"].add(run["method"])
         row["levels"].add(int(run["n"]))
         row["options"].add(_opts(run.get("options") or {}))
@@ -154,7 +153,7 @@ def claims_section(results: list[ClaimResult], fams: list[Family]) -> str:
     out = ['<h2 id="claims">Claims C1–C5: evidence and verdicts</h2>',
            '<p>Each verdict is computed from the stored errors by the rule next to it (fitted orders: '
            "least-squares slope of ln e against ln dx over the asymptotic range, 95 % confidence "
-           "interval; see SPEC §5). Nothing here is set by hand.</p>"]
+           "interval; see docs/claims.md). Nothing here is set by hand.</p>"]
     rows = []
     for c in results:
         for v in c.variants:
@@ -214,7 +213,7 @@ def _findings(fams: list[Family]) -> str:
         return ('<p class="note">Raw vs normalised interior: this study has no pair of sph-fdm families that '
                 "differ only in normalize.</p>")
     return ("<h4>Finding: raw vs moment-normalised Morris Laplacian</h4><p>On a lattice the raw Morris weights' "
-            "second moment is not 1 for most κ (≈ 1.022 at κ = 1.2 in 1D, SPEC §2), a consistency error that "
+            "second moment is not 1 for most κ (≈ 1.022 at κ = 1.2 in 1D, docs/method.md), a consistency error that "
             "does not shrink with dx; the normalised operator removes it. Stored results, same κ and scheme:</p><ul>"
             + "".join(items) + "</ul>")
 
@@ -225,7 +224,7 @@ def _family_table(f: Family) -> str:
     has_front = any(v is not None for v in front)
     frontv = np.array([np.nan if v is None else float(v) for v in front])
     pf = pairwise_orders(f.dx, frontv)
-    dim = _dim(f.records[0]["case_text"])
+    dim = _dim(f.records[0])
     head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p", "L2 (K·√m)" if dim == 1 else "L2 (K·m)",
             "band L∞ (K)", "p band"] + (["front (m)", "p front"] if has_front else []) + ["wall (s)"]
     rows = []
@@ -253,14 +252,14 @@ def _pick_profiles(fams: list[Family]) -> tuple[list[Family], list[Family]]:
     return ordered[:PROFILE_MAX], ordered[PROFILE_MAX:]
 
 
-def _band_intervals(fam: Family, field: dict, case_text: str) -> list[tuple[float, float]]:
+def _band_intervals(fam: Family, field: dict, record: dict) -> list[tuple[float, float]]:
     kappa = fam.resolved.get("kappa")
     if kappa is None:
         return []
-    width = 2.0 * float(kappa) * float(fam.dx[-1])
+    width = band_radius(float(fam.dx[-1]), float(kappa))
     x = np.asarray(field["nodes"], float)[:, 0]
     out = [(float(x.min()), float(x.min()) + width), (float(x.max()) - width, float(x.max()))]
-    a = _interface_x(case_text)
+    a = _interface_x(record)
     if a is not None:
         out.append((a - width, a + width))
     return out
@@ -268,7 +267,8 @@ def _band_intervals(fam: Family, field: dict, case_text: str) -> list[tuple[floa
 
 def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data: StudyData,
                   book: StyleBook) -> str:
-    case_text = fams[0].records[0]["case_text"] if fams else bad[0]["case_text"]
+    first = fams[0].records[0] if fams else bad[0]
+    case_text = first["case_text"]
     builtin = builtin_problem(case)
     if builtin is not None and builtin.describe() == case_text:
         what = f"builtin case: {builtin.description or builtin.conditions_summary()}"
@@ -277,7 +277,7 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
         what = "named like a builtin case but stored with another definition (below)"
     else:
         what = "user case (definition below)"
-    dim = _dim(case_text)
+    dim = _dim(first)
     out = [f'<h3 id="case-{idx}">{escape(case)}</h3>', f"<p><b>Problem.</b> {escape(what)}</p>",
            f'<p class="note">Definition: <span class="mono">{escape(case_text)}</span></p>']
     if bad:
@@ -302,7 +302,7 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
     if not entries:
         out.append('<p class="note">No stored field for this case (fields are kept for the finest level).</p>')
         return "\n".join(out)
-    bands = _band_intervals(entries[0][0], entries[0][1], case_text)
+    bands = _band_intervals(entries[0][0], entries[0][1], first)
     if dim == 1:
         out.append(figure(figures.profile_figure_1d(entries, book, bands), f"profile on {case}",
                         escape("Top: T(x) at t_end at each family's finest level, with the exact solution. Bottom: "
@@ -402,7 +402,7 @@ def work_section(fams: list[Family], book: StyleBook) -> str:
     for dim in (1, 2):
         by_case: dict[str, dict[str, Family]] = defaultdict(dict)
         for f in fams:
-            if _dim(f.records[0]["case_text"]) != dim or not np.any(np.isfinite(f.linf)):
+            if _dim(f.records[0]) != dim or not np.any(np.isfinite(f.linf)):
                 continue
             current = by_case[f.case].get(f.method)
             if current is None or (current.options and not f.options):

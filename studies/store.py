@@ -105,6 +105,17 @@ def make_key(case_text: str, method: str, options: Mapping, n: int, version: str
     return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
 
 
+def legacy_case_tags(case_text: str) -> dict:
+    """The case tags of a record written before records carried ``case_tags`` (the only place
+    that reads a ``Problem.describe()`` text): the dimension from ``extent=[..]``, the interface
+    position from ``interface=Interface(x=..``; the other tags are unknown (None)."""
+    extent = re.search(r"(?:^|;)extent=\[([^\]]*)\]", case_text)
+    iface = re.search(r";interface=Interface\(x=([-+0-9.eE]+)", case_text)
+    return {"dim": len(extent.group(1).split(",")) if extent else None, "conditions": None,
+            "interface": iface is not None, "contact": None, "phase_change": ";phase_change=" in case_text,
+            "exact": None, "interface_x": float(iface.group(1)) if iface else None}
+
+
 def _ptr(path: str, key: str) -> str:
     return f"{path}/{key.replace('~', '~0').replace('/', '~1')}"
 
@@ -245,6 +256,8 @@ class ResultStore:
         if not (rec["key"] == path.stem == own):
             return None, StoreProblem(str(path), "key-mismatch",
                                       f"file {path.stem}, record {rec['key']}, identifiers {own}")
+        if not isinstance(rec.get("case_tags"), dict):
+            rec["case_tags"] = legacy_case_tags(str(rec["case_text"]))
         return rec, None
 
     def get(self, key: str) -> dict | None:

@@ -23,13 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from solver import registry
-from solver.problem import Problem
+from sphfdm import registry
+from sphfdm.solver.problem import Problem, ProblemError
 
-from .cases import BUILTIN, load_case
 
-PARTICLE_METHODS = ("sph-fdm", "sph", "sph-ghost", "cspm")
-REFERENCE_METHODS = ("fem-p1", "fem-p2", "fvm")
 
 
 class StudyError(ValueError):
@@ -64,20 +61,26 @@ class Study:
 
 
 def applicable(method: str, problem: Problem) -> bool:
-    """Whether ``method`` handles the physics of ``problem`` (interfaces, moving fronts)."""
-    if problem.phase_change is not None:
-        return method in ("sph-fdm", "sph", "fem-p1", "fvm")
-    if problem.interface is not None:
-        if problem.interface.h_c is not None:  # the harmonic-mean pair forms have no contact resistance
-            return method not in ("sph-ghost", "sph", "cspm")
-        return method != "sph-ghost"
-    return True
+    """Whether ``method`` handles the physics of ``problem`` (``Method.supports``)."""
+    return registry.get_method(method).supports(problem) is None
+
+
+def builtin_methods(*kinds: str) -> list[str]:
+    """The names of this project's own methods of the given kinds (plugins are not in the
+    named suites: they join a study through a study file)."""
+    return [name for name, m in registry.methods().items() if m.kind in kinds and registry.is_builtin(name)]
+
+
+def builtin_cases(**tags) -> list[str]:
+    """The names of the builtin cases whose tags have the given values (e.g. dim=2)."""
+    return [name for name, case in registry.cases().items()
+            if case.origin == "builtin" and all(getattr(case.tags, k) == v for k, v in tags.items())]
 
 
 def _accepted(method: str, options: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
     """The options ``method`` takes, without those equal to its defaults (so that {} and
     {"kappa": 1.2} are one run family, stored once)."""
-    defaults = registry.get(method).defaults
+    defaults = registry.get_method(method).defaults
     return tuple(sorted((k, v) for k, v in options.items()
                         if k in defaults and not (defaults[k] is not None and _same(defaults[k], v))))
 
@@ -96,10 +99,10 @@ def build_study(name: str, cases: Iterable[str], methods: Iterable[str], levels_
     combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] or [{}]
     seen: set = set()
     for case in cases:
-        problem = (problems or {}).get(case) or load_case(case)
+        problem = (problems or {}).get(case) or registry.load_case(case)
         levels = list(levels_1d if problem.dim == 1 else levels_2d)
         for method in methods:
-            registry.get(method)
+            registry.get_method(method)
             if not applicable(method, problem):
                 continue
             for combo in combos:
@@ -144,13 +147,13 @@ def paper_suite() -> Study:
     ~10 ms) stops at n = 161 in 1D; composite-2d (measured against a FEM P2 reference) stops at
     n = 65 for every method but sph-fdm (129), to keep the suite within its time budget."""
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
-    methods = list(PARTICLE_METHODS + REFERENCE_METHODS)
+    methods = builtin_methods("particle", "reference")
     composite = ["composite-1d", "composite-2d"]
-    main = build_study("paper", [c for c in BUILTIN if c not in composite], methods, levels_1d, levels_2d)
+    main = build_study("paper", [c for c in builtin_cases() if c not in composite], methods, levels_1d, levels_2d)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
-    fine_2d = build_study("paper", [c for c in BUILTIN if c.endswith("-2d") and c not in composite], ["sph-fdm"], [],
+    fine_2d = build_study("paper", [c for c in builtin_cases(dim=2) if c not in composite], ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
     kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], levels_1d, [],
                         {"kappa": [1.0, 1.2, 1.5, 2.0], "normalize": [True, False]})
@@ -171,6 +174,26 @@ def paper_suite() -> Study:
 
 
 SUITES = {"quick": quick_suite, "paper": paper_suite}
+
+
+def _check_option_grid(path: Path, methods: list[str], grid: Mapping[str, list]) -> None:
+    """Every option is taken by a method of the study and has a valid value for each that takes it."""
+    try:
+        specs = {m: {s.name: s for s in registry.get_method(m).specs} for m in methods}
+    except ProblemError as err:
+        raise StudyError(f"{path}: methods: {err}") from None
+    takes = sorted({name for s in specs.values() for name in s})
+    for key, values in grid.items():
+        if key not in takes:
+            raise StudyError(f"{path}: options.{key}: no method of the study takes it "
+                             f"(options: {', '.join(takes) or 'none'})")
+        for method, own in specs.items():
+            for value in values:
+                if key in own:
+                    try:
+                        own[key].check(value, method)
+                    except ProblemError as err:
+                        raise StudyError(f"{path}: options.{key}: {err}") from None
 
 
 def load_study_file(path: str | Path) -> Study:
@@ -198,10 +221,11 @@ def load_study_file(path: str | Path) -> Study:
     if not isinstance(options, dict):
         raise StudyError(f"{path}: options: must be a table")
     grid = {k: (v if isinstance(v, list) else [v]) for k, v in options.items()}
-    cases = [c if c in BUILTIN else str((path.parent / c).resolve()) for c in data["cases"]]
+    _check_option_grid(path, data["methods"], grid)
+    cases = [c if c in registry.cases() else str((path.parent / c).resolve()) for c in data["cases"]]
     problems = {}
     for case in cases:
-        problem = load_case(case)
+        problem = registry.load_case(case)
         if (l1 if problem.dim == 1 else l2) is None:
             raise StudyError(f"{path}: levels: no levels given for the {problem.dim}D case {case!r}")
         problems[case] = problem

@@ -21,9 +21,11 @@ from typing import Any, Callable, Iterable, TextIO
 
 import numpy as np
 
-from solver import defects, registry
+from sphfdm import registry
+from sphfdm.solver import defects
 
-from .cases import load_case
+from sphfdm.registry import load_case
+from sphfdm.solver.case import CaseTags
 from .norms import problem_norms, reference_values
 from .store import ResultStore
 from .suites import RunSpec, Study
@@ -44,6 +46,7 @@ def run_one(spec: RunSpec) -> RunOutput:
         problem = load_case(spec.case)
         base["case"] = problem.name
         base["case_text"] = problem.describe()
+        base["case_tags"] = CaseTags.of(problem).as_record()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
         reference, reference_info = _reference(problem)
         norms = problem_norms(problem, solution, reference)
@@ -57,11 +60,11 @@ def run_one(spec: RunSpec) -> RunOutput:
         if spec.keep_field:
             truth = problem.exact or reference
             exact = reference_values(solution, truth) if truth is not None else None
-            extra = {k: np.asarray(v) for k, v in solution.extra.items()
-                     if k in ("T_right",) and v is not None}
-            if "front_history" in solution.extra:
-                t, s = solution.extra["front_history"]
-                extra["front_t"], extra["front_s"] = np.asarray(t), np.asarray(s)
+            extra = {}
+            if solution.interface is not None:
+                extra["T_right"] = np.asarray(solution.interface.T_right)
+            if solution.front is not None:
+                extra["front_t"], extra["front_s"] = solution.front.times, solution.front.positions
             field = {"nodes": solution.nodes, "values": solution.values, "exact": exact, "extra": extra}
         return RunOutput(record, field)
     except Exception as err:  # recorded, and the study goes on
@@ -80,7 +83,7 @@ so that the report can check it is 50x below each run's own error."""
 def _reference(problem) -> tuple[Callable | None, dict]:
     if problem.exact is not None:
         return None, {}
-    from references.reference import reference_solution
+    from sphfdm.references.reference import reference_solution
 
     ref = reference_solution(problem, REFERENCE_FOR_ERROR)
     return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from solver.case_file import CaseFileError, load_case_file
-from solver.problem import Dirichlet, Neumann, Robin
+from sphfdm.solver.case_file import CaseFileError, load_case_file
+from sphfdm.solver.problem import Dirichlet, Neumann, Robin
 
 VALID = '''
 name = "slab-robin"

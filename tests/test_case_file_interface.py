@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from solver import registry
-from solver.case_file import CaseFileError, load_case_file
-from solver.problem import Interface, PhaseChange
+from sphfdm import registry
+from sphfdm.solver.case_file import CaseFileError, load_case_file
+from sphfdm.solver.problem import Interface, PhaseChange
 
 BASE = '''
 name = "two-layer"
@@ -51,7 +51,7 @@ def test_two_materials_and_interface(tmp_path):
     perfect = load_case_file(write(tmp_path, TWO.replace("h_c = 2.0", "")))
     assert perfect.interface.h_c is None
     sol = registry.solve(perfect, 21, "sph-fdm")  # the file case runs with the interface
-    assert np.all(np.isfinite(sol.values)) and "T_right" in sol.extra
+    assert np.all(np.isfinite(sol.values)) and sol.interface is not None
 
 
 def test_phase_change(tmp_path):

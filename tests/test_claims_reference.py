@@ -1,8 +1,8 @@
 """A claim judged against a FEM reference counts only when the reference is 50x more accurate."""
 import numpy as np
 
-from studies.claims import CLAIMS, evidence_for
-from studies.tables import families
+from sphfdm.studies.claims import CLAIMS, evidence_for
+from sphfdm.studies.tables import families
 
 C4 = next(c for c in CLAIMS if c.id == "C4")
 

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from studies.cli import main
+from sphfdm.studies.cli import main
 
 JSON_KEYS = {"case", "method", "n", "dx", "dt", "steps", "dofs", "wall_s", "linf", "l2", "l2_rel", "band_linf"}
 
@@ -97,7 +97,7 @@ T = "{T0}"
 def test_bad_input_exits_2_with_one_line(what, case_files, tmp_path):
     save = tmp_path / "out.csv"
     args = [a.format(**case_files) for a in BAD[what]] + ["--save", str(save)]
-    proc = subprocess.run([sys.executable, "-m", "studies", "run", *args], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "sphfdm", "run", *args], capture_output=True, text=True)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr

@@ -7,7 +7,7 @@ p = ln(e_coarse/e_fine)/ln(2), over the finest pair of the listed levels.
 import numpy as np
 import pytest
 
-from studies.convergence import convergence
+from sphfdm.studies.convergence import convergence
 
 LEVELS_1D = [21, 41, 81, 161]
 LEVELS_2D = [17, 33, 65]

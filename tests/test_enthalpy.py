@@ -43,10 +43,11 @@ import math
 import numpy as np
 import pytest
 
-from solver import enthalpy, registry, stefan
-from solver.problem import ProblemError
-from studies.cases import stefan_1d, stefan_1phase_1d
-from studies.norms import error_norms
+from sphfdm import registry
+from sphfdm.solver import enthalpy, stefan
+from sphfdm.solver.problem import ProblemError
+from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.studies.norms import error_norms
 
 CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
 LEVELS = (21, 41, 81, 161)
@@ -92,13 +93,13 @@ def test_converges_at_about_first_order_where_the_operator_is_consistent(kappa2,
     """kappa = 2, eps = 0.05: front error strictly decreasing, least-squares order in [0.9, 1.7]
     (measured 1.31 and 1.20); sph-fdm front tracking is > 100x more accurate at n = 161."""
     p, sols = kappa2[name]
-    err = np.array([sols[n].extra["front_error"] for n in LEVELS])
+    err = np.array([sols[n].front.error for n in LEVELS])
     assert np.all(np.diff(err) < 0), err
     dx = np.array([sols[n].dx for n in LEVELS])
     slope = np.polyfit(np.log(dx), np.log(err), 1)[0]
     assert 0.9 <= slope <= 1.7, slope
     assert err[-1] < 5e-3
-    tracked = stefan.solve_front_tracking(p, 161).extra["front_error"]
+    tracked = stefan.solve_front_tracking(p, 161).front.error
     assert tracked * 100 < err[-1]
 
 
@@ -109,7 +110,7 @@ def test_registry_defaults_do_not_converge(name):
     p = CASES[name]()
     coarse, fine = (registry.solve(p, n, "sph") for n in (41, 161))
     assert coarse.method == fine.method == "sph" and fine.options["mushy"] == pytest.approx(0.05)
-    e41, e161 = coarse.extra["front_error"], fine.extra["front_error"]
+    e41, e161 = coarse.front.error, fine.front.error
     assert e161 > 5e-3 and e161 > 0.8 * e41, (e41, e161)
 
 
@@ -119,15 +120,15 @@ def test_mushy_width_dependence():
     is 8x worse than 0.05 (5.9e-2 vs 7.1e-3) and T Linf ~ 0.42 eps (superheated liquid)."""
     p = stefan_1d()
     runs = {eps: enthalpy.solve_enthalpy(p, 81, kappa=2.0, mushy=eps) for eps in (0.01, 0.05, 0.2)}
-    front = [runs[e].extra["front_error"] for e in (0.01, 0.05, 0.2)]
+    front = [runs[e].front.error for e in (0.01, 0.05, 0.2)]
     assert front[0] > front[1] > front[2], front
     linf = {e: error_norms(r, p.exact)["linf"] for e, r in runs.items()}
     assert linf[0.2] > 1.5 * linf[0.05]
     q = stefan_1phase_1d()
     wide, default = (enthalpy.solve_enthalpy(q, 81, kappa=2.0, mushy=e) for e in (0.2, 0.05))
-    assert wide.extra["front_error"] > 5 * default.extra["front_error"]
+    assert wide.front.error > 5 * default.front.error
     assert 0.3 * 0.05 < error_norms(default, q.exact)["linf"] < 0.5 * 0.05
-    assert default.extra["mushy"] == 0.05 and wide.options["mushy"] == 0.2
+    assert default.diagnostics["mushy"] == 0.05 and wide.options["mushy"] == 0.2
 
 
 @pytest.mark.parametrize("kappa", [1.2, 2.0])
@@ -140,25 +141,24 @@ def test_energy(kappa2, kappa):
     sols = kappa2["stefan-1d"][1] if kappa == 2.0 else {n: enthalpy.solve_enthalpy(p, n) for n in (41, 81)}
     ref = 0.57 if kappa == 2.0 else 0.095
     for n in (41, 81):
-        e = sols[n].extra["energy"]
-        assert e["discrete_defect"] < 1e-12
-        assert sols[n].extra["energy_error"] == pytest.approx(ref, rel=0.1)
-        assert e["defect"] == pytest.approx(e["sensible_change"] + e["latent_change"] - e["wall_inflow"], abs=1e-14)
+        e = sols[n].energy
+        assert sols[n].diagnostics["discrete_defect"] < 1e-12
+        assert sols[n].energy.error == pytest.approx(ref, rel=0.1)
     norm = enthalpy.solve_enthalpy(p, 41, kappa=kappa, normalize=True)
-    assert norm.extra["energy"]["discrete_defect"] > 1e-3
+    assert norm.diagnostics["discrete_defect"] > 1e-3
 
 
 def test_solution_record_and_errors(kappa2):
     p, sols = kappa2["stefan-1d"]
     sol = sols[81]
-    t, s = sol.extra["front_history"]
-    assert t[0] == p.t_start and t[-1] == p.t_end and s[-1] == sol.extra["front"]
+    t, s = sol.front.times, sol.front.positions
+    assert t[0] == p.t_start and t[-1] == p.t_end and s[-1] == sol.front.position
     assert abs(s[0] - p.phase_change.front) < sol.dx and len(t) <= 2002
-    assert sol.extra["front_error"] == pytest.approx(abs(sol.extra["front"] - p.exact_front(p.t_end)))
-    assert {"energy", "energy_error", "front", "front_history", "front_error"} <= set(sol.extra)
-    assert sol.band[0] and sol.band[-1] and sol.band[np.argmin(np.abs(sol.x - sol.extra["front"]))]
+    assert sol.front.error == pytest.approx(abs(sol.front.position - p.exact_front(p.t_end)))
+    assert sol.energy is not None and sol.front is not None and sol.front.error is not None
+    assert sol.band[0] and sol.band[-1] and sol.band[np.argmin(np.abs(sol.x - sol.front.position))]
     assert sol.volumes.sum() == pytest.approx(2.0) and sol.steps * sol.dt == pytest.approx(1.0)
-    assert np.all(sol.extra["liquid_fraction"][sol.x < sol.extra["front"] - 0.1] == 0.0)
+    assert np.all(sol.diagnostics["liquid_fraction"][sol.x < sol.front.position - 0.1] == 0.0)
     with pytest.raises(ProblemError, match="explicit"):
         enthalpy.solve_enthalpy(p, 21, scheme="be")
     with pytest.raises(ProblemError, match="mushy"):

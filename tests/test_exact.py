@@ -18,9 +18,9 @@ import pytest
 from scipy.optimize import brentq
 from scipy.special import erf, erfc
 
-from references import exact
-from references.exact import (
-    BUILTIN_EXACT,
+from sphfdm.references import exact
+from sphfdm.registry import cases, get_case
+from sphfdm.references.exact import (
     SeparableSolution,
     composite_1d,
     composite_eigenvalue,
@@ -38,6 +38,10 @@ from references.exact import (
 
 RNG_SEED = 20180517
 PI = math.pi
+
+BUILTIN_EXACT = {name: (lambda name=name: get_case(name).exact)
+                 for name, case in cases().items() if case.origin == "builtin" and case.tags.exact}
+"""Exact solutions of the builtin cases by name (the registry's problems carry them)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -477,7 +481,6 @@ def test_builtin_registry_names():
         "dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "dirichlet-2d",
         "neumann-2d", "robin-2d", "mixed-2d", "composite-1d", "contact-1d", "stefan-1d",
         "stefan-1phase-1d"}
-    assert exact.BUILTIN_EXACT is BUILTIN_EXACT
 
 
 @pytest.mark.parametrize("name", sorted(BUILTIN_EXACT))

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from skfem import FacetBasis, LinearForm
 
-from references.fem import DEFAULT_DT_FACTOR, l2_error_quadrature, solve_fem
-from references.fem_assembly import LoadTerm, build_basis
-from solver.particles import Lattice
-from solver.problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
-from solver.registry import solve
-from studies import cli
-from studies.cases import get_case
-from studies.norms import error_norms
-from studies.orders import fit_order
+from sphfdm.references.fem import DEFAULT_DT_FACTOR, l2_error_quadrature, solve_fem
+from sphfdm.references.fem_assembly import LoadTerm, build_basis
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
+from sphfdm.registry import solve
+from sphfdm.studies import cli
+from sphfdm.registry import get_case
+from sphfdm.studies.norms import error_norms
+from sphfdm.studies.orders import fit_order
 
 LEVELS = {1: (11, 21, 41), 2: (9, 17, 33)}
 EXPECTED = {"fem-p1": 2.0, "fem-p2": 3.0}
@@ -160,7 +160,7 @@ def test_interpolate_matches_nodes_on_the_lattice(case, n, method):
     problem = get_case(case)
     sol = solve(problem, n, method)
     lattice = Lattice.for_problem(problem, n)
-    sampled = sol.extra["interpolate"](lattice.nodes)
+    sampled = sol.interpolant(lattice.nodes)
     # the FEM node at each lattice point (a vertex), matched by position in units of dx/2
     key = {tuple(np.rint(2 * p / sol.dx).astype(int)): i for i, p in enumerate(sol.nodes)}
     at = np.array([key[tuple(np.rint(2 * p / sol.dx).astype(int))] for p in lattice.nodes])
@@ -185,7 +185,7 @@ def test_solution_fields(case, method, dofs):
 
 
 def test_rejects_unknown_scheme_and_sph_options():
-    with pytest.raises(ProblemError, match="time scheme"):
+    with pytest.raises(ProblemError, match="option .scheme.: .explicit. is not one of"):
         solve(get_case("robin-1d"), 11, "fem-p1", scheme="explicit")
     with pytest.raises(ProblemError, match="kappa"):
         solve(get_case("robin-1d"), 11, "fem-p1", kappa=1.2)

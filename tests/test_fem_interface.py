@@ -18,16 +18,16 @@ import pytest
 import scipy.sparse.linalg as spla
 from skfem import Basis, Functional
 
-from references import exact
-from references.fem import l2_error_quadrature, solve_fem
-from references.fem_assembly import InterfaceDofs, assemble, build_basis, split_xy
-from references.reference import ReferenceSettings, reference_solution
-from solver.problem import Field, Problem, ProblemError
-from solver.registry import solve
-from studies.cases import composite_1d, composite_2d, contact_1d, stefan_1d
-from studies.norms import problem_norms
-from studies.orders import fit_order
-from tests.interface_fields import PiecewiseLinear
+from sphfdm.references import exact
+from sphfdm.references.fem import l2_error_quadrature, solve_fem
+from sphfdm.references.fem_assembly import InterfaceDofs, assemble, build_basis, split_xy
+from sphfdm.references.reference import ReferenceSettings, reference_solution
+from sphfdm.solver.problem import Field, Problem, ProblemError
+from sphfdm.registry import solve
+from sphfdm.references.cases import composite_1d, composite_2d, contact_1d, stefan_1d
+from sphfdm.studies.norms import problem_norms
+from sphfdm.studies.orders import fit_order
+from interface_fields import PiecewiseLinear
 
 LEVELS = (11, 21, 41)
 EXPECTED = {1: 2.0, 2: 3.0}
@@ -89,7 +89,7 @@ def test_interface_not_on_a_node_is_a_clear_error():
 
 def _side_l2(solution, reference, side: str, a: float) -> float:
     """||T_h - T_ref||_L2 over x < a (``left``) or x > a (``right``), Gauss order 2p + 4."""
-    field = solution.extra["interpolate"]
+    field = solution.interpolant
     quad = Basis(field.basis.mesh, field.basis.elem, intorder=2 * field.basis.elem.maxdeg + 4)
 
     @Functional
@@ -139,16 +139,16 @@ def test_contact_solution_fields():
     assert len(on) == 1 and len(np.unique(np.round(sol.x / sol.dx * 2))) == len(sol.x)  # each node once
     assert sol.dofs == len(sol.nodes) + 1 == 42  # 41 P2 locations + the right copy at x = a
     assert sol.volumes.sum() == pytest.approx(1.0, rel=1e-12) and np.all(sol.volumes > 0)
-    T_right = np.asarray(sol.extra["T_right"])
+    T_right = np.asarray(sol.interface.T_right)
     differs = np.flatnonzero(T_right != sol.values)
     np.testing.assert_array_equal(differs, on)
     jump = T_right[on[0]] - sol.values[on[0]]
     ref = exact.contact_1d()
     assert jump == pytest.approx(ref.right(a, 0, sol.t) - ref(a, 0, sol.t), rel=1e-3)
     near = np.abs(sol.x - a) < 2.4 * sol.dx - 1e-12
-    np.testing.assert_array_equal(sol.extra["interface_band"], near)
+    np.testing.assert_array_equal(sol.interface.band, near)
     assert np.all(sol.band[near])
-    field = sol.extra["interpolate"]
+    field = sol.interpolant
     d = 1e-9
     values = field(np.array([[a], [a - d], [a + d]]))
     assert values[0] == pytest.approx(sol.values[on[0]], abs=1e-14)  # left value on x = a
@@ -182,9 +182,9 @@ def test_composite_1d_extruded_to_2d():
 
 
 def test_phase_change_and_option_errors():
-    with pytest.raises(ProblemError, match="phase change: use fem-p1"):
+    with pytest.raises(ProblemError, match="fem-p2. does not support case .stefan-[a-z0-9-]*.: no moving-front"):
         solve(stefan_1d(), 21, "fem-p2")
-    with pytest.raises(ProblemError, match="phase change: use fem-p1"):
+    with pytest.raises(ProblemError, match="solve_fem solves fixed domains"):
         solve_fem(stefan_1d(), 21, 2)
     with pytest.raises(ProblemError, match="scheme='be'"):
         solve(stefan_1d(), 21, "fem-p1", scheme="cn")

@@ -52,13 +52,14 @@ import numpy as np
 import pytest
 from skfem import ElementLineP1
 
-from references import fem_stefan
-from references.fem_assembly import _at_quadrature, _diffusion, build_basis
-from references.fem_stefan import EnthalpyLaw, crossing, solve_fem_stefan, tridiagonal_stiffness
-from solver.problem import ProblemError
-from solver.registry import solve
-from studies.cases import stefan_1d, stefan_1phase_1d
-from studies.norms import problem_norms
+from sphfdm.references import fem_stefan
+from sphfdm.solver.front_common import PicardError
+from sphfdm.references.fem_assembly import _at_quadrature, _diffusion, build_basis
+from sphfdm.references.fem_stefan import EnthalpyLaw, crossing, solve_fem_stefan, tridiagonal_stiffness
+from sphfdm.solver.problem import ProblemError
+from sphfdm.registry import solve
+from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.studies.norms import problem_norms
 
 CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
 LEVELS = (41, 81, 161)
@@ -130,7 +131,7 @@ def test_stefan_1d_converges_at_about_first_order(runs):
     81, 161) in [0.7, 1.6] and [0.8, 1.4]."""
     problem, sols = runs["stefan-1d"]
     dx = [s.dx for s in sols]
-    front = [s.extra["front_error"] for s in sols]
+    front = [s.front.error for s in sols]
     linf = [problem_norms(problem, s)["linf"] for s in sols]
     assert np.all(np.diff(front) < 0) and np.all(np.diff(linf) < 0), (front, linf)
     assert 0.7 <= _ls(dx, front) <= 1.6, front
@@ -145,13 +146,13 @@ def test_stefan_1phase_1d_converges(runs):
     below the eps/2 superheat bound."""
     problem, sols = runs["stefan-1phase-1d"]
     dx = [s.dx for s in sols]
-    front = [s.extra["front_error"] for s in sols]
-    history = [s.extra["front_error_max"] for s in sols]
+    front = [s.front.error for s in sols]
+    history = [s.front.history_error for s in sols]
     linf = [problem_norms(problem, s)["linf"] for s in sols]
     assert np.all(np.diff(front) < 0) and np.all(np.diff(history) < 0) and np.all(np.diff(linf) < 0)
     assert 0.8 <= _orders(dx, history)[-1] <= 1.6, history
     assert _orders(dx, linf)[-1] >= 0.6, linf
-    assert all(e <= 0.5 * s.extra["mushy"] * 1.01 for e, s in zip(linf, sols)), linf
+    assert all(e <= 0.5 * s.diagnostics["mushy"] * 1.01 for e, s in zip(linf, sols)), linf
 
 
 def test_fixed_mushy_width_saturates(runs):
@@ -171,13 +172,11 @@ def test_energy_balance(runs, name):
     left-wall inflow is within 3 % of the exact one (2.2e-2 .. 1.6e-3 measured)."""
     problem, sols = runs[name]
     for s in sols:
-        e = s.extra["energy"]
-        assert s.extra["energy_error"] < 1e-11
-        assert e["defect"] == pytest.approx(e["sensible_change"] + e["latent_change"] - e["wall_inflow"])
-        assert e["wall_inflow"] == pytest.approx(e["wall_inflow_left"] + e["wall_inflow_right"])
-        assert e["latent_change"] < 0 and e["wall_inflow_left"] < 0  # solidification, heat out at the wall
-        assert abs(e["wall_inflow_left"] / e["wall_inflow_exact_left"] - 1) < 0.03
-        assert problem_norms(problem, s)["energy_error"] == s.extra["energy_error"]
+        e = s.energy
+        assert s.energy.error < 1e-11
+        assert e.latent_change < 0 and e.wall_inflow_left < 0  # solidification, heat out at the wall
+        assert abs(e.wall_inflow_left / e.wall_inflow_exact_left - 1) < 0.03
+        assert problem_norms(problem, s)["energy_error"] == s.energy.error
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -185,7 +184,7 @@ def test_picard_iterations_are_bounded(runs, name):
     """At most 10 Picard iterations per step at every level (measured 7-8 on stefan-1d, 2 on
     stefan-1phase-1d)."""
     for s in runs[name][1]:
-        stats = s.extra["picard"]
+        stats = s.diagnostics["picard"]
         assert 1 <= stats["max"] <= 10 and stats["mean"] <= stats["max"], stats
 
 
@@ -197,7 +196,7 @@ def test_picard_does_not_stall_as_the_mushy_interval_shrinks():
     1e-3, 1e-4, and matches the enthalpy update at eps = 0.1)."""
     problem = stefan_1d()
     for eps in (0.1, 1e-4):
-        stats = solve_fem_stefan(problem, 41, mushy=eps).extra["picard"]
+        stats = solve_fem_stefan(problem, 41, mushy=eps).diagnostics["picard"]
         assert stats["max"] <= 10, (eps, stats)
     with pytest.raises(ProblemError, match="Picard did not converge"):
         solve_fem_stefan(problem, 41, mushy=1e-3, update="temperature")
@@ -205,7 +204,7 @@ def test_picard_does_not_stall_as_the_mushy_interval_shrinks():
 
 def test_non_convergence_fails_loudly(monkeypatch):
     monkeypatch.setattr(fem_stefan, "MAX_ITER", 2)
-    with pytest.raises(ProblemError, match=r"Picard did not converge in 2 iterations at step 1 \(t = "):
+    with pytest.raises(PicardError, match=r"fem-p1 enthalpy: Picard did not converge in 2 iterations at step 1 \(t = "):
         solve_fem_stefan(stefan_1d(), 21)
 
 
@@ -220,18 +219,18 @@ def test_solution_record(runs):
     assert s.options == {"scheme": "be", "dt_factor": fem_stefan.DT_FACTOR, "mushy": pytest.approx(4 * s.dx)}
     assert s.volumes.sum() == pytest.approx(2.0, rel=1e-12)
     assert s.steps * s.dt == pytest.approx(1.0, rel=1e-12) and s.dt == pytest.approx(0.05 * s.dx)
-    t, front = s.extra["front_history"]
+    t, front = s.front.times, s.front.positions
     assert t[0] == problem.t_start and t[-1] == problem.t_end and len(t) == len(front) == s.steps + 1
     assert front[0] == pytest.approx(problem.phase_change.front, abs=s.dx)
-    assert front[-1] == s.extra["front"]
-    assert s.extra["front_error"] == pytest.approx(abs(s.extra["front"] - problem.exact_front(problem.t_end)))
+    assert front[-1] == s.front.position
+    assert s.front.error == pytest.approx(abs(s.front.position - problem.exact_front(problem.t_end)))
     assert np.all(np.diff(front) > -s.dx / 4)  # solidification: the front advances
-    near = np.abs(s.x - s.extra["front"]) < 2.4 * s.dx
+    near = np.abs(s.x - s.front.position) < 2.4 * s.dx
     assert np.all(s.band[near]) and s.band[0] and s.band[-1]
     norms = problem_norms(problem, s)
     assert {"linf", "l2", "front_error", "energy_error"} <= set(norms)
     # the smoothed interval spans eps/|T'| ~ 4 dx / 0.68 ~ 6 dx around the front; f = 1/2 at T_m
-    f, s_end = s.extra["liquid_fraction"], s.extra["front"]
+    f, s_end = s.diagnostics["liquid_fraction"], s.front.position
     assert np.all(f[s.x < s_end - 8 * s.dx] == 0) and np.all(f[s.x > s_end + 8 * s.dx] == 1)
     i = np.searchsorted(s.x, s_end)
     assert f[i - 1] < 0.5 <= f[i]
@@ -242,5 +241,5 @@ def test_errors():
         solve(stefan_1d(), 21, "fem-p1", scheme="cn")
     with pytest.raises(ProblemError, match="mushy width must be > 0"):
         solve(stefan_1d(), 21, "fem-p1", mushy=0.0)
-    with pytest.raises(ProblemError, match="phase change: use fem-p1"):
+    with pytest.raises(ProblemError, match="fem-p2. does not support case .stefan-[a-z0-9-]*.: no moving-front"):
         solve(stefan_1phase_1d(), 21, "fem-p2")

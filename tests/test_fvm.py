@@ -27,15 +27,15 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from references import fvm
-from solver import registry
-from solver.particles import Lattice
-from solver.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
+from sphfdm.references import fvm
+from sphfdm import registry
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
                             Robin, lattice_spacing)
-from studies import cli
-from studies.cases import get_case
-from studies.norms import error_norms
-from studies.orders import pairwise_orders
+from sphfdm.studies import cli
+from sphfdm.registry import get_case
+from sphfdm.studies.norms import error_norms
+from sphfdm.studies.orders import pairwise_orders
 
 LEVELS = {1: (21, 41, 81), 2: (17, 33, 65)}
 CASES = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d",
@@ -153,7 +153,7 @@ def test_interpolation_at_lattice_nodes_is_second_order(name):
         sol = solve(name, n)
         lattice = Lattice.for_problem(p, n)
         y = lattice.nodes[:, 1] if p.dim == 2 else np.zeros(lattice.size)
-        err = np.abs(sol.extra["interpolate"](lattice.nodes) - p.exact(lattice.nodes[:, 0], y, p.t_end))
+        err = np.abs(sol.interpolant(lattice.nodes) - p.exact(lattice.nodes[:, 0], y, p.t_end))
         all_err.append(err.max())
         wall_err.append(err[lattice.on_boundary()].max())
         dxs.append(sol.dx)
@@ -166,8 +166,8 @@ def test_interpolation_at_lattice_nodes_is_second_order(name):
 def test_interpolation_reproduces_cell_values_at_centres(name):
     sol = solve(name, LEVELS[problem(name).dim][0])
     scale = np.max(np.abs(sol.values))
-    assert np.allclose(sol.extra["interpolate"](sol.nodes), sol.values, rtol=0, atol=1e-12 * scale)
-    corner = sol.extra["interpolate"](sol.nodes[:1])
+    assert np.allclose(sol.interpolant(sol.nodes), sol.values, rtol=0, atol=1e-12 * scale)
+    corner = sol.interpolant(sol.nodes[:1])
     assert corner.shape == (1,) and abs(corner[0] - sol.values[0]) <= 1e-12 * scale
 
 
@@ -176,13 +176,13 @@ def test_interpolation_takes_dirichlet_values_at_dirichlet_corners():
     # bottom closure alone would give a value O(dx^2) off, and the Dirichlet top at (0, 1)
     p = problem("manufactured-2d")
     corners = np.array([[0.0, 0.0], [0.0, 1.0]])
-    value = solve("manufactured-2d", 17).extra["interpolate"](corners)
+    value = solve("manufactured-2d", 17).interpolant(corners)
     assert np.allclose(value, p.exact(corners[:, 0], corners[:, 1], p.t_end), rtol=0, atol=1e-12)
 
 
 def test_interpolation_rejects_points_outside_the_domain():
     with pytest.raises(ProblemError, match="outside"):
-        solve("robin-1d", 21).extra["interpolate"](np.array([[1.01]]))
+        solve("robin-1d", 21).interpolant(np.array([[1.01]]))
 
 
 def test_closures_are_exact_on_quadratics():

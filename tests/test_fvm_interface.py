@@ -28,14 +28,14 @@ import numpy as np
 import pytest
 from fipy import CellVariable
 
-from references import exact, fvm
-from solver import registry
-from solver.particles import Lattice
-from solver.problem import Field, Interface, Material, Problem, ProblemError
-from studies.cases import composite_1d, composite_2d, contact_1d
-from studies.norms import error_norms, problem_norms
-from studies.orders import pairwise_orders
-from tests.interface_fields import PiecewiseLinear
+from sphfdm.references import exact, fvm
+from sphfdm import registry
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import Field, Interface, Material, Problem, ProblemError
+from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
+from sphfdm.studies.norms import error_norms, problem_norms
+from sphfdm.studies.orders import pairwise_orders
+from interface_fields import PiecewiseLinear
 
 LEVELS = {"composite-1d": (11, 21, 41), "contact-1d": (21, 41, 81)}
 BUILDERS = {"composite-1d": composite_1d, "contact-1d": contact_1d}
@@ -64,15 +64,15 @@ def test_piecewise_linear_steady_states_are_exact(h_c, dim, C, top, scheme):
     sol = registry.solve(p, n, "fvm", scheme=scheme, dt_factor=1.0)
     norms = problem_norms(p, sol)
     assert norms["linf"] < 1e-12 and norms["interface_linf"] < 1e-12, norms
-    np.testing.assert_array_equal(sol.extra["T_right"], sol.values)
+    np.testing.assert_array_equal(sol.interface.T_right, sol.values)
     nodes = Lattice.for_problem(p, n).nodes
     y = nodes[:, 1] if dim == 2 else np.zeros(len(nodes))
-    np.testing.assert_allclose(sol.extra["interpolate"](nodes), pl(nodes[:, 0], y), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(sol.extra["interpolate_right"](nodes), pl.right_limit(nodes[:, 0], y),
+    np.testing.assert_allclose(sol.interpolant(nodes), pl(nodes[:, 0], y), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sol.interpolant_right(nodes), pl.right_limit(nodes[:, 0], y),
                                rtol=0, atol=1e-12)
     on = np.isclose(nodes[:, 0], pl.a)
     assert on.sum() == (1 if dim == 1 else n)
-    jump = sol.extra["interpolate_right"](nodes[on]) - sol.extra["interpolate"](nodes[on])
+    jump = sol.interpolant_right(nodes[on]) - sol.interpolant(nodes[on])
     np.testing.assert_allclose(jump, pl.jump, rtol=0, atol=1e-12)
 
 
@@ -108,8 +108,8 @@ def test_interface_limits_are_second_order(name):
     left_err, right_err, dxs = [], [], []
     for n in LEVELS[name]:
         sol = solve(name, n)
-        left_err.append(abs(sol.extra["interpolate"](a)[0] - p.exact(a[:, 0], zero, p.t_end)[0]))
-        right_err.append(abs(sol.extra["interpolate_right"](a)[0] - right_exact(a[:, 0], zero, p.t_end)[0]))
+        left_err.append(abs(sol.interpolant(a)[0] - p.exact(a[:, 0], zero, p.t_end)[0]))
+        right_err.append(abs(sol.interpolant_right(a)[0] - right_exact(a[:, 0], zero, p.t_end)[0]))
         dxs.append(sol.dx)
     for label, errors in (("left", left_err), ("right", right_err)):
         orders = pairwise_orders(dxs, errors)
@@ -119,12 +119,12 @@ def test_interface_limits_are_second_order(name):
 def test_contact_limits_differ_by_the_jump():
     p, sol = problem("contact-1d"), solve("contact-1d", 41)
     a = np.array([[p.interface.x]])
-    jump = sol.extra["interpolate"](a)[0] - sol.extra["interpolate_right"](a)[0]
+    jump = sol.interpolant(a)[0] - sol.interpolant_right(a)[0]
     exact_jump = p.exact(a[:, 0], np.zeros(1), p.t_end)[0] - p.exact_right(a[:, 0], np.zeros(1), p.t_end)[0]
     assert jump > 0.1 and jump == pytest.approx(exact_jump, rel=1e-3)
     # off the interface both reconstructions agree
     pts = np.array([[0.1], [0.39], [0.41], [0.9]])
-    np.testing.assert_array_equal(sol.extra["interpolate"](pts), sol.extra["interpolate_right"](pts))
+    np.testing.assert_array_equal(sol.interpolant(pts), sol.interpolant_right(pts))
 
 
 @pytest.mark.parametrize("name", ["composite-1d", "contact-1d"])
@@ -132,7 +132,7 @@ def test_problem_norms_report_the_interface_band(name):
     p, n = problem(name), LEVELS[name][1]
     sol = solve(name, n)
     norms = problem_norms(p, sol)
-    band = sol.extra["interface_band"]
+    band = sol.interface.band
     dx = sol.dx
     np.testing.assert_array_equal(band, np.abs(sol.x - p.interface.x) < 2.4 * dx - 1e-9 * dx)
     assert band.sum() == 4  # centres at a -+ dx/2, a -+ 3dx/2
@@ -155,7 +155,7 @@ def test_y_uniform_composite_2d_reproduces_the_1d_cells():
     sol1 = solve("composite-1d", n)
     rows = sol2.values.reshape(n - 1, n - 1)
     np.testing.assert_allclose(rows, np.broadcast_to(sol1.values, rows.shape), rtol=0, atol=1e-12)
-    assert np.sum(sol2.extra["interface_band"]) == 4 * (n - 1)
+    assert np.sum(sol2.interface.band) == 4 * (n - 1)
 
 
 def test_composite_2d_runs_and_keeps_the_y_antisymmetry():
@@ -171,7 +171,7 @@ def test_composite_2d_runs_and_keeps_the_y_antisymmetry():
     assert norms["linf"] is None and "interface_linf" not in norms
     on = Lattice.for_problem(p, n).nodes
     on = on[np.isclose(on[:, 0], 0.5)]
-    np.testing.assert_allclose(sol.extra["interpolate"](on), sol.extra["interpolate_right"](on),
+    np.testing.assert_allclose(sol.interpolant(on), sol.interpolant_right(on),
                                rtol=0, atol=1e-14)
 
 

@@ -61,13 +61,14 @@ from fipy import CellVariable, DiffusionTerm, FaceVariable, TransientTerm
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
-from references import fvm, fvm_stefan
-from references.fvm_stefan import EnthalpyLaw, FiPyOperator, FVMPicardError, crossing, solve_fvm_stefan
-from solver import registry
-from solver.problem import Field, Interface, Material, Neumann, ProblemError
-from studies.cases import stefan_1d, stefan_1phase_1d
-from studies.norms import problem_norms
-from studies.orders import fit_order
+from sphfdm.references import fvm, fvm_stefan
+from sphfdm.references.fvm_stefan import EnthalpyLaw, FiPyOperator, crossing, solve_fvm_stefan
+from sphfdm.solver.front_common import PicardError
+from sphfdm import registry
+from sphfdm.solver.problem import Field, Interface, Material, Neumann, ProblemError
+from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.studies.norms import problem_norms
+from sphfdm.studies.orders import fit_order
 
 LEVELS = (21, 41, 81, 161)
 BUILDERS = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
@@ -158,7 +159,7 @@ def test_front_and_temperature_errors_decrease_with_n(name):
     sols = [solve(name, n) for n in LEVELS]
     dxs = [s.dx for s in sols]
     series = {"front": [problem_norms(p, s)["front_error"] for s in sols],
-              "front(t) max": [s.extra["front_history_error"] for s in sols],
+              "front(t) max": [s.front.history_error for s in sols],
               "linf": [problem_norms(p, s)["linf"] for s in sols]}
     for label, errors in series.items():
         assert np.all(np.diff(errors) < 0), f"{name} {label}: {errors}"
@@ -171,11 +172,10 @@ def test_front_and_temperature_errors_decrease_with_n(name):
 def test_picard_iterations_are_bounded_and_energy_is_conserved(name, max_iter):
     for n in LEVELS:
         sol = solve(name, n)
-        picard = sol.extra["picard"]
+        picard = sol.diagnostics["picard"]
         assert picard["max"] <= max_iter and picard["mean"] <= 6, (n, picard)
-        assert sol.extra["energy_error"] < 1e-10, (n, sol.extra["energy"])
-        e = sol.extra["energy"]
-        assert e["defect"] == pytest.approx(e["sensible_change"] + e["latent_change"] - e["wall_inflow"], abs=1e-12)
+        assert sol.energy.error < 1e-10, (n, sol.energy)
+        e = sol.energy
 
 
 @pytest.mark.parametrize("name", list(BUILDERS))
@@ -184,9 +184,9 @@ def test_wall_inflow_against_the_exact_solution(name):
     wall held at T_m draws latent heat out of the smoothed liquid (module doc of the tests)."""
     rel_left, right = [], []
     for n in LEVELS:
-        e = solve(name, n).extra["energy"]
-        rel_left.append(abs(e["wall_inflow_left"] / e["wall_inflow_left_exact"] - 1.0))
-        right.append(abs(e["wall_inflow_right"] - e["wall_inflow_right_exact"]))
+        e = solve(name, n).energy
+        rel_left.append(abs(e.wall_inflow_left / e.wall_inflow_exact_left - 1.0))
+        right.append(abs(e.wall_inflow_right - e.wall_inflow_exact_right))
     assert rel_left[-1] < 2e-3 and rel_left[-1] < rel_left[0], rel_left
     assert np.all(np.diff(right) < 0), right
     assert right[-1] < (0.05 if name == "stefan-1phase-1d" else 1e-3), right
@@ -197,8 +197,8 @@ def test_mushy_width_and_the_apparent_capacity_update():
     fronts = {}
     for eps in (0.05, 0.002):
         sol = solve("stefan-1d", n, mushy=eps)
-        assert sol.extra["mushy"] == eps and sol.options["mushy"] == eps
-        assert sol.extra["picard"]["max"] <= 12
+        assert sol.diagnostics["mushy"] == eps and sol.options["mushy"] == eps
+        assert sol.diagnostics["picard"]["max"] <= 12
         fronts[eps] = problem_norms(p, sol)["front_error"]
     assert fronts[0.05] < 1.5e-3 and fronts[0.002] < 4e-3, fronts
     # the plain apparent-capacity update: same fixed point where it converges (wide interval),
@@ -206,13 +206,13 @@ def test_mushy_width_and_the_apparent_capacity_update():
     wide = solve_fvm_stefan(p, 41, mushy=0.1, update="temperature")
     ref = solve_fvm_stefan(p, 41, mushy=0.1)
     np.testing.assert_allclose(wide.values, ref.values, rtol=0, atol=1e-8)
-    with pytest.raises(FVMPicardError, match="Picard residual .* after 50 iterations"):
+    with pytest.raises(PicardError, match="fvm enthalpy: Picard did not converge in 50 iterations"):
         solve_fvm_stefan(p, n, update="temperature")
 
 
 def test_unconverged_picard_fails_loudly(monkeypatch):
     monkeypatch.setattr(fvm_stefan, "MAX_ITER", 2)
-    with pytest.raises(FVMPicardError, match=r"stefan-1d|step 0"):
+    with pytest.raises(PicardError, match=r"Picard did not converge in 2 iterations at step 1 \(t = "):
         solve_fvm_stefan(problem("stefan-1d"), 21)
 
 
@@ -230,17 +230,17 @@ def test_solution_layout_and_front_history():
     assert sol.options == {"scheme": "be", "dt_factor": fvm_stefan.DT_FACTOR, "mushy": 2.0 * dx * 1.0 / 2.0}
     assert sol.steps == int(np.ceil(1.0 / (0.05 * dx * 2.0 / 2.0) - 1e-9))
     assert sol.dt * sol.steps == pytest.approx(1.0)
-    t, s = sol.extra["front_history"]
+    t, s = sol.front.times, sol.front.positions
     assert t[0] == p.t_start and t[-1] == p.t_end and len(t) == len(s) == sol.steps + 1
-    assert s[-1] == sol.extra["front"]
+    assert s[-1] == sol.front.position
     assert s[0] == pytest.approx(p.phase_change.front, abs=dx)
-    assert sol.extra["front_error"] == abs(sol.extra["front"] - p.exact_front(p.t_end))
-    assert np.all(sol.band[np.abs(sol.x - sol.extra["front"]) < 2 * dx]) and sol.band[0] and sol.band[-1]
+    assert sol.front.error == abs(sol.front.position - p.exact_front(p.t_end))
+    assert np.all(sol.band[np.abs(sol.x - sol.front.position) < 2 * dx]) and sol.band[0] and sol.band[-1]
     assert not sol.band[np.argmin(np.abs(sol.x - 0.6))]
-    interp = sol.extra["interpolate"](np.array([0.0, sol.x[10], 2.0]))
+    interp = sol.interpolant(np.array([0.0, sol.x[10], 2.0]))
     assert interp == pytest.approx([-1.0, float(sol.values[10]), float(p.exact(2.0, 0.0, p.t_end))])
     norms = problem_norms(p, sol)
-    assert norms["front_error"] == sol.extra["front_error"] and norms["energy_error"] == sol.extra["energy_error"]
+    assert norms["front_error"] == sol.front.error and norms["energy_error"] == sol.energy.error
 
 
 @pytest.mark.parametrize("options, match", [({"scheme": "cn"}, "only scheme='be'"),

@@ -4,11 +4,11 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from studies.cli import main
-from studies.gate import DEFAULT_GATES, check_gates, load_baseline, load_gates, make_baseline
-from studies.store import ResultStore
-from studies.suites import Study, quick_suite
-from studies.sweep import run_study
+from sphfdm.studies.cli import main
+from sphfdm.studies.gate import DEFAULT_GATES, check_gates, load_baseline, load_gates, make_baseline
+from sphfdm.studies.store import ResultStore
+from sphfdm.studies.suites import Study, quick_suite
+from sphfdm.studies.sweep import run_study
 
 
 def gated_study():

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from studies.gci import GCIError, apparent_order, gci
+from sphfdm.studies.gci import GCIError, apparent_order, gci
 
 
 def test_celik_golden_example():

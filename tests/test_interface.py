@@ -35,15 +35,16 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from references import exact
-from solver import registry
-from solver.affine import reduce_system
-from solver.boundary import boundary_relations
-from solver.interface import InterfaceLayout, interface_closure, interface_relations
-from solver.operators import morris_rows
-from solver.particles import Lattice
-from solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError, Robin
-from studies.cases import composite_1d, composite_2d, contact_1d, get_case
+from sphfdm.references import exact
+from sphfdm import registry
+from sphfdm.solver.affine import reduce_system
+from sphfdm.solver.boundary import boundary_relations
+from sphfdm.solver.interface import InterfaceLayout, interface_closure, interface_relations
+from sphfdm.solver.operators import morris_rows
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError, Robin
+from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
+from sphfdm.registry import get_case
 
 K1, K2, HC, A = 2.0, 7.0, 3.0, 0.4
 LEVELS = [21, 41, 81, 161]
@@ -151,7 +152,7 @@ def test_interface_closures_exact_for_piecewise_fields(kinds, extent, contact):
 
 def test_interface_formula_is_the_spec_formula():
     """T_I = (k1(4T-1 - T-2) + k2(4T+1 - T+2)) / (3(k1 + k2)); h_c -> inf recovers it."""
-    from solver.affine import Affine
+    from sphfdm.solver.affine import Affine
     nodes = [Affine.node(j) for j in range(4)]
     T = np.array([0.7, -0.2, 1.3, 2.9])  # T-1, T-2, T+1, T+2
     value = lambda rel: sum(c * T[j] for j, c in rel.coeffs.items())  # noqa: E731
@@ -177,10 +178,10 @@ def _errors(problem, method, levels, **options):
         err = np.abs(sol.values - problem.exact(sol.x, sol.y, sol.t))
         e = err.max()
         if problem.exact_right is not None:
-            e = max(e, np.abs(sol.extra["T_right"] - problem.exact_right(sol.x, sol.y, sol.t)).max())
+            e = max(e, np.abs(sol.interface.T_right - problem.exact_right(sol.x, sol.y, sol.t)).max())
         linf.append(e)
-        band.append(err[sol.extra["interface_band"]].max())
-        assert sol.extra["interface_band"].sum() > 0 and np.all(sol.band[sol.extra["interface_band"]])
+        band.append(err[sol.interface.band].max())
+        assert sol.interface.band.sum() > 0 and np.all(sol.band[sol.interface.band])
     linf, band = np.array(linf), np.array(band)
     return linf, band, np.log2(linf[:-1] / linf[1:]), np.log2(band[:-1] / band[1:])
 
@@ -203,11 +204,11 @@ def test_contact_values_are_two_sided():
     problem = contact_1d()
     sol = registry.solve(problem, 41, "sph-fdm")
     i = int(np.argmin(np.abs(sol.x - 0.4)))
-    jump = sol.values[i] - sol.extra["T_right"][i]
+    jump = sol.values[i] - sol.interface.T_right[i]
     exact_jump = problem.exact(0.4, 0.0, sol.t) - problem.exact_right(0.4, 0.0, sol.t)
     assert jump == pytest.approx(float(exact_jump), rel=5e-3)
     others = np.arange(len(sol.x)) != i
-    np.testing.assert_array_equal(sol.extra["T_right"][others], sol.values[others])
+    np.testing.assert_array_equal(sol.interface.T_right[others], sol.values[others])
 
 
 def test_harmonic_mean_sph_baselines_are_first_order_at_the_interface():
@@ -234,7 +235,7 @@ def test_harmonic_mean_reduces_to_morris_for_equal_conductivities():
         a = registry.solve(prob, 41, method)
         b = registry.solve(plain, 41, method)
         np.testing.assert_allclose(a.values, b.values, rtol=0, atol=1e-13)
-        assert "T_right" in a.extra and "T_right" not in b.extra
+        assert a.interface is not None and b.interface is None
 
 
 def test_harmonic_mean_pair_term_conserves_energy():
@@ -250,7 +251,7 @@ def test_harmonic_mean_pair_term_conserves_energy():
 
 
 def test_unsupported_combinations_are_clear_errors():
-    with pytest.raises(ProblemError, match="not supported for interfaces"):
+    with pytest.raises(ProblemError, match="does not support case .composite-1d.: mirror particles have no interface"):
         registry.solve(composite_1d(), 21, "sph-ghost")
     for method in ("sph", "cspm"):
         with pytest.raises(ProblemError, match="contact conductance"):
@@ -283,7 +284,7 @@ def test_contact_2d_reaches_the_two_sided_steady_profile():
                                               "top": Neumann(Field.constant(0.0))}, t_end=3.0)
     sol = registry.solve(problem, 17, "sph-fdm")
     np.testing.assert_allclose(sol.values, ref.steady(sol.x), atol=1e-9)
-    np.testing.assert_allclose(sol.extra["T_right"], ref.steady(sol.x, right_limit=True), atol=1e-9)
+    np.testing.assert_allclose(sol.interface.T_right, ref.steady(sol.x, right_limit=True), atol=1e-9)
 
 
 def test_composite_1d_extruded_to_2d_keeps_second_order():
@@ -298,7 +299,7 @@ def test_composite_1d_extruded_to_2d_keeps_second_order():
         sol = registry.solve(problem, n, "sph-fdm")
         err = np.abs(sol.values - ref(sol.x, sol.y, sol.t))
         linf.append(err.max())
-        band.append(err[sol.extra["interface_band"]].max())
+        band.append(err[sol.interface.band].max())
     p = np.log2(np.array(linf[:-1]) / np.array(linf[1:]))
     pb = np.log2(np.array(band[:-1]) / np.array(band[1:]))
     print(f"\ncomposite-1d extruded to 2D: linf {np.array(linf)} orders {p.round(2)}; interface band {np.array(band)} {pb.round(2)}")
@@ -307,7 +308,7 @@ def test_composite_1d_extruded_to_2d_keeps_second_order():
 
 def test_interface_column_stays_left_despite_rounding():
     """At n = 11, 7 dx = 0.7000000000000001 > 0.7: the column must still count as left."""
-    from solver.interface import node_materials
+    from sphfdm.solver.interface import node_materials
     prob = dataclasses.replace(composite_1d(), interface=Interface(0.7, Material(10.0, 1.0)))
     lat = Lattice.for_problem(prob, 11)
     assert lat.nodes[7, 0] > 0.7

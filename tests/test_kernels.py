@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.kernels import cubic_dw, cubic_w
+from sphfdm.solver.kernels import cubic_dw, cubic_w
 
 
 def w_twin(r, h, dim):

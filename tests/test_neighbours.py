@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from solver.neighbours import neighbour_lists
+from sphfdm.solver.neighbours import neighbour_lists
 
 
 def brute(points, radius):

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solver.operators import fdm_rows, morris_pairs, morris_rows, second_moment
-from solver.particles import Lattice
-from studies.cases import get_case
+from sphfdm.solver.operators import fdm_rows, morris_pairs, morris_rows, second_moment
+from sphfdm.solver.particles import Lattice
+from sphfdm.registry import get_case
 
 
 def dw_twin(r, h, dim):

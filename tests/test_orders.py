@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from studies.orders import asymptotic_fit, fit_order, pairwise_orders
+from sphfdm.studies.orders import asymptotic_fit, fit_order, pairwise_orders
 
 N = np.array([21, 41, 81, 161, 321])
 DX = 1.0 / (N - 1)

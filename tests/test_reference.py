@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from references import fem
-from references import reference as ref
-from references.reference import ReferenceAccuracyError, ReferenceSettings, reference_solution
-from studies.cases import get_case
-from studies.norms import error_norms
+from sphfdm.references import fem
+from sphfdm.references import reference as ref
+from sphfdm.references.reference import ReferenceAccuracyError, ReferenceSettings, reference_solution
+from sphfdm.registry import get_case
+from sphfdm.studies.norms import error_norms
 
 
 @pytest.fixture(autouse=True)

@@ -9,14 +9,14 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from studies.claims import (LOW_ORDER, SECOND_ORDER, Metric, judge_loses_accuracy, judge_second_order)
-from studies.manifest import write_manifest
-from studies.orders import asymptotic_fit
-from studies.report import ReportError, build_report
-from studies.store import ResultStore
-from studies.suites import Study, build_study
-from studies.sweep import run_study
-from tests.helpers import QuietProgress, sine_slab_toml
+from sphfdm.studies.claims import (LOW_ORDER, SECOND_ORDER, Metric, judge_loses_accuracy, judge_second_order)
+from sphfdm.studies.manifest import write_manifest
+from sphfdm.studies.orders import asymptotic_fit
+from sphfdm.studies.report import ReportError, build_report
+from sphfdm.studies.store import ResultStore
+from sphfdm.studies.suites import Study, build_study
+from sphfdm.studies.sweep import run_study
+from helpers import QuietProgress, sine_slab_toml
 
 EVIL = "<script>alert(1)</script>"
 NOTE = "note with <b>markup</b> & an ampersand"
@@ -278,7 +278,7 @@ def test_verdict_from_records_written_with_put(tmp_path):
 
 def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
     """κ sweep, CN vs explicit, a Stefan case with a front history, a case without exact errors."""
-    from studies import cases
+    from sphfdm.references import cases
 
     store = ResultStore(tmp_path / "store")
     levels = [21, 41, 81]
@@ -295,7 +295,7 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
         if field is not None:
             store.save_field(key, *field(1.0 / (levels[-1] - 1)))
 
-    robin = cases.BUILTIN["robin-1d"]().describe()
+    robin = cases.robin_1d().describe()
     x = np.linspace(0, 1, levels[-1])[:, None]
     field_1d = lambda dx: (x, np.cos(x[:, 0]) + dx ** 2, np.cos(x[:, 0]), None)  # noqa: E731
     for kappa in (1.0, 1.5):

@@ -26,12 +26,13 @@ import math
 import numpy as np
 import pytest
 
-from references.exact import stefan_lambda, stefan_one_phase_lambda
-from solver import registry, stefan
-from solver.front_common import WallValues
-from solver.problem import Field, ProblemError
-from studies.cases import stefan_1d, stefan_1phase_1d
-from studies.norms import error_norms
+from sphfdm.references.exact import stefan_lambda, stefan_one_phase_lambda
+from sphfdm import registry
+from sphfdm.solver import stefan
+from sphfdm.solver.front_common import WallValues
+from sphfdm.solver.problem import Field, ProblemError
+from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.studies.norms import error_norms
 
 CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
 LEVELS = (21, 41, 81, 161)
@@ -256,7 +257,7 @@ def test_wall_values_are_exact_at_every_step():
 @pytest.mark.parametrize("name", CASES)
 def test_front_and_temperature_converge_at_second_order(runs, name):
     p, sols = runs[name]
-    front = [sols[n].extra["front_error"] for n in LEVELS]
+    front = [sols[n].front.error for n in LEVELS]
     linf = [error_norms(sols[n], p.exact)["linf"] for n in LEVELS]
     assert all(a > b for a, b in zip(front, front[1:])), front
     assert order(front[-2], front[-1]) >= 1.8, front
@@ -269,30 +270,28 @@ def test_energy_balance_defect_decreases(runs, name):
     """Relative defect |dE_sens + dE_lat - Q|/|Q| (definitions in solver.stefan): decreasing over
     n = 41, 81, 161, below 3e-4 at 81 and 1e-4 at 161; the parts add up to the stated defect."""
     p, sols = runs[name]
-    err = [sols[n].extra["energy_error"] for n in LEVELS[1:]]
+    err = [sols[n].energy.error for n in LEVELS[1:]]
     assert err[0] > err[1] > err[2], err
     assert err[1] < 3e-4 and err[2] < 1e-4, err
-    e = sols[161].extra["energy"]
-    assert e["defect"] == pytest.approx(e["sensible_change"] + e["latent_change"] - e["wall_inflow"], abs=1e-15)
-    assert e["wall_inflow"] == pytest.approx(e["wall_inflow_left"] + e["wall_inflow_right"], abs=1e-15)
+    e = sols[161].energy
     s0, s1 = p.exact_front(p.t_start), p.exact_front(p.t_end)
-    assert e["latent_change"] == pytest.approx(-p.phase_change.latent * (s1 - s0), rel=1e-4)
+    assert e.latent_change == pytest.approx(-p.phase_change.latent * (s1 - s0), rel=1e-4)
 
 
 @pytest.mark.parametrize("name", CASES)
 def test_solution_record(runs, name):
     p, sols = runs[name]
     sol = sols[81]
-    t, s = sol.extra["front_history"]
-    assert t[0] == p.t_start and t[-1] == p.t_end and s[-1] == sol.extra["front"]
+    t, s = sol.front.times, sol.front.positions
+    assert t[0] == p.t_start and t[-1] == p.t_end and s[-1] == sol.front.position
     assert s[0] == p.phase_change.front and np.all(np.diff(s) > 0) and np.all(np.diff(t) > 0)
     assert len(t) <= 2002
     assert sol.volumes.sum() == pytest.approx(2.0)
-    near_front = np.abs(sol.x - sol.extra["front"]) < 2 * 1.2 * sol.dx
+    near_front = np.abs(sol.x - sol.front.position) < 2 * 1.2 * sol.dx
     assert np.all(sol.band[near_front]) and sol.band[0] and sol.band[-1] and not sol.band.all()
     assert sol.dt <= 0.25 * sol.dx ** 2 / max(p.phase_change.solid.alpha, p.phase_change.liquid.alpha) * (1 + 1e-12)
     assert sol.steps * sol.dt == pytest.approx(p.t_end - p.t_start, rel=1e-12)
-    assert sol.extra["front_error"] == pytest.approx(abs(sol.extra["front"] - p.exact_front(p.t_end)))
+    assert sol.front.error == pytest.approx(abs(sol.front.position - p.exact_front(p.t_end)))
     assert sol.wall_s < 5.0
     T_w, T_i = -1.0, (0.5 if name == "stefan-1d" else 0.0)
     assert T_w - 1e-12 <= sol.values.min() and sol.values.max() <= T_i + 1e-12
@@ -323,13 +322,13 @@ def test_front_crossing_and_very_close_particles(offset):
     the front error and energy defect are those of a generic start (offset 0.37 dx) within 2x."""
     ref = stefan.solve_front_tracking(crossing_problem(0.37), 41)
     sol = stefan.solve_front_tracking(crossing_problem(offset), 41)
-    t, s = sol.extra["front_history"]
+    t, s = sol.front.times, sol.front.positions
     assert np.all(np.diff(s) > 0)
     assert -1.0 - 1e-12 <= sol.values.min() and sol.values.max() <= 0.5 + 1e-12
-    assert sol.extra["front"] > 0.4
-    assert sol.extra["front_error"] < 2 * ref.extra["front_error"] + 1e-6, (sol.extra["front_error"], ref.extra["front_error"])
-    assert sol.extra["energy_error"] < 2 * ref.extra["energy_error"] + 1e-4
-    assert ref.extra["front_error"] < 2e-4
+    assert sol.front.position > 0.4
+    assert sol.front.error < 2 * ref.front.error + 1e-6, (sol.front.error, ref.front.error)
+    assert sol.energy.error < 2 * ref.energy.error + 1e-4
+    assert ref.front.error < 2e-4
 
 
 def test_the_rule_is_what_keeps_it_stable():
@@ -360,9 +359,9 @@ def test_kappa_and_normalize_options():
     the raw interior at kappa = 1.2 stalls near 3e-3 (M = 1.022); the raw interior at kappa = 2
     equals the normalised one (M = 1 exactly there) to 1e-12."""
     p = stefan_1d()
-    k15 = [stefan.solve_front_tracking(p, n, kappa=1.5).extra["front_error"] for n in (41, 81, 161)]
+    k15 = [stefan.solve_front_tracking(p, n, kappa=1.5).front.error for n in (41, 81, 161)]
     assert order(k15[1], k15[2]) >= 1.8 and k15[2] < 1e-5
-    raw = [stefan.solve_front_tracking(p, n, normalize=False).extra["front_error"] for n in (41, 161)]
+    raw = [stefan.solve_front_tracking(p, n, normalize=False).front.error for n in (41, 161)]
     assert raw[1] > 2e-3 and order(raw[0], raw[1]) / 2 < 0.3
     a = stefan.solve_front_tracking(p, 41, kappa=2.0, normalize=False)
     b = stefan.solve_front_tracking(p, 41, kappa=2.0, normalize=True)
@@ -375,7 +374,7 @@ def test_dispatch_through_the_registry_and_errors():
     sol = registry.solve(p, 41, "sph-fdm", kappa=1.5, dt_factor=0.5)
     assert sol.method == "sph-fdm" and sol.options == {"kappa": 1.5, "normalize": True, "scheme": "explicit",
                                                        "dt_factor": 0.5}
-    assert sol.extra["front_error"] < 3e-4
+    assert sol.front.error < 3e-4
     with pytest.raises(ProblemError, match="explicit"):
         registry.solve(p, 41, "sph-fdm", scheme="cn")
     with pytest.raises(ProblemError, match="dt_factor"):

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solver import stepping
-from solver.particles import Lattice
-from solver.problem import ProblemError
-from solver.sph import VARIANTS, build_system
-from studies.cases import get_case
+from sphfdm.solver import stepping
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.problem import ProblemError
+from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.registry import get_case
 
 
 def system(case="robin-1d", n=21, method="sph-fdm", kappa=1.2, normalize=True):

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from studies.store import ResultStore
+from sphfdm.studies.store import ResultStore
 
 CASE_TEXT = "name=demo;extent=[1.0];k=1.0;rho_c=1.0;t=[0.0,0.1];T0=sin(pi*x)"
 

@@ -10,11 +10,11 @@ import meshio
 import numpy as np
 import pytest
 
-from studies.cli import main
-from studies.store import ResultStore
-from studies.suites import StudyError, build_study, load_study_file, quick_suite
-from studies.sweep import run_study, study_records
-from tests.helpers import QuietProgress, sine_slab_toml
+from sphfdm.studies.cli import main
+from sphfdm.studies.store import ResultStore
+from sphfdm.studies.suites import StudyError, build_study, load_study_file, quick_suite
+from sphfdm.studies.sweep import run_study, study_records
+from helpers import QuietProgress, sine_slab_toml
 
 NORMS = ("linf", "l2", "l2_rel", "band_linf")
 
@@ -81,7 +81,7 @@ def test_resume_after_kill_gives_the_uninterrupted_table(tmp_path):
     study_file.write_text('name = "killme"\ncases = ["robin-2d", "mixed-2d"]\nmethods = ["sph-fdm", "sph"]\n'
                           'levels = [17, 33, 65]\n[options]\nkappa = [1.2, 1.5]\n')
     store_dir = tmp_path / "store"
-    cmd = [sys.executable, "-m", "studies", "study", "--study-file", str(study_file), "--store", str(store_dir)]
+    cmd = [sys.executable, "-m", "sphfdm", "study", "--study-file", str(study_file), "--store", str(store_dir)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     records_dir = store_dir / "records"
     deadline = time.time() + 120

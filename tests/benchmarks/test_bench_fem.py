@@ -5,8 +5,8 @@ Skipped by default (``--benchmark-skip`` in the project's addopts); run with
 """
 from __future__ import annotations
 
-from references.fem import solve_fem
-from studies.cases import get_case
+from sphfdm.references.fem import solve_fem
+from sphfdm.registry import get_case
 
 N = 317  # (N - 1)^2 = 99856 elements, N^2 = 100489 Q1 dofs
 STEPS = 100

@@ -8,8 +8,8 @@ machine, so the benchmark times 20 steps instead of 100 (3 rounds); the per-step
 """
 from __future__ import annotations
 
-from solver import registry
-from studies.cases import get_case
+from sphfdm import registry
+from sphfdm.registry import get_case
 
 N = 317  # dx = 1/316: 316^2 = 99 856 cells
 STEPS = 20

@@ -8,11 +8,11 @@
 import numpy as np
 import pytest
 
-from solver import stepping
-from solver.particles import Lattice
-from solver.sph import VARIANTS, build_system
-from studies.cases import get_case
-from studies.cli import main
+from sphfdm.solver import stepping
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.registry import get_case
+from sphfdm.studies.cli import main
 
 N_BENCH = 317
 

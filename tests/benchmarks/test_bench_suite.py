@@ -13,14 +13,14 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from solver import registry
-from solver.particles import Lattice
-from solver.sph import VARIANTS, build_system
-from studies.cases import get_case
-from studies.norms import problem_norms
-from studies.store import ResultStore
-from studies.suites import quick_suite
-from studies.sweep import run_study
+from sphfdm import registry
+from sphfdm.solver.particles import Lattice
+from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.registry import get_case
+from sphfdm.studies.norms import problem_norms
+from sphfdm.studies.store import ResultStore
+from sphfdm.studies.suites import quick_suite
+from sphfdm.studies.sweep import run_study
 
 TARGET = 1e-4
 

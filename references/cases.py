@@ -1,18 +1,16 @@
-"""The builtin cases of SPEC §3 by name, and user cases from TOML files.
+"""The builtin cases as ``Case`` objects (``CASES``), in the order the report shows them.
 
 Every builtin case takes its initial field, boundary data and exact solution from the analytic
-solutions in ``references.exact`` (eigenvalues solved from their equations there).
+solutions in ``references.exact`` (eigenvalues solved from their equations there); each says
+which of the paper's claims it is evidence for and why it is there.
 """
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
-from references import exact
-from solver.case_file import load_case_file
-from solver.problem import (Condition, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
+from sphfdm.references import exact
+from sphfdm.solver.case import Case
+from sphfdm.solver.problem import (Condition, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
                             Robin)
 
 UNIT = Material(k=1.0, rho_c=1.0)
@@ -146,40 +144,24 @@ def stefan_1phase_1d() -> Problem:
                    "one-phase Neumann solidification: wall T=-1, T_m=T_i=0, k=1, L=1")
 
 
-BUILTIN: dict[str, Callable[[], Problem]] = {
-    "dirichlet-1d": dirichlet_1d,
-    "neumann-1d": neumann_1d,
-    "robin-1d": robin_1d,
-    "robin-dirichlet-1d": robin_dirichlet_1d,
-    "dirichlet-2d": dirichlet_2d,
-    "neumann-2d": neumann_2d,
-    "robin-2d": robin_2d,
-    "mixed-2d": mixed_2d,
-    "composite-1d": composite_1d,
-    "contact-1d": contact_1d,
-    "composite-2d": composite_2d,
-    "stefan-1d": stefan_1d,
-    "stefan-1phase-1d": stefan_1phase_1d,
-}
+FIXED = "the boundary closures alone, against an exact eigenfunction solution"
 
-
-class UnknownCase(ValueError):
-    pass
-
-
-def get_case(name: str) -> Problem:
-    """A builtin case by its SPEC §3 name."""
-    try:
-        return BUILTIN[name]()
-    except KeyError:
-        raise UnknownCase(f"unknown case {name!r}; known: {', '.join(BUILTIN)}") from None
-
-
-def load_case(name_or_path: str | Path) -> Problem:
-    """A builtin case name or the path of a user TOML case file."""
-    if str(name_or_path) in BUILTIN:
-        return get_case(str(name_or_path))
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        return load_case_file(path)
-    return get_case(str(name_or_path))
+CASES: tuple[Case, ...] = (
+    Case("dirichlet-1d", dirichlet_1d, ("C1", "C2"), f"first-type edges: {FIXED}"),
+    Case("neumann-1d", neumann_1d, ("C1", "C3"), f"second-type edges with a net flux through the slab: {FIXED}"),
+    Case("robin-1d", robin_1d, ("C1", "C3"), f"an insulated edge and a third-type edge: {FIXED}"),
+    Case("robin-dirichlet-1d", robin_dirichlet_1d, ("C1", "C3"),
+         f"a first-type edge against a third-type edge: {FIXED}"),
+    Case("dirichlet-2d", dirichlet_2d, ("C1", "C2"), f"first-type edges and corners in 2D: {FIXED}"),
+    Case("neumann-2d", neumann_2d, ("C1", "C3"),
+         f"four second-type edges (every corner joins two Neumann edges) in 2D: {FIXED}"),
+    Case("robin-2d", robin_2d, ("C1", "C3"), f"insulated and third-type edges meeting at corners in 2D: {FIXED}"),
+    Case("mixed-2d", mixed_2d, ("C1", "C3"), f"all three edge types on one square: {FIXED}"),
+    Case("composite-1d", composite_1d, ("C4",), "a perfect-contact interface with a tenfold jump of k"),
+    Case("contact-1d", contact_1d, ("C4",), "an imperfect-contact interface (a temperature jump)"),
+    Case("composite-2d", composite_2d, ("C4",),
+         "a 2D interface with a k jump; no exact solution, so measured against a fine FEM P2 reference"),
+    Case("stefan-1d", stefan_1d, ("C5",), "two-phase solidification with a moving front (Neumann's solution)"),
+    Case("stefan-1phase-1d", stefan_1phase_1d, ("C5",),
+         "one-phase solidification (liquid at the melting point) with a moving front"),
+)

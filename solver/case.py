@@ -1,0 +1,82 @@
+"""Cases as objects: a named problem builder, what the case is evidence for, and its tags.
+
+A ``Case`` keeps together what a study, the claims and the report need to know about a case:
+how to build its ``Problem`` (which carries the exact solution, if any), which of the paper's
+claims (C1-C5) it is evidence for, and why it is there. ``CaseTags`` are derived from the
+problem itself (dimension, edge conditions, interface, contact, phase change, exact solution),
+so no module has to parse a case's text or keep its own list of case names.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable
+
+from .problem import Problem, ProblemError
+
+CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5")
+
+
+@dataclass(frozen=True)
+class CaseTags:
+    """What kind of case a problem is (derived, never typed by hand)."""
+
+    dim: int
+    conditions: frozenset[str]
+    interface: bool
+    contact: bool
+    phase_change: bool
+    exact: bool
+    interface_x: float | None = None
+
+    @classmethod
+    def of(cls, problem: Problem) -> "CaseTags":
+        iface = problem.interface
+        return cls(dim=problem.dim,
+                   conditions=frozenset(problem.boundaries[e].kind for e in problem.edges),
+                   interface=iface is not None, contact=iface is not None and iface.h_c is not None,
+                   phase_change=problem.phase_change is not None, exact=problem.exact is not None,
+                   interface_x=None if iface is None else float(iface.x))
+
+    @property
+    def fixed_boundary(self) -> bool:
+        """No interface and no moving front: the boundary conditions alone are tested."""
+        return not (self.interface or self.phase_change)
+
+    def as_record(self) -> dict:
+        """The tags as plain JSON values (stored with every run record)."""
+        return {"dim": self.dim, "conditions": sorted(self.conditions), "interface": self.interface,
+                "contact": self.contact, "phase_change": self.phase_change, "exact": self.exact,
+                "interface_x": self.interface_x}
+
+
+@dataclass(frozen=True, eq=False)
+class Case:
+    """A named case: ``build()`` returns its ``Problem`` (whose ``name`` must be ``name``);
+    ``claims`` are the claim ids it is evidence for; ``purpose`` says why it is there."""
+
+    name: str
+    build: Callable[[], Problem]
+    claims: tuple[str, ...] = ()
+    purpose: str = ""
+    origin: str = field(default="builtin", compare=False)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and self.name and self.name.strip() == self.name):
+            raise TypeError(f"case name must be a non-empty string, got {self.name!r}")
+        unknown = sorted(set(self.claims) - set(CLAIM_IDS))
+        if unknown:
+            raise TypeError(f"case {self.name!r}: unknown claim ids {unknown} (known: {list(CLAIM_IDS)})")
+
+    def problem(self) -> Problem:
+        """A freshly built Problem of this case."""
+        problem = self.build()
+        if not isinstance(problem, Problem):
+            raise ProblemError(f"case {self.name!r}: its builder returned {type(problem).__name__}, not a Problem")
+        if problem.name != self.name:
+            raise ProblemError(f"case {self.name!r}: its builder returned a problem named {problem.name!r}")
+        return problem
+
+    @cached_property
+    def tags(self) -> CaseTags:
+        return CaseTags.of(self.problem())

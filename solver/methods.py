@@ -1,0 +1,81 @@
+"""The particle methods as ``Method`` objects: ``sph-fdm`` (the paper's) and its SPH baselines.
+
+Each is a variant of ``solver.sph`` on a static lattice (``fixed``); ``sph-fdm`` tracks a moving
+front (``solver.stefan``) and ``sph`` solves it in enthalpy form (``solver.enthalpy``). Adding a
+particle variant is one entry of ``solver.sph.VARIANTS`` and one ``Method`` here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .band import DEFAULT_KAPPA
+from .enthalpy import solve_enthalpy
+from .method import Method, option
+from .problem import Problem, ProblemError
+from .solution import Solution
+from .sph import VARIANTS, interface_reason, solve_particles
+from .stefan import solve_front_tracking
+from .stepping import SCHEMES
+
+
+@dataclass(frozen=True)
+class ParticleOptions:
+    """Options of every particle method."""
+
+    kappa: float = option(DEFAULT_KAPPA, "h/dx, the smoothing length in particle spacings")
+    normalize: bool = option(True, "moment-normalise the interior SPH Laplacian")
+    scheme: str = option("explicit", "time scheme", choices=tuple(SCHEMES))
+    dt_factor: float | None = option(None, "time-step factor: explicit = fraction of the stable step (<= 1); "
+                                           "be/cn: dt = C dx L/alpha")
+
+
+@dataclass(frozen=True)
+class RawParticleOptions(ParticleOptions):
+    """The baselines' options: the raw (paper-literal) Morris interior by default."""
+
+    normalize: bool = option(False, "moment-normalise the interior SPH Laplacian")
+
+
+@dataclass(frozen=True)
+class EnthalpyParticleOptions(RawParticleOptions):
+    """``sph``'s options: its enthalpy form on moving fronts has a mushy interval."""
+
+    mushy: float | None = option(None, "enthalpy baselines: width of the mushy interval (K); phase-change "
+                                       "cases only")
+
+
+def _fixed(name: str):
+    """The static-lattice strategy of particle variant ``name``."""
+    def solve(problem: Problem, n: int, o: ParticleOptions) -> Solution:
+        if getattr(o, "mushy", None) is not None:
+            raise ProblemError("option 'mushy' applies to phase-change cases only")
+        return solve_particles(problem, n, name, o.kappa, o.normalize, o.scheme, o.dt_factor)
+    return solve
+
+
+def _interface_check(name: str):
+    return lambda problem: interface_reason(problem, VARIANTS[name])
+
+
+def _front_tracking(problem: Problem, n: int, o: ParticleOptions) -> Solution:
+    return solve_front_tracking(problem, n, o.kappa, o.normalize, o.scheme, o.dt_factor)
+
+
+def _enthalpy(problem: Problem, n: int, o: EnthalpyParticleOptions) -> Solution:
+    return solve_enthalpy(problem, n, o.kappa, o.normalize, o.scheme, o.dt_factor, o.mushy)
+
+
+METHODS = (
+    Method("sph-fdm", "SPH interior + FDM boundary band + Eq. 7-8 closures (the paper's method)",
+           ParticleOptions, _fixed("sph-fdm"), _front_tracking, _interface_check("sph-fdm"),
+           style={"color": "#0072B2", "marker": "o", "linestyle": "-"}),
+    Method("sph", "SPH with the kernel truncated at the boundary, two-point closures; enthalpy SPH for fronts",
+           EnthalpyParticleOptions, _fixed("sph"), _enthalpy, _interface_check("sph"),
+           style={"color": "#D55E00", "marker": "s", "linestyle": "--"}),
+    Method("sph-ghost", "SPH with mirror (ghost) particles outside the boundary",
+           RawParticleOptions, _fixed("sph-ghost"), None, _interface_check("sph-ghost"),
+           style={"color": "#CC79A7", "marker": "^", "linestyle": "-."}),
+    Method("cspm", "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures",
+           ParticleOptions, _fixed("cspm"), None, _interface_check("cspm"),
+           style={"color": "#009E73", "marker": "D", "linestyle": ":"}),
+)
