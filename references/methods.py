@@ -25,7 +25,7 @@ class ReferenceOptions:
     """Options of the FEM and FVM references; ``scheme`` None = cn (fixed) / be (moving front)."""
 
     scheme: str | None = option(None, "time scheme (default cn; be on moving fronts)", choices=IMPLICIT)
-    dt_factor: float | None = option(None, "time-step factor C of the method's dt rule")
+    dt_factor: float | None = option(None, "time-step factor C of the method's dt rule", bounds=(0.0, None))
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,8 @@ class EnthalpyReferenceOptions(ReferenceOptions):
 class ExactOptions:
     """``exact`` takes kappa only to report the same band as the particle methods."""
 
-    kappa: float = option(DEFAULT_KAPPA, "h/dx, the smoothing length in particle spacings")
+    kappa: float = option(DEFAULT_KAPPA, "h/dx, the smoothing length in particle spacings (0.5 < kappa <= 8: "
+                                         "the support 2h must reach the nearest neighbours)", bounds=(0.5, 8.0))
 
 
 def _no_mushy(o) -> None:

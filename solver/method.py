@@ -27,10 +27,12 @@ FVM); ``exact``: the exact solution sampled (no discretisation error in space or
 OPTION_TYPES = (bool, int, float, str)
 
 
-def option(default: Any, help: str, choices: tuple | None = None):
+def option(default: Any, help: str, choices: tuple | None = None, bounds: tuple | None = None):
     """A field of a method's options dataclass: ``default`` (None = the method chooses), a help
-    text for ``sphfdm run --help``, and optionally the allowed values."""
-    return field(default=default, metadata={"help": help, "choices": tuple(choices) if choices else None})
+    text for ``sphfdm run --help``, and optionally the allowed values: ``choices``, or for a
+    number ``bounds = (lo, hi)`` meaning lo < value <= hi (None = unbounded on that side)."""
+    return field(default=default, metadata={"help": help, "choices": tuple(choices) if choices else None,
+                                            "bounds": tuple(bounds) if bounds else None})
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class OptionSpec:
     default: Any
     help: str
     choices: tuple | None = None
+    bounds: tuple | None = None
 
     @property
     def flag(self) -> str:
@@ -64,6 +67,11 @@ class OptionSpec:
             raise ProblemError(f"{where}: must be {self.kind.__name__}, got {value!r}")
         if self.choices is not None and value not in self.choices:
             raise ProblemError(f"{where}: {value!r} is not one of {list(self.choices)}")
+        if self.bounds is not None:
+            lo, hi = self.bounds
+            if (lo is not None and not value > lo) or (hi is not None and not value <= hi):
+                raise ProblemError(f"{where}: {value!r} is outside ({'-inf' if lo is None else lo}, "
+                                   f"{'inf' if hi is None else hi}]")
         return value
 
 
@@ -88,7 +96,8 @@ def option_specs(options: type) -> tuple[OptionSpec, ...]:
         if f.default is dataclasses.MISSING:
             raise TypeError(f"option {f.name!r} has no default")
         kind = _value_type(hints[f.name])
-        specs.append(OptionSpec(f.name, kind, f.default, f.metadata.get("help", ""), f.metadata.get("choices")))
+        specs.append(OptionSpec(f.name, kind, f.default, f.metadata.get("help", ""), f.metadata.get("choices"),
+                                f.metadata.get("bounds")))
     return tuple(specs)
 
 

@@ -22,11 +22,12 @@ from .stepping import SCHEMES
 class ParticleOptions:
     """Options of every particle method."""
 
-    kappa: float = option(DEFAULT_KAPPA, "h/dx, the smoothing length in particle spacings")
+    kappa: float = option(DEFAULT_KAPPA, "h/dx, the smoothing length in particle spacings (0.5 < kappa <= 8: "
+                                         "the support 2h must reach the nearest neighbours)", bounds=(0.5, 8.0))
     normalize: bool = option(True, "moment-normalise the interior SPH Laplacian")
     scheme: str = option("explicit", "time scheme", choices=tuple(SCHEMES))
     dt_factor: float | None = option(None, "time-step factor: explicit = fraction of the stable step (<= 1); "
-                                           "be/cn: dt = C dx L/alpha")
+                                           "be/cn: dt = C dx L/alpha", bounds=(0.0, None))
 
 
 @dataclass(frozen=True)

@@ -51,12 +51,12 @@ class Variant:
     corrected: bool = False
 
 
-VARIANTS = {
-    "sph-fdm": Variant(band_fdm=True, boundary="quadratic"),
-    "sph": Variant(band_fdm=False, boundary="two-point"),
-    "sph-ghost": Variant(band_fdm=False, boundary="ghost"),
-    "cspm": Variant(band_fdm=False, boundary="quadratic", corrected=True),
-}
+SPH_FDM = Variant(band_fdm=True, boundary="quadratic")
+SPH = Variant(band_fdm=False, boundary="two-point")
+SPH_GHOST = Variant(band_fdm=False, boundary="ghost")
+CSPM = Variant(band_fdm=False, boundary="quadratic", corrected=True)
+VARIANTS = {"sph-fdm": SPH_FDM, "sph": SPH, "sph-ghost": SPH_GHOST, "cspm": CSPM}
+"""The variants of the module table by method name (``solver.methods`` makes each a Method)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -170,10 +170,17 @@ def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float,
     return steps_for(span, target)
 
 
+MAX_STEP_COUNT = 1e15
+"""Beyond any run (and beyond exact int64 step counters): refused even with --max-steps."""
+
+
 def steps_for(span: float, target: float) -> tuple[float, int]:
     """(dt, steps): the fewest steps of at most ``target`` over ``span`` (at least one; a relative
     1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
-    steps = max(1, math.ceil(span / target * (1 - 1e-12)))
+    ratio = span / target
+    if not (math.isfinite(ratio) and ratio < MAX_STEP_COUNT):
+        raise ProblemError(f"{ratio:.3g} time steps of {target:.3g} s over {span:.3g} s: more than a run can take")
+    steps = max(1, math.ceil(ratio * (1 - 1e-12)))
     return span / steps, steps
 
 

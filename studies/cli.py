@@ -20,6 +20,7 @@ from sphfdm import registry
 from sphfdm.solver.case_file import CaseFileError
 from sphfdm.solver.expressions import ExpressionError
 from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
 from sphfdm.solver.method import Method
 from sphfdm.solver.solution import Solution
 
@@ -61,6 +62,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save", type=Path, help="write one CSV row per node")
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_budget(run)
 
     sub.add_parser("cases", help="list the builtin cases")
     sub.add_parser("methods", help="list the registered methods")
@@ -71,10 +73,12 @@ def _build_parser() -> argparse.ArgumentParser:
     which.add_argument("--study-file", type=Path, help="a study described in TOML")
     _add_store(study)
     _add_executor(study)
+    _add_budget(study)
 
     paper = sub.add_parser("paper", help="the main job: run the paper suite into the store, then its report")
     _add_store(paper)
     _add_executor(paper)
+    _add_budget(paper)
     _add_report_args(paper)
 
     report = sub.add_parser("report", help="build the HTML/PDF report of a study from the store (runs no solver)")
@@ -123,6 +127,42 @@ def _add_method_options(p: argparse.ArgumentParser) -> None:
             p.add_argument(spec.flag, dest=name, action=argparse.BooleanOptionalAction, default=None, help=help)
         else:
             p.add_argument(spec.flag, dest=name, type=spec.kind, choices=choices, default=None, help=help)
+
+
+def _add_budget(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-memory", type=float, metavar="GIB",
+                   help="refuse a run estimated to need more memory (GiB; default half the available memory)")
+    p.add_argument("--max-steps", type=float, default=MAX_STEPS, metavar="N",
+                   help=f"refuse a run estimated to take more time steps (default {MAX_STEPS:.0e})")
+
+
+def _max_memory(args: argparse.Namespace) -> float:
+    if args.max_memory is None:
+        return default_max_memory()
+    if not (math.isfinite(args.max_memory) and args.max_memory > 0):
+        raise UsageError(f"--max-memory must be a positive number of GiB, got {args.max_memory}")
+    return args.max_memory * GIB
+
+
+def _check_output_file(flag: str, path: Path | None) -> None:
+    """An output file must be creatable: its folder exists and is writable, and it is no folder."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise UsageError(f"{flag}: {path} is a directory, not a file")
+    if not path.parent.is_dir():
+        raise UsageError(f"{flag}: directory {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UsageError(f"{flag}: {path} is not writable")
+
+
+def _check_output_dir(flag: str, path: Path) -> None:
+    """An output folder must exist as a writable folder or be creatable."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag}: {path} exists and is not a directory")
+    existing = next((p for p in [path, *path.parents] if p.exists()), Path("."))
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag}: {path} is not writable")
 
 
 def _add_store(p: argparse.ArgumentParser) -> None:
@@ -202,11 +242,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     options = _method_options(args, method)
     method.make_options(options)  # bad values before any file is read
     for flag, path in (("--save", args.save), ("--save-front", args.save_front)):
-        if path is not None and not path.parent.exists():
-            raise UsageError(f"{flag}: directory {path.parent} does not exist")
+        _check_output_file(flag, path)
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
     if args.save_front is not None and problem.phase_change is None:
         raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
+    reason = method.supports(problem)
+    if reason is not None:
+        raise UsageError(f"method {method.name!r} does not support case {problem.name!r}: {reason}")
+    check_budget(estimate_run(method, problem, args.n, options), _max_memory(args), args.max_steps,
+                 f"{problem.name} {method.name} n={args.n}")
     solution = method.solve(problem, args.n, options)
     record = run_record(problem, solution)
     if args.save is not None:
@@ -253,6 +297,8 @@ def _run_study(study: Study, args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     if args.scheduler and args.executor != "dask":
         raise UsageError("--scheduler needs --executor dask")
+    _check_output_dir("--store", args.store)
+    _check_budgets(study, _max_memory(args), args.max_steps)
     store = ResultStore(args.store)
     print(f"study {study.name}: {len(study.runs)} runs, store {args.store}", file=sys.stderr)
     keys = run_study(study, store, args.executor, args.workers, args.scheduler)
@@ -265,6 +311,15 @@ def _run_study(study: Study, args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_budgets(study: Study, max_memory: float, max_steps: float) -> None:
+    """Refuse the study up front if any of its runs is over a limit (``solver.budget``)."""
+    problems = {}
+    for run in study.runs:
+        problem = problems.get(run.case) or problems.setdefault(run.case, load_case(run.case))
+        check_budget(estimate_run(registry.get_method(run.method), problem, run.n, run.options_dict),
+                     max_memory, max_steps, f"study {study.name}: {run.label()}")
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     study = SUITES[args.suite]() if args.suite else load_study_file(args.study_file)
     return _run_study(study, args)
@@ -273,6 +328,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 def cmd_paper(args: argparse.Namespace) -> int:
     from .report import build_report  # matplotlib and WeasyPrint only when reporting
 
+    _check_output_dir("--out", args.out)
     code = _run_study(SUITES["paper"](), args)
     for path in build_report(args.store, args.out, args.format, "paper"):
         print(path)
@@ -282,6 +338,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from .report import build_report
 
+    _check_output_dir("--out", args.out)
     for path in build_report(args.store, args.out, args.format, args.study):
         print(path)
     return 0
@@ -290,6 +347,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 def _store_or_fail(path: Path) -> ResultStore:
     if not (path / "records").is_dir():
         raise UsageError(f"no results store at {path}")
+    if not os.access(path / "records", os.R_OK | os.X_OK):
+        raise UsageError(f"results store {path} is not readable")
     return ResultStore(path)
 
 
@@ -336,6 +395,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if field is None:
         raise UsageError(f"no field stored for n={args.level}: fields are kept for the finest level of each run family")
     out = args.out or Path(f"{args.case}_{args.method}_n{args.level}.{args.format}")
+    _check_output_file("--out", out)
     from .export import write_field  # meshio only when exporting
 
     print(write_field(out, field, args.format))
@@ -343,6 +403,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_gate(args: argparse.Namespace) -> int:
+    for flag, path in (("--json", args.json_out), ("--junit", args.junit),
+                       ("--update-baseline", args.baseline if args.update_baseline else None)):
+        _check_output_file(flag, path)
     gates = load_gates(args.gates)
     if args.update_baseline:
         baseline = make_baseline(gates, args.store)

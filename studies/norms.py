@@ -32,6 +32,11 @@ def error_norms(solution: Solution, reference: Callable | None,
     """
     if reference is None:
         return dict.fromkeys(NORM_KEYS)
+    with np.errstate(all="ignore"):  # an overflow gives inf: the run's status says non-finite
+        return _norms(solution, reference, reference_right)
+
+
+def _norms(solution: Solution, reference: Callable, reference_right: Callable | None) -> dict[str, float | None]:
     ref = reference_values(solution, reference)
     err = np.abs(solution.values - ref)
     if solution.interface is not None:
@@ -44,9 +49,6 @@ def error_norms(solution: Solution, reference: Callable | None,
     if solution.interface is not None and np.any(solution.interface.band):
         norms["interface_linf"] = float(np.max(err[np.asarray(solution.interface.band)]))
     return norms
-
-
-STEFAN_KEYS = ("front_error", "energy_error")
 
 
 def problem_norms(problem, solution: Solution, reference: Callable | None = None) -> dict[str, float | None]:

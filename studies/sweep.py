@@ -15,7 +15,8 @@ import os
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, TextIO
 
@@ -72,6 +73,13 @@ def run_one(spec: RunSpec) -> RunOutput:
         reason = f"{type(err).__name__}: {err}".splitlines()[0]
         return RunOutput({**base, "status": "failed", "reason": reason,
                           "traceback": traceback.format_exc(limit=8)})
+
+
+def failed_output(spec: RunSpec, problem, reason: str) -> RunOutput:
+    """The failed record of a run that did not return (its worker died)."""
+    return RunOutput({"case": problem.name, "case_text": problem.describe(), "method": spec.method, "n": spec.n,
+                      "options": spec.options_dict, "defects": os.environ.get(defects.ENV) or None,
+                      "case_tags": CaseTags.of(problem).as_record(), "status": "failed", "reason": reason})
 
 
 REFERENCE_FOR_ERROR = 5e-5
@@ -172,10 +180,9 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
             _write(store, keys[spec], out)
             progress.update(spec.label(), out.record["status"])
     elif executor == "local":
-        with ProcessPoolExecutor(max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
-            _drain(pool.submit, as_completed, todo, keys, store, progress)
+        _run_pool(todo, keys, store, progress, workers, todo_problems)
     elif executor == "dask":
-        _run_dask(todo, keys, store, progress, workers, scheduler)
+        _run_dask(todo, keys, store, progress, workers, scheduler, todo_problems)
     else:
         raise ValueError(f"unknown executor {executor!r} (local, dask)")
     return keys
@@ -194,34 +201,99 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _drain(submit: Callable, completed: Callable, todo: Iterable[RunSpec], keys, store, progress) -> None:
-    futures = {submit(run_one, spec): spec for spec in todo}
-    try:
-        for future in completed(futures):
-            spec = futures[future]
-            out = future.result()
+WORKER_ATTEMPTS = 2
+"""A run whose worker process dies (killed, out of memory) is tried this many times in all."""
+
+
+def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, problems: dict) -> None:
+    """Run ``todo`` on a process pool, at most ``workers`` runs in flight. When a worker dies the
+    pool breaks and every run in flight is lost; each is then tried again alone, in a pool of one
+    worker, so that a death is charged to the run that caused it. A run whose worker dies
+    ``WORKER_ATTEMPTS`` times is recorded as failed, and the study goes on."""
+    deaths: dict[RunSpec, int] = {}
+    queue, alone = list(todo), []
+    while queue or alone:
+        batch, width = ([alone.pop(0)], 1) if alone else (queue, workers)
+        with ProcessPoolExecutor(max_workers=width, initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
+            lost, rest = _drain_pool(pool, batch, keys, store, progress, width)
+        if batch is queue:
+            queue = rest
+        for spec in lost:
+            deaths[spec] = deaths.get(spec, 0) + 1
+            if deaths[spec] < WORKER_ATTEMPTS:
+                alone.append(spec)
+                continue
+            out = failed_output(spec, problems[spec.case],
+                                f"worker process died {deaths[spec]} times (killed or out of memory)")
             _write(store, keys[spec], out)
-            progress.update(spec.label(), out.record["status"])
+            progress.update(spec.label(), "failed")
+
+
+def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, progress,
+                window: int) -> tuple[list[RunSpec], list[RunSpec]]:
+    """Run ``queue`` with at most ``window`` runs in flight. Returns ([], []) when all are done,
+    or, when a worker died (the pool is then broken), (the runs in flight, the runs not yet
+    submitted)."""
+    pending = list(reversed(queue))
+    inflight: dict = {}
+    try:
+        while pending or inflight:
+            while pending and len(inflight) < window:
+                spec = pending.pop()
+                inflight[pool.submit(run_one, spec)] = spec
+            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+            broken = []
+            for future in done:
+                spec = inflight.pop(future)
+                try:
+                    out = future.result()
+                except BrokenProcessPool:
+                    broken.append(spec)
+                    continue
+                _write(store, keys[spec], out)
+                progress.update(spec.label(), out.record["status"])
+            if broken:
+                return broken + list(inflight.values()), list(reversed(pending))
     except BaseException:
-        for future in futures:
+        for future in inflight:
             future.cancel()
         raise
+    return [], []
 
 
-def _run_dask(todo, keys, store, progress, workers: int, scheduler: str | None) -> None:
+def _run_dask(todo, keys, store, progress, workers: int, scheduler: str | None, problems: dict) -> None:
+    """Run ``todo`` on Dask. A task whose worker is lost is rescheduled by the scheduler: a local
+    cluster allows ``WORKER_ATTEMPTS - 1`` such retries (``distributed.scheduler.allowed-failures``;
+    a remote scheduler keeps its own setting); a run that still does not return is recorded as
+    failed with the reason, and the study goes on."""
+    import dask
     from dask.distributed import Client, LocalCluster
     from dask.distributed import as_completed as dask_completed
 
     cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-    try:
-        with Client(scheduler or cluster) as client:
-            _drain(lambda fn, spec: client.submit(fn, spec, pure=False), dask_completed, todo, keys, store, progress)
-    finally:
-        if cluster is not None:
-            cluster.close()
+    with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_ATTEMPTS - 1}):
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
+        try:
+            with Client(scheduler or cluster) as client:
+                futures = {client.submit(run_one, spec, pure=False): spec for spec in todo}
+                try:
+                    for future in dask_completed(futures):
+                        spec = futures[future]
+                        try:
+                            out = future.result()
+                        except Exception as err:  # a lost worker (KilledWorker) or a scheduler failure
+                            out = failed_output(spec, problems[spec.case], f"{type(err).__name__}: {err}".splitlines()[0])
+                        _write(store, keys[spec], out)
+                        progress.update(spec.label(), out.record["status"])
+                except BaseException:
+                    for future in futures:
+                        future.cancel()
+                    raise
+        finally:
+            if cluster is not None:
+                cluster.close()
 
 
 def study_records(study: Study, store: ResultStore, keys: dict[RunSpec, str] | None = None) -> list[dict[str, Any]]:
