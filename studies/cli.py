@@ -27,6 +27,7 @@ from sphfdm.solver.solution import Solution
 from sphfdm.registry import UnknownCase, load_case
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
+from .gate_markdown import format_markdown
 from .manifest import write_manifest
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
@@ -107,6 +108,8 @@ def _build_parser() -> argparse.ArgumentParser:
     gate.add_argument("--json", type=Path, dest="json_out", metavar="OUT", help="write the checks as JSON")
     gate.add_argument("--junit", type=Path, metavar="OUT", help="write the checks as JUnit XML")
     gate.add_argument("--update-baseline", action="store_true", help="write the baseline from the store")
+    gate.add_argument("--format", choices=("text", "markdown"), default="text",
+                      help="stdout: the text table, or Markdown (failures first) for a CI job summary or PR comment")
     gate.add_argument("--self-test", action="store_true",
                       help="inject each known defect, run the gated particle runs of the quick suite, "
                            "and check that the gate fails for every defect and passes without")
@@ -430,7 +433,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
         print("self-test " + ("passed: the gate catches every injected defect" if ok else "FAILED"))
         return 0 if ok else 1
     checks = check_gates(gates, args.store, baseline)
-    print(format_checks(checks))
+    print(format_markdown(checks) if args.format == "markdown" else format_checks(checks))
     if args.json_out:
         write_json(args.json_out, checks)
     if args.junit:

@@ -103,3 +103,20 @@ def test_self_test_catches_every_injected_defect(baseline_file, capsys):
 def test_baseline_records_provenance(clean_store):
     baseline = make_baseline(load_gates(), clean_store)
     assert baseline["provenance"]["numpy_version"] and len(baseline["entries"]) == len(load_gates())
+
+
+def test_markdown_summary_lists_failures_first(clean_store, baseline_file, tmp_path, capsys):
+    """--format markdown: a verdict line, the failed checks in their own table before the passed ones."""
+    assert main(["gate", "--store", str(clean_store), "--baseline", str(baseline_file), "--format", "markdown"]) == 0
+    clean = capsys.readouterr().out
+    assert "all checks hold" in clean and "### Failed" not in clean and "| robin-1d/sph-fdm |" in clean
+    copy_dir = tmp_path / "copy"
+    copy = ResultStore(copy_dir)
+    for r in ResultStore(clean_store).records():
+        moved = r["case"] == "robin-1d" and r["method"] == "sph-fdm" and r["options"] == {}
+        copy.put(dict(r, linf=r["linf"] * 2.0) if moved else r)
+    assert main(["gate", "--store", str(copy_dir), "--baseline", str(baseline_file), "--format", "markdown"]) == 1
+    text = capsys.readouterr().out
+    assert "1 of" in text and "checks failed" in text
+    failed, passed = text.index("### Failed"), text.index("Passed checks")
+    assert failed < text.index("| robin-1d/sph-fdm | error ratio") < passed
