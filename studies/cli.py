@@ -87,6 +87,11 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_report_args(report)
     report.add_argument("--study", help="manifest name (default: paper, else the only/most recent; 'all' = every record)")
 
+    claims = sub.add_parser("claims", help="print the claims table of a study from the store (runs no solver)")
+    _add_store(claims)
+    claims.add_argument("--study", help="manifest name (default: paper, else the only/most recent; 'all' = every record)")
+    claims.add_argument("--json", action="store_true", help="print the claims as a JSON array")
+
     results = sub.add_parser("results", help="print the stored results")
     _add_store(results)
     results.add_argument("--format", choices=("table", "csv", "json"), default="table")
@@ -347,6 +352,24 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_claims(args: argparse.Namespace) -> int:
+    """Exit 0 whatever the verdicts; 2 on a missing or empty store."""
+    from .claims_json import study_claims
+    from .report_data import load_study
+
+    _store_or_fail(args.store)
+    claims = study_claims(load_study(args.store, args.study))
+    if args.json:
+        print(json.dumps(claims, indent=1, allow_nan=False))
+        return 0
+    for c in claims:
+        used = [e for e in c["evidence"] if e["used"]]
+        print(f"{c['claim']}  {c['verdict']:<12}  {len(used)} deciding families on {', '.join(c['cases_run']) or 'no case'}"
+              + (f"; not run: {', '.join(c['cases_missing'])}" if c["cases_missing"] else ""))
+        print(f"    {c['reason']}")
+    return 0
+
+
 def _store_or_fail(path: Path) -> ResultStore:
     if not (path / "records").is_dir():
         raise UsageError(f"no results store at {path}")
@@ -441,7 +464,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
-COMMANDS = {"gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+COMMANDS = {"claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 

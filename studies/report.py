@@ -14,6 +14,7 @@ WeasyPrint with a URL fetcher that only accepts ``data:`` URLs.
 """
 from __future__ import annotations
 
+import json
 import os
 import re
 import tempfile
@@ -21,6 +22,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from .claims import evaluate_claims
+from .claims_json import study_claims
 from .figures import StyleBook
 from .report_data import ReportError, StudyData, disambiguate, load_study
 from .report_sections import (
@@ -118,7 +120,8 @@ def html_to_pdf(html_text: str) -> bytes:
 
 def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("html", "pdf"),
                  study: str | None = None) -> list[Path]:
-    """Write ``out_dir/<study>.html`` and/or ``.pdf`` from the store; returns the paths written.
+    """Write ``out_dir/<study>.html`` and/or ``.pdf``, and ``<study>.claims.json`` (the claims as
+    data, ``studies.claims_json``), from the store; returns the paths written.
 
     ``study``: a manifest name; default "paper" if stored, else the only or most recent
     manifest, else every record ("all"). Raises ReportError (one line) on a missing or empty
@@ -140,4 +143,7 @@ def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("htm
         path = out_dir / f"{stem}.pdf"
         _write_atomic(path, pdf)
         written.append(path)
+    path = out_dir / f"{stem}.claims.json"
+    _write_atomic(path, (json.dumps(study_claims(data), indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    written.append(path)
     return written

@@ -80,7 +80,8 @@ def tiny(tmp_path_factory):
     keys = run_study(study, store, progress=QuietProgress())
     write_manifest(store, study, keys)
     paths = build_report(store.path, root / "out")
-    html_path, pdf_path = paths
+    html_path, pdf_path, claims_path = paths
+    assert [c["claim"] for c in json.loads(claims_path.read_text())] == ["C1", "C2", "C3", "C4", "C5"]
     return {"root": root, "store": store, "keys": keys, "study": study, "html": html_path.read_text("utf-8"),
             "html_path": html_path, "pdf_path": pdf_path}
 
@@ -114,7 +115,7 @@ def test_changing_a_stored_error_changes_the_verdict(tiny, tmp_path):
     stalled = store.get(tiny["keys"][coarser])["linf"] * 1.01
     rec.update(linf=stalled, band_linf=stalled)
     store.put(rec)
-    (html_path,) = build_report(store.path, tmp_path / "out", ("html",))
+    (html_path, _) = build_report(store.path, tmp_path / "out", ("html",))
     v = verdicts(html_path.read_text("utf-8"))
     assert v[("C2", True)] == "fails"
     assert "floor" in html_path.read_text("utf-8")
@@ -217,7 +218,7 @@ def test_bad_stores_studies_and_formats_are_one_line_errors(tiny, tmp_path):
 
 def test_study_selection(tiny, tmp_path):
     # the fixture's report (no study given) took the only manifest: tiny.html
-    (path,) = build_report(tiny["store"].path, tmp_path, "html", study="all")  # every record
+    (path, _) = build_report(tiny["store"].path, tmp_path, "html", study="all")  # every record
     assert path.name == "all.html" and "no manifest" in path.read_text("utf-8")
 
 
@@ -268,10 +269,10 @@ def test_verdict_from_records_written_with_put(tmp_path):
     levels = [21, 41, 81, 161]
     for n in levels:
         put(n, 2.0 / (n - 1) ** 2, 1.0 / (n - 1) ** 2)
-    (path,) = build_report(store.path, tmp_path / "out", "html")
+    (path, _) = build_report(store.path, tmp_path / "out", "html")
     assert verdicts(path.read_text("utf-8"))[("C2", True)] == "holds"
     put(161, 2.0 / 80 ** 2, 1.0 / 160 ** 2)  # the finest L∞ error stalls
-    (path,) = build_report(store.path, tmp_path / "out", "html")
+    (path, _) = build_report(store.path, tmp_path / "out", "html")
     assert verdicts(path.read_text("utf-8"))[("C2", True)] == "fails"
     assert json.dumps("error floor")[1:-1] in path.read_text("utf-8")
 
@@ -317,7 +318,7 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
     family(cases.composite_2d().describe(), "composite-2d", {}, {"kappa": 1.2, "normalize": True},
            None, field=lambda dx: (nodes, np.sin(nodes[:, 0]), None, None), dim=2)
 
-    (path,) = build_report(store.path, tmp_path / "out", "html")
+    (path, _) = build_report(store.path, tmp_path / "out", "html")
     html_text = path.read_text("utf-8")
     v = verdicts(html_text)
     assert v[("C5", True)] == "holds"            # front and T errors both ∝ dx²

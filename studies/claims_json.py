@@ -1,0 +1,53 @@
+"""The claims table as data: ``sphfdm claims --json`` and the report's ``<study>.claims.json``.
+
+A JSON array with one object per claim: ``claim`` (C1..C5), ``statement``, ``verdict`` (holds,
+fails, inconclusive), ``rule`` (the rule's full text), ``reason``, ``cases_run``,
+``cases_missing`` and ``evidence``: one object per run family with ``case``, ``method``,
+``options`` (as requested), ``levels``, ``fitted_order``, ``ci_low``, ``ci_high`` (of the L∞
+order; null where there is no fit), ``status``, ``used`` (whether the family decides the verdict:
+the raw Morris families of sph-fdm are shown but do not decide), ``variant``, ``verdict``, ``why``,
+and the second metric as ``secondary`` {``metric``, ``fitted_order``, ``ci_low``, ``ci_high``,
+``status``}.
+"""
+from __future__ import annotations
+
+import math
+
+from .claims import ClaimResult, Metric, evaluate_claims, rule_text
+from .report_data import StudyData, disambiguate
+from .tables import families
+
+
+def _number(value: float) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _metric(m: Metric) -> dict:
+    lo, hi = m.ci
+    return {"metric": m.key, "fitted_order": _number(m.order), "ci_low": _number(lo), "ci_high": _number(hi),
+            "status": m.status}
+
+
+def claim_objects(results: list[ClaimResult]) -> list[dict]:
+    out = []
+    for result in results:
+        evidence = []
+        for variant in result.variants:
+            for e in variant.evidence:
+                primary = _metric(e.primary)
+                evidence.append({"case": e.case, "method": e.family.method, "options": dict(e.family.options),
+                                 "levels": [int(n) for n in e.family.n],
+                                 "fitted_order": primary["fitted_order"], "ci_low": primary["ci_low"],
+                                 "ci_high": primary["ci_high"], "status": primary["status"],
+                                 "used": variant.deciding, "variant": variant.label, "verdict": e.verdict,
+                                 "why": e.why, "secondary": _metric(e.secondary)})
+        out.append({"claim": result.spec.id, "statement": result.spec.statement, "verdict": result.verdict,
+                    "rule": rule_text(result.spec), "reason": result.reason,
+                    "cases_run": list(result.cases_run), "cases_missing": list(result.cases_missing),
+                    "evidence": evidence})
+    return out
+
+
+def study_claims(data: StudyData) -> list[dict]:
+    """The claims of a loaded study (as the report computes them)."""
+    return claim_objects(evaluate_claims(families(disambiguate(data.records))))
