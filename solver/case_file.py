@@ -8,6 +8,14 @@ Materials: exactly one of ``[material]`` (one medium) or ``materials = [left, ri
 ``[interface]`` table (x = a strictly inside the domain, optional contact conductance h_c > 0);
 or ``[phase_change]`` (T_m, latent > 0, front inside the domain, solid and liquid tables), whose
 solid becomes the Problem's material (then neither [material] nor materials is allowed).
+
+Types are strict: a key that takes a scalar (``name``, ``dim``, a boundary ``type``, a number)
+given as a list or a table, a number given as a string, or ``dim = "2"`` is an error naming the
+key. Numbers must be finite and representable as floats.
+
+Robin boundaries: ``h`` (sampled on the edge at t_start and t_end) must be finite and > 0. A
+boundary table may set ``allow_negative_h = true`` (a boolean; default false) to accept a zero
+or negative ``h`` (e.g. a heat-generating surface); ``h`` must still be finite.
 """
 from __future__ import annotations
 
@@ -28,6 +36,7 @@ MATERIAL_KEYS = {"k", "rho_c"}
 INTERFACE_KEYS = {"x", "h_c"}
 PHASE_CHANGE_KEYS = {"T_m", "latent", "front", "solid", "liquid"}
 BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"}}
+ROBIN_OPTIONAL = {"allow_negative_h"}
 SAMPLES = 17
 
 
@@ -54,23 +63,42 @@ class _Reader:
     def number(self, data: dict, key: str, where: str, positive: bool = False) -> float:
         value = data.get(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, "missing number" if value is None else f"must be a number, got {value!r}")
-        if not math.isfinite(value) or (positive and value <= 0):
-            raise self.fail(where, f"must be a {'positive ' if positive else ''}finite number, got {value!r}")
-        return float(value)
+            raise self.fail(where, "missing number" if value is None else f"must be a number, got {_short(value)}")
+        number = _as_float(value)
+        if number is None or (positive and number <= 0):
+            raise self.fail(where, f"must be a {'positive ' if positive else ''}finite number, got {_short(value)}")
+        return number
 
     def field(self, data: dict, key: str, where: str) -> Field:
         value = data.get(key)
         if value is None:
             raise self.fail(where, "missing value")
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-            raise self.fail(where, f"must be a number or an expression string, got {value!r}")
-        if not isinstance(value, str) and not math.isfinite(value):
-            raise self.fail(where, f"non-finite value {value!r}")
+            raise self.fail(where, f"must be a number or an expression string, got {_short(value)}")
+        if not isinstance(value, str):
+            number = _as_float(value)
+            if number is None:
+                raise self.fail(where, f"non-finite value {_short(value)}")
+            value = number
         try:
             return Field.coerce(value)
         except ExpressionError as err:
             raise self.fail(where, str(err)) from None
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """repr of a bad value, cut to one short line."""
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _as_float(value: int | float) -> float | None:
+    """``value`` as a finite float, or None (nan, inf, or an int too large for a float)."""
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
 
 
 def _sample_points(extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -88,6 +116,26 @@ def _check_finite(reader: _Reader, f: Field, where: str, x, y, times) -> None:
             bad = int(np.flatnonzero(~np.isfinite(values))[0])
             point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
             raise reader.fail(where, f"non-finite value at {point}, t={t:.4g}")
+
+
+def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, x, y, times) -> None:
+    """h > 0 on the sampled edge unless the boundary says ``allow_negative_h = true``."""
+    allow = spec.get("allow_negative_h", False)
+    if not isinstance(allow, bool):
+        raise reader.fail(f"{where}.allow_negative_h", f"must be true or false, got {_short(allow)}")
+    if allow:
+        return
+    for t in times:
+        values = np.asarray(h(x, y, t), dtype=float)
+        if np.any(values <= 0):
+            bad = int(np.flatnonzero(values <= 0)[0])
+            point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
+            raise reader.fail(f"{where}.h", f"Robin h must be > 0, got {values.flat[bad]:.4g} at {point}, "
+                                            f"t={t:.4g} (set allow_negative_h = true in [{where}] to allow it)")
+
+
+def _one_line(err: Exception) -> str:
+    return " ".join(str(err).split())
 
 
 def _edge_points(edge: str, extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +191,7 @@ def _materials(reader: _Reader, data: dict, extent: tuple[float, ...]
     mats = data["materials"]
     if not isinstance(mats, list) or len(mats) != 2:
         raise reader.fail("materials", f"must be a list of two tables [ {{k, rho_c}}, {{k, rho_c}} ] "
-                                       f"(left, right of the interface), got {mats!r}")
+                                       f"(left, right of the interface), got {_short(mats)}")
     left, right = (_material(reader, m, f"materials[{i}]") for i, m in enumerate(mats))
     if "interface" not in data:
         raise reader.fail("interface", "missing table: materials = [left, right] needs [interface] x = a")
@@ -165,17 +213,19 @@ def load_case_file(path: str | Path) -> Problem:
     except FileNotFoundError:
         raise CaseFileError(f"{path}: no such case file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise CaseFileError(f"{path}: invalid TOML: {err}") from None
+        raise CaseFileError(f"{path}: invalid TOML: {_one_line(err)}") from None
+    except OSError as err:
+        raise CaseFileError(f"{path}: cannot read the case file: {err.strerror or err}") from None
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise reader.fail(unknown[0], "unknown key")
     dim = data.get("dim")
-    if dim not in (1, 2) or isinstance(dim, bool):
-        raise reader.fail("dim", f"must be 1 or 2, got {dim!r}")
+    if type(dim) is not int or dim not in (1, 2):
+        raise reader.fail("dim", f"must be the integer 1 or 2, got {_short(dim)}")
     extent = data.get("extent")
     if not isinstance(extent, list) or len(extent) != dim:
-        raise reader.fail("extent", f"must be a list of {dim} length(s), got {extent!r}")
-    extent_t = tuple(reader.number({"L": L}, "L", "extent", positive=True) for L in extent)
+        raise reader.fail("extent", f"must be a list of {dim} length(s), got {_short(extent)}")
+    extent_t = tuple(reader.number({"L": L}, "L", f"extent[{i}]", positive=True) for i, L in enumerate(extent))
     t_end = reader.number(data, "t_end", "t_end")
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
     if t_end <= t_start:
@@ -191,9 +241,13 @@ def load_case_file(path: str | Path) -> Problem:
         if not isinstance(spec, dict):
             raise reader.fail(where, "missing table" if spec is None else "must be a table")
         kind = spec.get("type")
+        if not isinstance(kind, str):
+            raise reader.fail(f"{where}.type", "missing boundary type (dirichlet, neumann, robin)" if kind is None
+                              else f"must be a string (dirichlet, neumann, robin), got {_short(kind)}")
         if kind not in BOUNDARY_KEYS:
-            raise reader.fail(f"{where}.type", f"unknown boundary type {kind!r} (dirichlet, neumann, robin)")
-        extra = sorted(set(spec) - BOUNDARY_KEYS[kind] - {"type"})
+            raise reader.fail(f"{where}.type", f"unknown boundary type {_short(kind)} (dirichlet, neumann, robin)")
+        optional = ROBIN_OPTIONAL if kind == "robin" else set()
+        extra = sorted(set(spec) - BOUNDARY_KEYS[kind] - optional - {"type"})
         if extra:
             raise reader.fail(f"{where}.{extra[0]}", f"not a key of a {kind} boundary "
                                                       f"(expected {', '.join(sorted(BOUNDARY_KEYS[kind]))})")
@@ -201,6 +255,8 @@ def load_case_file(path: str | Path) -> Problem:
         ex, ey = _edge_points(edge, extent_t)
         for key, f in fields.items():
             _check_finite(reader, f, f"{where}.{key}", ex, ey, times)
+        if kind == "robin":
+            _check_robin_h(reader, spec, fields["h"], where, ex, ey, times)
         try:
             boundaries[edge] = {"dirichlet": lambda: Dirichlet(fields["value"]),
                                 "neumann": lambda: Neumann(fields["flux"]),
@@ -220,7 +276,7 @@ def load_case_file(path: str | Path) -> Problem:
         _check_finite(reader, exact, "exact.T", x, y, times)
     name = data.get("name", path.stem)
     if not isinstance(name, str):
-        raise reader.fail("name", "must be a string")
+        raise reader.fail("name", f"must be a string, got {_short(name)}")
     try:
         return Problem(name=name, extent=extent_t, material=material, boundaries=boundaries,
                        initial=initial, t_end=t_end, t_start=t_start, source=source, exact=exact,

@@ -22,6 +22,12 @@ FUNCTION is one of ``sin cos tan exp log sqrt sinh cosh tanh erf erfc abs`` (one
 argument), ``min max`` (two or more arguments, elementwise) or
 ``where(condition, a, b)`` (``a`` where the condition is nonzero, else ``b``).
 Anything else is an :class:`ExpressionError`.
+
+Limits: an expression is at most ``MAX_LENGTH`` (100 000) characters, checked before it is
+tokenised, so a huge text is refused at once; nesting (parentheses, calls, signs and powers) is
+at most ``MAX_NESTING`` (50) levels deep, so that neither the recursive-descent parser nor the
+recursive evaluator comes near Python's recursion limit (each level costs about 7 parser
+frames). Both give an ExpressionError.
 """
 
 from __future__ import annotations
@@ -38,7 +44,9 @@ from scipy import special
 
 VARIABLES = ("x", "y", "t")
 _CONSTANTS = {"pi": np.pi, "e": np.e}
-_MAX_NESTING = 50  # keeps parser and evaluator recursion far below Python's limit
+MAX_LENGTH = 100_000  # characters, checked before tokenising (tests use ~22 000-character chains)
+MAX_NESTING = 50  # keeps parser and evaluator recursion far below Python's limit
+_MAX_NESTING = MAX_NESTING
 
 _ONE_ARGUMENT = {
     "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log,
@@ -235,7 +243,8 @@ class _Parser:
         # Every level of nesting (parentheses, calls, signs, powers) passes through here.
         self._nesting += 1
         if self._nesting > _MAX_NESTING:
-            raise ExpressionError(f"expression nested too deeply at column {self._peek().column}")
+            raise ExpressionError(f"expression nested too deeply (more than {MAX_NESTING} levels) "
+                                  f"at column {self._peek().column}")
         if sign := self._accept("+", "-"):
             operand = self._unary()
             node: _Node = _Negate(operand) if sign.text == "-" else operand
@@ -319,6 +328,8 @@ def parse_expression(text: str) -> Expression:
     """Parse ``text`` (see the module docstring for the grammar); raises ExpressionError."""
     if not isinstance(text, str):
         raise ExpressionError(f"expression must be a string, got {type(text).__name__}")
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"expression too long: {len(text)} characters (at most {MAX_LENGTH})")
     parser = _Parser(text)
     tree = parser.parse()
     return Expression(text, frozenset(parser.names), tree)

@@ -27,6 +27,8 @@ a verdict per family, and the families of a claim into the claim's verdict:
   normalised-interior families (the suite's default, every κ and time scheme); its raw Morris
   families (normalize=False, the paper-literal operator) get their own verdict by the same rule,
   shown beside the deciding one: that the raw operator stalls is a finding, not a footnote.
+* Methods of installed plugins that ran on a claim's cases are judged by the same rule and shown
+  beside the deciding families, without deciding the claim.
 * Cases of a claim that were not run are listed; the verdict is over the cases that were run.
 * Cases without an exact solution are measured against a FEM P2 reference whose Richardson
   error estimate is stored with each run; a family counts only if every run's L∞ error is at
@@ -316,6 +318,11 @@ def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
         if not deciding and not ev:
             continue  # no raw families: nothing to show
         variants.append(VariantResult(label, deciding, verdict, reason, ev))
+    for method in sorted({f.method for f in fams if f.case in spec.cases and f.method in registry.methods()
+                          and not registry.is_builtin(f.method)}):
+        ev = tuple(evidence_for(spec, f) for f in fams if f.method == method and f.case in spec.cases)
+        verdict, reason = combine(ev, f"{method} families")
+        variants.append(VariantResult(f"plugin method {method} (same rule, not deciding)", False, verdict, reason, ev))
     head = variants[0]
     reason = head.reason
     if missing and run:

@@ -28,7 +28,7 @@ from sphfdm.registry import UnknownCase, load_case
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .gate_markdown import format_markdown
-from .manifest import write_manifest
+from .manifest import check_study_name, write_manifest
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
 from .store import ResultStore, atomic_write
@@ -305,6 +305,7 @@ def _run_study(study: Study, args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     if args.scheduler and args.executor != "dask":
         raise UsageError("--scheduler needs --executor dask")
+    check_study_name(study.name)
     _check_output_dir("--store", args.store)
     _check_budgets(study, _max_memory(args), args.max_steps)
     store = ResultStore(args.store)

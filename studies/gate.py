@@ -62,22 +62,91 @@ class Check:
     detail: str = ""
 
 
-def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float if it is a real number (not a bool), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
     try:
-        data = tomllib.loads(Path(path).read_text())
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _options(value: Any, fail) -> dict[str, Any]:
+    """A table of options whose values are JSON data (they identify a run family)."""
+    if not isinstance(value, dict):
+        raise fail("options", f"must be a table of options, got {_short(value)}")
+    try:
+        json.dumps(value, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise fail("options", f"values must be strings, numbers, booleans, lists or tables ({err})")
+    return dict(value)
+
+
+def _read_text(path: Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise GateUsageError(f"no gates file at {path}") from None
+        raise GateUsageError(f"no {what} at {path}") from None
+    except UnicodeDecodeError as err:
+        raise GateUsageError(f"{path}: not a UTF-8 text file ({err.reason} at byte {err.start})") from None
+    except OSError as err:
+        raise GateUsageError(f"{path}: cannot read the {what}: {err.strerror or err}") from None
+
+
+def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
+    """The ``[[gate]]`` entries of a gates TOML file; any bad entry is a GateUsageError naming the
+    file, the entry (1-based, with its case/method when known) and the key."""
+    path = Path(path)
+    text = _read_text(path, "gates file")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise GateUsageError(f"{path}: invalid TOML: {err}") from None
+        raise GateUsageError(f"{path}: invalid TOML: {' '.join(str(err).split())}") from None
+    unknown_top = sorted(set(data) - {"gate"})
+    if unknown_top:
+        raise GateUsageError(f"{path}: {unknown_top[0]}: unknown key (a gates file holds [[gate]] entries)")
+    entries = data.get("gate", [])
+    if not isinstance(entries, list):
+        raise GateUsageError(f"{path}: gate: must be an array of tables [[gate]], got {_short(entries)}")
+    allowed = {"case", "method", "options", *BOUNDS}
     gates = []
-    for i, entry in enumerate(data.get("gate", [])):
-        unknown = set(entry) - {"case", "method", "options", *BOUNDS}
-        if unknown or "case" not in entry or "method" not in entry:
-            raise GateUsageError(f"{path}: gate {i + 1}: needs case and method; unknown keys {sorted(unknown)}")
-        bounds = {k: float(entry[k]) for k in BOUNDS if k in entry}
+    for i, entry in enumerate(entries):
+        label = f"gate {i + 1}"
+        if isinstance(entry, dict) and isinstance(entry.get("case"), str) and isinstance(entry.get("method"), str):
+            label += f" ({entry['case']}/{entry['method']})"
+
+        def fail(key: str, problem: str, label=label) -> GateUsageError:
+            return GateUsageError(f"{path}: {label}: {key}: {problem}")
+
+        if not isinstance(entry, dict):
+            raise GateUsageError(f"{path}: {label}: must be a table [[gate]], got {_short(entry)}")
+        unknown = sorted(set(entry) - allowed)
+        if unknown:
+            raise fail(unknown[0], f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        for key in ("case", "method"):
+            if key not in entry:
+                raise fail(key, "missing (every gate needs case and method)")
+            if not isinstance(entry[key], str) or not entry[key]:
+                raise fail(key, f"must be a non-empty string, got {_short(entry[key])}")
+        bounds = {}
+        for key in BOUNDS:
+            if key in entry:
+                bound = _finite(entry[key])
+                if bound is None:
+                    raise fail(key, f"must be a finite number, got {_short(entry[key])}")
+                if key == "max_error_ratio" and bound <= 0:
+                    raise fail(key, f"must be > 0, got {_short(entry[key])}")
+                bounds[key] = bound
         if not bounds:
-            raise GateUsageError(f"{path}: gate {i + 1} ({entry['case']}/{entry['method']}) has no bound")
-        gates.append(Gate(entry["case"], entry["method"], dict(entry.get("options", {})), bounds))
+            raise fail("bounds", f"no bound given (one or more of {', '.join(BOUNDS)})")
+        gates.append(Gate(entry["case"], entry["method"], _options(entry.get("options", {}), fail), bounds))
     if not gates:
         raise GateUsageError(f"{path}: no [[gate]] entries")
     return gates
@@ -129,11 +198,15 @@ def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
                                     "no baseline entry: run 'sphfdm gate --update-baseline'"))
             else:
                 finest = int(np.argmax(fam.n))
-                if int(fam.n[finest]) != entry["n"]:
-                    checks.append(Check(gate.name, "error ratio", f"finest n = {entry['n']}", float(fam.n[finest]),
+                base_linf = _finite(entry.get("linf"))
+                if base_linf is None or base_linf <= 0:
+                    checks.append(Check(gate.name, "error ratio", "baseline linf > 0", None, None, False,
+                                        f"unusable baseline linf {entry.get('linf')!r} (must be a finite number > 0)"))
+                elif int(fam.n[finest]) != entry.get("n"):
+                    checks.append(Check(gate.name, "error ratio", f"finest n = {entry.get('n')}", float(fam.n[finest]),
                                         None, False, "finest level differs from the baseline's"))
                 else:
-                    ratio = float(fam.linf[finest]) / entry["linf"]
+                    ratio = float(fam.linf[finest]) / base_linf
                     checks.append(_bound_check(gate, "error ratio", ratio, gate.bounds["max_error_ratio"], False,
                                                f"linf {fam.linf[finest]:.4e} vs baseline {entry['linf']:.4e} at n={entry['n']}"))
     return sorted(checks, key=lambda c: c.passed)
@@ -155,14 +228,56 @@ def make_baseline(gates: list[Gate], store_dir: Path) -> dict:
             "provenance": provenance(), "entries": entries}
 
 
-def load_baseline(path: Path) -> dict | None:
+def load_baseline(path: Path, required: bool = True) -> dict | None:
+    """The baseline JSON at ``path``, validated: an object with ``entries``, a list of objects with
+    case and method (non-empty strings), options (an object), n (an integer >= 2) and linf (a
+    finite number > 0, the divisor of the error ratio); band_linf, if present, a finite number or
+    null. A missing file is a GateUsageError if ``required`` (an explicitly given baseline), else
+    None (no baseline: every max_error_ratio check then fails with "no baseline entry")."""
     path = Path(path)
-    if not path.exists():
+    if not path.exists() and not required:
         return None
+    text = _read_text(path, "baseline file")
     try:
-        return json.loads(path.read_text())
+        data = json.loads(text)
     except json.JSONDecodeError as err:
         raise GateUsageError(f"{path}: invalid baseline JSON: {err}") from None
+    except RecursionError:
+        raise GateUsageError(f"{path}: invalid baseline JSON: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise GateUsageError(f"{path}: a baseline must be a JSON object with \"entries\", got a "
+                             f"{type(data).__name__}")
+    entries = data.get("entries")
+    if not isinstance(entries, list):
+        raise GateUsageError(f"{path}: entries: " + ("missing" if entries is None else
+                                                     f"must be a list, got {_short(entries)}"))
+    for i, entry in enumerate(entries):
+        label = f"entry {i + 1}"
+        if isinstance(entry, dict) and isinstance(entry.get("case"), str) and isinstance(entry.get("method"), str):
+            label += f" ({entry['case']}/{entry['method']})"
+
+        def fail(key: str, problem: str, label=label) -> GateUsageError:
+            return GateUsageError(f"{path}: {label}: {key}: {problem}")
+
+        if not isinstance(entry, dict):
+            raise GateUsageError(f"{path}: {label}: must be a JSON object, got {_short(entry)}")
+        for key in ("case", "method"):
+            if not isinstance(entry.get(key), str) or not entry[key]:
+                raise fail(key, "missing" if key not in entry else f"must be a non-empty string, "
+                                                                    f"got {_short(entry[key])}")
+        if "options" not in entry:
+            raise fail("options", "missing")
+        _options(entry["options"], fail)
+        n = entry.get("n")
+        if type(n) is not int or n < 2:
+            raise fail("n", "missing" if "n" not in entry else f"must be an integer >= 2, got {_short(n)}")
+        linf = _finite(entry.get("linf"))
+        if linf is None or linf <= 0:
+            raise fail("linf", "missing" if "linf" not in entry else
+                       f"must be a finite number > 0 (it divides the error ratio), got {_short(entry['linf'])}")
+        if entry.get("band_linf") is not None and _finite(entry["band_linf"]) is None:
+            raise fail("band_linf", f"must be a finite number or null, got {_short(entry['band_linf'])}")
+    return data
 
 
 def format_checks(checks: list[Check]) -> str:

@@ -34,7 +34,8 @@ import subprocess
 import sys
 import tempfile
 import time
-import warnings
+import zipfile
+import zlib
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib import metadata
@@ -167,6 +168,54 @@ def atomic_write(path: Path, write) -> None:
         pass
 
 
+_STRINGS = ("key", "case", "case_text", "method", "timestamp_utc")
+_OPTIONAL_STRINGS = ("sphfdm_version", "reason", "defects")
+_OPTIONAL_INTS = ("steps", "dofs")
+_OPTIONAL_NUMBERS = ("dx", "dt", "wall_s", "front_error", "energy_error", "interface_linf") + NORM_KEYS
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _brief(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _wrong_types(rec: dict) -> str | None:
+    """The first standard field of a decoded record with the wrong type, as "field: problem",
+    or None. Such a record does not count (it is reported and recomputed), so that readers
+    (tables, report, gate) can rely on the types."""
+    for k in _STRINGS:
+        if not isinstance(rec[k], str):
+            return f"{k}: must be a string, got {_brief(rec[k])}"
+    for k in _OPTIONAL_STRINGS:
+        if rec.get(k) is not None and not isinstance(rec[k], str):
+            return f"{k}: must be a string or null, got {_brief(rec[k])}"
+    if type(rec["n"]) is not int or rec["n"] < 1:
+        return f"n: must be a positive integer, got {_brief(rec['n'])}"
+    if not isinstance(rec["options"], dict):
+        return f"options: must be an object, got {_brief(rec['options'])}"
+    if not isinstance(rec["status"], str) or rec["status"] not in STATUSES:
+        return f"status: must be one of {', '.join(STATUSES)}, got {_brief(rec['status'])}"
+    for k in _OPTIONAL_INTS:
+        if rec.get(k) is not None and (type(rec[k]) is not int or rec[k] < 0):
+            return f"{k}: must be a non-negative integer or null, got {_brief(rec[k])}"
+    for k in _OPTIONAL_NUMBERS:
+        if rec.get(k) is not None and not _is_number(rec[k]):
+            return f"{k}: must be a number or null, got {_brief(rec[k])}"
+    tags = rec.get("case_tags")
+    if isinstance(tags, dict):
+        if tags.get("dim") is not None and tags["dim"] not in (1, 2) or isinstance(tags.get("dim"), bool):
+            return f"case_tags.dim: must be 1, 2 or null, got {_brief(tags.get('dim'))}"
+        if tags.get("interface_x") is not None and not _is_number(tags["interface_x"]):
+            return f"case_tags.interface_x: must be a number or null, got {_brief(tags['interface_x'])}"
+    elif tags is not None:
+        return f"case_tags: must be an object or null, got {_brief(tags)}"
+    return None
+
+
 @dataclass(frozen=True)
 class StoreProblem:
     """A record file that does not count as stored (it will be recomputed)."""
@@ -246,8 +295,9 @@ class ResultStore:
         missing = [k for k in REQUIRED if k not in rec]
         if missing:
             return None, StoreProblem(str(path), "missing-keys", ", ".join(missing))
-        if rec["status"] not in STATUSES or not isinstance(rec["options"], dict):
-            return None, StoreProblem(str(path), "bad-value", f"status {rec['status']!r}")
+        wrong = _wrong_types(rec)
+        if wrong:
+            return None, StoreProblem(str(path), "bad-value", wrong)
         try:
             own = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"],
                            rec["sphfdm_version"])
@@ -293,9 +343,8 @@ class ResultStore:
         """All valid records, sorted by file name; warns once about files that do not count."""
         good, bad = self.walk()
         if bad:
-            warnings.warn(f"{len(bad)} record file(s) in {self.records_dir} ignored: "
-                          + "; ".join(f"{Path(p.path).name}: {p.kind}" for p in bad[:5]),
-                          RuntimeWarning, stacklevel=2)
+            print(f"sphfdm: warning: {len(bad)} record file(s) in {self.records_dir} ignored: "
+                  + "; ".join(f"{Path(p.path).name}: {p.kind}" for p in bad[:5]), file=sys.stderr)
         return good
 
     def table(self):
@@ -334,6 +383,13 @@ class ResultStore:
             raise ValueError(f"fmt must be 'csv' or 'parquet', got {fmt!r}")
         return path
 
+    @property
+    def field_problems(self) -> list[StoreProblem]:
+        """Field files that ``load_field`` found unusable (treated as absent)."""
+        if not hasattr(self, "_field_problems"):
+            self._field_problems: list[StoreProblem] = []
+        return self._field_problems
+
     # per-node fields ------------------------------------------------------------------------
     def save_field(self, key: str, nodes, values, exact=None, extra: Mapping | None = None) -> Path:
         """nodes (N, d), values (N,), optional exact (N,) and named extra arrays → .npz."""
@@ -356,16 +412,49 @@ class ResultStore:
         return (self.fields_dir / f"{key}.npz").exists()
 
     def load_field(self, key: str) -> dict | None:
-        """{"nodes", "values", "exact" (or None), "extra": {name: array}} or None if absent."""
+        """{"nodes", "values", "exact" (or None), "extra": {name: array}} or None if absent or
+        unusable. An unusable file (not an npz, truncated, missing arrays, non-numeric arrays or
+        wrong shapes: nodes (N, d) with d = 1 or 2, values (N,), exact (N,)) is treated as absent
+        and reported once per call as a ``sphfdm: warning:`` line on stderr (a StoreProblem of
+        kind "bad-field" is also kept in ``self.field_problems``); it never raises."""
         self._record_path(key)
         path = self.fields_dir / f"{key}.npz"
         if not path.exists():
             return None
-        with np.load(path, allow_pickle=False) as data:
-            out = {"nodes": data["nodes"], "values": data["values"],
-                   "exact": data["exact"] if "exact" in data.files else None,
-                   "extra": {k[len("extra__"):]: data[k] for k in data.files if k.startswith("extra__")}}
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                files = set(data.files)
+                missing = [k for k in ("nodes", "values") if k not in files]
+                if missing:
+                    raise ValueError(f"missing array(s) {', '.join(missing)}")
+                out = {"nodes": data["nodes"], "values": data["values"],
+                       "exact": data["exact"] if "exact" in files else None,
+                       "extra": {k[len("extra__"):]: data[k] for k in sorted(files) if k.startswith("extra__")}}
+            problem = _field_shape_problem(out)
+            if problem:
+                raise ValueError(problem)
+        except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile, zlib.error) as err:
+            detail = f"{type(err).__name__}: {' '.join(str(err).split())[:200]}"
+            self.field_problems.append(StoreProblem(str(path), "bad-field", detail))
+            print(f"sphfdm: warning: store: unusable field file {path} ignored ({detail})", file=sys.stderr)
+            return None
         return out
+
+
+def _field_shape_problem(field: dict) -> str | None:
+    """Why the arrays of a loaded field are unusable, or None."""
+    nodes, values, exact = field["nodes"], field["values"], field["exact"]
+    arrays = {"nodes": nodes, "values": values, **({"exact": exact} if exact is not None else {}),
+              **{f"extra__{k}": v for k, v in field["extra"].items()}}
+    for name, arr in arrays.items():
+        if arr.dtype.kind not in "biuf":
+            return f"{name}: not a numeric array (dtype {arr.dtype})"
+    if nodes.ndim != 2 or nodes.shape[1] not in (1, 2) or nodes.shape[0] == 0:
+        return f"nodes: shape {nodes.shape}, expected (N, 1) or (N, 2) with N > 0"
+    for name, arr in (("values", values), ("exact", exact)):
+        if arr is not None and arr.shape != (nodes.shape[0],):
+            return f"{name}: shape {arr.shape}, expected ({nodes.shape[0]},)"
+    return None
 
 
 if __name__ == "__main__":  # pragma: no cover - quick look at a store

@@ -211,7 +211,7 @@ def test_solution_layout():
 
 
 @pytest.mark.parametrize("options, match", [({"scheme": "explicit"}, "scheme"),
-                                            ({"dt_factor": -1.0}, "dt factor"),
+                                            ({"dt_factor": -1.0}, "option .dt_factor.: -1.0 is outside"),
                                             ({"kappa": 1.2}, "no option")])
 def test_bad_options_are_clear_errors(options, match):
     with pytest.raises(ProblemError, match=match):

@@ -245,7 +245,7 @@ def test_solution_layout_and_front_history():
 
 @pytest.mark.parametrize("options, match", [({"scheme": "cn"}, "only scheme='be'"),
                                             ({"mushy": 0.0}, "mushy width must be > 0"),
-                                            ({"dt_factor": -1.0}, "dt factor must be positive")])
+                                            ({"dt_factor": -1.0}, "option .dt_factor.: -1.0 is outside")])
 def test_bad_phase_change_options_are_clear_errors(options, match):
     with pytest.raises(ProblemError, match=match):
         registry.solve(problem("stefan-1d"), 21, "fvm", **options)

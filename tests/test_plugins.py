@@ -73,12 +73,17 @@ def test_plugin_through_study_report_and_gate(tmp_path):
     assert report.returncode == 0, report.stderr
     html = (tmp_path / "r" / "plugin.html").read_text()
     assert "fdm-explicit" in html and "plugin-slab-1d" in html
+    claims = json.loads((tmp_path / "r" / "plugin.claims.json").read_text())
+    c2 = next(c for c in claims if c["claim"] == "C2")
+    plugin = [e for e in c2["evidence"] if e["method"] == "fdm-explicit"]
+    assert {e["case"] for e in plugin} == {"plugin-slab-1d", "dirichlet-1d"} and not any(e["used"] for e in plugin)
+    assert {e["case"] for e in c2["evidence"] if e["used"]} == {"plugin-slab-1d", "dirichlet-1d"}
     gates = HERE / "plugin_example" / "gates.toml"
-    gate = sphfdm("gate", "--store", str(store), "--gates", str(gates), "--baseline", str(tmp_path / "none.json"))
+    gate = sphfdm("gate", "--store", str(store), "--gates", str(gates))
     assert gate.returncode == 0, gate.stdout + gate.stderr
     strict = tmp_path / "strict.toml"
     strict.write_text(gates.read_text().replace("min_order = 1.9", "min_order = 2.5"))
-    failed = sphfdm("gate", "--store", str(store), "--gates", str(strict), "--baseline", str(tmp_path / "none.json"))
+    failed = sphfdm("gate", "--store", str(store), "--gates", str(strict))
     assert failed.returncode == 1, failed.stdout + failed.stderr
 
 

@@ -3,7 +3,6 @@ import json
 import math
 import multiprocessing
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -101,7 +100,7 @@ def test_put_validates(store):
     assert store.records() == []
 
 
-def test_corrupt_records_are_reported_and_not_counted(store):
+def test_corrupt_records_are_reported_and_not_counted(store, capsys):
     keys = [store.put(record(n)) for n in (21, 41, 81, 161)]
     paths = [store.records_dir / f"{k}.json" for k in keys]
     text = paths[0].read_text()
@@ -120,11 +119,10 @@ def test_corrupt_records_are_reported_and_not_counted(store):
     assert all(store.get(k) is None for k in keys)
     kinds = sorted(p.kind for p in store.scan())
     assert kinds == ["bad-json", "bad-json", "key-mismatch", "key-mismatch", "missing-keys"]
-    with pytest.warns(RuntimeWarning, match="5 record file"):
-        assert [r["key"] for r in store.records()] == [good]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        assert len(store.table()) == 1
+    assert [r["key"] for r in store.records()] == [good]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sphfdm: warning: 5 record file")
+    assert len(store.table()) == 1
     store.put(record(21))  # recomputing repairs it
     assert store.has(keys[0])
 
