@@ -5,10 +5,10 @@ import time
 
 import numpy as np
 
-from sphfdm.solver.band import DEFAULT_KAPPA
+from sphfdm.solver.band import DEFAULT_KAPPA, near_line
 from sphfdm.solver.particles import Lattice
 from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from sphfdm.solver.solution import InterfaceFields, Solution
 from sphfdm.solver.sph import band_mask
 
 
@@ -20,7 +20,12 @@ def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solut
     lattice = Lattice.for_problem(problem, n)
     y = lattice.nodes[:, 1] if lattice.dim == 2 else np.zeros(lattice.size)
     values = np.asarray(problem.exact(lattice.nodes[:, 0], y, problem.t_end), dtype=float)
+    interface = None
+    if problem.interface is not None:
+        right = problem.exact_right or problem.exact
+        interface = InterfaceFields(T_right=np.asarray(right(lattice.nodes[:, 0], y, problem.t_end), dtype=float),
+                                    band=near_line(lattice.nodes, problem.interface.x, lattice.dx, kappa))
     return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
                     t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options={"kappa": kappa},
-                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes)
+                    band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, interface=interface)

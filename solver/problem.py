@@ -259,6 +259,20 @@ def lattice_spacing(problem: Problem, n: int) -> float:
     return dx
 
 
+def level_for_dx(problem: Problem, dx: float, where: str = "dx") -> int:
+    """The level n with dx = 1/(n - 1) m for a physical spacing dx (m): 1/dx must be a whole
+    number (the suite's levels are dx = 1/(n-1)) and dx must divide every extent."""
+    if isinstance(dx, bool) or not isinstance(dx, (int, float)) or not (math.isfinite(dx) and dx > 0):
+        raise ProblemError(f"{where} must be a positive number of m, got {dx!r}")
+    cells = 1.0 / dx
+    if abs(cells - round(cells)) > 1e-9 * max(1.0, cells) or round(cells) < 1:
+        raise ProblemError(f"{where} = {dx:g} m: 1/dx = {cells:.6g} is not a whole number "
+                           f"(levels are dx = 1/(n-1) m; e.g. {1 / max(1, round(cells)):g})")
+    n = int(round(cells)) + 1
+    lattice_spacing(problem, n)  # dx divides every extent
+    return n
+
+
 def initial_values(problem: Problem, points: np.ndarray) -> np.ndarray:
     """The initial field at ``points`` (m, d) and t_start; non-finite values are an error."""
     y = points[:, 1] if points.shape[1] == 2 else np.zeros(len(points))

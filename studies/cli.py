@@ -22,6 +22,7 @@ from sphfdm.solver.expressions import ExpressionError
 from sphfdm.solver.problem import Problem, ProblemError
 from sphfdm.solver.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
 from sphfdm.solver.method import Method
+from sphfdm.solver.problem import level_for_dx
 from sphfdm.solver.solution import Solution
 
 from sphfdm.registry import UnknownCase, load_case
@@ -29,6 +30,7 @@ from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .gate_markdown import format_markdown
 from .manifest import check_study_name, write_manifest
+from .probes import check_inside, parse_probe, probe
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
 from .store import ResultStore, atomic_write
@@ -58,7 +60,12 @@ def _build_parser() -> argparse.ArgumentParser:
     where.add_argument("case", nargs="?", help="builtin case name (see 'sphfdm cases')")
     where.add_argument("--case-file", type=Path, help="user case in TOML (docs/formats.md)")
     run.add_argument("--method", default="sph-fdm", help="registered method (default sph-fdm)")
-    run.add_argument("--n", type=int, required=True, help="particles per unit length: dx = 1/(n-1)")
+    resolution = run.add_mutually_exclusive_group(required=True)
+    resolution.add_argument("--n", type=int, help="particles per unit length: dx = 1/(n-1) m")
+    resolution.add_argument("--dx", type=float, help="lattice spacing in m instead of --n (1/dx a whole number that "
+                                                     "divides every extent)")
+    run.add_argument("--probe", action="append", default=[], metavar="X[,Y]",
+                     help="print T at this point (m) from the method's own interpolant, and the exact T; repeatable")
     _add_method_options(run)
     run.add_argument("--save", type=Path, help="write one CSV row per node")
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
@@ -252,6 +259,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     for flag, path in (("--save", args.save), ("--save-front", args.save_front)):
         _check_output_file(flag, path)
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
+    if args.dx is not None:
+        args.n = level_for_dx(problem, args.dx, "--dx")
+    points = [parse_probe(text, problem.dim) for text in args.probe]
+    for point in points:
+        check_inside(problem, point)
     if args.save_front is not None and problem.phase_change is None:
         raise UsageError(f"--save-front: case {problem.name!r} has no moving front")
     reason = method.supports(problem)
@@ -261,6 +273,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                  f"{problem.name} {method.name} n={args.n}")
     solution = method.solve(problem, args.n, options)
     record = run_record(problem, solution)
+    probes = probe(problem, solution, points) if points else []
+    if probes:
+        record["probes"] = [p.as_json() for p in probes]
     if args.save is not None:
         _save_csv(args.save, problem, solution)
     if args.save_front is not None:
@@ -279,6 +294,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         extras = [k for k in ("interface_linf", "front_error", "energy_error") if k in record]
         if extras:
             print("  ".join(f"{k} {_fmt(record[k])}" for k in extras))
+        if probes:
+            print(f"{'probe':<24} {'T':>14} {'T_exact':>14} {'error':>11}")
+            for p in probes:
+                where = f"x={p.x:g}" + ("" if p.y is None else f" y={p.y:g}")
+                error = "" if p.T_exact is None else f"{p.T - p.T_exact:11.3e}"
+                print(f"{where:<24} {p.T:14.8g} {_fmt(p.T_exact) if p.T_exact is None else f'{p.T_exact:14.8g}':>14} {error}")
     if record["status"] != "ok":
         print("sphfdm: the solution has non-finite values", file=sys.stderr)
         return 1
@@ -477,7 +498,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except UsageError as err:
         message = str(err)
-        print(message if message.startswith("sphfdm") else f"sphfdm: error: {message}", file=sys.stderr)
+        print(message if message.startswith("sphfdm: error:") else f"sphfdm: error: {message}", file=sys.stderr)
         return 2
     except USAGE_ERRORS as err:
         print(f"sphfdm: error: {err}", file=sys.stderr)

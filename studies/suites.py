@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from sphfdm import registry
-from sphfdm.solver.problem import Problem, ProblemError
+from sphfdm.solver.problem import (Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing,
+                                   level_for_dx)
 
 
 
@@ -196,6 +197,22 @@ def _check_option_grid(path: Path, methods: list[str], grid: Mapping[str, list])
                         raise StudyError(f"{path}: options.{key}: {err}") from None
 
 
+def _levels_from_dx(path: Path, data: dict) -> list[int]:
+    """``dx = [...]`` (m) as levels n = 1/dx + 1 (``solver.problem.level_for_dx``)."""
+    if any(k in data for k in ("levels", "levels_1d", "levels_2d")):
+        raise StudyError(f"{path}: dx: give either dx or levels, not both")
+    values = data["dx"]
+    if not isinstance(values, list) or not values:
+        raise StudyError(f"{path}: dx: must be a non-empty list of spacings in m")
+    unit = Problem(name="dx", extent=(1.0,), material=Material(1.0, 1.0),
+                   boundaries={e: Dirichlet(Field.constant(0.0)) for e in ("left", "right")},
+                   initial=Field.constant(0.0), t_end=1.0)
+    try:
+        return [level_for_dx(unit, v, f"dx[{i}]") for i, v in enumerate(values)]
+    except ProblemError as err:
+        raise StudyError(f"{path}: {err}") from None
+
+
 def load_study_file(path: str | Path) -> Study:
     """A study TOML file (format in the module docstring); errors name the file and key."""
     path = Path(path)
@@ -205,7 +222,7 @@ def load_study_file(path: str | Path) -> Study:
         raise StudyError(f"{path}: no such study file") from None
     except tomllib.TOMLDecodeError as err:
         raise StudyError(f"{path}: invalid TOML: {err}") from None
-    allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "options"}
+    allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "dx", "options"}
     unknown = sorted(set(data) - allowed)
     if unknown:
         raise StudyError(f"{path}: {unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -213,6 +230,8 @@ def load_study_file(path: str | Path) -> Study:
         if not isinstance(data.get(key), list) or not data[key] or not all(isinstance(v, str) for v in data[key]):
             raise StudyError(f"{path}: {key}: must be a non-empty list of strings")
     levels = data.get("levels")
+    if "dx" in data:
+        levels = _levels_from_dx(path, data)
     l1, l2 = data.get("levels_1d", levels), data.get("levels_2d", levels)
     for key, value in (("levels_1d", l1), ("levels_2d", l2)):
         if value is not None and (not isinstance(value, list) or not all(isinstance(n, int) and n >= 2 for n in value)):
@@ -228,6 +247,11 @@ def load_study_file(path: str | Path) -> Study:
         problem = registry.load_case(case)
         if (l1 if problem.dim == 1 else l2) is None:
             raise StudyError(f"{path}: levels: no levels given for the {problem.dim}D case {case!r}")
+        for n in (l1 if problem.dim == 1 else l2):
+            try:
+                lattice_spacing(problem, n)
+            except ProblemError as err:
+                raise StudyError(f"{path}: {'dx' if 'dx' in data else 'levels'}: case {case!r}: {err}") from None
         problems[case] = problem
     return build_study(str(data.get("name", path.stem)), cases, data["methods"], l1 or [], l2 or [], grid,
                        problems=problems)

@@ -229,6 +229,20 @@ def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, problems
             progress.update(spec.label(), "failed")
 
 
+def _results_or_lost(inflight: dict, keys, store, progress) -> list[RunSpec]:
+    """Write the in-flight runs that finished before the pool broke; return the others (lost)."""
+    lost = []
+    for future, spec in inflight.items():
+        try:
+            out = future.result()
+        except BrokenProcessPool:
+            lost.append(spec)
+            continue
+        _write(store, keys[spec], out)
+        progress.update(spec.label(), out.record["status"])
+    return lost
+
+
 def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, progress,
                 window: int) -> tuple[list[RunSpec], list[RunSpec]]:
     """Run ``queue`` with at most ``window`` runs in flight. Returns ([], []) when all are done,
@@ -239,8 +253,11 @@ def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, pr
     try:
         while pending or inflight:
             while pending and len(inflight) < window:
-                spec = pending.pop()
-                inflight[pool.submit(run_one, spec)] = spec
+                try:
+                    future = pool.submit(run_one, pending[-1])
+                except BrokenProcessPool:  # a worker died before this run could be submitted
+                    return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
+                inflight[future] = pending.pop()
             done, _ = wait(inflight, return_when=FIRST_COMPLETED)
             broken = []
             for future in done:
@@ -253,7 +270,7 @@ def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, pr
                 _write(store, keys[spec], out)
                 progress.update(spec.label(), out.record["status"])
             if broken:
-                return broken + list(inflight.values()), list(reversed(pending))
+                return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
     except BaseException:
         for future in inflight:
             future.cancel()
