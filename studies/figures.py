@@ -309,8 +309,9 @@ def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
 
 
 def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[float | None],
-                  per_row: int = 3) -> bytes | None:
-    """|T − T_exact| maps (log colour scale), the 2h band edge dashed; finest level per family."""
+                  per_row: int = 3, interface_x: float | None = None) -> bytes | None:
+    """|T − T_exact| maps (log colour scale) at the finest level per family: the inner edge of the
+    2h band dashed (and the 2h strip around an interface x = a), the largest error marked ×."""
     entries = [(f, fd, bw) for (f, fd), bw in zip(entries, band_widths) if fd.get("exact") is not None]
     if not entries:
         return None
@@ -339,6 +340,12 @@ def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[
             if x1 - x0 > 2 * bw and y1 - y0 > 2 * bw:
                 ax.add_patch(Rectangle((x0 + bw, y0 + bw), x1 - x0 - 2 * bw, y1 - y0 - 2 * bw, fill=False,
                                        edgecolor="white", linestyle=(0, (4, 2)), linewidth=1.0))
+            if interface_x is not None:
+                for edge in (interface_x - bw, interface_x + bw):
+                    ax.axvline(edge, color="white", linestyle=(0, (4, 2)), linewidth=1.0)
+        if pos.size:
+            worst = int(np.nanargmax(np.where(np.isfinite(err), err, -np.inf)))
+            ax.plot([x[worst]], [y[worst]], marker="x", color="red", markersize=7, mew=1.6)
         ax.set_aspect("equal")
         ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=7.5)
         ax.set_xlabel("x (m)", fontsize=7.5)

@@ -5,6 +5,7 @@
                 continuous L2 norm up to quadrature error
 * ``l2_rel``    l2 / sqrt(sum V_i T_ref,i^2)
 * ``band_linf`` max error over the boundary band (nodes within 2h of a boundary or interface)
+* ``linf_at``   the node (x[, y], m) where the L∞ error is largest
 * ``interface_linf`` (interface cases) max error over the nodes within 2h of the interface,
                 both sides of a contact jump: |T - T_ref| and |T_right - T_ref,right|
 """
@@ -44,8 +45,10 @@ def _norms(solution: Solution, reference: Callable, reference_right: Callable | 
         err = np.maximum(err, np.abs(np.asarray(solution.interface.T_right) - right_ref))
     l2 = float(np.sqrt(np.sum(solution.volumes * np.abs(solution.values - ref) ** 2)))
     ref_l2 = float(np.sqrt(np.sum(solution.volumes * ref ** 2)))
+    worst = int(np.argmax(err))
     norms = {"linf": float(np.max(err)), "l2": l2, "l2_rel": l2 / ref_l2 if ref_l2 > 0 else None,
-             "band_linf": float(np.max(err[solution.band])) if np.any(solution.band) else None}
+             "band_linf": float(np.max(err[solution.band])) if np.any(solution.band) else None,
+             "linf_at": [float(v) for v in solution.nodes[worst]]}
     if solution.interface is not None and np.any(solution.interface.band):
         norms["interface_linf"] = float(np.max(err[np.asarray(solution.interface.band)]))
     return norms

@@ -15,7 +15,7 @@ from . import figures
 from .claims import ClaimResult, metric_fit, short_rule
 from .figures import StyleBook
 from sphfdm import registry
-from sphfdm.solver.band import band_radius
+from sphfdm.solver.band import DEFAULT_KAPPA, band_radius
 from .orders import pairwise_orders
 from .report_data import StudyData, builtin_problem
 from .report_template import figure, order_cell, sci, table, verdict_badge
@@ -225,13 +225,19 @@ def _family_table(f: Family) -> str:
     frontv = np.array([np.nan if v is None else float(v) for v in front])
     pf = pairwise_orders(f.dx, frontv)
     dim = _dim(f.records[0])
-    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p", "L2 (K·√m)" if dim == 1 else "L2 (K·m)",
-            "band L∞ (K)", "p band"] + (["front (m)", "p front"] if has_front else []) + ["wall (s)"]
+    where = dim == 2 and any(r.get("linf_at") for r in f.records)
+    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (["largest error at (x, y)"] if where else []) + [
+            "L2 (K·√m)" if dim == 1 else "L2 (K·m)", "band L∞ (K)", "p band"] + (
+            ["front (m)", "p front"] if has_front else []) + ["wall (s)"]
     rows = []
     for k in range(len(f.n)):
         rec = f.records[k]
         row = [str(int(f.n[k])), sci(f.dx[k]), sci(f.dt[k]), escape(str(rec.get("steps"))), sci(f.linf[k]),
-               order_cell(p[k - 1]) if k else "", sci(f.l2[k]), sci(f.band_linf[k]), order_cell(pb[k - 1]) if k else ""]
+               order_cell(p[k - 1]) if k else ""]
+        if where:
+            at = rec.get("linf_at")
+            row.append(escape(f"({at[0]:.4g}, {at[1]:.4g})") if isinstance(at, list) and len(at) == 2 else "")
+        row += [sci(f.l2[k]), sci(f.band_linf[k]), order_cell(pb[k - 1]) if k else ""]
         if has_front:
             row += [sci(frontv[k]), order_cell(pf[k - 1]) if k else ""]
         row.append(f"{f.wall_s[k]:.3f}" if np.isfinite(f.wall_s[k]) else "n/a")
@@ -311,12 +317,14 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
     else:
         out.append(figure(figures.profile_figure_2d(entries, book, bands), f"midline profile on {case}",
                         escape("Midline profile at t_end and the pointwise error along it; hatched: band." + note)))
-        widths = [2.0 * float(f.resolved["kappa"]) * float(f.dx[-1]) if f.resolved.get("kappa") else None
-                  for f, _ in entries]
-        n_maps = sum(fd.get("exact") is not None for _, fd in entries)
-        out.append(figure(figures.error_maps_2d(entries, widths), f"error maps on {case}",
+        maps = entries + [(f, fd) for f in omitted if (fd := data.store.load_field(f.records[-1]["key"])) is not None]
+        widths = [band_radius(float(f.dx[-1]), float(f.resolved.get("kappa") or DEFAULT_KAPPA)) for f, _ in maps]
+        n_maps = sum(fd.get("exact") is not None for _, fd in maps)
+        out.append(figure(figures.error_maps_2d(maps, widths, interface_x=_interface_x(first)), f"error maps on {case}",
                         escape("|T − T_exact| at t_end (log colour scale, per panel); dashed white: the inner edge "
-                               "of the 2h boundary band."), 100 if n_maps > 1 else 55,
+                               "of the 2h band of the boundary (and of an interface); red ×: the largest error. "
+                               "h = κ dx, κ = 1.2 for the methods without a kernel; every family with a stored field "
+                               "is drawn; the family tables give the node of the largest error at every level."), 100 if n_maps > 1 else 55,
                         "no exact solution stored, so no pointwise error"))
     if stefan:
         exact_front = getattr(builtin, "exact_front", None) if builtin is not None else None
