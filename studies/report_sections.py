@@ -14,6 +14,7 @@ import numpy as np
 from . import figures
 from .claims import ClaimResult, metric_fit, short_rule
 from .figures import StyleBook
+from .gci_opinion import gci_opinion
 from sphfdm import registry
 from sphfdm.solver.band import DEFAULT_KAPPA, band_radius
 from .orders import pairwise_orders
@@ -298,6 +299,12 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
                     "against the exact solution); fitted orders over the asymptotic range in the legend; "
                     "thin grey lines: reference slopes 1 and 2."))
     out += [_family_table(f) for f in fams]
+    if (first.get("case_tags") or {}).get("exact") is False:
+        opinions = [(f, gci_opinion(f)) for f in fams]
+        lines = [f"<li><b>{escape(f.label)}</b>: {escape(o.text())}</li>" for f, o in opinions if o is not None]
+        if lines:
+            out.append("<p><b>Second opinion without the reference.</b> Celik's GCI from each family's own three "
+                       "finest levels (docs/claims.md):</p><ul>" + "".join(lines) + "</ul>")
     shown, omitted = _pick_profiles(fams)
     entries = []
     for f in shown:
