@@ -101,5 +101,7 @@ def boundary_relations(problem: Problem, lattice: Lattice, order: ClosureOrder =
             continue
         else:
             parts = [_edge_closure(problem, lattice, node, e, order) for e in (ex, ey)]
+            if defects.active("corner-copy"):
+                parts = [Affine.node(_inward(lattice, _inward(lattice, node, ex, 1), ey, 1))]
         relations[node] = parts[0] if len(parts) == 1 else 0.5 * parts[0] + 0.5 * parts[1]
     return relations

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import defects
 from .affine import Affine
 from .particles import Lattice
 from .problem import Dirichlet, Problem, ProblemError
@@ -68,11 +69,13 @@ def interface_closure(k1: float, k2: float, dx: float, h_c: float | None,
     """
     A = 4.0 * left1 - left2
     B = 4.0 * right1 - right2
+    if defects.active("interface-mean-k"):
+        k1 = k2 = 0.5 * (k1 + k2)
     if h_c is None:
         s = 3.0 * (k1 + k2)
         T_I = (k1 / s) * A + (k2 / s) * B
         return T_I, T_I
-    g = 2.0 * dx * h_c
+    g = 2.0 * dx * h_c * (-1.0 if defects.active("contact-sign") else 1.0)
     det = 9.0 * k1 * k2 + 3.0 * g * (k1 + k2)
     minus = (k1 * (3.0 * k2 + g) / det) * A + (g * k2 / det) * B
     plus = (g * k1 / det) * A + (k2 * (3.0 * k1 + g) / det) * B

@@ -336,7 +336,7 @@ def integrate(st: FrontSetup, dt: float, steps: int) -> Run:
         m = min(CHUNK, steps - done)
         T, s, status, k = _steps(T, s, dt, g_left[done + 1:done + 1 + m], g_right[done + 1:done + 1 + m],
                                  st.dx, band, st.theta,
-                                 pc.T_m, pc.latent, pc.solid.k, pc.liquid.k, pc.solid.alpha, pc.liquid.alpha,
+                                 pc.T_m, pc.latent / (1.1 if defects.active("stefan-speed") else 1.0), pc.solid.k, pc.liquid.k, pc.solid.alpha, pc.liquid.alpha,
                                  st.indptr, st.indices, st.weights, s_hist[done + 1:done + 1 + m], acc)
         _check_status(status, s, problem.t_start + (done + k) * dt, st)
         done += m

@@ -213,7 +213,7 @@ def run_record(problem: Problem, solution: Solution) -> dict:
     return {"case": problem.name, "method": solution.method, "n": solution.n,
             "options": dict(solution.options), "dx": solution.dx, "dt": solution.dt,
             "steps": solution.steps, "dofs": solution.dofs, "wall_s": solution.wall_s,
-            **{k: (v if v is None or math.isfinite(v) else None) for k, v in norms.items()},
+            **{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in norms.items()},
             "status": "ok" if finite else "non-finite"}
 
 
@@ -475,6 +475,8 @@ def cmd_gate(args: argparse.Namespace) -> int:
             expected = "pass" if defect == "none" else "fail"
             got = "pass" if failed == 0 else f"fail ({failed} checks)"
             print(f"{defect:<22} expected {expected:<5} gate: {got}")
+        caught = sum(failed > 0 for _, failed in results[1:])
+        print(f"mutation score: {caught} of {len(results) - 1} injected defects caught")
         print("self-test " + ("passed: the gate catches every injected defect" if ok else "FAILED"))
         return 0 if ok else 1
     checks = check_gates(gates, args.store, baseline)
