@@ -280,6 +280,37 @@ def _check_reference(family: Family, verdict: str, why: str) -> tuple[str, str]:
     return verdict, why + f"; against the FEM P2 reference (estimated error ≤ {worst:.1e}, ≥ {REFERENCE_MARGIN:g}x below every run)"
 
 
+def next_level_cost(family: Family) -> tuple[int, float] | None:
+    """(the next level n' = 2(n - 1) + 1 after the finest, its estimated wall time in s): the
+    finest run's time times the larger of the measured growth between its two finest levels and
+    2^d x the growth of the step count (halving dx doubles the unknowns per axis and multiplies
+    the steps as the scheme's dt rule does); None without stored times."""
+    n, wall = family.n, family.wall_s
+    if len(n) == 0 or not np.isfinite(wall[-1]) or wall[-1] <= 0:
+        return None
+    dim = int((family.records[-1].get("case_tags") or {}).get("dim") or 1)
+    growth = 2.0 ** dim
+    if len(n) > 1:
+        steps = [family.records[-2].get("steps"), family.records[-1].get("steps")]
+        if all(isinstance(s, int) and s > 0 for s in steps):
+            growth *= steps[1] / steps[0]
+        if np.isfinite(wall[-2]) and wall[-2] > 0:
+            growth = max(growth, float(wall[-1] / wall[-2]))
+    return 2 * (int(n[-1]) - 1) + 1, float(wall[-1]) * growth
+
+
+def settle_hint(unsure: list[Evidence]) -> str:
+    """What would settle an inconclusive verdict: one more level per undecided family, and its
+    estimated cost in core-minutes (one core per run)."""
+    steps = [(e, next_level_cost(e.family)) for e in unsure]
+    known = [(e, c) for e, c in steps if c is not None]
+    if not known:
+        return ""
+    total = sum(c[1] for _, c in known) / 60.0
+    runs = ", ".join(f"{e.family.label} on {e.case} at n = {c[0]}" for e, c in known)
+    return f" — to settle: add {runs} (estimated {total:.2g} core-minutes in all)"
+
+
 def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str, str]:
     """(verdict, reason) of a set of families: any fails → fails; any inconclusive/none → inconclusive."""
     if not evidence:
@@ -291,7 +322,7 @@ def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str
     unsure = [e for e in evidence if e.verdict == "inconclusive"]
     if unsure:
         return "inconclusive", f"inconclusive on {len(unsure)} of {len(evidence)}: " + "; ".join(
-            f"{e.family.label} on {e.case} ({e.why})" for e in unsure)
+            f"{e.family.label} on {e.case} ({e.why})" for e in unsure) + settle_hint(unsure)
     if len(evidence) == 1:
         return "holds", f"holds on its one family ({evidence[0].family.label} on {evidence[0].case})"
     return "holds", f"holds on all {len(evidence)} {what}"
