@@ -165,3 +165,119 @@ CASES: tuple[Case, ...] = (
     Case("stefan-1phase-1d", stefan_1phase_1d, ("C5",),
          "one-phase solidification (liquid at the melting point) with a moving front"),
 )
+
+
+# --- manufactured cases (MMS): the data derived by solver.manufactured from a chosen field ----
+
+MMS_TOML = {
+    "mms-neumann-2d": '''
+name = "mms-neumann-2d"
+dim = 2
+extent = [1.0, 1.0]
+t_end = 0.05
+[material]
+k = 1.0
+rho_c = 1.0
+[boundary.left]
+type = "neumann"
+[boundary.right]
+type = "neumann"
+[boundary.bottom]
+type = "neumann"
+[boundary.top]
+type = "neumann"
+[manufactured]
+T = "1 + sin(x + 2*y)*exp(-t) + x*y*t"
+''',
+    "mms-robin-corners-2d": '''
+name = "mms-robin-corners-2d"
+dim = 2
+extent = [1.0, 1.0]
+t_end = 0.05
+[material]
+k = 2.0
+rho_c = 2.0
+[boundary.left]
+type = "robin"
+h = 2.0
+[boundary.right]
+type = "robin"
+h = "1 + 0.5*y"
+[boundary.bottom]
+type = "neumann"
+[boundary.top]
+type = "dirichlet"
+[manufactured]
+T = "0.5 + exp(-t)*cos(1.2*x + 0.8*y) + 0.3*x*x*y*(1 + t)"
+''',
+    "mms-robin-1d": '''
+name = "mms-robin-1d"
+dim = 1
+extent = [1.0]
+t_end = 0.1
+[material]
+k = 1.0
+rho_c = 1.0
+[boundary.left]
+type = "robin"
+h = 2.0
+[boundary.right]
+type = "robin"
+h = 0.5
+[manufactured]
+T = "1 + exp(-2*t)*sin(2*x + 0.5) + 0.5*x**2*t"
+''',
+    # T_left = F + k2 G, T_right = F + k1 G with G = 0 at x = a: continuity and k1 T_left' = k2 T_right'
+    "mms-interface-2d": '''
+name = "mms-interface-2d"
+dim = 2
+extent = [1.0, 1.0]
+t_end = 0.05
+materials = [ { k = 1.0, rho_c = 1.0 }, { k = 4.0, rho_c = 2.0 } ]
+[interface]
+x = 0.5
+[boundary.left]
+type = "dirichlet"
+[boundary.right]
+type = "robin"
+h = 2.0
+[boundary.bottom]
+type = "neumann"
+[boundary.top]
+type = "dirichlet"
+[manufactured]
+T_left = "1 + cos(y)*exp(-t) + 4*(sin(2*(x - 0.5))*(1 + 0.5*y)*exp(-t) + (x - 0.5)*y*t)"
+T_right = "1 + cos(y)*exp(-t) + 1*(sin(2*(x - 0.5))*(1 + 0.5*y)*exp(-t) + (x - 0.5)*y*t)"
+''',
+}
+
+MMS_PURPOSE = {
+    "mms-neumann-2d": "manufactured: a non-separable field, four Neumann edges with fluxes varying along each "
+                      "edge and in time, and a source",
+    "mms-robin-corners-2d": "manufactured: Robin edges (one with h varying along it) meeting a Neumann and a "
+                            "Dirichlet edge at the corners, time-dependent T_inf, k = rho_c = 2, a source",
+    "mms-robin-1d": "manufactured: two Robin ends with time-dependent T_inf and a source",
+    "mms-interface-2d": "manufactured: a 2D perfect-contact interface with a fourfold k jump (alpha 1 | 2), "
+                        "a field varying along the interface, all three edge types",
+}
+
+
+def _manufactured_case(name: str):
+    def build() -> Problem:
+        from dataclasses import replace
+
+        from sphfdm.solver.case_file import load_case_text
+
+        problem = load_case_text(MMS_TOML[name], f"builtin:{name}")
+        return replace(problem, description=MMS_PURPOSE[name])
+    build.__name__ = name.replace("-", "_")
+    return build
+
+
+CASES = CASES + (
+    Case("mms-neumann-2d", _manufactured_case("mms-neumann-2d"), ("C3",), MMS_PURPOSE["mms-neumann-2d"]),
+    Case("mms-robin-corners-2d", _manufactured_case("mms-robin-corners-2d"), ("C3",),
+         MMS_PURPOSE["mms-robin-corners-2d"]),
+    Case("mms-robin-1d", _manufactured_case("mms-robin-1d"), ("C3",), MMS_PURPOSE["mms-robin-1d"]),
+    Case("mms-interface-2d", _manufactured_case("mms-interface-2d"), ("C4",), MMS_PURPOSE["mms-interface-2d"]),
+)

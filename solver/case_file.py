@@ -16,28 +16,43 @@ key. Numbers must be finite and representable as floats.
 Robin boundaries: ``h`` (sampled on the edge at t_start and t_end) must be finite and > 0. A
 boundary table may set ``allow_negative_h = true`` (a boolean; default false) to accept a zero
 or negative ``h`` (e.g. a heat-generating surface); ``h`` must still be finite.
+
+Manufactured solutions (``docs/manufactured.md``): ``[manufactured] T = "..."`` (``T_left``,
+``T_right`` with an interface) replaces ``[initial]``, ``[source]``, ``[exact]`` and the edge data
+(``value``, ``flux``, ``T_inf``; Robin edges still give ``h``); ``solver.manufactured`` derives
+them symbolically and the derived case is then read exactly as a hand-written one (errors in a
+derived key name it as ``manufactured (derived KEY)``). ``manufacture_report`` and
+``manufactured_toml`` print the derived data and an equivalent hand-written case file.
+``[exact] T_right`` (interfaces with contact only) is the exact right-side limit at the interface
+column (the ``T_right`` a method stores there); the manufactured ``--toml`` output uses it.
 """
 from __future__ import annotations
 
+import json
 import math
 import tomllib
+from dataclasses import dataclass, field as dataclass_field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .expressions import ExpressionError
+from .expressions import ExpressionError, parse_expression
 from .problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError,
-                      Robin)
+                      Robin, Target)
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
-            "exact", "materials", "interface", "phase_change"}
+            "exact", "materials", "interface", "phase_change", "manufactured", "target"}
+TARGET_KEYS = {"x", "y", "t", "T", "tol", "source"}
 MATERIAL_KEYS = {"k", "rho_c"}
 INTERFACE_KEYS = {"x", "h_c"}
 PHASE_CHANGE_KEYS = {"T_m", "latent", "front", "solid", "liquid"}
 BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"}}
 ROBIN_OPTIONAL = {"allow_negative_h"}
 SAMPLES = 17
+MANUFACTURED_SAMPLES = 65  # per axis: the manufactured field is checked finite on a denser grid
+DERIVED_KEYS = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}
 
 
 class CaseFileError(ValueError):
@@ -45,10 +60,13 @@ class CaseFileError(ValueError):
 
 
 class _Reader:
-    def __init__(self, path: Path):
+    def __init__(self, path: Path | str):
         self.path = path
+        self.derived: set[str] = set()  # keys derived from [manufactured]
 
     def fail(self, key: str, problem: str) -> CaseFileError:
+        if key in self.derived:
+            key = f"manufactured (derived {key})"
         return CaseFileError(f"{self.path}: {key}: {problem}")
 
     def table(self, data: dict, key: str, allowed: set[str]) -> dict:
@@ -204,21 +222,147 @@ def _materials(reader: _Reader, data: dict, extent: tuple[float, ...]
     return left, Interface(a, right, h_c), None
 
 
+def _targets(reader: _Reader, data: dict, dim: int, t_end: float) -> tuple[Target, ...]:
+    """``[[target]]`` entries: x (and y in 2D), t (default t_end), T, tol (a number in K, or a
+    string "P%" relative to |T|) and source (free text citing where the value comes from)."""
+    entries = data.get("target", [])
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        raise reader.fail("target", "must be an array of tables [[target]]")
+    out = []
+    for i, entry in enumerate(entries):
+        where = f"target[{i}]"
+        unknown = sorted(set(entry) - TARGET_KEYS)
+        if unknown:
+            raise reader.fail(f"{where}.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(TARGET_KEYS))})")
+        if ("y" in entry) != (dim == 2):
+            raise reader.fail(f"{where}.y", "a 2D case's target needs y; a 1D case's has none")
+        x = reader.number(entry, "x", f"{where}.x")
+        y = reader.number(entry, "y", f"{where}.y") if dim == 2 else None
+        t = reader.number(entry, "t", f"{where}.t") if "t" in entry else t_end
+        T = reader.number(entry, "T", f"{where}.T")
+        tol, rel_tol = _tolerance(reader, entry.get("tol"), f"{where}.tol")
+        source = entry.get("source", "")
+        if not isinstance(source, str):
+            raise reader.fail(f"{where}.source", f"must be a string, got {_short(source)}")
+        try:
+            out.append(Target(x=x, y=y, t=t, T=T, tol=tol, rel_tol=rel_tol, source=source))
+        except ProblemError as err:
+            raise reader.fail(where, str(err)) from None
+    return tuple(out)
+
+
+def _tolerance(reader: _Reader, value: Any, where: str) -> tuple[float | None, float | None]:
+    """(absolute, relative): a positive number (K) or a string such as "1%"."""
+    if isinstance(value, str) and value.strip().endswith("%"):
+        try:
+            percent = float(value.strip()[:-1])
+        except ValueError:
+            percent = math.nan
+        if not (math.isfinite(percent) and percent > 0):
+            raise reader.fail(where, f"a relative tolerance is a positive percentage such as \"1%\", got {value!r}")
+        return None, percent / 100.0
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (_as_float(value) or 0) > 0:
+        raise reader.fail(where, "missing tolerance" if value is None else
+                          f"must be a positive number (K) or a percentage string such as \"1%\", got {_short(value)}")
+    return float(value), None
+
+
 def load_case_file(path: str | Path) -> Problem:
     """Read a SPEC §4 TOML case; raises ``CaseFileError`` naming file, key and problem."""
     path = Path(path)
-    reader = _Reader(path)
+    return _build(*_read(path, _text_of(path)))
+
+
+def load_case_text(text: str, origin: str | Path = "<text>") -> Problem:
+    """A case from TOML text (the builtin manufactured cases); ``origin`` names it in errors and
+    gives the default name."""
+    return _build(*_read(origin, text))
+
+
+def manufacture_report(path: str | Path) -> str:
+    """The data derived from a case file's ``[manufactured]`` field as readable text: the field,
+    the interface checks, the initial field, the source, the exact solution and each edge's data.
+    Raises ``CaseFileError`` (a file without ``[manufactured]`` is one)."""
+    path = Path(path)
+    reader, data, made = _read(path, _text_of(path))
+    if made is None:
+        raise reader.fail("manufactured", "missing table: the case file has no [manufactured] field")
+    _build(reader, data, made)  # every check of a hand-written case (finite values, Robin h, ...)
+    lines = [f"manufactured case {data.get('name', Path(str(path)).stem)} ({path})"]
+    lines += [f"  {key} = {text}" for key, text in made.fields.items()]
+    for what, residual in made.derived.checks:
+        lines.append(f"  interface check {what}: residual {residual} (holds)")
+    lines.append(f"initial T(x, y, t_start = {made.t_start!r}) = {data['initial']['T']}")
+    lines.append(f"source  q = rho_c dT/dt - k lap(T) = {data['source']['q']}")
+    lines.append(f"exact   T = {data['exact']['T']}")
+    if "T_right" in data["exact"]:
+        lines.append(f"exact   T_right (right-side limit at the interface) = {data['exact']['T_right']}")
+    for edge, spec in data["boundary"].items():
+        kind = spec["type"]
+        key = DERIVED_KEYS[kind]
+        rule = {"dirichlet": "T", "neumann": "k dT/dn (into the body)", "robin": "T + (k/h) dT/dn"}[kind]
+        extra = f"h = {spec['h']}, " if kind == "robin" else ""
+        lines.append(f"boundary.{edge:<6} {kind:<9} {extra}{key} = {rule} = {spec[key]}")
+    return "\n".join(lines) + "\n"
+
+
+def manufactured_toml(path: str | Path) -> str:
+    """An equivalent hand-written case file (TOML text) of a ``[manufactured]`` case file: it
+    loads with ``load_case_file`` to the same Problem data. Raises ``CaseFileError``."""
+    path = Path(path)
+    reader, data, made = _read(path, _text_of(path))
+    if made is None:
+        raise reader.fail("manufactured", "missing table: the case file has no [manufactured] field")
+    _build(reader, data, made)
+    data = dict(data)
+    data.setdefault("name", Path(str(path)).stem)
+    header = [f"# Hand-written equivalent of the manufactured case {path.name}, derived by sphfdm:"]
+    header += [f"#   {key} = {text}" for key, text in made.fields.items()]
+    return "\n".join(header) + "\n" + _toml(data)
+
+
+# --- reading ----------------------------------------------------------------------------------
+
+def _text_of(path: Path) -> str:
     try:
-        data: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise CaseFileError(f"{path}: no such case file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise CaseFileError(f"{path}: invalid TOML: {_one_line(err)}") from None
     except OSError as err:
         raise CaseFileError(f"{path}: cannot read the case file: {err.strerror or err}") from None
+
+
+@dataclass
+class _Manufactured:
+    """What ``[manufactured]`` gave and what was derived from it."""
+
+    fields: dict[str, str]
+    derived: Any
+    t_start: float
+    derived_keys: set[str] = dataclass_field(default_factory=set)
+
+
+def _read(path: Path | str, text: str) -> tuple[_Reader, dict, _Manufactured | None]:
+    """(reader, data, manufactured): the TOML data, with the derived keys filled in when the file
+    gives ``[manufactured]``."""
+    reader = _Reader(path)
+    try:
+        data: dict[str, Any] = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseFileError(f"{path}: invalid TOML: {_one_line(err)}") from None
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise reader.fail(unknown[0], "unknown key")
+    if "manufactured" not in data:
+        return reader, data, None
+    data, made = _manufacture(reader, data)
+    reader.derived = made.derived_keys
+    return reader, data, made
+
+
+def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], float, float]:
     dim = data.get("dim")
     if type(dim) is not int or dim not in (1, 2):
         raise reader.fail("dim", f"must be the integer 1 or 2, got {_short(dim)}")
@@ -230,6 +374,169 @@ def load_case_file(path: str | Path) -> Problem:
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
     if t_end <= t_start:
         raise reader.fail("t_end", f"must be greater than t_start ({t_start})")
+    return dim, extent_t, t_start, t_end
+
+
+def _edge_spec(reader: _Reader, btable: dict, edge: str) -> tuple[dict, str]:
+    where = f"boundary.{edge}"
+    spec = btable.get(edge)
+    if not isinstance(spec, dict):
+        raise reader.fail(where, "missing table" if spec is None else "must be a table")
+    kind = spec.get("type")
+    if not isinstance(kind, str):
+        raise reader.fail(f"{where}.type", "missing boundary type (dirichlet, neumann, robin)" if kind is None
+                          else f"must be a string (dirichlet, neumann, robin), got {_short(kind)}")
+    if kind not in BOUNDARY_KEYS:
+        raise reader.fail(f"{where}.type", f"unknown boundary type {_short(kind)} (dirichlet, neumann, robin)")
+    return spec, kind
+
+
+def _expression_of(reader: _Reader, value: Any, where: str):
+    """A number or the parsed Expression of a string (for the symbolic derivation)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise reader.fail(where, "missing value" if value is None
+                          else f"must be a number or an expression string, got {_short(value)}")
+    if isinstance(value, str):
+        try:
+            return parse_expression(value)
+        except ExpressionError as err:
+            raise reader.fail(where, str(err)) from None
+    number = _as_float(value)
+    if number is None:
+        raise reader.fail(where, f"non-finite value {_short(value)}")
+    return number
+
+
+def _dense_points(extent: tuple[float, ...], low: float, high: float) -> tuple[np.ndarray, np.ndarray]:
+    """A dense sample of the part low <= x <= high of the domain."""
+    xs = np.linspace(low, high, MANUFACTURED_SAMPLES)
+    if len(extent) == 1:
+        return xs, np.zeros_like(xs)
+    gx, gy = np.meshgrid(xs, np.linspace(0.0, extent[1], MANUFACTURED_SAMPLES))
+    return gx.ravel(), gy.ravel()
+
+
+def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
+    """The data of an equivalent hand-written case: ``[manufactured]`` replaced by the derived
+    ``[initial]``, ``[source]``, ``[exact]`` and edge keys (cached by the input)."""
+    from . import manufactured  # sympy is imported only for manufactured cases
+
+    if "phase_change" in data:
+        raise reader.fail("phase_change", "a moving front cannot be manufactured: [manufactured] is not "
+                                          "supported with [phase_change] (write the case by hand)")
+    for key in ("initial", "source", "exact"):
+        if key in data:
+            raise reader.fail(key, f"conflicts with [manufactured], which derives [{key}] (give one of them)")
+    dim, extent, t_start, t_end = _geometry(reader, data)
+    material, interface, _ = _materials(reader, data, extent)
+    edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
+    btable = reader.table(data, "boundary", set(edges))
+    kinds: dict[str, tuple[str, Any]] = {}
+    for edge in edges:
+        spec, kind = _edge_spec(reader, btable, edge)
+        derived_key = DERIVED_KEYS[kind]
+        if derived_key in spec:
+            raise reader.fail(f"boundary.{edge}.{derived_key}",
+                              f"conflicts with [manufactured], which derives the {kind} {derived_key} (give one)")
+        h = _expression_of(reader, spec.get("h"), f"boundary.{edge}.h") if kind == "robin" else None
+        kinds[edge] = (kind, h)
+    wanted = ("T_left", "T_right") if interface is not None else ("T",)
+    table = data.get("manufactured")
+    if not isinstance(table, dict):
+        raise reader.fail("manufactured", "must be a table: [manufactured] T = \"...\"")
+    for key in sorted(table):
+        if key not in wanted:
+            reason = ("with materials and an [interface] give T_left (x <= a) and T_right (x > a)"
+                      if interface is not None else
+                      "T_left and T_right need materials and an [interface]; give T" if key in ("T_left", "T_right")
+                      else f"unknown key (allowed: {', '.join(wanted)})")
+            raise reader.fail(f"manufactured.{key}", reason)
+    for key in wanted:
+        if key not in table:
+            raise reader.fail(f"manufactured.{key}", "missing field")
+    fields = {key: _expression_of(reader, table[key], f"manufactured.{key}") for key in wanted}
+    texts = {key: (f.text if hasattr(f, "text") else repr(f)) for key, f in fields.items()}
+    times = np.linspace(t_start, t_end, 5)
+    ranges = {"T": (0.0, extent[0])} if interface is None else {"T_left": (0.0, interface.x),
+                                                                "T_right": (interface.x, extent[0])}
+    for key, f in fields.items():
+        if hasattr(f, "text"):
+            x, y = _dense_points(extent, *ranges[key])
+            _check_finite(reader, Field.expression(f.text), f"manufactured.{key}", x, y, times)
+    iface = None if interface is None else (interface.x, (interface.right.k, interface.right.rho_c), interface.h_c)
+    edge_key = tuple((edge, kind, None if h is None else (h.text if hasattr(h, "text") else h))
+                     for edge, (kind, h) in kinds.items())
+    try:
+        derived = _derived(tuple(sorted(texts.items())), dim, extent, t_start, (material.k, material.rho_c),
+                           edge_key, iface)
+    except manufactured.ManufactureError as err:
+        raise reader.fail(err.key, err.message) from None
+    out = {key: value for key, value in data.items() if key != "manufactured"}
+    out["boundary"] = {edge: dict(btable[edge]) for edge in edges}
+    keys: set[str] = set()
+    for edge in edges:
+        for key, text in derived.boundaries[edge].items():
+            out["boundary"][edge][key] = text
+            keys.add(f"boundary.{edge}.{key}")
+    out["initial"] = {"T": derived.initial}
+    out["source"] = {"q": derived.source}
+    out["exact"] = {"T": derived.exact}
+    keys |= {"initial.T", "source.q", "exact.T"}
+    if derived.exact_right is not None:
+        out["exact"]["T_right"] = derived.exact_right
+        keys.add("exact.T_right")
+    for edge, (kind, h) in kinds.items():
+        if kind == "robin":
+            _check_h_nonzero(reader, Field.coerce(out["boundary"][edge]["h"]), edge, extent, (t_start, t_end))
+    return out, _Manufactured(texts, derived, t_start, keys)
+
+
+@lru_cache(maxsize=64)
+def _derived(texts: tuple, dim: int, extent: tuple, t_start: float, material: tuple, edges: tuple, iface):
+    """``manufactured.derive`` of the (hashable) inputs; the user text is parsed again here by the
+    whitelist parser (never given to sympy as text)."""
+    from . import manufactured
+
+    fields = {key: parse_expression(text) if isinstance(text, str) and not _is_number(text) else float(text)
+              for key, text in texts}
+    edge_map = {edge: (kind, None if h is None else (parse_expression(h) if isinstance(h, str) else h))
+                for edge, kind, h in edges}
+    return manufactured.derive(fields, dim, extent, t_start, material, edge_map, iface)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _check_h_nonzero(reader: _Reader, h: Field, edge: str, extent: tuple[float, ...], times) -> None:
+    """A Robin h that vanishes (a zero or a sign change on a dense sample of the edge) makes
+    T_inf = T + (k/h) dT/dn singular."""
+    s = np.linspace(0.0, 1.0, 257)
+    if len(extent) == 1:
+        x, y = np.array([0.0 if edge == "left" else extent[0]]), np.zeros(1)
+    else:
+        Lx, Ly = extent
+        x, y = {"left": (0 * s, s * Ly), "right": (0 * s + Lx, s * Ly),
+                "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
+    values = np.asarray(h(x, y, times[0]), dtype=float)
+    bad = np.flatnonzero((values == 0) | ~np.isfinite(values))
+    if bad.size == 0 and values.size > 1:
+        bad = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))
+    if bad.size:
+        i = int(bad[0])
+        point = f"x={x[i]:.4g}" + (f", y={y[i]:.4g}" if len(extent) == 2 else "")
+        raise reader.fail(f"boundary.{edge}.h", f"Robin h vanishes on the edge (near {point}): "
+                                                f"T_inf = T + (k/h) dT/dn is singular there")
+
+
+def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Problem:
+    """The Problem of (possibly derived) case data; every error names the file and the key."""
+    path = reader.path
+    dim, extent_t, t_start, t_end = _geometry(reader, data)
     material, interface, phase_change = _materials(reader, data, extent_t)
     edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
     btable = reader.table(data, "boundary", set(edges))
@@ -237,15 +544,7 @@ def load_case_file(path: str | Path) -> Problem:
     boundaries = {}
     for edge in edges:
         where = f"boundary.{edge}"
-        spec = btable.get(edge)
-        if not isinstance(spec, dict):
-            raise reader.fail(where, "missing table" if spec is None else "must be a table")
-        kind = spec.get("type")
-        if not isinstance(kind, str):
-            raise reader.fail(f"{where}.type", "missing boundary type (dirichlet, neumann, robin)" if kind is None
-                              else f"must be a string (dirichlet, neumann, robin), got {_short(kind)}")
-        if kind not in BOUNDARY_KEYS:
-            raise reader.fail(f"{where}.type", f"unknown boundary type {_short(kind)} (dirichlet, neumann, robin)")
+        spec, kind = _edge_spec(reader, btable, edge)
         optional = ROBIN_OPTIONAL if kind == "robin" else set()
         extra = sorted(set(spec) - BOUNDARY_KEYS[kind] - optional - {"type"})
         if extra:
@@ -270,17 +569,105 @@ def load_case_file(path: str | Path) -> Problem:
     if "source" in data:
         source = reader.field(reader.table(data, "source", {"q"}), "q", "source.q")
         _check_finite(reader, source, "source.q", x, y, times)
-    exact = None
+    exact = exact_right = None
     if "exact" in data:
-        exact = reader.field(reader.table(data, "exact", {"T"}), "T", "exact.T")
+        table = reader.table(data, "exact", {"T", "T_right"})
+        exact = reader.field(table, "T", "exact.T")
         _check_finite(reader, exact, "exact.T", x, y, times)
-    name = data.get("name", path.stem)
+        if "T_right" in table:
+            if interface is None or interface.h_c is None:
+                raise reader.fail("exact.T_right", "only for an interface with contact conductance h_c "
+                                                   "(the right-side limit of the temperature jump)")
+            right = reader.field(table, "T_right", "exact.T_right")
+            _check_finite(reader, right, "exact.T_right", x, y, times)
+            exact_right = _right_limit(exact, right, interface.x)
+    if made is not None and exact is not None:
+        exact = GradientField(exact.fn, exact.source, exact.time_dependent,
+                              *(Field.expression(g) for g in made.derived.gradient))
+    name = data.get("name", Path(str(path)).stem)
     if not isinstance(name, str):
         raise reader.fail("name", f"must be a string, got {_short(name)}")
+    origin = Path(str(path)).name
+    targets = _targets(reader, data, dim, t_end)
     try:
         return Problem(name=name, extent=extent_t, material=material, boundaries=boundaries,
                        initial=initial, t_end=t_end, t_start=t_start, source=source, exact=exact,
-                       description=f"user case from {path.name}", interface=interface,
-                       phase_change=phase_change)
+                       description=(f"manufactured case from {origin}" if made is not None
+                                    else f"user case from {origin}"),
+                       interface=interface, phase_change=phase_change, exact_right=exact_right,
+                       targets=targets)
     except ProblemError as err:
         raise reader.fail("case", str(err)) from None
+
+
+@dataclass(frozen=True, eq=False)
+class GradientField(Field):
+    """The exact field of a manufactured case with its symbolic gradient ``grad(x, y, t)``
+    -> (dT/dx, dT/dy), as the analytic solutions of ``references.exact`` have (the left-side
+    gradient on an interface column)."""
+
+    grad_x: Field | None = None
+    grad_y: Field | None = None
+
+    def grad(self, x, y, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.grad_x(x, y, t), self.grad_y(x, y, t)
+
+
+RIGHT_LIMIT_TOLERANCE = 1e-9  # m: the nodes of the interface column, however x = m dx rounds
+
+
+@dataclass(frozen=True, eq=False)
+class _RightLimit:
+    """The exact field with its right-side limit ``right`` on the interface column x = a
+    (a module-level class, so that a Problem carrying it pickles)."""
+
+    exact: Field
+    right: Field
+    a: float
+
+    def __call__(self, x, y, t):
+        x = np.asarray(x, dtype=float)
+        return np.where(np.abs(x - self.a) <= RIGHT_LIMIT_TOLERANCE, self.right(x, y, t), self.exact(x, y, t))
+
+
+def _right_limit(exact: Field, right: Field, a: float) -> _RightLimit:
+    return _RightLimit(exact, right, a)
+
+
+# --- writing ----------------------------------------------------------------------------------
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise CaseFileError(f"cannot write the value {_short(value)} as TOML")
+
+
+def _toml_key(key: str) -> str:
+    return key if key.replace("_", "a").replace("-", "a").isalnum() and key.isascii() else json.dumps(key)
+
+
+def _toml(data: dict) -> str:
+    """TOML text of case data (scalars and lists first, then tables; boundary edges as
+    [boundary.EDGE] tables)."""
+    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            continue
+        nested = {k: v for k, v in value.items() if isinstance(v, dict)}
+        plain = {k: v for k, v in value.items() if not isinstance(v, dict)}
+        if plain or not nested:
+            lines += ["", f"[{_toml_key(key)}]"] + [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in plain.items()]
+        for sub, table in nested.items():
+            lines += ["", f"[{_toml_key(key)}.{_toml_key(sub)}]"]
+            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"

@@ -90,6 +90,7 @@ Env = Mapping[str, NDArray[np.float64]]
 @dataclass(frozen=True)
 class _Number:
     value: float
+    name: str | None = None  # "pi" or "e" for the named constants (kept for symbolic use)
 
     def evaluate(self, env: Env) -> Any:
         return self.value
@@ -135,6 +136,11 @@ class _Call:
 
 
 _Node = _Number | _Variable | _Negate | _Operation | _Call
+
+# Public names of the tree nodes (read-only use: walking a parsed tree).
+Number, Variable, Negate, Operation, Call = _Number, _Variable, _Negate, _Operation, _Call
+FUNCTION_NAMES = frozenset(_FUNCTIONS)
+COMPARISONS = frozenset(("<", "<=", ">", ">="))
 
 
 # --- tokenizer and parser ----------------------------------------------------------
@@ -274,7 +280,7 @@ class _Parser:
             self.names.add(name)
             return _Variable(name)
         if name in _CONSTANTS:
-            return _Number(_CONSTANTS[name])
+            return _Number(_CONSTANTS[name], name)
         if name not in _FUNCTIONS:
             raise ExpressionError(f"unknown name {name!r} at column {token.column}")
         if self._accept("(") is None:
@@ -314,6 +320,12 @@ class Expression:
         with np.errstate(all="ignore"):
             values = self._tree.evaluate(env)
         return np.array(np.broadcast_to(values, shape), dtype=np.float64)
+
+    @property
+    def tree(self) -> "_Node":
+        """The parsed syntax tree (nodes ``Number``, ``Variable``, ``Negate``, ``Operation``,
+        ``Call``), for tools that walk it, e.g. the symbolic conversion of ``solver.manufactured``."""
+        return self._tree
 
     @property
     def depends_on_time(self) -> bool:

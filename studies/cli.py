@@ -30,7 +30,7 @@ from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .gate_markdown import format_markdown
 from .manifest import check_study_name, write_manifest
-from .probes import check_inside, parse_probe, probe
+from .probes import check_inside, parse_probe, probe, target_records
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
 from .store import ResultStore, atomic_write
@@ -71,6 +71,10 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     _add_budget(run)
+
+    manufacture = sub.add_parser("manufacture", help="print the data a [manufactured] case file derives (runs no solver)")
+    manufacture.add_argument("case_file", type=Path, help="a case file with [manufactured] T = \"...\"")
+    manufacture.add_argument("--toml", action="store_true", help="print an equivalent hand-written case file instead")
 
     sub.add_parser("cases", help="list the builtin cases")
     sub.add_parser("methods", help="list the registered methods")
@@ -276,6 +280,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     probes = probe(problem, solution, points) if points else []
     if probes:
         record["probes"] = [p.as_json() for p in probes]
+    if problem.targets:
+        record["targets"] = target_records(problem, solution)
     if args.save is not None:
         _save_csv(args.save, problem, solution)
     if args.save_front is not None:
@@ -294,6 +300,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         extras = [k for k in ("interface_linf", "front_error", "energy_error") if k in record]
         if extras:
             print("  ".join(f"{k} {_fmt(record[k])}" for k in extras))
+        for t in record.get("targets", []):
+            print(f"target x={t['x']:g}" + (f" y={t['y']:g}" if "y" in t else "") + f" t={t['t']:g}: published "
+                  f"{t['T_target']:g}, measured {t['T']:.6g}, error {t['error']:+.3g} "
+                  f"({'within' if t['within'] else 'NOT within'} tolerance) — {t['source']}")
         if probes:
             print(f"{'probe':<24} {'T':>14} {'T_exact':>14} {'error':>11}")
             for p in probes:
@@ -303,6 +313,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if record["status"] != "ok":
         print("sphfdm: the solution has non-finite values", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_manufacture(args: argparse.Namespace) -> int:
+    from sphfdm.solver.case_file import manufacture_report, manufactured_toml  # sympy only here
+
+    print(manufactured_toml(args.case_file) if args.toml else manufacture_report(args.case_file))
     return 0
 
 
@@ -488,7 +505,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
-COMMANDS = {"claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+COMMANDS = {"manufacture": cmd_manufacture, "claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 

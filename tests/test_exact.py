@@ -40,7 +40,8 @@ RNG_SEED = 20180517
 PI = math.pi
 
 BUILTIN_EXACT = {name: (lambda name=name: get_case(name).exact)
-                 for name, case in cases().items() if case.origin == "builtin" and case.tags.exact}
+                 for name, case in cases().items()
+                 if case.origin == "builtin" and case.tags.exact and hasattr(case.problem().exact, "grad")}
 """Exact solutions of the builtin cases by name (the registry's problems carry them)."""
 
 
@@ -477,7 +478,8 @@ def test_one_phase_liquid_is_at_melting_point():
 # ---------------------------------------------------------------------------------------------
 
 def test_builtin_registry_names():
-    assert set(BUILTIN_EXACT) == {
+    """The case names of the specification stay (more cases may be added)."""
+    assert set(BUILTIN_EXACT) >= {
         "dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "dirichlet-2d",
         "neumann-2d", "robin-2d", "mixed-2d", "composite-1d", "contact-1d", "stefan-1d",
         "stefan-1phase-1d"}

@@ -1,0 +1,453 @@
+"""The method of manufactured solutions: case data derived symbolically from a chosen field T.
+
+A case file may give ``[manufactured] T = "..."`` (or ``T_left``/``T_right`` with an interface)
+instead of ``[initial]``, ``[source]``, ``[exact]`` and the boundary data; ``solver.case_file``
+reads the file and calls :func:`derive` here, which returns the derived data as expression text.
+With the sign conventions of ``solver.problem`` (n the outward normal):
+
+* initial field  T(x, y, t_start); exact solution T(x, y, t);
+* source         q = rho_c dT/dt - k lap(T)          (per material);
+* Dirichlet      value = T;
+* Neumann        flux  = k dT/dn                     (the heat flux into the body);
+* Robin          T_inf = T + (k/h) dT/dn             (from -k dT/dn = h (T - T_inf)).
+
+Interface x = a (``T_left`` for x <= a, ``T_right`` for x > a): the conditions are checked
+symbolically at x = a for all y, t (perfect contact: T_left = T_right and k1 dT_left/dx =
+k2 dT_right/dx; contact conductance h_c: -k1 dT_left/dx = h_c (T_left - T_right) and k1 dT_left/dx =
+k2 dT_right/dx); a residual that does not simplify to 0 is refused with the residual. The interface
+column belongs to the left material (``solver.interface.node_materials``): the source, the exact
+solution and the bottom/top edge data take the left expression for x <= a + 1e-12 (the 1e-12 m
+keeps a lattice node that rounds a hair above a on the left, as node_materials does).
+
+Safety: user text is never given to sympy as text. It is parsed by the whitelist parser of
+``solver.expressions``; its tree is converted node by node to sympy (:func:`to_sympy`), and every
+derived sympy expression is printed back (:func:`to_text`) using only the whitelisted grammar, so
+that ``Field.expression`` re-parses it and one evaluator serves every case. Derivatives of
+``abs``, ``min``, ``max``, ``where`` and comparisons are kept where sympy gives a piecewise result
+(printed as comparisons and ``where``); a Dirac delta (the second derivative of a kink) or any
+function outside the whitelist is refused with a one-line reason.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import sympy as sp
+
+from .expressions import (Call, Expression, Negate, Number, Operation, Variable)
+
+X, Y, TT = sp.symbols("x y t", real=True)
+SYMBOLS = {"x": X, "y": Y, "t": TT}
+INTERFACE_TOLERANCE = "1e-12"  # m: the interface column stays on the left (see the module doc)
+EDGE_AXIS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1)}
+
+
+class ManufactureError(ValueError):
+    """A manufactured field that cannot be used; ``key`` names the case-file key."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(f"{key}: {message}")
+        self.key = key
+        self.message = message
+
+
+class _Unprintable(ValueError):
+    """A sympy result outside the whitelisted grammar (one-line reason)."""
+
+
+# --- user tree -> sympy ----------------------------------------------------------------------
+
+def number(value: float, name: str | None = None) -> sp.Expr:
+    """A float from the user's text (or TOML) as an exact sympy number: its shortest decimal
+    repr as a Rational (so 0.1 is 1/10 and interface residuals cancel exactly); pi and e symbolic."""
+    if name == "pi":
+        return sp.pi
+    if name == "e":
+        return sp.E
+    return sp.Rational(repr(float(value)))
+
+
+def _truth(value: sp.Expr):
+    """A 0/1-valued expression as a sympy condition (for ``where``)."""
+    if isinstance(value, sp.Piecewise) and len(value.args) == 2 and value.args[1].cond == sp.true \
+            and value.args[0].expr == 1 and value.args[1].expr == 0:
+        return value.args[0].cond
+    return sp.Ne(value, 0)
+
+
+_ONE = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log, "sqrt": sp.sqrt,
+        "sinh": sp.sinh, "cosh": sp.cosh, "tanh": sp.tanh, "erf": sp.erf, "erfc": sp.erfc, "abs": sp.Abs}
+_RELATION = {"<": sp.StrictLessThan, "<=": sp.LessThan, ">": sp.StrictGreaterThan, ">=": sp.GreaterThan}
+
+
+def to_sympy(expression: Expression | float | int) -> sp.Expr:
+    """The parsed whitelist tree of ``expression`` (or a plain number) as a sympy expression."""
+    if not isinstance(expression, Expression):
+        return number(expression)
+    return _node(expression.tree)
+
+
+def _node(node) -> sp.Expr:
+    if isinstance(node, Number):
+        return number(node.value, node.name)
+    if isinstance(node, Variable):
+        return SYMBOLS[node.name]
+    if isinstance(node, Negate):
+        return -_node(node.operand)
+    if isinstance(node, Operation):
+        value = _node(node.first)
+        for op, operand in node.rest:
+            other = _node(operand)
+            if op == "+":
+                value = value + other
+            elif op == "-":
+                value = value - other
+            elif op == "*":
+                value = value * other
+            elif op == "/":
+                value = value / other
+            elif op == "**":
+                value = value ** other
+            else:
+                value = sp.Piecewise((1, _RELATION[op](value, other)), (0, True))
+        return value
+    if isinstance(node, Call):
+        args = [_node(a) for a in node.args]
+        if node.name in _ONE:
+            return _ONE[node.name](args[0])
+        if node.name == "min":
+            return sp.Min(*args)
+        if node.name == "max":
+            return sp.Max(*args)
+        if node.name == "where":
+            return sp.Piecewise((args[1], _truth(args[0])), (args[2], True))
+    raise _Unprintable(f"unsupported expression node {type(node).__name__}")
+
+
+# --- sympy -> whitelisted text ---------------------------------------------------------------
+
+_ADD, _MUL, _NEG, _POW, _ATOM = 1, 2, 3, 4, 5
+_FUNCTION_TEXT = {sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.exp: "exp", sp.log: "log",
+                  sp.sinh: "sinh", sp.cosh: "cosh", sp.tanh: "tanh", sp.erf: "erf", sp.erfc: "erfc",
+                  sp.Abs: "abs"}
+_RECIPROCAL = {sp.cot: "tan", sp.sec: "cos", sp.csc: "sin", sp.coth: "tanh", sp.sech: "cosh", sp.csch: "sinh"}
+_REL_TEXT = {sp.StrictLessThan: "<", sp.LessThan: "<=", sp.StrictGreaterThan: ">", sp.GreaterThan: ">="}
+
+
+def to_text(expr: sp.Expr) -> str:
+    """``expr`` as text of the whitelist grammar (raises ``_Unprintable`` with a reason)."""
+    return _text(expr)[0]
+
+
+def _wrap(item: tuple[str, int], level: int) -> str:
+    text, prec = item
+    return f"({text})" if prec < level else text
+
+
+def _float_text(value: float) -> str:
+    if value != value or value in (float("inf"), float("-inf")):
+        raise _Unprintable("the field is not finite (sympy gives an infinite or undefined value)")
+    return repr(value)
+
+
+def _number_text(expr: sp.Expr) -> tuple[str, int]:
+    if expr.is_Integer:
+        value = int(expr)
+        return (str(value), _ATOM) if value >= 0 else (f"-{-value}", _NEG)
+    if expr.is_Rational:
+        p, q = int(expr.p), int(expr.q)
+        if q <= 10 ** 6 and abs(p) <= 10 ** 12:
+            return (f"{p}/{q}", _MUL) if p >= 0 else (f"-{-p}/{q}", _NEG)
+        text = _float_text(float(expr))
+        return (text, _ATOM) if not text.startswith("-") else (text, _NEG)
+    text = _float_text(float(expr))
+    return (text, _ATOM) if not text.startswith("-") else (text, _NEG)
+
+
+def _condition(cond) -> str:
+    """A sympy condition as a 0/1-valued expression text."""
+    if cond == sp.true:
+        return "1"
+    if cond == sp.false:
+        return "0"
+    if type(cond) in _REL_TEXT:
+        return f"({_text(cond.lhs)[0]} {_REL_TEXT[type(cond)]} {_text(cond.rhs)[0]})"
+    if isinstance(cond, sp.Eq):
+        a, b = _text(cond.lhs)[0], _text(cond.rhs)[0]
+        return f"(({a} <= {b})*({a} >= {b}))"
+    if isinstance(cond, sp.Ne):
+        a, b = _text(cond.lhs)[0], _text(cond.rhs)[0]
+        return f"(1 - ({a} <= {b})*({a} >= {b}))"
+    if isinstance(cond, sp.And):
+        return "(" + "*".join(_condition(c) for c in cond.args) + ")"
+    if isinstance(cond, sp.Or):
+        return "max(" + ", ".join(_condition(c) for c in cond.args) + ")"
+    if isinstance(cond, sp.Not):
+        return f"(1 - {_condition(cond.args[0])})"
+    raise _Unprintable(f"condition {cond} is not expressible with the whitelisted comparisons")
+
+
+def _text(expr) -> tuple[str, int]:
+    """(text, precedence) of a sympy expression."""
+    if expr in (sp.zoo, sp.oo, -sp.oo, sp.nan) or expr.has(sp.zoo, sp.oo, sp.nan):
+        raise _Unprintable("the field is not finite (sympy gives an infinite or undefined value)")
+    if expr is sp.pi:
+        return "pi", _ATOM
+    if expr is sp.E:
+        return "e", _ATOM
+    if expr.is_Number:
+        return _number_text(expr)
+    if expr.is_Symbol:
+        if expr not in (X, Y, TT):
+            raise _Unprintable(f"unknown symbol {expr}")
+        return str(expr), _ATOM
+    if expr.is_Add:
+        terms = list(expr.as_ordered_terms())
+        parts = []
+        for i, term in enumerate(terms):
+            if i and term.could_extract_minus_sign():
+                parts.append(" - " + _wrap(_text(-term), _MUL))
+            else:
+                parts.append((" + " if i else "") + _wrap(_text(term), _ADD if not i else _MUL))
+        return "".join(parts), _ADD
+    if expr.is_Mul:
+        coeff, rest = expr.as_coeff_Mul()
+        if coeff.is_negative:
+            return "-" + _wrap(_text(-expr), _MUL), _NEG
+        num, den = [], []
+        for factor in sp.Mul.make_args(expr):
+            if factor.is_Pow and factor.exp.is_Rational and factor.exp.is_negative:
+                den.append(sp.Pow(factor.base, -factor.exp))
+            elif factor.is_Rational and not factor.is_Integer and factor.q <= 10 ** 6:
+                if factor.p != 1:
+                    num.append(sp.Integer(factor.p))
+                den.append(sp.Integer(factor.q))
+            else:
+                num.append(factor)
+        top = "*".join(_wrap(_text(f), _MUL) for f in num) if num else "1"
+        if not den:
+            return top, _MUL
+        bottom = [_wrap(_text(f), _POW) for f in den]
+        return top + "/" + ("/".join(bottom)), _MUL
+    if expr.is_Pow:
+        base, exponent = expr.base, expr.exp
+        if exponent == sp.Rational(1, 2):
+            return f"sqrt({_text(base)[0]})", _ATOM
+        if exponent.is_Rational and exponent.is_negative:
+            return "1/" + _wrap(_text(sp.Pow(base, -exponent)), _POW), _MUL
+        if base is sp.E:
+            return f"exp({_text(exponent)[0]})", _ATOM
+        return _wrap(_text(base), _ATOM) + "**" + _wrap(_text(exponent), _ATOM), _POW
+    if isinstance(expr, sp.Piecewise):
+        pieces = list(expr.args)
+        if pieces[-1].cond != sp.true:
+            raise _Unprintable(f"piecewise result {expr} is undefined outside its conditions")
+        text = _text(pieces[-1].expr)[0]
+        for piece in reversed(pieces[:-1]):
+            text = f"where({_condition(piece.cond)}, {_text(piece.expr)[0]}, {text})"
+        return text, _ATOM
+    if isinstance(expr, (sp.Min, sp.Max)):
+        name = "min" if isinstance(expr, sp.Min) else "max"
+        return f"{name}({', '.join(_text(a)[0] for a in expr.args)})", _ATOM
+    if isinstance(expr, sp.sign):
+        u = _text(expr.args[0])[0]
+        return f"(({u} > 0) - ({u} < 0))", _ATOM
+    if isinstance(expr, sp.Heaviside):
+        u = _text(expr.args[0])[0]
+        half = _text(expr.args[1] if len(expr.args) > 1 else sp.Rational(1, 2))[0]
+        return f"where({u} > 0, 1, where({u} < 0, 0, {half}))", _ATOM
+    if isinstance(expr, sp.DiracDelta):
+        raise _Unprintable(f"its derivative has a Dirac delta at {sp.sstr(expr.args[0])} = 0 (a kink or a "
+                           "jump where a derivative is needed; use a smooth field)")
+    for kind, name in _FUNCTION_TEXT.items():
+        if isinstance(expr, kind):
+            return f"{name}({_text(expr.args[0])[0]})", _ATOM
+    for kind, name in _RECIPROCAL.items():
+        if isinstance(expr, kind):
+            return f"1/{name}({_text(expr.args[0])[0]})", _MUL
+    if isinstance(expr, sp.Derivative):
+        raise _Unprintable(f"sympy cannot differentiate {sp.sstr(expr.expr)}")
+    name = getattr(getattr(expr, "func", None), "__name__", type(expr).__name__)
+    raise _Unprintable(f"the derived expression needs the function {name!r}, which is not in the whitelist")
+
+
+# --- the derivation --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Side:
+    """One material region: its field and material (sympy numbers)."""
+
+    T: sp.Expr
+    k: sp.Expr
+    rho_c: sp.Expr
+
+
+@dataclass
+class Derived:
+    """The derived case data as whitelisted expression text.
+
+    ``boundaries`` maps an edge to its derived keys (``value``, ``flux`` or ``T_inf``);
+    ``exact_right`` is the right-side field at an interface with contact (else None);
+    ``checks`` are the interface conditions checked, as (condition, residual text) pairs.
+    """
+
+    initial: str
+    source: str
+    exact: str
+    boundaries: dict[str, dict[str, str]]
+    exact_right: str | None = None
+    checks: list[tuple[str, str]] = field(default_factory=list)
+    gradient: tuple[str, str] = ("0", "0")
+
+
+def _laplacian(T: sp.Expr, dim: int, key: str) -> sp.Expr:
+    return _differentiate(T, X, key, 2) + (_differentiate(T, Y, key, 2) if dim == 2 else 0)
+
+
+def _printed(expr: sp.Expr, key: str) -> str:
+    try:
+        return to_text(expr)
+    except _Unprintable as err:
+        raise ManufactureError(key, f"cannot derive it: {err}") from None
+
+
+def _differentiate(expr: sp.Expr, symbol, key: str, order: int = 1) -> sp.Expr:
+    """d^order expr / d symbol^order, with abs/min/max kept symbolic (their derivatives are sign
+    and Heaviside, printed as comparisons)."""
+    try:
+        result = sp.diff(expr, symbol, order)
+        return _drop_null_deltas(result) if result.has(sp.DiracDelta) else result
+    except ManufactureError:
+        raise
+    except Exception as err:  # sympy raises many kinds; one line naming the key
+        raise ManufactureError(key, f"cannot differentiate: {type(err).__name__}: {err}") from None
+
+
+def _drop_null_deltas(expr: sp.Expr) -> sp.Expr:
+    """``expr`` without the Dirac deltas whose coefficient vanishes where the delta sits (e.g.
+    the second derivative of abs(u)**3 gives u**2 DiracDelta(u) = 0); others are kept (and then
+    refused when printed)."""
+    expr = sp.expand(expr)
+    for delta in sorted(expr.atoms(sp.DiracDelta), key=sp.default_sort_key):
+        if len(delta.args) > 1:
+            continue
+        u = delta.args[0]
+        coefficient = expr.coeff(delta)
+        if coefficient.has(sp.DiracDelta):
+            continue
+        symbol = sorted(u.free_symbols, key=sp.default_sort_key)[0] if u.free_symbols else None
+        roots = sp.solve(u, symbol) if symbol is not None else []
+        if roots and all(sp.simplify(coefficient.subs(symbol, r)) == 0 for r in roots):
+            expr = expr.subs(delta, 0)
+    return expr
+
+
+def _split(left: str, right: str, a: sp.Expr, tolerance: bool = True) -> str:
+    """where(x <= a (+ tolerance), left, right) as text."""
+    if left == right:
+        return left
+    cut = _text(a)[0] + (f" + {INTERFACE_TOLERANCE}" if tolerance else "")
+    return f"where(x <= {cut}, {left}, {right})"
+
+
+def _residual(expr: sp.Expr) -> sp.Expr:
+    """``expr`` simplified (0 when the condition holds identically)."""
+    expr = sp.expand(expr)
+    if expr == 0:
+        return expr
+    return sp.simplify(expr)
+
+
+def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_start: float,
+           material: tuple[float, float], edges: Mapping[str, tuple[str, Expression | float | None]],
+           interface: tuple[float, tuple[float, float], float | None] | None = None) -> Derived:
+    """The case data of a manufactured field.
+
+    ``T``: ``{"T": expr}``, or with an interface ``{"T_left": expr, "T_right": expr}``;
+    ``material`` (k, rho_c) of the single or the left medium; ``edges`` maps each edge to
+    (type, h) with h the Robin film coefficient (None for other types); ``interface`` is
+    (a, (k2, rho_c2), h_c or None). Raises ``ManufactureError`` naming the key.
+    """
+    keys = ("T_left", "T_right") if interface is not None else ("T",)
+    fields = {key: to_sympy(T[key]) for key in keys}
+    for key, expr in fields.items():
+        if dim == 1 and expr.has(Y):
+            raise ManufactureError(f"manufactured.{key}", "a 1D field must not depend on y")
+    k1, rc1 = (number(v) for v in material)
+    sides = {"left": Side(fields[keys[0]], k1, rc1)}
+    if interface is not None:
+        a_value, (k2, rc2), h_c = interface
+        a = number(a_value)
+        sides["right"] = Side(fields["T_right"], number(k2), number(rc2))
+    else:
+        a, h_c = None, None
+        sides["right"] = sides["left"]
+    L, R = sides["left"], sides["right"]
+    checks: list[tuple[str, str]] = []
+    if interface is not None:
+        dL = _differentiate(L.T, X, "manufactured.T_left").subs(X, a)
+        dR = _differentiate(R.T, X, "manufactured.T_right").subs(X, a)
+        TL, TR = L.T.subs(X, a), R.T.subs(X, a)
+        if h_c is None:
+            conditions = [("T_left = T_right at x = a", TL - TR)]
+        else:
+            conditions = [("-k1 dT_left/dx = h_c (T_left - T_right) at x = a", -L.k * dL - number(h_c) * (TL - TR))]
+        conditions.append(("k1 dT_left/dx = k2 dT_right/dx at x = a", L.k * dL - R.k * dR))
+        for what, residual in conditions:
+            value = _residual(residual)
+            text = sp.sstr(value)
+            if value != 0:
+                raise ManufactureError("manufactured", f"interface condition {what} (a = {a_value!r}) fails: "
+                                                       f"residual {text} (must simplify to 0 for all y, t)")
+            checks.append((what, text))
+
+    def source(side: Side, where: str) -> str:
+        q = side.rho_c * _differentiate(side.T, TT, where) - side.k * _laplacian(side.T, dim, where)
+        return _printed(q, where)
+
+    def both(make, where_left: str, where_right: str, tolerance: bool = True) -> str:
+        left = make(L, where_left)
+        return left if interface is None else _split(left, make(R, where_right), a, tolerance)
+
+    lk, rk = keys[0], keys[-1]
+    derived_source = both(source, f"manufactured.{lk} (source)", f"manufactured.{rk} (source)")
+    exact = both(lambda s, w: _printed(s.T, w), f"manufactured.{lk}", f"manufactured.{rk}")
+    initial = both(lambda s, w: _printed(s.T.subs(TT, number(t_start)), w),
+                   f"manufactured.{lk} (initial)", f"manufactured.{rk} (initial)")
+    gradient = tuple(both(lambda s, w, v=v: _printed(_differentiate(s.T, v, w), w),
+                          f"manufactured.{lk} (gradient)", f"manufactured.{rk} (gradient)")
+                     if dim == 2 or v is X else "0" for v in (X, Y))
+    exact_right = None
+    if interface is not None and h_c is not None:
+        exact_right = _printed(R.T, f"manufactured.{rk}")
+    lengths = [number(v) for v in extent]
+    boundaries: dict[str, dict[str, str]] = {}
+    for edge, (kind, h) in edges.items():
+        axis, sign = EDGE_AXIS[edge]
+        var = (X, Y)[axis]
+        at = sp.Integer(0) if sign < 0 else lengths[axis]
+
+        def edge_data(side: Side, where: str, kind=kind, h=h, var=var, at=at, sign=sign) -> str:
+            T_edge = side.T.subs(var, at)
+            if kind == "dirichlet":
+                return _printed(T_edge, where)
+            dTdn = (sign * _differentiate(side.T, var, where)).subs(var, at)
+            if kind == "neumann":
+                return _printed(side.k * dTdn, where)
+            h_sym = to_sympy(h).subs(var, at)
+            if _residual(h_sym) == 0:
+                raise ManufactureError(f"boundary.{edge}.h", "Robin h is zero: T_inf = T + (k/h) dT/dn is "
+                                                             "singular (use a Neumann edge)")
+            return _printed(T_edge + side.k * dTdn / h_sym, where)
+
+        key = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}[kind]
+        where = f"boundary.{edge}.{key}"
+        if interface is None or edge == "left":
+            text = edge_data(L, where)
+        elif edge == "right":
+            text = edge_data(R, where)
+        else:
+            text = _split(edge_data(L, where), edge_data(R, where), a)
+        boundaries[edge] = {key: text}
+    return Derived(initial=initial, source=derived_source, exact=exact, boundaries=boundaries,
+                   exact_right=exact_right, checks=checks, gradient=gradient)
