@@ -161,6 +161,36 @@ class PhaseChange:
 
 
 @dataclass(frozen=True)
+class Target:
+    """A published value: T (K) at the point (x[, y]) (m) and time t (s), to be met within ``tol``
+    (absolute, K) or ``rel_tol`` (a fraction of |T|); ``source`` cites where it comes from."""
+
+    x: float
+    y: float | None
+    t: float
+    T: float
+    tol: float | None = None
+    rel_tol: float | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        values = [self.x, self.t, self.T] + ([self.y] if self.y is not None else [])
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            raise ProblemError(f"target: x, y, t and T must be finite numbers, got {self!r}")
+        if (self.tol is None) == (self.rel_tol is None):
+            raise ProblemError("target: give exactly one tolerance, absolute (tol) or relative (rel_tol)")
+        for name in ("tol", "rel_tol"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ProblemError(f"target: {name} must be a positive number, got {value!r}")
+
+    @property
+    def allowed(self) -> float:
+        """The largest allowed |T_measured - T| (K)."""
+        return self.tol if self.tol is not None else self.rel_tol * abs(self.T)
+
+
+@dataclass(frozen=True)
 class Problem:
     """A heat-conduction problem on a box with one material and per-edge conditions.
 
@@ -182,6 +212,7 @@ class Problem:
     phase_change: PhaseChange | None = None
     exact_front: Callable[[float], float] | None = None
     exact_right: ArrayFn | None = None
+    targets: tuple[Target, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.extent) not in (1, 2):
@@ -204,6 +235,14 @@ class Problem:
                 raise ProblemError("phase change is supported in 1D only")
             if not 0 < self.phase_change.front < self.extent[0]:
                 raise ProblemError(f"initial front {self.phase_change.front} is outside the domain")
+        for target in self.targets:
+            point = (target.x,) if self.dim == 1 else (target.x, target.y)
+            if (target.y is None) != (self.dim == 1) or not all(
+                    -1e-12 * L <= v <= L * (1 + 1e-12) for v, L in zip(point, self.extent)):
+                raise ProblemError(f"target at {point} is not a point of the {self.dim}D domain {list(self.extent)}")
+            if abs(target.t - self.t_end) > 1e-9 * max(1.0, abs(self.t_end)):
+                raise ProblemError(f"target at t = {target.t:g}: targets are evaluated at t_end = {self.t_end:g} "
+                                   "(set t_end to the target's time)")
 
     @property
     def dim(self) -> int:
@@ -233,6 +272,8 @@ class Problem:
             parts.append(f"interface={self.interface!r}")
         if self.phase_change is not None:
             parts.append(f"phase_change={self.phase_change!r}")
+        if self.targets:
+            parts.append(f"targets={[(t.x, t.y, t.t, t.T, t.tol, t.rel_tol) for t in self.targets]!r}")
         return ";".join(parts)
 
     def conditions_summary(self) -> str:

@@ -24,7 +24,7 @@ from sphfdm.solver.problem import Problem, ProblemError
 from sphfdm.solver.solution import Solution
 
 BUILTIN_METHODS = ("sphfdm.solver.methods", "sphfdm.references.methods")
-BUILTIN_CASES = ("sphfdm.references.cases",)
+BUILTIN_CASES = ("sphfdm.references.cases", "sphfdm.references.benchmarks")
 METHOD_GROUP = "sphfdm.methods"
 CASE_GROUP = "sphfdm.cases"
 

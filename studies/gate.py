@@ -41,6 +41,7 @@ class Gate:
     method: str
     options: dict[str, Any]
     bounds: dict[str, float]
+    targets: bool = False
 
     @property
     def name(self) -> str:
@@ -115,7 +116,7 @@ def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
     entries = data.get("gate", [])
     if not isinstance(entries, list):
         raise GateUsageError(f"{path}: gate: must be an array of tables [[gate]], got {_short(entries)}")
-    allowed = {"case", "method", "options", *BOUNDS}
+    allowed = {"case", "method", "options", "targets", *BOUNDS}
     gates = []
     for i, entry in enumerate(entries):
         label = f"gate {i + 1}"
@@ -144,9 +145,12 @@ def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
                 if key == "max_error_ratio" and bound <= 0:
                     raise fail(key, f"must be > 0, got {_short(entry[key])}")
                 bounds[key] = bound
-        if not bounds:
-            raise fail("bounds", f"no bound given (one or more of {', '.join(BOUNDS)})")
-        gates.append(Gate(entry["case"], entry["method"], _options(entry.get("options", {}), fail), bounds))
+        targets = entry.get("targets", False)
+        if not isinstance(targets, bool):
+            raise fail("targets", f"must be true or false, got {_short(targets)}")
+        if not bounds and not targets:
+            raise fail("bounds", f"no bound given (one or more of {', '.join(BOUNDS)}, or targets = true)")
+        gates.append(Gate(entry["case"], entry["method"], _options(entry.get("options", {}), fail), bounds, targets))
     if not gates:
         raise GateUsageError(f"{path}: no [[gate]] entries")
     return gates
@@ -184,6 +188,8 @@ def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
                                 "missing run family (a missing run is a failure)"))
             continue
         reason = fam.fit.reason
+        if gate.targets:
+            checks += _target_checks(gate, fam)
         if "min_order" in gate.bounds:
             checks.append(_bound_check(gate, "linf order", fam.fit.order, gate.bounds["min_order"], True, reason))
         if "max_order" in gate.bounds:
@@ -210,6 +216,23 @@ def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
                     checks.append(_bound_check(gate, "error ratio", ratio, gate.bounds["max_error_ratio"], False,
                                                f"linf {fam.linf[finest]:.4e} vs baseline {entry['linf']:.4e} at n={entry['n']}"))
     return sorted(checks, key=lambda c: c.passed)
+
+
+def _target_checks(gate: Gate, fam: Family) -> list[Check]:
+    """Each published target of the case within its tolerance at the family's finest level."""
+    finest = fam.records[int(np.argmax(fam.n))]
+    stored = finest.get("targets")
+    if not isinstance(stored, list) or not stored:
+        return [Check(gate.name, "target", "published targets stored", None, None, False,
+                      f"the run at n={finest['n']} has no targets (the case defines none)")]
+    checks = []
+    for t in stored:
+        allowed = t["tol"] if t.get("tol") is not None else t["rel_tol"] * abs(t["T_target"])
+        where = f"x={t['x']:g}" + (f",y={t['y']:g}" if "y" in t else "") + f",t={t['t']:g}"
+        checks.append(Check(gate.name, f"target {where}", f"T = {t['T_target']:g} ± {allowed:g}", float(t["T"]),
+                            allowed - abs(float(t["error"])), bool(t["within"]),
+                            f"n={finest['n']}: T = {t['T']:.6g}, error {t['error']:+.3g}; {t.get('source', '')}"))
+    return checks
 
 
 def make_baseline(gates: list[Gate], store_dir: Path) -> dict:

@@ -87,3 +87,17 @@ def probe(problem: Problem, solution: Solution, points: list[tuple[float, ...]])
         exact = np.asarray(problem.exact(pts[:, 0], y, solution.t), dtype=float).reshape(-1)
     return [Probe(float(p[0]), float(p[1]) if problem.dim == 2 else None, float(T[i]),
                   None if exact is None else float(exact[i])) for i, p in enumerate(pts)]
+
+
+def target_records(problem: Problem, solution: Solution) -> list[dict]:
+    """The case's published targets against the solution's probe values at t_end: per target
+    x, (y,) t, T_target, tol or rel_tol, source, the measured T, its error and whether it is within."""
+    out = []
+    for target in problem.targets:
+        point = (target.x,) if target.y is None else (target.x, target.y)
+        measured = probe(problem, solution, [point])[0].T
+        error = measured - target.T
+        out.append({"x": target.x, **({"y": target.y} if target.y is not None else {}), "t": target.t,
+                    "T_target": target.T, "tol": target.tol, "rel_tol": target.rel_tol, "source": target.source,
+                    "T": measured, "error": error, "within": bool(abs(error) <= target.allowed)})
+    return out

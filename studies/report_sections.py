@@ -253,6 +253,24 @@ def _family_table(f: Family) -> str:
             + table(head, rows, [True] * len(head)) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
 
 
+def _targets_table(fams: list[Family]) -> list[str]:
+    """Published targets against the measured probe values, per family and level."""
+    rows, sources = [], set()
+    for f in fams:
+        for rec in f.records:
+            for t in rec.get("targets") or []:
+                allowed = t["tol"] if t.get("tol") is not None else t["rel_tol"] * abs(t["T_target"])
+                where = f"({t['x']:g}" + (f", {t['y']:g}" if "y" in t else "") + f"), t = {t['t']:g}"
+                rows.append([escape(f.label), str(rec["n"]), escape(where), f"{t['T_target']:.6g}", f"{t['T']:.6g}",
+                             f"{t['error']:+.3g}", f"± {allowed:.3g}", "yes" if t["within"] else "<b>no</b>"])
+                sources.add(t.get("source", ""))
+    if not rows:
+        return []
+    head = ["family", "n", "point (m), time (s)", "published T", "measured T", "error", "tolerance", "within"]
+    cite = "; ".join(escape(s) for s in sorted(sources) if s)
+    return [f"<p><b>Published targets.</b> {cite}</p>", table(head, rows, [True] * len(head))]
+
+
 def _pick_profiles(fams: list[Family]) -> tuple[list[Family], list[Family]]:
     """Up to PROFILE_MAX families for the profile plots: default options of each method first."""
     ordered = sorted(fams, key=lambda f: (bool(f.options), f.method != "sph-fdm", f.method, f.label))
@@ -299,6 +317,7 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
                     "against the exact solution); fitted orders over the asymptotic range in the legend; "
                     "thin grey lines: reference slopes 1 and 2."))
     out += [_family_table(f) for f in fams]
+    out += _targets_table(fams)
     if (first.get("case_tags") or {}).get("exact") is False:
         opinions = [(f, gci_opinion(f)) for f in fams]
         lines = [f"<li><b>{escape(f.label)}</b>: {escape(o.text())}</li>" for f, o in opinions if o is not None]

@@ -126,6 +126,10 @@ def _merge(name: str, parts: list[Study], notes: Iterable[str]) -> Study:
     return Study(name, tuple(runs.values()), tuple(notes))
 
 
+BENCHMARK_LEVELS = [201, 401, 801, 1601]
+"""nafems-t3 (a 0.1 m bar): dx = 0.005, 0.0025, 0.00125, 0.000625 m (20 to 160 cells)."""
+
+
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
     and the interface and moving-front cases with sph-fdm and fem-p1."""
@@ -136,7 +140,8 @@ def quick_suite() -> Study:
     two_d = build_study("quick", ["robin-2d", "mixed-2d"], ["sph-fdm"], [], [17, 33, 65])
     physics = build_study("quick", ["composite-1d", "contact-1d", "stefan-1d"], ["sph-fdm", "fem-p1"],
                           [21, 41, 81, 161], [])
-    return _merge("quick", [main, raw, two_d, physics],
+    benchmark = build_study("quick", ["nafems-t3"], ["sph-fdm"], BENCHMARK_LEVELS[:-1], [])
+    return _merge("quick", [main, raw, two_d, physics, benchmark],
                   ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
                    "(BE with the enthalpy Picard iteration on moving fronts)"])
 
@@ -150,7 +155,8 @@ def paper_suite() -> Study:
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
     methods = builtin_methods("particle", "reference")
     composite = ["composite-1d", "composite-2d"]
-    main = build_study("paper", [c for c in builtin_cases() if c not in composite], methods, levels_1d, levels_2d)
+    main = build_study("paper", [c for c in builtin_cases() if c not in composite + ["nafems-t3"]], methods,
+                       levels_1d, levels_2d)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
@@ -161,7 +167,8 @@ def paper_suite() -> Study:
     schemes = build_study("paper", ["robin-1d", "robin-2d"], ["sph-fdm"], levels_1d, levels_2d,
                           {"scheme": ["explicit", "cn"]})
     enthalpy = build_study("paper", ["stefan-1d", "stefan-1phase-1d"], ["sph"], levels_1d, [], {"kappa": [2.0]})
-    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy], [
+    benchmark = build_study("paper", ["nafems-t3"], methods, BENCHMARK_LEVELS, [])
+    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy, benchmark], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D; "
         "fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 129) for every method",

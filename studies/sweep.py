@@ -29,7 +29,7 @@ from sphfdm.registry import load_case
 from sphfdm.solver.case import CaseTags
 from .gci_opinion import monitor_point
 from .norms import problem_norms, reference_values
-from .probes import probe
+from .probes import probe, target_records
 from .store import ResultStore
 from .suites import RunSpec, Study
 
@@ -55,9 +55,11 @@ def run_one(spec: RunSpec) -> RunOutput:
         norms = problem_norms(problem, solution, reference)
         point = monitor_point(problem.extent)
         monitor = {"point": list(point), "T": probe(problem, solution, [point])[0].T}
+        targets = target_records(problem, solution)
         record = {**base, "resolved_options": dict(solution.options),
                   "dx": solution.dx, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
-                  "wall_s": solution.wall_s, **norms, **reference_info, "monitor": monitor}
+                  "wall_s": solution.wall_s, **norms, **reference_info, "monitor": monitor,
+                  **({"targets": targets} if targets else {})}
         finite = bool(np.all(np.isfinite(solution.values)))
         record["status"] = "ok" if finite else "non-finite"
         record["reason"] = None if finite else "the solution has non-finite values"

@@ -46,7 +46,7 @@ def test_committed_baseline_covers_every_gate():
     baseline = load_baseline(DEFAULT_GATES.parent / "gate_baseline.json")
     assert baseline is not None, "commit studies/gate_baseline.json (sphfdm gate --update-baseline)"
     ids = {(e["case"], e["method"], json.dumps(e["options"], sort_keys=True)) for e in baseline["entries"]}
-    assert {g.identity() for g in load_gates()} <= ids
+    assert {g.identity() for g in load_gates() if "max_error_ratio" in g.bounds} <= ids
     assert "provenance" in baseline
 
 
