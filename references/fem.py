@@ -19,7 +19,20 @@ Default time step (L the largest extent, alpha_max = max k/rho_c, C = ``dt_facto
 the same at every level. Measured on all eight builtin cases at n = 11, 21, 41, 81, 161 (1D) and
 9, 17, 33, 65 (2D), temporal error = L2 difference to a dt/8 rerun (Richardson-corrected),
 spatial error = L2 quadrature error of that rerun: temporal/spatial <= 0.033 (CN + P1),
-0.32 (CN + P2), 0.20 (BE + P1), the maxima on dirichlet-2d and neumann-2d, constant in n.
+0.20 (BE + P1), the maxima on dirichlet-2d and neumann-2d, constant in n.
+
+CN + P2 (``RICHARDSON``): Richardson extrapolation in time of two CN runs, ``steps`` steps of
+dt and 2 ``steps`` of dt/2 (the same theta-scheme, each with its own factorisation), combined as
+(4 T_{dt/2} - T_dt) / 3 at t_end (the Dirichlet dofs stay g exactly). CN's global error
+expands in even powers of dt, so the combination is fourth order and the rule uses
+r = 3/4 (dt^4 ~ dx^3): dt = C (L^2/alpha_max) (dx/L)^(3/4), C = 0.05. Measured as above on the
+ten fixed-domain builtin cases (dirichlet/neumann/robin/mixed-2d at n = 9...65; dirichlet,
+neumann, robin, robin-dirichlet, composite, contact-1d at n = 11...161): temporal/spatial
+<= 0.012 (dirichlet-2d and neumann-2d, n = 9; 0.007-0.009 at n = 17...65), constant in n.
+C = 0.25 would give up to 5.2 (dirichlet-2d, n = 9), so the default C stays 0.05. Step counts
+(steps of dt; the work is 3x that in CN solves): 2D n = 65: 23 (was 512 with CN, r = 3/2),
+n = 129: 38 (was 1449); 1D n = 161: 90 (was 4048). The previous single-run CN + P2 had
+temporal/spatial 0.32 at r = 3/2.
 BE with P2 uses r = 2 too (r = 3 would need ~1e8 steps at n = 161): its temporal error then
 dominates at fine levels, so ``be`` + P2 is for temporal-order studies, not for references.
 The number of steps is ceil(span / dt) and dt is shrunk to land on t_end.
@@ -64,6 +77,8 @@ from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, 
 IMPLICIT = ("be", "cn")
 DT_EXPONENT = {("cn", 1): 1.0, ("cn", 2): 1.5, ("be", 1): 2.0, ("be", 2): 2.0}
 DEFAULT_DT_FACTOR = 0.05
+RICHARDSON = {("cn", 2): 0.75}
+"""(scheme, order) integrated by Richardson-extrapolated CN, and its dt exponent r (module doc)."""
 
 
 def choose_dt(scheme: str, order: int, dt_factor: float | None, dx: float, length: float,
@@ -71,8 +86,18 @@ def choose_dt(scheme: str, order: int, dt_factor: float | None, dx: float, lengt
     """(dt, steps, C) by the rule in the module docstring."""
     time_scheme(scheme, IMPLICIT)
     C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR)
-    target = C * length ** 2 / alpha_max * (dx / length) ** DT_EXPONENT[scheme, order]
+    r = RICHARDSON.get((scheme, order), DT_EXPONENT[scheme, order])
+    target = C * length ** 2 / alpha_max * (dx / length) ** r
     return (*steps_for(span, target), C)
+
+
+def richardson_cn_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float,
+                        steps: int) -> np.ndarray:
+    """(4 T_{dt/2} - T_dt) / 3 from CN runs with ``steps`` steps of dt and 2 ``steps`` of dt/2
+    (module doc)."""
+    coarse = theta_steps(disc, T0, t0, dt, steps, 0.5)
+    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, 0.5)
+    return (4.0 * fine - coarse) / 3.0
 
 
 def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
@@ -230,6 +255,9 @@ def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
     dt, steps, C = choose_dt(scheme, order, dt_factor, lattice_spacing(problem, n),
                              max(problem.extent), disc.alpha_max, span)
     T0 = initial_dofs(problem, basis, lattice_spacing(problem, n))
-    T = theta_steps(disc, T0, problem.t_start, dt, steps, time_scheme(scheme).theta)
+    if (scheme, order) in RICHARDSON:
+        T = richardson_cn_steps(disc, T0, problem.t_start, dt, steps)
+    else:
+        T = theta_steps(disc, T0, problem.t_start, dt, steps, time_scheme(scheme).theta)
     return make_solution(problem, n, order, basis, T, dt, steps, time.perf_counter() - start,
                          {"scheme": scheme, "dt_factor": C})

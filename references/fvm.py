@@ -36,9 +36,25 @@ steps = ceil(span / dt) and dt is shrunk to land on t_end. Measured temporal / s
 dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at n = 21,
 41), so be keeps the order but not the split.
 
-Linear solver: ``fipy.solvers.scipy.LinearLUSolver`` (sparse LU with residual refinement),
-chosen explicitly so that no iterative solver can return an unconverged answer; a step whose
-refinement does not reach |L x - b| <= 1e-10 |b| raises ``FVMSolveError``.
+Linear solver: FiPy's ``LinearLUSolver`` algorithm (sparse LU with residual refinement), so
+that no iterative solver can return an unconverged answer; a step whose refinement does not
+reach |L x - b| <= 1e-10 |b| raises ``FVMSolveError``. The problem is linear with static
+coefficients and a constant dt, so FiPy's matrix L is the same every step; FiPy itself would
+re-assemble it and ``LinearLUSolver`` re-factorise it every step (FiPy's ``cacheMatrix`` only
+keeps a copy, it does not skip the assembly). ``CachedLU`` therefore takes FiPy's assembled L
+and right-hand side b once (``Term._prepareLinearSystem``), factorises L once with the options
+of ``LinearLUSolver`` (scaled by 1/max|diag|, ``splu`` with COLAMD, relax 1, panel 10) and runs
+the same refinement loop every step (same start x = T^m, same stopping rule). b is affine in
+T^m (FiPy's explicit diffusion takes T's cell values, equal to T.old = T^m when a step
+starts, and T.old's face constraints): b = R T^m + c. R (FiPy's transient, explicit-diffusion and explicit Robin-sink parts) is
+read from FiPy by probing: T.old set to the indicator of each class of a distance-2 colouring
+of the grid (3 classes in 1D, 5 in 2D: (i + 2 j) mod 5), so each probe gives the columns of
+its class, restricted to the sparsity pattern of L; c is b at T.old = 0. The probed R + c is
+checked against FiPy's b for a random T.old (1e-12 relative, else FiPy assembles b each step).
+With time-dependent boundary data or source FiPy assembles b every step (the data enter b
+only), still with the one factorisation. Measured against the per-step FiPy solve: max
+relative difference <= 1e-13 on all builtin fixed-domain cases and the manufactured problems of
+``tests/test_fvm.py`` (``tests/test_reference_speed_equivalence.py``).
 
 Reconstruction (``Solution.interpolant``, points (m, d) -> values (m,)): the cell
 values are extended by values on the boundary lines x = 0, Lx (and y = 0, Ly): the Dirichlet
@@ -93,6 +109,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariable, Grid1D,
                   Grid2D, ImplicitSourceTerm, TransientTerm)
 from fipy.solvers.scipy import LinearLUSolver
@@ -240,6 +258,7 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
         if q is not None and q.time_dependent:
             source.setValue(theta * q(x, y, t_new) + (1.0 - theta) * q(x, y, t))
 
+    update.varies = bool(new.varies or (q is not None and q.time_dependent))
     return TransientTerm(coeff=rho_c) == rhs, update
 
 
@@ -261,6 +280,83 @@ def _checked_solve(eq, T: CellVariable, dt: float, solver: LinearLUSolver, step:
         raise FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
                             f"{LU_TOLERANCE:g} (residual {conv.residual:.3e} after "
                             f"{conv.iterations} sweeps)")
+
+
+def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
+    """Distance-2 colouring of the cells of a (nx,) or (nx, ny) grid (FiPy order, x fastest):
+    no two cells of one colour share a neighbour of the 3- / 5-point stencil."""
+    if len(shape) == 1:
+        return np.arange(shape[0]) % 3
+    i, j = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="xy")
+    return ((i + 2 * j) % 5).ravel()
+
+
+class CachedLU:
+    """FiPy's ``LinearLUSolver`` on a matrix assembled and factorised once (module doc)."""
+
+    def __init__(self, eq, T: CellVariable, dt: float, solver: LinearLUSolver, shape: tuple[int, ...],
+                 data_varies: bool):
+        self.eq, self.T, self.dt, self.solver = eq, T, dt, solver
+        L, b = self._assemble()
+        self.maxdiag = max(np.abs(L.diagonal()))
+        self.scale = 1 / self.maxdiag
+        self.L = (L * self.scale).tocsr()
+        self.lu = splu(self.L.asformat("csc"), diag_pivot_thresh=self.maxdiag, relax=1, panel_size=10,
+                       permc_spec=3)
+        self.R = self.c = None
+        if not data_varies:
+            self._probe(L, shape)
+
+    def _assemble(self) -> tuple[sp.csr_matrix, np.ndarray]:
+        """FiPy's (L, b) for the current T.old and data, unscaled."""
+        self.eq._prepareLinearSystem(var=self.T, solver=self.solver, boundaryConditions=(), dt=self.dt)
+        return sp.csr_matrix(self.solver.matrix.matrix), np.array(self.solver.RHSvector, dtype=float)
+
+    def _rhs_at(self, old: np.ndarray) -> np.ndarray:
+        """FiPy's b with T = T.old = ``old`` (FiPy's explicit diffusion reads T.old's face
+        constraints but multiplies T's cell values, equal to T.old's at a step's start)."""
+        self.T.setValue(old)
+        self.T.old.setValue(old)
+        return self._assemble()[1]
+
+    def _probe(self, L: sp.csr_matrix, shape: tuple[int, ...]) -> None:
+        saved = np.array(self.T.old.value, dtype=float)
+        colours = _probe_colours(shape)
+        c = self._rhs_at(np.zeros_like(saved))
+        probes = np.column_stack([self._rhs_at((colours == k).astype(float)) - c
+                                  for k in range(colours.max() + 1)])
+        P = L.tocoo()
+        R = sp.csr_matrix((probes[P.row, colours[P.col]], (P.row, P.col)), shape=L.shape)
+        test = np.random.default_rng(0).uniform(0.5, 1.5, len(saved)) * (1.0 + np.abs(saved).max())
+        b = self._rhs_at(test)
+        if np.linalg.norm(R @ test + c - b) <= 1e-12 * np.linalg.norm(b):
+            self.R, self.c = R, c
+        self.T.setValue(saved)
+        self.T.old.setValue(saved)
+
+    def rhs(self) -> np.ndarray:
+        """FiPy's b at the current T.old and data."""
+        if self.R is None:
+            return self._assemble()[1]
+        return self.R @ np.asarray(self.T.old.value, dtype=float) + self.c
+
+    def step(self, step: int) -> None:
+        """One solve of L T = b(T.old) into T, FiPy's refinement loop and stopping rule."""
+        b = self.rhs() * self.scale
+        x = np.array(self.T.value, dtype=float)
+        bound = LU_TOLERANCE * np.sqrt(np.sum(b ** 2))
+        iterations = min(LU_ITERATIONS, 10)
+        for iteration in range(iterations):
+            r = self.L @ x - b
+            residual = np.sqrt(np.sum(r ** 2))
+            if residual <= bound:
+                break
+            x -= self.lu.solve(r)
+        if iteration + 1 >= LU_ITERATIONS or not math.isfinite(residual):
+            raise FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
+                                f"{LU_TOLERANCE:g} (residual {residual:.3e} after "
+                                f"{iteration + 1} sweeps)")
+        self.T.setValue(x)
 
 
 def boundary_value(cond, T1: np.ndarray, T2: np.ndarray, k: np.ndarray, x, y, t: float,
@@ -473,11 +569,15 @@ def solve_fvm(problem: Problem, n: int, scheme: str = "cn", dt_factor: float | N
     alpha_max = float(np.max(k_cells / rc_cells))
     dt, steps, C = choose_dt(scheme, dt_factor, dx, max(problem.extent), alpha_max, span)
     solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
+    shape = tuple(int(round(L / dx)) for L in problem.extent)
+    cached = None
     for step in range(steps):
         t = problem.t_start + step * dt
         update(t, t + dt)
         T.updateOld()
-        _checked_solve(eq, T, dt, solver, step)
+        if cached is None:
+            cached = CachedLU(eq, T, dt, solver, shape, update.varies)
+        cached.step(step)
     values = np.array(T.value, dtype=float)
     lines = () if iface is None else (iface.a,)
     interface = right = None

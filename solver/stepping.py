@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -87,10 +88,20 @@ def stable_dt(A: sp.csr_matrix) -> float:
 STENCIL_RTOL = 1e-12
 
 
+def stencil_rtol(rows: int) -> float:
+    """Relative tolerance for "same weights": max(STENCIL_RTOL, 4 eps N), N the number of rows.
+    The node coordinates carry a rounding of eps L, so a pair distance of a few dx carries a
+    relative eps L/dx <= eps N and the weights of different interior rows differ by that much
+    (measured 1.2e-10 = 0.5 eps L/dx on a 1D lattice of 1e6 particles, 1.7e-14 at 2D n = 317,
+    0 at n <= 65): such rows are the same stencil up to the assembly's own rounding."""
+    return max(STENCIL_RTOL, 4.0 * np.finfo(float).eps * rows)
+
+
 @dataclass(frozen=True)
 class StencilSplit:
     """A split into rows that share one stencil (the interior of a static lattice: same column
-    offsets, weights equal to 1e-12 relative) and the remaining rows in CSR. Stepping the stencil
+    offsets, ignoring entries below 1e-12 max|A|, and weights equal to ``stencil_rtol``
+    relative) and the remaining rows in CSR. Stepping the stencil
     rows reads no matrix data. The stencil rows use the weights of one reference row, so they
     differ from their assembled values by rounding only (the pair distances of different
     particles differ in the last bits)."""
@@ -103,21 +114,32 @@ class StencilSplit:
     indices: np.ndarray
     data: np.ndarray
 
+    @cached_property
+    def runs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The stencil rows as runs of consecutive indices (``stencil_runs``)."""
+        return stencil_runs(self.stencil_rows)
+
     @classmethod
     def of(cls, A: sp.csr_matrix) -> "StencilSplit":
         A = sp.csr_matrix(A)
         A.sort_indices()
-        lengths = np.diff(A.indptr)
         is_stencil = np.zeros(A.shape[0], dtype=bool)
         offsets = weights = np.zeros(0)
         if A.nnz:
+            # classify on the entries above STENCIL_RTOL max|A| (the pairs at exactly 2h have
+            # weights ~1e-27 max|A| or none, depending on the rounding of their distance)
+            scale = float(np.max(np.abs(A.data)))
+            P = A.copy()
+            P.data[np.abs(P.data) <= STENCIL_RTOL * scale] = 0.0
+            P.eliminate_zeros()
+            lengths = np.diff(P.indptr)
             modal = np.bincount(lengths).argmax()
             cand = np.flatnonzero(lengths == modal)
-            pos = A.indptr[cand][:, None] + np.arange(modal)[None, :]
-            offs = A.indices[pos] - cand[:, None]
-            vals = A.data[pos]
+            pos = P.indptr[cand][:, None] + np.arange(modal)[None, :]
+            offs = P.indices[pos] - cand[:, None]
+            vals = P.data[pos]
             ref = len(cand) // 2
-            tol = STENCIL_RTOL * np.max(np.abs(vals[ref]))
+            tol = stencil_rtol(A.shape[0]) * np.max(np.abs(vals[ref]))
             same = np.all(offs == offs[ref], axis=1) & np.all(np.abs(vals - vals[ref]) <= tol, axis=1)
             is_stencil[cand[same]] = True
             offsets, weights = offs[ref], vals[ref]
@@ -128,9 +150,80 @@ class StencilSplit:
                    R.indices.astype(np.int64), R.data.astype(float))
 
 
+def stencil_runs(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends): the sorted ``rows`` as maximal runs [start, end) of consecutive indices."""
+    if rows.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    starts = rows[np.concatenate([[0], breaks])]
+    ends = rows[np.concatenate([breaks - 1, [rows.size - 1]])] + 1
+    return starts.astype(np.int64), ends.astype(np.int64)
+
+
+CHUNK = 1024
+"""Stencil rows are updated in blocks of at most CHUNK consecutive rows: the accumulator (8 kB)
+and the rows of T the stencil reads stay in L1/L2 while the k loop sweeps the block."""
+
+
+@jit
+def _euler_steps_runs(starts, ends, offsets, weights, rest_rows, indptr, indices, data, T, b, dt,
+                      steps):
+    """``steps`` forward-Euler steps with constant forcing b; returns the new T.
+
+    The stencil rows come as runs [starts[r], ends[r]) of consecutive indices. Within a block of
+    a run the update is a constant-coefficient convolution, written with the k loop outside and
+    the row loop inside, four stencil entries per sweep, over unit-stride views indexed from 0
+    (so numba emits no negative-index wraparound) and LLVM vectorises it (AVX2 vmulpd/vaddpd,
+    checked). The arithmetic per row is that of ``_euler_steps`` in the same order (acc = b_i,
+    acc += w_k T_{i+o_k} for k = 0, 1, ..., then T_i + dt acc; no fastmath, so no reassociation
+    and no FMA contraction): for the same split the results are bitwise equal."""
+    nxt = np.empty_like(T)
+    cur = T.copy()
+    acc = np.empty(CHUNK)
+    K = offsets.size
+    for _ in range(steps):
+        for r in range(starts.size):
+            i0 = starts[r]
+            while i0 < ends[r]:
+                m = min(CHUNK, ends[r] - i0)
+                bb = b[i0:i0 + m]
+                for j in range(m):
+                    acc[j] = bb[j]
+                k = 0
+                while k + 4 <= K:
+                    w0, w1, w2, w3 = weights[k], weights[k + 1], weights[k + 2], weights[k + 3]
+                    s0 = cur[i0 + offsets[k]:i0 + offsets[k] + m]
+                    s1 = cur[i0 + offsets[k + 1]:i0 + offsets[k + 1] + m]
+                    s2 = cur[i0 + offsets[k + 2]:i0 + offsets[k + 2] + m]
+                    s3 = cur[i0 + offsets[k + 3]:i0 + offsets[k + 3] + m]
+                    for j in range(m):
+                        acc[j] = (((acc[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j]
+                    k += 4
+                while k < K:
+                    w0 = weights[k]
+                    s0 = cur[i0 + offsets[k]:i0 + offsets[k] + m]
+                    for j in range(m):
+                        acc[j] = acc[j] + w0 * s0[j]
+                    k += 1
+                c = cur[i0:i0 + m]
+                o = nxt[i0:i0 + m]
+                for j in range(m):
+                    o[j] = c[j] + dt * acc[j]
+                i0 += m
+        for p in range(rest_rows.size):
+            i = rest_rows[p]
+            s = b[i]
+            for q in range(indptr[p], indptr[p + 1]):
+                s += data[q] * cur[indices[q]]
+            nxt[i] = cur[i] + dt * s
+        cur, nxt = nxt, cur
+    return cur
+
+
 @jit
 def _euler_steps(st_rows, offsets, weights, rest_rows, indptr, indices, data, T, b, dt, steps):
-    """``steps`` forward-Euler steps with constant forcing b; returns the new T."""
+    """The row-by-row kernel (the slow twin of ``_euler_steps_runs``, kept for the equivalence
+    test): ``steps`` forward-Euler steps with constant forcing b; returns the new T."""
     nxt = np.empty_like(T)
     cur = T.copy()
     for _ in range(steps):
@@ -152,6 +245,15 @@ def _euler_steps(st_rows, offsets, weights, rest_rows, indptr, indices, data, T,
 
 def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, steps: int) -> np.ndarray:
     """Forward Euler T <- T + dt (A T + b), ``steps`` times, A given by its stencil split."""
+    starts, ends = split.runs
+    return _euler_steps_runs(starts, ends, split.offsets, split.weights, split.rest_rows,
+                             split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
+                             np.asarray(b, dtype=float), float(dt), int(steps))
+
+
+def euler_steps_rowwise(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float,
+                        steps: int) -> np.ndarray:
+    """``euler_steps`` by the row-by-row kernel (reference for tests and benchmarks)."""
     return _euler_steps(split.stencil_rows, split.offsets, split.weights, split.rest_rows,
                         split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
                         np.asarray(b, dtype=float), float(dt), int(steps))

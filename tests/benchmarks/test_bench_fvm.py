@@ -1,10 +1,11 @@
 """Benchmark of the ``fvm`` reference: FiPy on 316 x 316 cells, build + STEPS Crank-Nicolson steps.
 
 Skipped by default (the project's ``--benchmark-skip``); run it with
-``pytest tests/benchmarks/test_bench_fvm.py --benchmark-only``. FiPy re-assembles the matrix and
-the LU solver re-factorises it every step, 1-1.8 s per step at this size on the 2-core test
-machine, so the benchmark times 20 steps instead of 100 (3 rounds); the per-step cost is in
-``extra_info``. Case mixed-2d has Dirichlet, Neumann and Robin edges.
+``pytest tests/benchmarks/test_bench_fvm.py --benchmark-only``. Before ``references.fvm.CachedLU``
+FiPy re-assembled the matrix and the LU solver re-factorised it every step, 1-1.8 s per step at
+this size on the 2-core test machine; now both happen once (plus the probing of b's affine
+map). The benchmark times 20 steps (3 rounds), the per-step cost (total / steps, so set-up
+included) is in ``extra_info``. Case mixed-2d has Dirichlet, Neumann and Robin edges.
 """
 from __future__ import annotations
 

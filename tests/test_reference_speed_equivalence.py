@@ -1,0 +1,84 @@
+"""The fast reference paths against their slow twins.
+
+* fvm: ``CachedLU`` (FiPy's matrix assembled and factorised once, b = R T^m + c probed from
+  FiPy, or FiPy's b each step with time-dependent data) against FiPy's own per-step
+  assemble + ``LinearLUSolver`` solve (the previous ``solve_fvm`` loop, rebuilt here from
+  ``build_equation`` and ``_checked_solve``): max relative difference <= 1e-10 (the issue's
+  bound; measured <= 2.4e-14 on every builtin fixed-domain case, cn and be).
+* fem-p2: Richardson-extrapolated CN keeps the temporal / spatial L2 ratio <= 0.3 at the
+  default step (measured 0.012 on dirichlet-2d, module doc of ``references.fem``).
+"""
+import numpy as np
+import pytest
+
+from sphfdm.references import fem, fvm
+from sphfdm.references.fem_assembly import assemble, build_basis
+from sphfdm.registry import get_case
+from sphfdm.solver.problem import initial_values
+from fipy import CellVariable
+from fipy.solvers.scipy import LinearLUSolver
+
+from test_fvm import manufactured_1d, manufactured_2d
+
+
+def fvm_per_step(problem, n, scheme):
+    """The previous solve_fvm time loop: FiPy re-assembles and re-factorises every step."""
+    theta = fvm.time_scheme(scheme, fvm.IMPLICIT).theta
+    mesh, dx = fvm.make_mesh(problem, n)
+    iface = fvm.InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
+    nodes = np.asarray(mesh.cellCenters.value).T.copy()
+    x, _ = fvm._xy(nodes.T, problem.dim)
+    T = CellVariable(mesh=mesh, value=initial_values(problem, nodes), hasOld=True)
+    k_cells, rc_cells = fvm.cell_materials(problem, x)
+    k = CellVariable(mesh=mesh, value=k_cells)
+    eq, update = fvm.build_equation(problem, mesh, T, k, CellVariable(mesh=mesh, value=rc_cells), theta,
+                                    fvm.face_conductivity(mesh, k, iface))
+    dt, steps, _ = fvm.choose_dt(scheme, None, dx, max(problem.extent), float(np.max(k_cells / rc_cells)),
+                                 problem.t_end - problem.t_start)
+    solver = LinearLUSolver(tolerance=fvm.LU_TOLERANCE, criterion="RHS", iterations=fvm.LU_ITERATIONS)
+    for step in range(steps):
+        t = problem.t_start + step * dt
+        update(t, t + dt)
+        T.updateOld()
+        fvm._checked_solve(eq, T, dt, solver, step)
+    return np.array(T.value, dtype=float), steps
+
+
+CASES = [("robin-1d", 41, "cn"), ("neumann-1d", 41, "be"), ("robin-dirichlet-1d", 41, "cn"),
+         ("mixed-2d", 17, "cn"), ("robin-2d", 17, "be"), ("neumann-2d", 17, "cn"),
+         ("composite-1d", 21, "cn"), ("contact-1d", 41, "cn"), ("composite-2d", 17, "cn"),
+         ("manufactured-1d", 21, "cn"), ("manufactured-2d", 9, "cn"), ("manufactured-2d", 9, "be")]
+MANUFACTURED = {"manufactured-1d": manufactured_1d, "manufactured-2d": manufactured_2d}
+
+
+@pytest.mark.parametrize("case, n, scheme", CASES)
+def test_fvm_cached_factorisation_equals_fipy_per_step(case, n, scheme):
+    problem = MANUFACTURED[case]() if case in MANUFACTURED else get_case(case)
+    old, steps = fvm_per_step(problem, n, scheme)
+    new = fvm.solve_fvm(problem, n, scheme)
+    assert new.steps == steps
+    assert np.max(np.abs(new.values - old)) <= 1e-10 * np.max(np.abs(old))
+
+
+def test_fvm_static_data_use_the_probed_rhs(monkeypatch):
+    seen = []
+    original = fvm.CachedLU.__init__
+
+    def spy(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        seen.append(self.R is not None)
+
+    monkeypatch.setattr(fvm.CachedLU, "__init__", spy)
+    fvm.solve_fvm(get_case("mixed-2d"), 9)
+    fvm.solve_fvm(manufactured_1d(), 11)
+    assert seen == [True, False]
+
+
+def test_fem_p2_richardson_keeps_the_temporal_error_below_the_spatial():
+    problem = get_case("dirichlet-2d")
+    coarse = fem.solve_fem(problem, 17, 2)
+    fine = fem.solve_fem(problem, 17, 2, dt_factor=fem.DEFAULT_DT_FACTOR / 8)
+    M = assemble(problem, build_basis(problem, 17, 2)).mass
+    d = coarse.interpolant.values - fine.interpolant.values
+    assert np.sqrt(d @ (M @ d)) <= 0.3 * fem.l2_error_quadrature(fine, problem.exact)
+    assert coarse.steps == 8
