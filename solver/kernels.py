@@ -7,7 +7,16 @@ With R = r/h::
             = 0                             R >= 2
 
 a_d = 1/h in 1D and 15/(7 pi h**2) in 2D, so that W integrates to 1. The support radius is 2h.
-Units: W in 1/m**d, dW/dr in 1/m**(d+1).
+Units: W in 1/m**d, dW/dr in 1/m**(d+1), d2W/dr2 and the kernel Laplacian in 1/m**(d+2).
+
+The second radial derivative (continuous: both branches give a_d/h^2 at R = 1 and it vanishes at
+R = 2)::
+
+    d2W/dr2 = a_d/h**2 * (-2 + 3R)          0 <= R < 1
+            = a_d/h**2 * (2 - R)            1 <= R < 2
+
+and the Laplacian of the radial kernel, the second derivative of paper Eq. 4 summed over the
+axes: lap W = d2W/dr2 + (d - 1)/r * dW/dr (``cubic_laplacian``; at r = 0 it is -2 d a_d/h^2).
 """
 from __future__ import annotations
 
@@ -47,3 +56,22 @@ def cubic_dw(r: float, h: float, dim: int) -> float:
     if q < 2.0:
         return normalisation(h, dim) / h * (-0.5 * (2.0 - q) ** 2)
     return 0.0
+
+
+@jit
+def cubic_d2w(r: float, h: float, dim: int) -> float:
+    """d2W/dr2: a_d/h^2 * (-2 + 3R) for R < 1, a_d/h^2 * (2 - R) for 1 <= R < 2."""
+    q = r / h
+    if q < 1.0:
+        return normalisation(h, dim) / (h * h) * (-2.0 + 3.0 * q)
+    if q < 2.0:
+        return normalisation(h, dim) / (h * h) * (2.0 - q)
+    return 0.0
+
+
+@jit
+def cubic_laplacian(r: float, h: float, dim: int) -> float:
+    """The Laplacian of W(|x|, h) at distance r: d2W/dr2 + (dim - 1)/r dW/dr (r > 0 in 2D)."""
+    if dim == 1:
+        return cubic_d2w(r, h, dim)
+    return cubic_d2w(r, h, dim) + (dim - 1) * cubic_dw(r, h, dim) / r

@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 from .band import DEFAULT_KAPPA
 from .enthalpy import solve_enthalpy
+from .disorder import MAX_JITTER, check_jitter
 from .method import Method, option
+from .operators import LAPLACIANS
 from .problem import Problem, ProblemError
 from .solution import Solution
 from .sph import VARIANTS, interface_reason, solve_particles
@@ -28,6 +30,16 @@ class ParticleOptions:
     scheme: str = option("explicit", "time scheme", choices=tuple(SCHEMES))
     dt_factor: float | None = option(None, "time-step factor: explicit = fraction of the stable step (<= 1); "
                                            "be/cn: dt = C dx L/alpha", bounds=(0.0, None))
+    jitter: float = option(0.0, f"move each particle outside the lattice band by a uniform random offset of at most "
+                                f"jitter*dx per axis (0 <= jitter < {MAX_JITTER}; 0 = the lattice)")
+    seed: int = option(0, "random seed of the jitter (numpy PCG64): the same seed gives the same particles",
+                       bounds=(-1, None))
+    laplacian: str = option("eq5", "interior Laplacian: eq5 (Morris, paper Eq. 5), eq4 (kernel second derivative, "
+                                   "paper Eq. 4), fatehi (consistent, Fatehi & Manzari 2011)", choices=LAPLACIANS)
+
+    def __post_init__(self) -> None:
+        # [0, 0.5) is not a (lo, hi] bound: checked here, when the options are made (one line).
+        check_jitter(self.jitter, self.seed)
 
 
 @dataclass(frozen=True)
@@ -50,8 +62,19 @@ def _fixed(name: str):
     def solve(problem: Problem, n: int, o: ParticleOptions) -> Solution:
         if getattr(o, "mushy", None) is not None:
             raise ProblemError("option 'mushy' applies to phase-change cases only")
-        return solve_particles(problem, n, name, o.kappa, o.normalize, o.scheme, o.dt_factor)
+        return solve_particles(problem, n, name, o.kappa, o.normalize, o.scheme, o.dt_factor,
+                               o.jitter, o.seed, o.laplacian)
     return solve
+
+
+def _lattice_only(o: ParticleOptions) -> None:
+    """The moving-front solvers run on the lattice with the Morris operator only."""
+    if o.jitter != 0.0:
+        raise ProblemError("option 'jitter' is not supported on moving-front (phase-change) cases: "
+                           "the front solvers run on the lattice (use jitter = 0)")
+    if o.laplacian != "eq5":
+        raise ProblemError(f"option 'laplacian' = {o.laplacian!r} is not supported on moving-front "
+                           "(phase-change) cases: the front solvers use the Morris operator (use eq5)")
 
 
 def _interface_check(name: str):
@@ -59,10 +82,12 @@ def _interface_check(name: str):
 
 
 def _front_tracking(problem: Problem, n: int, o: ParticleOptions) -> Solution:
+    _lattice_only(o)
     return solve_front_tracking(problem, n, o.kappa, o.normalize, o.scheme, o.dt_factor)
 
 
 def _enthalpy(problem: Problem, n: int, o: EnthalpyParticleOptions) -> Solution:
+    _lattice_only(o)
     return solve_enthalpy(problem, n, o.kappa, o.normalize, o.scheme, o.dt_factor, o.mushy)
 
 

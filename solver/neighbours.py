@@ -2,6 +2,10 @@
 
 ``neighbour_lists(points, radius)`` lists, for every point i, the indices j != i with
 |x_i - x_j| < radius, sorted ascending. Built once for static particles.
+
+Nothing assumes a lattice: the cells are built from the points' own bounding box, so a jittered
+(disordered) set (``solver.disorder``) is searched the same way; the lists are exact (every
+pair of the 3^d surrounding cells is tested against the radius).
 """
 from __future__ import annotations
 

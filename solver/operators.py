@@ -19,6 +19,41 @@ giving c_ij = w_ij (1 - F_i . B_i^-1 Dx_ij / 2) / M_i (exact for linear fields o
 Across a discontinuous interface the SPH baselines replace alpha_i by the harmonic-mean pair
 conductivity over rho_c_i (Cleary and Monaghan, J. Comput. Phys. 148 (1999) 227), see
 ``morris_rows``; the FDM rows take alpha of each row particle's own material.
+
+Interior Laplacians (option ``laplacian``, ``LAPLACIANS``), all in the difference form
+L_i = sum_j c_ij (T_j - T_i), so a constant field never changes:
+
+* ``eq5`` -- the Morris / Brookshaw form above (paper Eq. 5), raw or normalised: the default,
+  and the only operator of the boundary bands.
+* ``eq4`` -- the paper's Eq. 4, the kernel's second derivative, summed over the axes:
+  c_ij = V lap W(r_ij), lap W = W'' + (d-1) W'/r (``kernels.cubic_laplacian``). Eq. 4 as printed
+  is sum_j V T_j lap W_ij (self term j = i included); it differs from the difference form by
+  T_i sum_j V lap W_ij, which vanishes for the continuous integral but not for the particle sum
+  (on the 2D lattice at kappa = 1.2 it is O(1/h^2)), so the literal form would not even keep a
+  constant field constant. ``normalize`` divides by the operator's own second moment
+  M_i = sum_j c_ij r_ij^2 / (2d) (the same rule as for eq5, so L(x^2) = 2 on a lattice) and
+  ``corrected`` removes its first moment the same way. Note lap W < 0 for R < 8/9 in 2D, so at
+  kappa = 1.2 the nearest lattice neighbours (R = 0.83) get negative weights: the operator is
+  not an M-matrix and may have growing modes (the explicit step then refuses to run).
+* ``fatehi`` -- the consistent second derivative of Fatehi and Manzari, "Error estimation in
+  smoothed particle hydrodynamics and a new scheme for second derivatives", Comput. Math. Appl.
+  61 (2011) 482-498, in the form this project implements (derived here; the paper's text was
+  not available to check term by term). With e_ij = (x_i - x_j)/r_ij, grad_i W_ij = W'(r_ij) e_ij
+  and the first-order corrected gradient
+  G_i = C_i^-1 sum_j V (T_j - T_i) grad_i W_ij, C_i = sum_j V grad_i W_ij (x_j - x_i)^T::
+
+      lap T_i = Bh_i : sum_j 2 V W'(r_ij) e_ij e_ij^T [ (T_i - T_j)/r_ij - e_ij . G_i ]
+
+  The bracket vanishes for every linear field; the symmetric correction tensor Bh_i (d(d+1)/2
+  unknowns) is solved per particle so that the operator returns tr H for each quadratic
+  T = x^T H x / 2, including the O(h) error the corrected gradient makes on quadratics. The
+  operator is therefore exact on all polynomials of degree <= 2 on any particle set with a
+  non-singular C_i and moment system (tested on jittered lattices to ~1e-10). ``normalize``
+  and ``corrected`` have no effect with it (it is already consistent). In pair form
+  c_ij = -P_ij/r_ij - V q_i . C_i^-1 grad_i W_ij with P_ij = 2 V W'(r_ij) e_ij . Bh_i e_ij and
+  q_i = sum_j P_ij e_ij.
+
+The volumes V are dx^d for every particle, also on a jittered set (``solver.disorder`` says why).
 """
 from __future__ import annotations
 
@@ -26,11 +61,14 @@ import numpy as np
 
 from . import defects
 from ._jit import jit
-from .kernels import SUPPORT, cubic_dw
+from .kernels import SUPPORT, cubic_dw, cubic_laplacian
 from .neighbours import neighbour_lists
 from .particles import Lattice
 
 Triplets = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+LAPLACIANS = ("eq5", "eq4", "fatehi")
+"""The interior Laplacians of the module doc (``eq5`` is the default)."""
 
 
 @jit
@@ -66,6 +104,95 @@ def morris_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) 
                            indptr, indices, h, volume)
 
 
+@jit
+def _kernel_pairs(points, rows, indptr, indices, h):
+    """(i, j, r_ij, W'(r_ij), lap W(r_ij)) for the neighbours j of each listed row particle i."""
+    dim = points.shape[1]
+    count = 0
+    for i in rows:
+        count += indptr[i + 1] - indptr[i]
+    out_rows = np.empty(count, dtype=np.int64)
+    out_cols = np.empty(count, dtype=np.int64)
+    dist = np.empty(count)
+    dw = np.empty(count)
+    lap = np.empty(count)
+    pos = 0
+    for i in rows:
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            r2 = 0.0
+            for d in range(dim):
+                diff = points[j, d] - points[i, d]
+                r2 += diff * diff
+            r = np.sqrt(r2)
+            out_rows[pos] = i
+            out_cols[pos] = j
+            dist[pos] = r
+            dw[pos] = cubic_dw(r, h, dim)
+            lap[pos] = cubic_laplacian(r, h, dim)
+            pos += 1
+    return out_rows, out_cols, dist, dw, lap
+
+
+def kernel_pairs(points: np.ndarray, rows: np.ndarray, h: float):
+    """(i, j, r, W'(r), lap W(r)) for every row particle i and its neighbours j among ``points``."""
+    indptr, indices = neighbour_lists(points, SUPPORT * h)
+    return _kernel_pairs(np.ascontiguousarray(points, dtype=float), np.asarray(rows, dtype=np.int64),
+                         indptr, indices, h)
+
+
+def eq4_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:
+    """(i, j, c_ij) of paper Eq. 4 in difference form: c_ij = V lap W(r_ij) (module doc)."""
+    i, j, _, _, lap = kernel_pairs(points, rows, h)
+    return i, j, volume * lap
+
+
+def _sym_basis(dim: int) -> list[tuple[int, int]]:
+    return [(a, b) for a in range(dim) for b in range(a, dim)]
+
+
+def fatehi_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:
+    """(i, j, c_ij) of the consistent (Fatehi-Manzari) Laplacian of the module doc: exact for
+    every quadratic field at each row particle."""
+    size, dim = points.shape
+    i, j, r, dw, _ = kernel_pairs(points, rows, h)
+    dx = points[j] - points[i]
+    e = -dx / r[:, None]
+    grad = dw[:, None] * e
+    used = np.unique(i)
+
+    def row_sum(values):
+        return np.bincount(i, values, minlength=size)
+
+    C = np.zeros((size, dim, dim))
+    for a in range(dim):
+        for b in range(dim):
+            C[:, a, b] = row_sum(volume * grad[:, a] * dx[:, b])
+    Cinv = np.zeros_like(C)
+    Cinv[used] = np.linalg.inv(C[used])
+    basis = _sym_basis(dim)
+    K = np.zeros((size, len(basis), len(basis)))
+    trace = np.array([1.0 if a == b else 0.0 for a, b in basis])
+    for m, (a, b) in enumerate(basis):
+        Q = 0.5 * dx[:, a] ** 2 if a == b else dx[:, a] * dx[:, b]  # x^T H x / 2 for the basis H
+        s = np.stack([row_sum(volume * Q * grad[:, c]) for c in range(dim)], axis=1)
+        dG = np.einsum("nab,nb->na", Cinv, s)
+        bracket = -Q / r - np.einsum("nd,nd->n", e, dG[i])
+        for col, (c, d) in enumerate(basis):
+            S = row_sum(2.0 * volume * dw * e[:, c] * e[:, d] * bracket)
+            K[:, m, col] = S * (1.0 if c == d else 2.0)
+    bh = np.zeros((size, len(basis)))
+    bh[used] = np.linalg.solve(K[used], np.broadcast_to(trace, (len(used), len(basis)))[:, :, None])[:, :, 0]
+    Bh = np.zeros((size, dim, dim))
+    for col, (c, d) in enumerate(basis):
+        Bh[:, c, d] = bh[:, col]
+        Bh[:, d, c] = bh[:, col]
+    P = 2.0 * volume * dw * np.einsum("nc,ncd,nd->n", e, Bh[i], e)
+    q = np.stack([row_sum(P * e[:, c]) for c in range(dim)], axis=1)
+    c_ij = -P / r - volume * np.einsum("na,nab,nb->n", q[i], Cinv[i], grad)
+    return i, j, c_ij
+
+
 def second_moment(points: np.ndarray, i: np.ndarray, j: np.ndarray, w: np.ndarray, size: int) -> np.ndarray:
     """M_i = sum_j w_ij |x_j - x_i|^2 / (2d) for every node index < size (0 where no pairs)."""
     dx = points[j] - points[i]
@@ -94,8 +221,12 @@ def harmonic_mean(k_i: np.ndarray, k_j: np.ndarray) -> np.ndarray:
 
 def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, alpha: np.ndarray,
                 normalize: bool, corrected: bool = False, conductivity: np.ndarray | None = None,
-                rho_c: np.ndarray | None = None) -> Triplets:
-    """alpha * Morris Laplacian rows for the particles ``rows`` (neighbours among all points).
+                rho_c: np.ndarray | None = None, laplacian: str = "eq5") -> Triplets:
+    """alpha * SPH Laplacian rows for the particles ``rows`` (neighbours among all points).
+
+    ``laplacian`` picks the pair weights (module doc): ``eq5`` (Morris, the default), ``eq4``
+    (both with ``normalize`` and ``corrected`` as described) or ``fatehi`` (consistent; the two
+    flags have no effect).
 
     With ``conductivity`` k and ``rho_c`` per point (a discontinuous medium), the pair term uses
     the Cleary-Monaghan harmonic mean instead of alpha_i::
@@ -107,10 +238,15 @@ def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, a
     k_i = k_j it is the alpha_i form above (``alpha`` is then unused).
     """
     size = len(points)
-    i, j, w_raw = morris_pairs(points, rows, h, volume)
-    w = w_raw * _first_moment_factor(points, i, j, w_raw, size) if corrected else w_raw
-    if normalize and not defects.active("no-normalize"):
-        w = w / second_moment(points, i, j, w_raw, size)[i]
+    if laplacian == "fatehi":
+        i, j, w = fatehi_pairs(points, rows, h, volume)
+    elif laplacian in ("eq5", "eq4"):
+        i, j, w_raw = (morris_pairs if laplacian == "eq5" else eq4_pairs)(points, rows, h, volume)
+        w = w_raw * _first_moment_factor(points, i, j, w_raw, size) if corrected else w_raw
+        if normalize and not defects.active("no-normalize"):
+            w = w / second_moment(points, i, j, w_raw, size)[i]
+    else:
+        raise ValueError(f"unknown laplacian {laplacian!r}; choose one of {list(LAPLACIANS)}")
     if conductivity is None:
         c = alpha[i] * w
     else:

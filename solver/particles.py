@@ -15,12 +15,18 @@ class Lattice:
 
     Flat index of node (i, j) is i + nx * j. ``volumes`` are trapezoid weights (dx^d, halved on
     edges, quartered at corners) so that they sum to the domain size.
+
+    A disordered set (``solver.disorder``) keeps the lattice positions in ``grid`` and the moved
+    particles in ``nodes``; the band and boundary tests (``wall_distance``, ``near_boundary``,
+    ``near_interface``, ``on_boundary``) and the trapezoid ``volumes`` read the lattice, so a
+    particle belongs to the band it was placed in. ``grid`` is None on the lattice itself.
     """
 
     dx: float
     shape: tuple[int, ...]
     extent: tuple[float, ...]
     nodes: np.ndarray
+    grid: np.ndarray | None = None
 
     @classmethod
     def for_problem(cls, problem: Problem, n: int) -> "Lattice":
@@ -33,6 +39,18 @@ class Lattice:
             gx, gy = np.meshgrid(axes[0], axes[1], indexing="xy")
             nodes = np.column_stack([gx.ravel(), gy.ravel()])
         return cls(dx, shape, tuple(problem.extent), nodes)
+
+    @property
+    def lattice_nodes(self) -> np.ndarray:
+        """The lattice positions (``nodes`` unless the particles were moved)."""
+        return self.nodes if self.grid is None else self.grid
+
+    def moved(self, nodes: np.ndarray) -> "Lattice":
+        """The same lattice with its particles at ``nodes`` (same shape and order)."""
+        nodes = np.asarray(nodes, dtype=float)
+        if nodes.shape != self.lattice_nodes.shape:
+            raise ValueError(f"moved nodes must have shape {self.lattice_nodes.shape}, got {nodes.shape}")
+        return Lattice(self.dx, self.shape, self.extent, nodes, self.lattice_nodes)
 
     @property
     def dim(self) -> int:
@@ -55,7 +73,7 @@ class Lattice:
 
     def wall_distance(self, points: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) from each point to the nearest edge of the box."""
-        return wall_distance(self.nodes if points is None else points, self.extent)
+        return wall_distance(self.lattice_nodes if points is None else points, self.extent)
 
     def on_boundary(self) -> np.ndarray:
         return self.wall_distance() < 1e-9 * self.dx
@@ -66,13 +84,13 @@ class Lattice:
 
     def near_interface(self, a: float, radius: float) -> np.ndarray:
         """Nodes whose distance |x - a| to the interface line x = a is < radius."""
-        return inside(np.abs(self.nodes[:, 0] - a), radius, self.dx)
+        return inside(np.abs(self.lattice_nodes[:, 0] - a), radius, self.dx)
 
     @property
     def volumes(self) -> np.ndarray:
         weights = np.ones(self.size) * self.volume
         for axis, m in enumerate(self.shape):
-            idx = np.rint(self.nodes[:, axis] / self.dx).astype(int)
+            idx = np.rint(self.lattice_nodes[:, axis] / self.dx).astype(int)
             weights[(idx == 0) | (idx == m - 1)] *= 0.5
         return weights
 

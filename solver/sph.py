@@ -19,6 +19,14 @@ first-type boundary (closures of ``solver.interface``, FDM band within 2h of it 
 ``sph`` and ``cspm`` keep their operator with the Cleary-Monaghan harmonic-mean pair
 conductivity and no interface closure (perfect contact only: h_c is a ProblemError);
 ``sph-ghost`` raises a ProblemError.
+
+Disorder and interior operators (options ``jitter``, ``seed``, ``laplacian``): the particles
+outside the lattice region of ``solver.disorder.fixed_nodes`` (the 2h band, the closure particles,
+and for ``sph-fdm`` one spacing beyond its FDM band) are jittered; the band rows keep the
+operators of the table (FDM on the lattice for ``sph-fdm``, Morris for the baselines) and the
+interior rows, away from the 2h band, use ``laplacian`` (``solver.operators``: ``eq5`` Morris,
+the default, ``eq4`` the paper's kernel second derivative, ``fatehi`` the consistent one).
+With the defaults (no jitter, eq5) the assembly is exactly the original one.
 """
 from __future__ import annotations
 
@@ -29,14 +37,14 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 
-from . import defects, stepping
+from . import defects, disorder, stepping
 from .band import band_mask as nodes_in_band, near_line
 from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
 from .interface import InterfaceLayout, interface_column, interface_relations, node_materials
 from .kernels import SUPPORT
-from .operators import fdm_rows, morris_rows
+from .operators import LAPLACIANS, fdm_rows, morris_rows
 from .particles import Lattice, check_resolution
 from .problem import Problem, ProblemError, initial_values
 from .solution import InterfaceFields, Solution
@@ -86,7 +94,8 @@ def _check_interface(problem: Problem, variant: Variant) -> None:
         raise ProblemError(f"interface not supported: {reason}")
 
 
-def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float, normalize: bool) -> Assembly:
+def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float, normalize: bool,
+             laplacian: str = "eq5") -> Assembly:
     """Assemble alpha * Laplacian rows of the free particles and fold in the boundary relations.
 
     With an interface x = a: ``sph-fdm`` closes the interface column by ``solver.interface`` and
@@ -94,11 +103,17 @@ def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
     reads T^+); the SPH baselines have no interface closure and use the harmonic-mean pair
     conductivity (``solver.operators.morris_rows``). Each particle has its own material's alpha
     (the interface column counts as left).
+
+    ``lattice`` may be disordered (``solver.disorder``): the SPH rows read the moved ``nodes``,
+    the FDM rows, closures and ghosts the lattice. ``laplacian`` is the operator of the interior
+    rows (free particles outside the 2h band); the band rows of the baselines keep Morris.
     """
     _check_interface(problem, variant)
+    if laplacian not in LAPLACIANS:
+        raise ProblemError(f"option 'laplacian': {laplacian!r} is not one of {list(LAPLACIANS)}")
     h = kappa * lattice.dx
     points = lattice.nodes
-    k_nodes, rc_nodes = node_materials(problem, lattice.nodes[:, 0], lattice.dx)
+    k_nodes, rc_nodes = node_materials(problem, lattice.lattice_nodes[:, 0], lattice.dx)
     layout = None
     relations: dict[int, Affine]
     if variant.boundary == "ghost":
@@ -132,12 +147,17 @@ def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
             right_side = f_rows % lattice.shape[0] > layout.column
             f_cols = np.where(right_side, layout.side_map()[f_cols], f_cols)
         parts = [(f_rows, f_cols, f_vals),
-                 morris_rows(points, free[~band], h, lattice.volume, alpha, normalize)]
-    elif problem.interface is not None:
-        parts = [morris_rows(points, free, h, lattice.volume, alpha, normalize, variant.corrected,
-                             conductivity=k_nodes, rho_c=rc_nodes)]
+                 morris_rows(points, free[~band], h, lattice.volume, alpha, normalize, laplacian=laplacian)]
     else:
-        parts = [morris_rows(points, free, h, lattice.volume, alpha, normalize, variant.corrected)]
+        materials = {} if problem.interface is None else {"conductivity": k_nodes, "rho_c": rc_nodes}
+        if laplacian == "eq5":
+            parts = [morris_rows(points, free, h, lattice.volume, alpha, normalize, variant.corrected, **materials)]
+        else:
+            inner = ~band_mask(problem, lattice, kappa)[free]
+            parts = [morris_rows(points, free[~inner], h, lattice.volume, alpha, normalize, variant.corrected,
+                                 **materials),
+                     morris_rows(points, free[inner], h, lattice.volume, alpha, normalize, variant.corrected,
+                                 laplacian=laplacian, **materials)]
     rows, cols, vals = (np.concatenate(p) for p in zip(*parts))
     pos = -np.ones(n_ext, dtype=np.int64)
     pos[free] = np.arange(len(free))
@@ -147,9 +167,9 @@ def assemble(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
 
 
 def build_system(problem: Problem, lattice: Lattice, variant: Variant, kappa: float,
-                 normalize: bool) -> ReducedSystem:
+                 normalize: bool, laplacian: str = "eq5") -> ReducedSystem:
     """The reduced system of ``assemble``."""
-    return assemble(problem, lattice, variant, kappa, normalize).system
+    return assemble(problem, lattice, variant, kappa, normalize, laplacian).system
 
 
 def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndarray):
@@ -169,14 +189,19 @@ def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndar
 
 
 def band_mask(problem: Problem, lattice: Lattice, kappa: float) -> np.ndarray:
-    """Nodes within 2h of a boundary or of the interface (``solver.band``)."""
+    """Nodes within 2h of a boundary or of the interface (``solver.band``; lattice positions)."""
     lines = () if problem.interface is None else (problem.interface.x,)
-    return nodes_in_band(lattice.nodes, lattice.extent, lattice.dx, kappa, lines)
+    return nodes_in_band(lattice.lattice_nodes, lattice.extent, lattice.dx, kappa, lines)
 
 
 def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize: bool,
-                    scheme: str, dt_factor: float | None) -> Solution:
+                    scheme: str, dt_factor: float | None, jitter: float = 0.0, seed: int = 0,
+                    laplacian: str = "eq5") -> Solution:
     """Solve ``problem`` with the particle method ``name`` (see the module table).
+
+    ``jitter`` (a fraction of dx, 0 <= jitter < 0.5) and ``seed`` disorder the interior particles
+    (``solver.disorder``); ``laplacian`` is the interior operator (``solver.operators``). The
+    Solution's nodes are the particles' positions.
 
     With an interface, ``Solution.interface`` holds the right-side value at every node (T^+ at
     the interface column with contact, the node value elsewhere) and the interface band.
@@ -184,7 +209,8 @@ def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize
     start = time.perf_counter()
     lattice = Lattice.for_problem(problem, n)
     check_resolution(lattice, kappa)
-    built = assemble(problem, lattice, VARIANTS[name], kappa, normalize)
+    lattice = disorder.disordered(problem, lattice, kappa, VARIANTS[name].band_fdm, jitter, seed)
+    built = assemble(problem, lattice, VARIANTS[name], kappa, normalize, laplacian)
     system = built.system
     span = problem.t_end - problem.t_start
     alpha_max = problem.material.alpha
@@ -201,9 +227,13 @@ def solve_particles(problem: Problem, n: int, name: str, kappa: float, normalize
     if problem.interface is not None:
         interface = InterfaceFields(
             T_right=(built.layout.right_values(lattice, full) if built.layout is not None else values.copy()),
-            band=near_line(lattice.nodes, problem.interface.x, lattice.dx, kappa))
+            band=near_line(lattice.lattice_nodes, problem.interface.x, lattice.dx, kappa))
     options = {"kappa": kappa, "normalize": normalize, "scheme": scheme,
                "dt_factor": stepping.DEFAULT_DT_FACTOR[scheme] if dt_factor is None else dt_factor}
+    if jitter:  # the disorder options are recorded when used, so lattice runs keep their records
+        options.update(jitter=float(jitter), seed=int(seed))
+    if laplacian != "eq5":
+        options["laplacian"] = laplacian
     return Solution(method=name, case=problem.name, n=n, nodes=lattice.nodes, values=values,
                     t=problem.t_end, dx=lattice.dx, dt=dt, steps=steps, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options=options,
