@@ -14,7 +14,7 @@ from typing import Callable
 
 from .problem import Problem, ProblemError
 
-CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5")
+CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5", "C6")
 
 
 @dataclass(frozen=True)

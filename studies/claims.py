@@ -44,6 +44,7 @@ import numpy as np
 
 from sphfdm import registry
 
+from .disorder import c6_verdict, disorder_points, is_lattice_eq5
 from .orders import AsymptoticFit, asymptotic_fit
 from .tables import Family
 
@@ -85,6 +86,9 @@ CLAIMS: tuple[ClaimSpec, ...] = (
     ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
               "(second order in temperature and front position).", "sph-fdm",
               "second-order", "front_error", True),
+    ClaimSpec("C6", "The interior Laplacian of Eq. 5 is less sensitive to particle disorder than the kernel's "
+              "second derivative (Eq. 4), the paper's reason for using it.", "sph-fdm",
+              "more-robust", "linf", False),
 )
 
 METRIC_NAMES = {"linf": "L∞", "band_linf": "band L∞", "front_error": "front |s − s_exact|"}
@@ -92,6 +96,8 @@ METRIC_NAMES = {"linf": "L∞", "band_linf": "band L∞", "front_error": "front 
 
 def short_rule(spec: ClaimSpec) -> str:
     """One line of the rule for the summary table (the full text is ``rule_text``)."""
+    if spec.rule == "more-robust":
+        return "at every jitter > 0: eq5's finest-level L∞ errors (all seeds) below eq4's"
     if spec.rule == "loses-accuracy":
         return (f"every {spec.method} family: L∞ order CI upper < {LOW_ORDER:g}, or error floor / diverging")
     return (f"every {spec.method} family: CI lower ≥ {SECOND_ORDER:g} for the L∞ and the "
@@ -101,6 +107,12 @@ def short_rule(spec: ClaimSpec) -> str:
 def rule_text(spec: ClaimSpec) -> str:
     """The decision rule of ``spec``, written out for the report."""
     cases = ", ".join(spec.cases)
+    if spec.rule == "more-robust":
+        return (f"On {cases}, sph-fdm with jittered interior particles: at every (case, κ, jitter > 0) run with "
+                "both Laplacians at the same finest level, Eq. 5 is more robust when its worst finest-level L∞ "
+                "error over the seeds is below Eq. 4's best, less robust when Eq. 4's worst is below Eq. 5's best, "
+                "undecided when the seed ranges overlap. Holds if Eq. 5 is more robust at every such point; fails "
+                "if it is less robust at one; otherwise inconclusive.")
     if spec.rule == "loses-accuracy":
         return (f"On every {spec.method} family on the fixed-boundary cases ({cases}): holds if the "
                 f"fitted L∞ order's 95 % CI upper bound is < {LOW_ORDER:g} or its status is floor or "
@@ -334,6 +346,9 @@ def _normalised(family: Family) -> bool:
 
 
 def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+    if spec.rule == "more-robust":
+        return _evaluate_disorder(spec, fams)
+    fams = [f for f in fams if is_lattice_eq5(f)]  # C1-C5 are about the lattice and the Morris form
     mine = [f for f in fams if f.method == spec.method and f.case in spec.cases]
     run = tuple(c for c in spec.cases if any(f.case == c for f in mine))
     missing = tuple(c for c in spec.cases if c not in run)
@@ -361,6 +376,26 @@ def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
     elif not run:
         reason = f"not run: none of {', '.join(spec.cases)} with {spec.method} in this study"
     return ClaimResult(spec, rule_text(spec), head.verdict, reason, tuple(variants), run, missing)
+
+
+def _evaluate_disorder(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+    """C6 by the rule of ``studies.disorder``: one Evidence per compared family (eq5 and eq4)."""
+    points = [p for p in disorder_points(fams) if p.method == spec.method and p.case in spec.cases]
+    verdict, reason, comps = c6_verdict(points)
+    evidence = []
+    for c in comps:
+        for point in (c.eq5, c.eq4):
+            for f in point.families:
+                primary = Metric("linf", metric_fit(f, "linf"))
+                evidence.append(Evidence(f, primary, Metric("band_linf", metric_fit(f, "band_linf")),
+                                         {"eq5 more robust": "holds", "eq5 less robust": "fails"}.get(c.outcome,
+                                                                                                      "inconclusive"),
+                                         c.text()))
+    run = tuple(sorted({c.eq5.case for c in comps}))
+    missing = tuple(c for c in spec.cases if c not in run)
+    variant = VariantResult("eq5 against eq4 at every jitter > 0 (seeds grouped)", True, verdict, reason,
+                            tuple(evidence))
+    return ClaimResult(spec, rule_text(spec), verdict, reason, (variant,), run, missing)
 
 
 def evaluate_claims(fams: list[Family], specs: tuple[ClaimSpec, ...] = CLAIMS) -> list[ClaimResult]:

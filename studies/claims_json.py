@@ -1,6 +1,6 @@
 """The claims table as data: ``sphfdm claims --json`` and the report's ``<study>.claims.json``.
 
-A JSON array with one object per claim: ``claim`` (C1..C5), ``statement``, ``verdict`` (holds,
+A JSON array with one object per claim: ``claim`` (C1..C6), ``statement``, ``verdict`` (holds,
 fails, inconclusive), ``rule`` (the rule's full text), ``reason``, ``cases_run``,
 ``cases_missing`` and ``evidence``: one object per run family with ``case``, ``method``,
 ``options`` (as requested), ``levels``, ``fitted_order``, ``ci_low``, ``ci_high`` (of the L∞

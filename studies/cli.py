@@ -424,7 +424,8 @@ RESULT_COLUMNS = ("case", "method", "n", "options", "dx", "dt", "steps", "dofs",
 def cmd_results(args: argparse.Namespace) -> int:
     store = _store_or_fail(args.store)
     records = sorted(store.records(), key=lambda r: (r["case"], r["method"], json.dumps(r["options"], sort_keys=True), r["n"]))
-    rows = [{k: r.get(k) for k in RESULT_COLUMNS} for r in records]
+    rows = [{k: (None if isinstance(r.get(k), float) and not math.isfinite(r[k]) else r.get(k))
+             for k in RESULT_COLUMNS} for r in records]  # strict JSON: a non-finite error is null
     if args.format == "json":
         print(json.dumps(rows, allow_nan=False, default=str))
     elif args.format == "csv":

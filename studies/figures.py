@@ -438,3 +438,50 @@ def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> bytes | No
     ax.grid(True, which="major", linewidth=0.3, color="0.85")
     fig.legend(loc="outside lower center", fontsize=7, frameon=False, ncol=2)
     return png(fig)
+
+
+LAPLACIAN_STYLE = {"eq5": ("#0072B2", "o", "-"), "eq4": ("#D55E00", "s", "--"), "fatehi": ("#009E73", "D", ":")}
+
+
+def disorder_figure(points, fem_errors: dict) -> bytes | None:
+    """Left: fitted L∞ order against jitter (median over seeds, bars min..max) per Laplacian and κ;
+    right: finest-level L∞ error against jitter, with the FEM P1 error at the same n for scale
+    (``fem_errors``: (case, n) -> error). One line per (case, κ, Laplacian)."""
+    if not points:
+        return None
+    fig = _figure(3.4)
+    ax_p, ax_e = fig.subplots(1, 2)
+    groups: dict = {}
+    for p in points:
+        groups.setdefault((p.case, p.kappa, p.laplacian), []).append(p)
+    dashes = [(0, ()), (0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2))]
+    kappas = sorted({k for _, k, _ in groups})
+    cases = sorted({c for c, _, _ in groups})
+    for (case, kappa, lap), pts in sorted(groups.items()):
+        pts.sort(key=lambda p: p.jitter)
+        color, marker, _ = LAPLACIAN_STYLE.get(lap, ("#777777", "x", "-"))
+        st = {"color": color, "marker": marker, "linestyle": dashes[kappas.index(kappa) % len(dashes)],
+              "markersize": 4, "linewidth": 1.1,
+              "markerfacecolor": color if cases.index(case) == 0 else "white", "markeredgecolor": color}
+        E = np.array([p.jitter for p in pts])
+        for ax, values in ((ax_p, [p.orders for p in pts]), (ax_e, [p.finest_errors for p in pts])):
+            med = np.array([np.nanmedian(v) if np.any(np.isfinite(v)) else np.nan for v in values])
+            lo = np.array([np.nanmin(v) if np.any(np.isfinite(v)) else np.nan for v in values])
+            hi = np.array([np.nanmax(v) if np.any(np.isfinite(v)) else np.nan for v in values])
+            ok = np.isfinite(med)
+            if ok.any():
+                ax.errorbar(E[ok], med[ok], yerr=np.vstack([med[ok] - lo[ok], hi[ok] - med[ok]]), capsize=2,
+                            label=f"{case} κ={kappa:g} {lap}", **st)
+    for (case, n), err in sorted(fem_errors.items()):
+        ax_e.axhline(err, color="#E69F00", linewidth=0.9, linestyle=(0, (5, 1.5)))
+        ax_e.annotate(f"fem-p1 {case} n={n}", (0, err), fontsize=6, color="#E69F00", va="bottom")
+    ax_p.axhline(2.0, color="0.45", linewidth=0.9, linestyle=(0, (6, 2)))
+    ax_e.set_yscale("log")
+    _log_ticks(ax_e)
+    ax_p.set_ylabel("fitted L∞ order (median, min…max over seeds)")
+    ax_e.set_ylabel("L∞ error at the finest level (K)")
+    for ax in (ax_p, ax_e):
+        ax.set_xlabel("jitter E (fraction of dx)")
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    ax_p.legend(fontsize=5.5, frameon=False, ncol=2)
+    return png(fig)

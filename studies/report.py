@@ -29,6 +29,7 @@ from .report_sections import (
     case_order,
     case_section,
     claims_section,
+    disorder_section,
     failures_section,
     header_section,
     kappa_section,
@@ -58,7 +59,7 @@ def render_html(data: StudyData) -> str:
     for i, case in enumerate(case_order(list(case_fams) + list(case_bad)), 1):
         body.append(case_section(i, case, case_fams.get(case, []), case_bad.get(case, []), data, book))
     body += ['<h2 id="options">Studies across options</h2>', kappa_section(fams, book),
-             scheme_section(fams, book), work_section(fams, book), failures_section(data, bad)]
+             scheme_section(fams, book), disorder_section(fams), work_section(fams, book), failures_section(data, bad)]
     return page(f"SPH-FDM verification report — {data.name}", "\n".join(body))
 
 

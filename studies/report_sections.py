@@ -13,6 +13,7 @@ import numpy as np
 
 from . import figures
 from .claims import ClaimResult, metric_fit, short_rule
+from .disorder import disorder_points, is_lattice_eq5
 from .figures import StyleBook
 from .gci_opinion import gci_opinion
 from sphfdm import registry
@@ -128,7 +129,7 @@ def header_section(data: StudyData, records: list[dict]) -> str:
 
 
 def _toc() -> str:
-    items = [("run", "What was run"), ("claims", "Claims C1–C5"), ("cases", "Cases"),
+    items = [("run", "What was run"), ("claims", "Claims C1–C6"), ("cases", "Cases"),
              ("options", "Studies across options"), ("failures", "Failures")]
     return '<nav class="toc"><ol>' + "".join(f'<li><a href="#{a}">{escape(t)}</a></li>' for a, t in items) + "</ol></nav>"
 
@@ -151,7 +152,7 @@ def _provenance(records: list[dict]) -> str:
 
 
 def claims_section(results: list[ClaimResult], fams: list[Family]) -> str:
-    out = ['<h2 id="claims">Claims C1–C5: evidence and verdicts</h2>',
+    out = ['<h2 id="claims">Claims C1–C6: evidence and verdicts</h2>',
            '<p>Each verdict is computed from the stored errors by the rule next to it (fitted orders: '
            "least-squares slope of ln e against ln dx over the asymptotic range, 95 % confidence "
            "interval; see docs/claims.md). Nothing here is set by hand.</p>"]
@@ -359,11 +360,39 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
     return "\n".join(out)
 
 
+def disorder_section(fams: list[Family]) -> str:
+    """Orders and errors against jitter per Laplacian and κ (seeds grouped), the FEM P1 error at
+    the same level for scale, and the table behind claim C6."""
+    points = disorder_points(fams)
+    out = ['<h3 id="disorder">Particle disorder: jitter, κ and the interior Laplacian</h3>']
+    if not points:
+        out.append('<p class="note">No run with jitter or another interior Laplacian in this study '
+                   "(sphfdm study --study-file studies/disorder.toml).</p>")
+        return "\n".join(out)
+    fem = {}
+    for f in fams:
+        if f.method == "fem-p1" and not f.options:
+            for n, e in zip(f.n, f.linf):
+                fem[(f.case, int(n))] = float(e)
+    scale = {(p.case, p.finest_n): fem[(p.case, p.finest_n)] for p in points if (p.case, p.finest_n) in fem}
+    out.append(figure(figures.disorder_figure(points, scale), "disorder study",
+                      escape("Interior particles jittered by up to E·dx per axis (band particles stay on the lattice). "
+                             "Left: fitted L∞ order; right: finest-level L∞ error; median over the seeds, bars from "
+                             "the smallest to the largest seed value; dashed orange: fem-p1 at the same n.")))
+    rows = [[escape(p.case), f"{p.kappa:g}", escape(p.laplacian), f"{p.jitter:g}", str(len(p.families)),
+             str(p.finest_n), escape(p.spread(p.orders)), escape(p.spread(p.finest_errors)),
+             sci(scale.get((p.case, p.finest_n)))] for p in points]
+    out.append(table(["case", "κ", "Laplacian", "jitter", "seeds", "finest n", "L∞ order (median [min … max])",
+                      "finest L∞ (K) (median [min … max])", "fem-p1 L∞ at that n"], rows,
+                     [False, True, False, True, True, True, False, False, True]))
+    return "\n".join(out)
+
+
 def kappa_section(fams: list[Family], book: StyleBook) -> str:
     out = ['<h3 id="kappa">Raw vs normalised interior, and κ = h/dx</h3>']
     by_case: dict[str, list[Family]] = defaultdict(list)
     for f in fams:
-        if f.method == "sph-fdm" and f.resolved.get("scheme", "explicit") == "explicit":
+        if f.method == "sph-fdm" and f.resolved.get("scheme", "explicit") == "explicit" and is_lattice_eq5(f):
             by_case[f.case].append(f)
     shown = False
     for case in case_order(by_case):
@@ -411,7 +440,7 @@ def scheme_section(fams: list[Family], book: StyleBook) -> str:
     out = ['<h3 id="scheme">Explicit Euler vs Crank–Nicolson</h3>']
     groups: dict[tuple, list[Family]] = defaultdict(list)
     for f in fams:
-        if f.method == "sph-fdm":
+        if f.method == "sph-fdm" and is_lattice_eq5(f):
             groups[(f.case, f.resolved.get("kappa"), bool(f.resolved.get("normalize", True)))].append(f)
     shown = False
     for (case, kappa, normalize), group in sorted(groups.items(), key=lambda kv: json.dumps(kv[0], default=str)):

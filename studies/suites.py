@@ -130,6 +130,17 @@ BENCHMARK_LEVELS = [201, 401, 801, 1601]
 """nafems-t3 (a 0.1 m bar): dx = 0.005, 0.0025, 0.00125, 0.000625 m (20 to 160 cells)."""
 
 
+DISORDER_GRID = {"jitter": [0.05, 0.1, 0.2, 0.3], "kappa": [1.2, 2.0], "laplacian": ["eq5", "eq4", "fatehi"],
+                 "seed": [0, 1, 2]}
+"""The paper suite's disorder grid (claim C6), to n = 65; ``sphfdm study --suite disorder`` runs
+the full grid of studies/disorder.toml (kappa 1.5 too, jitter 0, n to 129: ~25 core-minutes)."""
+
+
+def disorder_suite() -> Study:
+    """The full disorder grid of ``studies/disorder.toml``."""
+    return load_study_file(Path(__file__).parent / "disorder.toml")
+
+
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
     and the interface and moving-front cases with sph-fdm and fem-p1."""
@@ -141,7 +152,9 @@ def quick_suite() -> Study:
     physics = build_study("quick", ["composite-1d", "contact-1d", "stefan-1d"], ["sph-fdm", "fem-p1"],
                           [21, 41, 81, 161], [])
     benchmark = build_study("quick", ["nafems-t3"], ["sph-fdm"], BENCHMARK_LEVELS[:-1], [])
-    return _merge("quick", [main, raw, two_d, physics, benchmark],
+    jittered = build_study("quick", ["robin-2d"], ["sph-fdm"], [], [17, 33, 65],
+                           {"jitter": [0.1], "laplacian": ["fatehi"]})
+    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered],
                   ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
                    "(BE with the enthalpy Picard iteration on moving fronts)"])
 
@@ -160,7 +173,8 @@ def paper_suite() -> Study:
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
-    fine_2d = build_study("paper", [c for c in builtin_cases(dim=2) if c not in composite], ["sph-fdm"], [],
+    eigen_2d = [c for c in builtin_cases(dim=2, fixed_boundary=True) if "C1" in registry.cases()[c].claims]
+    fine_2d = build_study("paper", eigen_2d, ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
     kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], levels_1d, [],
                         {"kappa": [1.0, 1.2, 1.5, 2.0], "normalize": [True, False]})
@@ -168,20 +182,29 @@ def paper_suite() -> Study:
                           {"scheme": ["explicit", "cn"]})
     enthalpy = build_study("paper", ["stefan-1d", "stefan-1phase-1d"], ["sph"], levels_1d, [], {"kappa": [2.0]})
     benchmark = build_study("paper", ["nafems-t3"], methods, BENCHMARK_LEVELS, [])
-    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy, benchmark], [
+    benchmark_fine = build_study("paper", ["nafems-t3"], ["sph-fdm"], BENCHMARK_LEVELS + [3201, 6401, 12801], [])
+    disorder = build_study("paper", builtin_cases(dim=2, fixed_boundary=True, exact=True), ["sph-fdm"], [],
+                           [17, 33, 65], DISORDER_GRID)
+    disorder = Study("paper", tuple(r for r in disorder.runs if "C6" in registry.cases()[r.case].claims))
+    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy, benchmark,
+                                    benchmark_fine, disorder], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
-        "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 in 2D; "
-        "fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 129) for every method",
+        "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
+        "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 129) "
+        "for every method; nafems-t3 (a 0.1 m bar) at dx = 0.005..0.000625 m, sph-fdm to 7.8e-6 m (n = 12801)",
         "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
         "FEM/FVM references: their default Crank-Nicolson steps; moving fronts: backward Euler with the "
         "enthalpy-consistent Picard iteration",
         "the enthalpy SPH baseline on the Stefan cases also at kappa = 2 (its raw operator stalls at 1.2)",
         "composite-2d has no exact solution: errors against a FEM P2 reference whose Richardson error "
         "estimate is stored with every run",
+        "particle disorder (claim C6): sph-fdm on robin-2d and mixed-2d with interior particles jittered by "
+        "0.05..0.3 dx, kappa 1.2 and 2.0, Laplacians eq5/eq4/fatehi, 3 seeds, n = 17..65 (the full grid to "
+        "n = 129: sphfdm study --suite disorder)",
     ])
 
 
-SUITES = {"quick": quick_suite, "paper": paper_suite}
+SUITES = {"quick": quick_suite, "paper": paper_suite, "disorder": disorder_suite}
 
 
 def _check_option_grid(path: Path, methods: list[str], grid: Mapping[str, list]) -> None:
