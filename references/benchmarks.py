@@ -6,14 +6,18 @@ and of most commercial FE codes). A bar of length 0.1 m, k = 35 W/(m K), rho = 7
 c = 440.5 J/(kg K), initially at 0 °C; T(0, t) = 0 °C and T(0.1 m, t) = 100 sin(pi t / 40) °C.
 Published target: T = 36.60 °C at x = 0.08 m, t = 32 s.
 
-Reproduced independently here by the exact solution: with T = (x/L) g(t) + u, g = 100 sin(w t),
-w = pi/40, u solves u_t = alpha u_xx - (x/L) g'(t) with u = 0 at both ends and at t = 0; with
-x/L = sum_n b_n sin(n pi x/L), b_n = 2 (-1)^(n+1) / (n pi), and a_n = alpha (n pi/L)^2,
+Reproduced independently here by the exact solution, the periodic response plus its transient:
+with w = pi/40 s^-1, kappa = sqrt(i w / alpha), lambda_n = n pi / L,
 
-    u_n(t) = -b_n 100 w (a_n cos(w t) + w sin(w t) - a_n e^{-a_n t}) / (a_n^2 + w^2).
+    T = Im[100 e^{i w t} sinh(kappa x) / sinh(kappa L)]
+        + sum_n d_n e^{-alpha lambda_n^2 t} sin(lambda_n x),
+    d_n = (2/L) 100 (-1)^(n+1) lambda_n (w/alpha) / (lambda_n^4 + (w/alpha)^2),
 
-``SERIES_TERMS`` = 2000 terms (the terms fall like n^-3): T(0.08, 32) = 36.6031 °C, which rounds
-to the published 36.60 °C; the target's tolerance is the published value's last digit, 0.005 K.
+(the periodic part meets both walls for all t; the series cancels it at t = 0). The transient
+decays like e^{-0.35 n^2} at t = 32 s, so ``SERIES_TERMS`` = 400 terms are exact to rounding for
+t >= 1 s. T(0.08 m, 32 s) = 36.6031 °C, which rounds to the published 36.60 °C; the target's
+tolerance is the published value's last digit, 0.005 K. (A plain sine series of (x/L) g(t) + u
+converges like n^-2 near x = L and left a 1e-5 K error there at 2000 terms.)
 """
 from __future__ import annotations
 
@@ -27,19 +31,20 @@ from sphfdm.solver.problem import Dirichlet, Field, Material, Problem, Target
 LENGTH = 0.1
 STEEL = Material(k=35.0, rho_c=7200.0 * 440.5)
 OMEGA = math.pi / 40.0
-SERIES_TERMS = 2000
+SERIES_TERMS = 400
 SOURCE = "NAFEMS T3 (The Standard NAFEMS Benchmarks, TNSB Rev. 3, 1990): T = 36.60 °C at x = 0.08 m, t = 32 s"
 
 
 def t3_exact(x, y, t) -> np.ndarray:
-    """The series solution of the module doc (°C), vectorised over x."""
+    """The exact solution of the module doc (°C), vectorised over x."""
     x = np.asarray(x, dtype=float)
-    n = np.arange(1, SERIES_TERMS + 1, dtype=float)
-    a = STEEL.alpha * (n * math.pi / LENGTH) ** 2
-    b = 2.0 * (-1.0) ** (n + 1) / (n * math.pi)
-    u = -b * 100.0 * OMEGA * (a * math.cos(OMEGA * t) + OMEGA * math.sin(OMEGA * t) - a * np.exp(-a * t)) / (a * a + OMEGA ** 2)
-    modes = np.sin(np.multiply.outer(x, n) * math.pi / LENGTH)
-    return 100.0 * math.sin(OMEGA * t) * x / LENGTH + modes @ u
+    kappa = np.sqrt(1j * OMEGA / STEEL.alpha)
+    periodic = np.imag(100.0 * np.exp(1j * OMEGA * t) * np.sinh(kappa * x) / np.sinh(kappa * LENGTH))
+    lam = np.arange(1, SERIES_TERMS + 1, dtype=float) * math.pi / LENGTH
+    ratio = OMEGA / STEEL.alpha
+    d = (2.0 / LENGTH) * 100.0 * (-1.0) ** np.arange(2, SERIES_TERMS + 2) * lam * ratio / (lam ** 4 + ratio ** 2)
+    transient = np.sin(np.multiply.outer(x, lam)) @ (d * np.exp(-STEEL.alpha * lam ** 2 * t))
+    return periodic + transient
 
 
 def nafems_t3() -> Problem:

@@ -1,4 +1,4 @@
-"""Exact solutions of the builtin cases of SPEC section 3.
+"""Exact solutions of the builtin cases of docs/cases.md.
 
 Heat equation ``rho_c T_t = div(k grad T)`` in SI units: lengths in m, t in s, T in K,
 k in W/(m K), rho_c in J/(m^3 K), alpha = k/rho_c in m^2/s, h and h_c in W/(m^2 K),
@@ -498,7 +498,7 @@ class StefanSolution:
 
 
 # --------------------------------------------------------------------------------------------
-# Builders of the SPEC section 3 cases
+# Builders of the docs/cases.md cases
 # --------------------------------------------------------------------------------------------
 
 

@@ -1,4 +1,4 @@
-"""User-defined cases from TOML (format of SPEC §4) into a ``Problem``.
+"""User-defined cases from TOML (format of docs/formats.md) into a ``Problem``.
 
 Every error is a ``CaseFileError`` with one line "FILE: KEY: problem". Expressions go through the
 whitelist parser of ``solver.expressions``; each field is also evaluated on a sample of the
@@ -268,7 +268,7 @@ def _tolerance(reader: _Reader, value: Any, where: str) -> tuple[float | None, f
 
 
 def load_case_file(path: str | Path) -> Problem:
-    """Read a SPEC §4 TOML case; raises ``CaseFileError`` naming file, key and problem."""
+    """Read a docs/formats.md TOML case; raises ``CaseFileError`` naming file, key and problem."""
     path = Path(path)
     return _build(*_read(path, _text_of(path)))
 

@@ -1,4 +1,4 @@
-"""Interface closures at x = a (SPEC §2): the interface column as an internal first-type boundary.
+"""Interface closures at x = a (docs/method.md): the interface column as an internal first-type boundary.
 
 The interface x = a must sit on a lattice column i = m (a = m dx; a vertical line in 2D) with at
 least three cells to each wall. Along x, with T_{-1}, T_{-2} the left particles at a - dx, a - 2dx

@@ -1,10 +1,10 @@
-"""``sph-fdm`` with a moving phase boundary (front tracking), 1D (SPEC §2 "Moving phase boundary").
+"""``sph-fdm`` with a moving phase boundary (front tracking), 1D (docs/method.md "Moving phase boundary").
 
 Particles x_i = i dx, i = 0..N-1 on [0, L]; the walls i = 0 and N-1 are Dirichlet particles
 (values evaluated at every step time). Solid for x < s(t), liquid for x > s(t), each with its
 own (k, rho_c). The front is a first-type boundary T = T_m for both phases.
 
-Near-front rule (theta = ``THETA`` = 0.5, the rule of SPEC §2). With delta_i = |x_i - s|:
+Near-front rule (theta = ``THETA`` = 0.5, the rule of docs/method.md). With delta_i = |x_i - s|:
 
 * a particle with delta < theta dx is *slaved*: it is not integrated but set after every step
   from the quadratic through (s, T_m) and the next two integrated particles of its phase;

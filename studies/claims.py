@@ -1,4 +1,4 @@
-"""The paper's claims C1–C5 (SPEC §1) → evidence from stored run families → verdict.
+"""The paper's claims C1–C5 (docs/claims.md) → evidence from stored run families → verdict.
 
 Verdicts come only from stored numbers: each run family (``studies.tables.families``, one
 (case, method, options) over its levels) carries the least-squares order of its errors over the

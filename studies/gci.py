@@ -1,4 +1,4 @@
-"""Richardson extrapolation and the Grid Convergence Index (SPEC §5).
+"""Richardson extrapolation and the Grid Convergence Index (docs/method.md).
 
 Procedure of Celik et al. (2008), "Procedure for estimation and reporting of uncertainty due
 to discretization in CFD applications", J. Fluids Eng. 130, 078001, for three grids:

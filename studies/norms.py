@@ -1,4 +1,4 @@
-"""Error norms of a Solution against a reference T(x, y, t) (SPEC §5).
+"""Error norms of a Solution against a reference T(x, y, t) (docs/method.md).
 
 * ``linf``      max |T - T_ref| over the method's nodes
 * ``l2``        sqrt(sum V_i (T_i - T_ref,i)^2), V_i the node volumes (m^d), so it is the

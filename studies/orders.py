@@ -1,4 +1,4 @@
-"""Observed orders of convergence (SPEC §5).
+"""Observed orders of convergence (docs/method.md).
 
 * Pairwise order between levels k-1, k:  p_k = ln(e_{k-1}/e_k) / ln(dx_{k-1}/dx_k).
 * Study order: least-squares slope of ln e against ln dx, e ≈ C dx^p, with a 95 % confidence

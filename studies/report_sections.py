@@ -298,6 +298,9 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
     builtin = builtin_problem(case)
     if builtin is not None and builtin.describe() == case_text:
         what = f"builtin case: {builtin.description or builtin.conditions_summary()}"
+        purpose = registry.cases()[case].purpose
+        if purpose:
+            what += f". Why it is here: {purpose}"
     elif builtin is not None:
         builtin = None
         what = "named like a builtin case but stored with another definition (below)"

@@ -1,4 +1,4 @@
-"""User TOML cases (SPEC §4): a valid file becomes a Problem; bad ones give one clear line."""
+"""User TOML cases (docs/formats.md): a valid file becomes a Problem; bad ones give one clear line."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""User TOML cases with two materials and an interface, or a phase change (SPEC §4)."""
+"""User TOML cases with two materials and an interface, or a phase change (docs/formats.md)."""
 import numpy as np
 import pytest
 

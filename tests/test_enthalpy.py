@@ -21,7 +21,7 @@ kappa = 2 (raw weights have second moment M = 1 exactly on the lattice):
 
 kappa = 1.2, the registry default (raw M = 1.02238): no convergence at any eps, e.g. eps = 0.05:
 stefan-1d 1.04e-3 (lucky), 8.66e-3, 1.13e-2, 1.24e-2; stefan-1phase-1d 1.26e-2, 1.37e-2,
-1.47e-2, 1.54e-2 (the raw operator's O(1) consistency error, SPEC §2).
+1.47e-2, 1.54e-2 (the raw operator's O(1) consistency error, docs/method.md).
 
 So at fixed eps the baseline converges at about first order (SPEC) only where the raw operator is
 consistent (kappa = 2); in the two-phase case a wider mushy interval lowers the front error at

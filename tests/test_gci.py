@@ -8,7 +8,7 @@ from sphfdm.studies.gci import GCIError, apparent_order, gci
 
 
 def test_celik_golden_example():
-    # SPEC §5 / Celik et al. 2008 Table 1, column φ = 6.063 / 5.972 / 5.863
+    # docs/method.md / Celik et al. 2008 Table 1, column φ = 6.063 / 5.972 / 5.863
     res = gci([18000, 8000, 4500], [6.063, 5.972, 5.863], dim=2, area_or_volume=76.0)
     assert res.r21 == pytest.approx(1.5) and res.r32 == pytest.approx(4 / 3)
     assert round(res.p, 3) == 1.534

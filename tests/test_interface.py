@@ -1,4 +1,4 @@
-"""Discontinuous interface x = a (SPEC §2, claim C4): closures, sph-fdm order, SPH baselines.
+"""Discontinuous interface x = a (docs/method.md, claim C4): closures, sph-fdm order, SPH baselines.
 
 Measured (explicit Euler, dt = 0.5 x stable step, n = 21, 41, 81, 161; error against
 ``problem.exact``, and for contact against ``problem.exact_right`` for the right-side value):

@@ -1,4 +1,4 @@
-"""Interior Laplacians: Morris raw vs normalised (SPEC §2), CSPM correction and FDM rows."""
+"""Interior Laplacians: Morris raw vs normalised (docs/method.md), CSPM correction and FDM rows."""
 import math
 
 import numpy as np

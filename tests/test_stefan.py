@@ -1,4 +1,4 @@
-"""sph-fdm front tracking (solver.stefan) on the SPEC §3 Stefan cases.
+"""sph-fdm front tracking (solver.stefan) on the docs/cases.md Stefan cases.
 
 Measured (kappa = 1.2, normalised, theta = 0.5, dt = 0.25 dx^2/alpha_max; n per unit length,
 domain [0, 2], t 0.01 -> 1.01):
@@ -58,7 +58,7 @@ def runs():
 
 @pytest.mark.parametrize("name", CASES)
 def test_exact_solution_is_a_stefan_solution(name):
-    """lambda matches SPEC §3 (6 digits) and its equation; T = T_m from both phases at the front;
+    """lambda matches docs/cases.md (6 digits) and its equation; T = T_m from both phases at the front;
     latent ds/dt = k_s T_s' - k_l T_l' to 1e-12 relative."""
     p = CASES[name]()
     sol, pc = p.exact, p.phase_change
