@@ -84,6 +84,16 @@ class DataVector:
             out += np.bincount(r, w * f(x, y, t), minlength=self.size)
         return out
 
+    def block(self, times: np.ndarray) -> np.ndarray:
+        """d(t) for every time of ``times`` at once: (len(times), size); each field is evaluated
+        once on (points x times). TypeError/ValueError if a field takes scalar t only."""
+        out = np.tile(self._static, (len(times), 1))
+        for f, r, w, x, y in self._dynamic:
+            values = w[:, None] * f(x[:, None], y[:, None], times[None, :])
+            for k in range(len(times)):
+                out[k] += np.bincount(r, values[:, k], minlength=self.size)
+        return out
+
 
 @dataclass(frozen=True, eq=False)
 class ReducedSystem:
@@ -102,6 +112,14 @@ class ReducedSystem:
         b = self.K @ self.data(t) if self.K.nnz else np.zeros(len(self.free))
         if self.source is not None:
             b = b + self.source(t)
+        return b
+
+    def forcing_block(self, times: np.ndarray) -> np.ndarray:
+        """b(t) for every time of ``times``: (len(times), n_free) (``DataVector.block``)."""
+        d = self.data.block(times)
+        b = (self.K @ d.T).T if self.K.nnz else np.zeros((len(times), len(self.free)))
+        if self.source is not None:
+            b = b + self.source.block(times)
         return b
 
     @property

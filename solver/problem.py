@@ -43,10 +43,12 @@ class Field:
     source: str
     time_dependent: bool = True
 
-    def __call__(self, x, y, t: float) -> np.ndarray:
+    def __call__(self, x, y, t) -> np.ndarray:
+        """f at the points (x, y) and time t; t may be an array that broadcasts with x and y
+        (a field whose function takes scalar t only then raises TypeError or ValueError)."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
-        shape = np.broadcast_shapes(x.shape, y.shape)
+        shape = np.broadcast_shapes(x.shape, y.shape, np.shape(t))
         return np.broadcast_to(np.asarray(self.fn(x, y, t), dtype=float), shape).copy()
 
     @classmethod

@@ -184,7 +184,11 @@ def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndar
     def source(t: float) -> np.ndarray:
         return q(x, y, t) / rc
 
+    def block(times: np.ndarray) -> np.ndarray:
+        return (q(x[:, None], y[:, None], times[None, :]) / rc[:, None]).T
+
     source.time_dependent = q.time_dependent
+    source.block = block
     return source
 
 

@@ -286,6 +286,23 @@ def steps_for(span: float, target: float) -> tuple[float, int]:
     return span / steps, steps
 
 
+FORCING_CHUNK = 64
+"""Time-dependent forcing is evaluated for this many step times at once (``_forcings``)."""
+
+
+def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, first: int, count: int):
+    """b(t0 + k dt) for k = first .. first + count - 1, as rows: through ``forcing.block`` (one
+    evaluation of every data field on points x times) when the fields take array times, else one
+    call per step. Both compute the same times t0 + k dt."""
+    block = getattr(getattr(forcing, "__self__", None), "forcing_block", None)
+    if block is not None:
+        try:
+            return block(t0 + np.arange(first, first + count) * dt)
+        except (TypeError, ValueError):
+            pass
+    return [forcing(t0 + k * dt) for k in range(first, first + count)]
+
+
 def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
               T0: np.ndarray, t0: float, dt: float, steps: int, scheme: str) -> np.ndarray:
     """Advance T0 from t0 by ``steps`` steps of size dt; returns T at t0 + steps*dt."""
@@ -295,8 +312,9 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
         split = StencilSplit.of(A)
         if not forcing_varies:
             return euler_steps(split, T, forcing(t0), dt, steps)
-        for k in range(steps):
-            T = euler_steps(split, T, forcing(t0 + k * dt), dt, 1)
+        for first in range(0, steps, FORCING_CHUNK):
+            for b in _forcings(forcing, t0, dt, first, min(FORCING_CHUNK, steps - first)):
+                T = euler_steps(split, T, b, dt, 1)
         return T
     theta = time_scheme(scheme).theta
     I = sp.identity(A.shape[0], format="csc")
