@@ -309,51 +309,54 @@ def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
 
 
 def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[float | None],
-                  per_row: int = 3, interface_x: float | None = None) -> bytes | None:
-    """|T − T_exact| maps (log colour scale) at the finest level per family: the inner edge of the
-    2h band dashed (and the 2h strip around an interface x = a), the largest error marked ×."""
+                  per_row: int = 4, interface_x: float | None = None) -> bytes | None:
+    """|T − T_exact| maps at the finest level per family on one shared log colour scale (so the
+    methods compare at a glance): the inner edge of the 2h band dashed (and the 2h strip around
+    an interface x = a), the largest error marked ×. Lattice fields are drawn as images; others
+    (FEM P2 nodes, jittered particles) by triangulation."""
     entries = [(f, fd, bw) for (f, fd), bw in zip(entries, band_widths) if fd.get("exact") is not None]
     if not entries:
         return None
+    errors = [np.abs(np.asarray(fd["values"], float) - np.asarray(fd["exact"], float)) for _, fd, _ in entries]
+    positive = np.concatenate([e[np.isfinite(e) & (e > 0)] for e in errors])
+    vmax = float(positive.max()) if positive.size else 1.0
+    vmin = max(float(positive.min()) if positive.size else vmax * 1e-6, vmax * 1e-5)
+    norm = LogNorm(vmin=vmin, vmax=vmax)
     rows = math.ceil(len(entries) / per_row)
     cols = min(per_row, len(entries))
-    fig = _figure(2.5 * rows + 0.2, WIDTH if cols > 1 else WIDTH * 0.5)
+    fig = Figure(figsize=(WIDTH if cols > 1 else WIDTH * 0.45, 1.85 * rows + 0.5))
+    fig.subplots_adjust(left=0.04, right=0.88, bottom=0.04, top=0.93, wspace=0.08, hspace=0.3)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     for ax in axes[len(entries):]:
         ax.set_visible(False)
-    for ax, (fam, fd, bw) in zip(axes, entries):
+    image = None
+    for ax, (fam, fd, bw), err in zip(axes, entries, errors):
         x, y, ux, uy, tensor = _grid(fd)
-        err = np.abs(np.asarray(fd["values"], float) - np.asarray(fd["exact"], float))
-        pos = err[np.isfinite(err) & (err > 0)]
-        vmax = float(pos.max()) if pos.size else 1.0
-        vmin = max(float(pos.min()) if pos.size else vmax * 1e-6, vmax * 1e-4)
-        norm = LogNorm(vmin=vmin, vmax=vmax)
         shown = np.where(np.isfinite(err) & (err > 0), err, vmin)
         if tensor:
             order = np.lexsort((x, y))
-            image = ax.pcolormesh(ux, uy, shown[order].reshape(uy.size, ux.size), norm=norm,
-                                  shading="nearest", cmap="viridis", rasterized=True)
+            image = ax.imshow(shown[order].reshape(uy.size, ux.size), origin="lower", norm=norm, cmap="viridis",
+                              extent=(ux[0], ux[-1], uy[0], uy[-1]), interpolation="nearest")
         else:
             image = ax.tripcolor(Triangulation(x, y), shown, norm=norm, cmap="viridis", shading="gouraud")
         if bw:
             x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
             if x1 - x0 > 2 * bw and y1 - y0 > 2 * bw:
                 ax.add_patch(Rectangle((x0 + bw, y0 + bw), x1 - x0 - 2 * bw, y1 - y0 - 2 * bw, fill=False,
-                                       edgecolor="white", linestyle=(0, (4, 2)), linewidth=1.0))
+                                       edgecolor="white", linestyle=(0, (4, 2)), linewidth=0.8))
             if interface_x is not None:
                 for edge in (interface_x - bw, interface_x + bw):
-                    ax.axvline(edge, color="white", linestyle=(0, (4, 2)), linewidth=1.0)
-        if pos.size:
+                    ax.axvline(edge, color="white", linestyle=(0, (4, 2)), linewidth=0.8)
+        if np.any(np.isfinite(err)):
             worst = int(np.nanargmax(np.where(np.isfinite(err), err, -np.inf)))
-            ax.plot([x[worst]], [y[worst]], marker="x", color="red", markersize=7, mew=1.6)
+            ax.plot([x[worst]], [y[worst]], marker="x", color="red", markersize=6, mew=1.4)
         ax.set_aspect("equal")
-        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=7.5)
-        ax.set_xlabel("x (m)", fontsize=7.5)
-        ax.set_ylabel("y (m)", fontsize=7.5)
-        ax.tick_params(labelsize=6.5)
-        bar = fig.colorbar(image, ax=ax, shrink=0.85)
-        bar.set_label("|T − T_exact| (K)", fontsize=7)
-        bar.ax.tick_params(labelsize=6)
+        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=6.5)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    bar = fig.colorbar(image, cax=fig.add_axes((0.9, 0.1, 0.02, 0.8)))
+    bar.set_label("|T − T_exact| (K), all panels", fontsize=7)
+    bar.ax.tick_params(labelsize=6)
     return png(fig)
 
 
@@ -449,7 +452,7 @@ def disorder_figure(points, fem_errors: dict) -> bytes | None:
     (``fem_errors``: (case, n) -> error). One line per (case, κ, Laplacian)."""
     if not points:
         return None
-    fig = _figure(3.4)
+    fig = _figure(4.3)
     ax_p, ax_e = fig.subplots(1, 2)
     groups: dict = {}
     for p in points:
@@ -477,11 +480,21 @@ def disorder_figure(points, fem_errors: dict) -> bytes | None:
         ax_e.annotate(f"fem-p1 {case} n={n}", (0, err), fontsize=6, color="#E69F00", va="bottom")
     ax_p.axhline(2.0, color="0.45", linewidth=0.9, linestyle=(0, (6, 2)))
     ax_e.set_yscale("log")
+    shown = [v for p in points for v in p.finest_errors if np.isfinite(v) and v > 0] + list(fem_errors.values())
+    high = max(shown)
+    ax_e.set_ylim(0.3 * min(shown), min(10.0, 3.0 * high))
+    if high > 10.0:  # a diverging operator (eq4) would squash the others: clip, and say so
+        ax_e.text(0.02, 0.97, "off scale above 10 K: diverging runs", transform=ax_e.transAxes, fontsize=6, va="top")
+    orders = [v for p in points for v in p.orders if np.isfinite(v)]
+    ax_p.set_ylim(-1.0, 3.0)
+    if orders and min(orders) < -1.0:
+        ax_p.text(0.02, 0.03, "off scale below −1: diverging runs", transform=ax_p.transAxes, fontsize=6)
     _log_ticks(ax_e)
-    ax_p.set_ylabel("fitted L∞ order (median, min…max over seeds)")
-    ax_e.set_ylabel("L∞ error at the finest level (K)")
+    ax_p.set_ylabel("fitted L∞ order (seed median, min–max)")
+    ax_e.set_ylabel("finest-level L∞ error (K)")
     for ax in (ax_p, ax_e):
         ax.set_xlabel("jitter E (fraction of dx)")
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
-    ax_p.legend(fontsize=5.5, frameon=False, ncol=2)
+    handles, labels = ax_p.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=6, frameon=False, ncol=4)
     return png(fig)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .claims import evaluate_claims
 from .claims_json import study_claims
+from .disorder import is_lattice_eq5
 from .figures import StyleBook
 from .report_data import ReportError, StudyData, disambiguate, load_study
 from .report_sections import (
@@ -52,7 +53,8 @@ def render_html(data: StudyData) -> str:
     body = [header_section(data, records), claims_section(claims, fams), '<h2 id="cases">Cases</h2>']
     case_fams: dict[str, list[Family]] = defaultdict(list)
     for f in fams:
-        case_fams[f.case].append(f)
+        if is_lattice_eq5(f):  # disordered runs and other Laplacians: the disorder section
+            case_fams[f.case].append(f)
     case_bad: dict[str, list[dict]] = defaultdict(list)
     for r in bad:
         case_bad[r["case"]].append(r)

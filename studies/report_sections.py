@@ -351,7 +351,7 @@ def case_section(idx: int, case: str, fams: list[Family], bad: list[dict], data:
         widths = [band_radius(float(f.dx[-1]), float(f.resolved.get("kappa") or DEFAULT_KAPPA)) for f, _ in maps]
         n_maps = sum(fd.get("exact") is not None for _, fd in maps)
         out.append(figure(figures.error_maps_2d(maps, widths, interface_x=_interface_x(first)), f"error maps on {case}",
-                        escape("|T − T_exact| at t_end (log colour scale, per panel); dashed white: the inner edge "
+                        escape("|T − T_exact| at t_end (one log colour scale for all panels); dashed white: the inner edge "
                                "of the 2h band of the boundary (and of an interface); red ×: the largest error. "
                                "h = κ dx, κ = 1.2 for the methods without a kernel; every family with a stored field "
                                "is drawn; the family tables give the node of the largest error at every level."), 100 if n_maps > 1 else 55,
