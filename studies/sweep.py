@@ -265,16 +265,7 @@ def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, pr
                     return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
                 inflight[future] = pending.pop()
             done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-            broken = []
-            for future in done:
-                spec = inflight.pop(future)
-                try:
-                    out = future.result()
-                except BrokenProcessPool:
-                    broken.append(spec)
-                    continue
-                _write(store, keys[spec], out)
-                progress.update(spec.label(), out.record["status"])
+            broken = _results_or_lost({future: inflight.pop(future) for future in done}, keys, store, progress)
             if broken:
                 return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
     except BaseException:
