@@ -443,6 +443,32 @@ def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> bytes | No
     return png(fig)
 
 
+def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -> bytes | None:
+    """Wall time per run (s) against unknowns, log-log, one set of points per method (the 2D runs
+    of a study at default options), with slope-1 and slope-2 guides: what a level costs."""
+    if not any(points.values()):
+        return None
+    fig = _figure(3.4, WIDTH * 0.75)
+    ax = fig.subplots()
+    for method, pts in sorted(points.items()):
+        pts = sorted(p for p in pts if p[0] > 0 and p[1] > 0)
+        if pts:
+            st = book.method_style(method)
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker=st["marker"], color=st["color"],
+                      linestyle="none", markersize=4, label=method)
+    lo, hi = ax.get_xlim()
+    ylo = ax.get_ylim()[0]
+    for slope, label in ((1, "∝ N"), (2, "∝ N²")):
+        xs = np.array([lo * 3, hi / 3])
+        ax.loglog(xs, ylo * 3 * (xs / xs[0]) ** slope, color="0.6", linewidth=0.8, linestyle=(0, (3, 2)))
+        ax.annotate(label, (xs[1], ylo * 3 * (xs[1] / xs[0]) ** slope), fontsize=6.5, color="0.45")
+    ax.set_xlabel("unknowns N")
+    ax.set_ylabel("wall time per run (s)")
+    ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    fig.legend(loc="outside lower center", fontsize=7, frameon=False, ncol=4)
+    return png(fig)
+
+
 LAPLACIAN_STYLE = {"eq5": ("#0072B2", "o", "-"), "eq4": ("#D55E00", "s", "--"), "fatehi": ("#009E73", "D", ":")}
 
 

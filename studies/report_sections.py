@@ -482,6 +482,16 @@ def work_section(fams: list[Family], book: StyleBook) -> str:
                         escape(f"{dim}D, {case}: L∞ error vs stored wall time of each run, one line per method "
                                "(its default-options family). Wall times are as stored: the first run of a "
                                "process may include JIT compilation."), 75))
+    cost: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for f in fams:
+        if _dim(f.records[0]) == 2 and not f.options:
+            cost[f.method] += [(float(r.get("dofs") or 0), float(r.get("wall_s") or 0)) for r in f.records]
+    out.append(figure(figures.cost_figure(cost, book), "cost per level",
+                      escape("What a level costs: wall time of every 2D run at default options against its "
+                             "unknowns (the lattice size, FEM nodes, FVM cells). Explicit particle steps cost "
+                             "N steps ∝ N² in 2D (dt ∝ dx²); the implicit references ∝ N^1.5 (dt ∝ dx, one "
+                             "factorisation). Larger sizes (to ~10⁶ unknowns) and peak memory: "
+                             "pytest tests/benchmarks/test_bench_scaling.py --benchmark-only."), 75))
     return "\n".join(out)
 
 
