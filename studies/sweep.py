@@ -164,12 +164,14 @@ def _pending(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunS
 
 
 def _write(store: ResultStore, key: str, out: RunOutput) -> None:
+    """The field first, then the record: a record is the run's commit mark, so a run killed
+    between the two writes is redone whole and a stored record never lacks its field."""
     record = dict(out.record)
     record.pop("traceback", None)
     record["key"] = key
-    store.put(record)
     if out.field is not None:
         store.save_field(key, out.field["nodes"], out.field["values"], out.field["exact"], out.field["extra"])
+    store.put(record)
 
 
 def run_study(study: Study, store: ResultStore, executor: str = "local", workers: int = 1,
