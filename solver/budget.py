@@ -4,9 +4,11 @@ The estimate needs only the problem, the level and the method's options:
 
 * unknowns: the lattice size prod(L_i / dx + 1) (particles, FEM nodes and FVM cells are all
   within a factor 2-4 of it at the same dx);
-* memory: ``BYTES_PER_UNKNOWN`` per unknown, a conservative bound measured on the largest runs of
-  the suite (the particle operator with its neighbour lists, and the FEM P2 LU factors, take
-  1-3 KiB per unknown in 2D);
+* memory: ``BYTES_PER_UNKNOWN`` per unknown for explicit schemes and ``BYTES_PER_UNKNOWN_IMPLICIT``
+  for implicit ones, conservative bounds from the scaling benchmark
+  (``tests/benchmarks/test_bench_scaling.py``): explicit sph-fdm peaks at 1.97 GB for 1e6 particles
+  (about 1.8 KiB per unknown above the interpreter's 0.2 GB), sph-fdm CN at 9.2 GB for 1e6 unknowns
+  (the LU factors of its 21-entry rows), fem-p1 CN at 1.06 GB for 2.6e5;
 * steps: explicit schemes take dt = C dx^2 / (2 d alpha_max) (the stability limit of the 2d+1
   point stencil, C the dt factor, 0.5 by default); implicit schemes dt = C dx L / alpha_max (C 0.05
   by default); the FEM P2 rule dt ~ dx^1.5 takes more steps, so its estimate is a lower bound.
@@ -25,6 +27,7 @@ from .method import Method
 from .problem import Problem, ProblemError
 
 BYTES_PER_UNKNOWN = 4096
+BYTES_PER_UNKNOWN_IMPLICIT = 10240
 MAX_STEPS = 1e8
 GIB = 2.0 ** 30
 
@@ -76,7 +79,7 @@ def estimate(problem: Problem, n: int, scheme: str | None, dt_factor: float | No
         C = 0.5 if dt_factor is None else dt_factor
         dt = C * dx * dx / (2 * problem.dim * alpha)
     steps = span / dt if dt > 0 else math.inf
-    return Estimate(unknowns, unknowns * BYTES_PER_UNKNOWN, steps)
+    return Estimate(unknowns, unknowns * (BYTES_PER_UNKNOWN_IMPLICIT if implicit else BYTES_PER_UNKNOWN), steps)
 
 
 def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) -> None:
