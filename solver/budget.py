@@ -86,7 +86,7 @@ def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) 
     """A ProblemError naming the estimate and the flag that overrides the limit, when over it."""
     if est.memory_bytes > max_memory:
         raise ProblemError(f"{what} would need {est.describe()}: over the memory limit of "
-                           f"{max_memory / GIB:.3g} GiB (half the available memory); --max-memory GIB overrides it")
+                           f"{max_memory / GIB:.3g} GiB (by default half the available memory); --max-memory GIB overrides it")
     if est.steps > max_steps:
         raise ProblemError(f"{what} would need {est.describe()}: over the limit of {max_steps:.3g} steps; "
                            f"--max-steps N overrides it")

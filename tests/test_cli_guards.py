@@ -74,4 +74,4 @@ def test_implicit_runs_are_estimated_with_their_lu_factors(capsys):
     """CN keeps sparse LU factors: 10 KiB per unknown (measured 9.2 GB for sph-fdm CN at 1e6
     unknowns), explicit 4 KiB: at 2D n = 1001 (1e6 unknowns) CN is estimated at 9.5 GiB."""
     line = one_line_error(capsys, ["run", "robin-2d", "--n", "1001", "--scheme", "cn", "--max-memory", "5"])
-    assert "9.54 GiB" in line and "--max-memory" in line
+    assert "9.56 GiB" in line and "--max-memory" in line
