@@ -75,3 +75,9 @@ def test_implicit_runs_are_estimated_with_their_lu_factors(capsys):
     unknowns), explicit 4 KiB: at 2D n = 1001 (1e6 unknowns) CN is estimated at 9.5 GiB."""
     line = one_line_error(capsys, ["run", "robin-2d", "--n", "1001", "--scheme", "cn", "--max-memory", "5"])
     assert "9.56 GiB" in line and "--max-memory" in line
+
+
+@pytest.mark.parametrize("argv, needle", [(["--max-memory", "-1"], "--max-memory"), (["--max-memory", "nan"], "--max-memory"),
+                                          (["--max-steps", "x"], "--max-steps")])
+def test_bad_limits_exit_2(capsys, argv, needle):
+    assert needle in one_line_error(capsys, ["run", "dirichlet-1d", "--n", "21", *argv])
