@@ -101,6 +101,14 @@ def _read_text(path: Path, what: str) -> str:
         raise GateUsageError(f"{path}: cannot read the {what}: {err.strerror or err}") from None
 
 
+def _entry_label(word: str, i: int, entry: Any) -> str:
+    """'gate 3 (robin-1d/sph-fdm)': how an error names the i-th entry of a gates or baseline file."""
+    label = f"{word} {i + 1}"
+    if isinstance(entry, dict) and isinstance(entry.get("case"), str) and isinstance(entry.get("method"), str):
+        label += f" ({entry['case']}/{entry['method']})"
+    return label
+
+
 def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
     """The ``[[gate]]`` entries of a gates TOML file; any bad entry is a GateUsageError naming the
     file, the entry (1-based, with its case/method when known) and the key."""
@@ -119,9 +127,7 @@ def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
     allowed = {"case", "method", "options", "targets", *BOUNDS}
     gates = []
     for i, entry in enumerate(entries):
-        label = f"gate {i + 1}"
-        if isinstance(entry, dict) and isinstance(entry.get("case"), str) and isinstance(entry.get("method"), str):
-            label += f" ({entry['case']}/{entry['method']})"
+        label = _entry_label("gate", i, entry)
 
         def fail(key: str, problem: str, label=label) -> GateUsageError:
             return GateUsageError(f"{path}: {label}: {key}: {problem}")
@@ -275,9 +281,7 @@ def load_baseline(path: Path, required: bool = True) -> dict | None:
         raise GateUsageError(f"{path}: entries: " + ("missing" if entries is None else
                                                      f"must be a list, got {_short(entries)}"))
     for i, entry in enumerate(entries):
-        label = f"entry {i + 1}"
-        if isinstance(entry, dict) and isinstance(entry.get("case"), str) and isinstance(entry.get("method"), str):
-            label += f" ({entry['case']}/{entry['method']})"
+        label = _entry_label("entry", i, entry)
 
         def fail(key: str, problem: str, label=label) -> GateUsageError:
             return GateUsageError(f"{path}: {label}: {key}: {problem}")
