@@ -13,13 +13,15 @@ catches them (``sphfdm gate --self-test``). Never active unless the environment 
 * ``interface-mean-k``:    the interface closure with the arithmetic-mean conductivity on both sides
 * ``contact-sign``:        the contact law with the sign of h_c flipped
 * ``stefan-speed``:        the Stefan condition's front speed 10 % too fast (latent heat / 1.1)
+* ``cn-as-be``:            the particle methods' Crank-Nicolson steps taken with theta = 1 (backward
+                           Euler): first order in time at dt ∝ dx
 """
 from __future__ import annotations
 
 import os
 
 KNOWN = ("neumann-first-order", "robin-sign", "no-fdm-band", "no-normalize", "corner-copy", "interface-mean-k",
-         "contact-sign", "stefan-speed")
+         "contact-sign", "stefan-speed", "cn-as-be")
 ENV = "SPHFDM_DEFECTS"
 
 

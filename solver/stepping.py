@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import defects
 from ._jit import jit
 from .problem import ProblemError
 
@@ -317,6 +318,8 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
                 T = euler_steps(split, T, b, dt, 1)
         return T
     theta = time_scheme(scheme).theta
+    if scheme == "cn" and defects.active("cn-as-be"):  # gate self-test hook
+        theta = 1.0
     I = sp.identity(A.shape[0], format="csc")
     lu = spla.splu(sp.csc_matrix(I - theta * dt * A))
     B = sp.csr_matrix(I + (1.0 - theta) * dt * A)

@@ -143,7 +143,8 @@ def disorder_suite() -> Study:
 
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
-    and the interface and moving-front cases with sph-fdm and fem-p1."""
+    the interface and moving-front cases with sph-fdm and fem-p1, nafems-t3, jittered robin-2d,
+    and sph-fdm with Crank-Nicolson on robin-1d (what catches a broken theta-scheme)."""
     main = build_study("quick", ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"],
                        ["sph-fdm", "sph", "fem-p1", "fvm"], [21, 41, 81, 161], [])
     raw = build_study("quick", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [],
@@ -154,7 +155,8 @@ def quick_suite() -> Study:
     benchmark = build_study("quick", ["nafems-t3"], ["sph-fdm"], BENCHMARK_LEVELS[:-1], [])
     jittered = build_study("quick", ["robin-2d"], ["sph-fdm"], [], [17, 33, 65],
                            {"jitter": [0.1], "laplacian": ["fatehi"]})
-    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered],
+    crank_nicolson = build_study("quick", ["robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [], {"scheme": ["cn"]})
+    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered, crank_nicolson],
                   ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
                    "(BE with the enthalpy Picard iteration on moving fronts)"])
 

@@ -4,6 +4,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from sphfdm.solver import defects
 from sphfdm.studies.cli import main
 from sphfdm.studies.gate import DEFAULT_GATES, check_gates, load_baseline, load_gates, make_baseline
 from sphfdm.studies.store import ResultStore
@@ -95,7 +96,7 @@ def test_bad_usage_exits_2(tmp_path, baseline_file):
 def test_self_test_catches_every_injected_defect(baseline_file, capsys):
     assert main(["gate", "--self-test", "--baseline", str(baseline_file)]) == 0
     out = capsys.readouterr().out
-    for defect in ("neumann-first-order", "robin-sign", "no-fdm-band", "no-normalize"):
+    for defect in defects.KNOWN:
         assert f"{defect}" in out
     assert "catches every injected defect" in out
 
