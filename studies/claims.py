@@ -16,6 +16,15 @@ a verdict per family, and the families of a claim into the claim's verdict:
   - *inconclusive* otherwise: the CI straddles 1.8, or it is undefined (two levels), or a metric
     has no stored errors (no exact solution).
 
+* **Two-term fallback** (both rules): when a metric's one-power CI straddles the threshold (or is
+  undefined) and the metric has not stalled, the two-term fit e = C dx^p (1 + D dx) over its
+  range (``studies.orders.two_term_range``: every level, less the coarse ones the fit of the
+  finer levels misses by more than 2^0.25; 4 levels or more) decides instead, if its second term
+  is warranted (F test at 5 %); the same thresholds apply to its CI. One power cannot describe a
+  family whose O(dx^3) boundary term is still visible (neumann-2d, composite-2d: docs/claims.md);
+  fitting the next term of the expansion is how that is settled without levels no machine here
+  can afford.
+
 * **Loses accuracy** (C1; threshold ``LOW_ORDER`` = 1.5), on the L∞ error:
 
   - *holds* if the status is floor or diverging, or the CI upper bound is below 1.5;
@@ -27,6 +36,13 @@ a verdict per family, and the families of a claim into the claim's verdict:
   normalised-interior families (the suite's default, every κ and time scheme); its raw Morris
   families (normalize=False, the paper-literal operator) get their own verdict by the same rule,
   shown beside the deciding one: that the raw operator stalls is a finding, not a footnote.
+* **Time-accurate evidence** (C2–C5 are claims about the spatial discretisation): on a case
+  where the study has a Crank–Nicolson family of the claim's method, an explicit or backward
+  Euler family with otherwise the same options does not decide unless it fails; it is shown
+  beside with its own verdict. Explicit Euler at dt ∝ dx² has a time error of the same order as
+  the spatial error and, on neumann-2d, of the opposite sign and another shape, so the L∞ of the
+  sum is erratic for several levels (docs/claims.md); CN at dt ∝ dx leaves a time error 12–1400x
+  below the spatial one (``sphfdm decompose``, 2D cases, n = 33–129).
 * Methods of installed plugins that ran on a claim's cases are judged by the same rule and shown
   beside the deciding families, without deciding the claim.
 * Cases of a claim that were not run are listed; the verdict is over the cases that were run.
@@ -45,7 +61,7 @@ import numpy as np
 from sphfdm import registry
 
 from .disorder import c6_verdict, disorder_points, is_lattice_eq5
-from .orders import AsymptoticFit, asymptotic_fit
+from .orders import AsymptoticFit, TwoTermFit, asymptotic_fit, two_term_range
 from .tables import Family
 
 SECOND_ORDER = 1.8
@@ -65,6 +81,7 @@ class ClaimSpec:
     rule: str            # "second-order" or "loses-accuracy"
     secondary: str       # record key of the second fitted metric
     split_normalize: bool
+    spatial: bool = False  # a claim about the spatial discretisation: time-accurate families decide
 
     @property
     def cases(self) -> tuple[str, ...]:
@@ -76,16 +93,16 @@ CLAIMS: tuple[ClaimSpec, ...] = (
               "(zero- or first-order).", "sph", "loses-accuracy", "band_linf", False),
     ClaimSpec("C2", "SPH in the interior + FDM in the boundary band is second order in the whole "
               "domain, band included, for first-type (Dirichlet) boundaries.", "sph-fdm",
-              "second-order", "band_linf", True),
+              "second-order", "band_linf", True, spatial=True),
     ClaimSpec("C3", "Second- and third-type (Neumann, Robin) boundaries turned into first-type ones "
               "by the local quadratic (Eq. 7–8) keep second order.", "sph-fdm",
-              "second-order", "band_linf", True),
+              "second-order", "band_linf", True, spatial=True),
     ClaimSpec("C4", "The same treatment handles a discontinuous interface inside the domain "
               "(second order, interface band included).", "sph-fdm",
-              "second-order", "band_linf", True),
+              "second-order", "band_linf", True, spatial=True),
     ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
               "(second order in temperature and front position).", "sph-fdm",
-              "second-order", "front_error", True),
+              "second-order", "front_error", True, spatial=True),
     ClaimSpec("C6", "The interior Laplacian of Eq. 5 is less sensitive to particle disorder than the kernel's "
               "second derivative (Eq. 4), the paper's reason for using it.", "sph-fdm",
               "more-robust", "linf", False),
@@ -135,6 +152,8 @@ class Metric:
 
     key: str
     fit: AsymptoticFit
+    two_term: TwoTermFit | None = None
+    threshold: float = SECOND_ORDER  # of the claim's rule: decides which fit's CI is used
 
     @property
     def name(self) -> str:
@@ -153,14 +172,27 @@ class Metric:
     def status(self) -> str:
         return self.fit.status
 
+    def interval(self, threshold: float | None = None) -> tuple[float, float, str]:
+        """(CI low, CI high, model) that decides against ``threshold`` (default the rule's): the
+        one-power fit's ("power"), or the two-term fit's ("two-term") when the former straddles
+        the threshold or is undefined, the metric has not stalled and the second term is warranted."""
+        threshold = self.threshold if threshold is None else threshold
+        lo, hi = self.ci
+        straddles = not (np.isfinite(lo) and np.isfinite(hi)) or lo < threshold <= hi
+        t = self.two_term
+        if straddles and self.fit.fit is not None and self.status not in STALLED and t is not None and t.warranted:
+            return t.ci_low, t.ci_high, "two-term"
+        return lo, hi, "power"
+
     def text(self) -> str:
-        """'2.07 [1.93, 2.20] asymptotic, n=21..161' or 'no fit'."""
+        """'2.07 [1.93, 2.20] asymptotic' or 'no fit', plus the two-term fit when it decides."""
         f = self.fit.fit
         if f is None:
             return f"no fit ({self.fit.status})"
         lo, hi = self.ci
         ci = f"[{lo:.2f}, {hi:.2f}]" if np.isfinite(f.half_width) else "(CI n/a, 2 levels)"
-        return f"{f.order:.2f} {ci} {self.fit.status}"
+        extra = f"; {self.two_term}" if self.interval()[2] == "two-term" else ""
+        return f"{f.order:.2f} {ci} {self.fit.status}{extra}"
 
 
 @dataclass(frozen=True)
@@ -206,17 +238,33 @@ class ClaimResult:
         return tuple(e for v in self.variants for e in v.evidence)
 
 
+def _values(family: Family, key: str) -> np.ndarray:
+    if key == "linf":
+        return family.linf
+    if key == "band_linf":
+        return family.band_linf
+    return np.array([np.nan if r.get(key) is None else r[key] for r in family.records], dtype=float)
+
+
 def metric_fit(family: Family, key: str) -> AsymptoticFit:
     """The asymptotic fit of one stored metric of ``family`` (the tables' fits for linf/band)."""
     if key == "linf":
         return family.fit
     if key == "band_linf":
         return family.band_fit
-    values = [r.get(key) for r in family.records]
-    if len(values) < 2:
+    if len(family.records) < 2:
         return AsymptoticFit(None, "insufficient", "fewer than two levels", (), (), (), False, None,
                              np.array([]))
-    return asymptotic_fit(family.dx, values, labels=list(family.n))
+    return asymptotic_fit(family.dx, _values(family, key), labels=list(family.n))
+
+
+def metric(family: Family, key: str, threshold: float = SECOND_ORDER) -> Metric:
+    """One metric of ``family``: its asymptotic fit and, unless it stalled, the two-term fit over
+    every valid level (those the asymptotic fit used or dropped as pre-asymptotic)."""
+    fit = metric_fit(family, key)
+    levels = sorted(fit.levels_used + fit.dropped)
+    two = None if fit.status in STALLED else two_term_range(family.dx, _values(family, key), levels)
+    return Metric(key, fit, two, threshold)
 
 
 def _stall_text(m: Metric) -> str:
@@ -231,23 +279,39 @@ def judge_second_order(primary: Metric, secondary: Metric, threshold: float = SE
     metrics = (primary, secondary)
     fails = [_stall_text(m) for m in metrics if m.status in STALLED]
     for m in metrics:
-        lo, hi = m.ci
+        lo, hi, model = m.interval(threshold)
         if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
-            fails.append(f"{m.name} CI upper bound {hi:.3f} < {threshold:g}")
+            fails.append(f"{m.name} {_label(model)}CI upper bound {hi:.3f} < {threshold:g}")
     if fails:
         return "fails", "; ".join(fails)
     unsure = []
     for m in metrics:
-        lo, hi = m.ci
+        lo, hi, model = m.interval(threshold)
         if m.fit.fit is None:
             unsure.append(f"{m.name}: no fit ({m.fit.reason or m.status})")
         elif not np.isfinite(lo):
-            unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels)")
+            unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels){_two_term_note(m)}")
         elif lo < threshold:
-            unsure.append(f"{m.name} CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}")
+            unsure.append(f"{m.name} {_label(model)}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
+                          + ("" if model == "two-term" else _two_term_note(m)))
     if unsure:
         return "inconclusive", "; ".join(unsure)
-    return "holds", "; ".join(f"{m.name} CI lower bound {m.ci[0]:.3f} ≥ {threshold:g}" for m in metrics)
+    return "holds", "; ".join(f"{m.name} {_label(model)}CI lower bound {lo:.3f} ≥ {threshold:g}"
+                              for m in metrics for lo, _, model in [m.interval(threshold)])
+
+
+def _label(model: str) -> str:
+    return "two-term fit " if model == "two-term" else ""
+
+
+def _two_term_note(m: Metric) -> str:
+    """Why the two-term fit did not decide a straddling metric."""
+    t = m.two_term
+    if t is None:
+        return ""
+    if not t.warranted:
+        return f" (two-term fit not warranted: F = {t.f_statistic:.3g} ≤ {t.f_critical:.3g})"
+    return ""
 
 
 def judge_loses_accuracy(primary: Metric, threshold: float = LOW_ORDER) -> tuple[str, str]:
@@ -256,19 +320,21 @@ def judge_loses_accuracy(primary: Metric, threshold: float = LOW_ORDER) -> tuple
         return "holds", _stall_text(primary)
     if primary.fit.fit is None:
         return "inconclusive", f"{primary.name}: no fit ({primary.fit.reason or primary.status})"
-    lo, hi = primary.ci
+    lo, hi, model = primary.interval(threshold)
+    name = f"{primary.name} {_label(model)}"
     if np.isfinite(hi) and hi < threshold:
-        return "holds", f"{primary.name} CI upper bound {hi:.3f} < {threshold:g}"
+        return "holds", f"{name}CI upper bound {hi:.3f} < {threshold:g}"
     if np.isfinite(lo) and lo >= threshold:
-        return "fails", f"{primary.name} CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
+        return "fails", f"{name}CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
     if not np.isfinite(lo):
-        return "inconclusive", f"{primary.name} CI undefined ({primary.fit.fit.n_points} levels)"
-    return "inconclusive", f"{primary.name} CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
+        return "inconclusive", f"{name}CI undefined ({primary.fit.fit.n_points} levels){_two_term_note(primary)}"
+    return "inconclusive", f"{name}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}" + \
+        ("" if model == "two-term" else _two_term_note(primary))
 
 
 def evidence_for(spec: ClaimSpec, family: Family) -> Evidence:
-    primary = Metric("linf", metric_fit(family, "linf"))
-    secondary = Metric(spec.secondary, metric_fit(family, spec.secondary))
+    threshold = LOW_ORDER if spec.rule == "loses-accuracy" else SECOND_ORDER
+    primary, secondary = metric(family, "linf", threshold), metric(family, spec.secondary, threshold)
     if spec.rule == "loses-accuracy":
         verdict, why = judge_loses_accuracy(primary)
     else:
@@ -320,7 +386,12 @@ def settle_hint(unsure: list[Evidence]) -> str:
         return ""
     total = sum(c[1] for _, c in known) / 60.0
     runs = ", ".join(f"{e.family.label} on {e.case} at n = {c[0]}" for e, c in known)
-    return f" — to settle: add {runs} (estimated {total:.2g} core-minutes in all)"
+    hint = f" — to settle: add {runs} (estimated {total:.2g} core-minutes in all)"
+    if any(_scheme(e.family) != "cn" and "scheme" in e.family.resolved
+           and not (e.family.records[-1].get("case_tags") or {}).get("phase_change") for e in unsure):
+        hint += ("; for a spatial claim, a Crank-Nicolson family of the same case (scheme = cn) decides "
+                 "instead of an explicit one that does not fail")
+    return hint
 
 
 def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str, str]:
@@ -345,6 +416,21 @@ def _normalised(family: Family) -> bool:
     return bool(value)
 
 
+def _scheme(family: Family) -> str:
+    return str(family.resolved.get("scheme", family.options.get("scheme", "explicit")))
+
+
+def _time_accurate(evidence: tuple[Evidence, ...]) -> tuple[tuple[Evidence, ...], tuple[Evidence, ...]]:
+    """(deciding, shown beside): an explicit or BE family whose case has a CN family with
+    otherwise the same requested options moves beside, unless it fails (module docstring)."""
+    def rest(e: Evidence) -> tuple:
+        return e.case, tuple(sorted((k, str(v)) for k, v in e.family.options.items() if k not in ("scheme", "dt_factor")))
+
+    accurate = {rest(e) for e in evidence if _scheme(e.family) == "cn"}
+    beside = tuple(e for e in evidence if _scheme(e.family) != "cn" and rest(e) in accurate and e.verdict != "fails")
+    return tuple(e for e in evidence if e not in beside), beside
+
+
 def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
     if spec.rule == "more-robust":
         return _evaluate_disorder(spec, fams)
@@ -360,10 +446,19 @@ def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
     variants = []
     for label, deciding, group in groups:
         ev = tuple(evidence_for(spec, f) for f in group)
+        if deciding and spec.spatial:
+            ev, beside = _time_accurate(ev)
+        else:
+            beside = ()
         verdict, reason = combine(ev, f"{spec.method} families")
         if not deciding and not ev:
             continue  # no raw families: nothing to show
         variants.append(VariantResult(label, deciding, verdict, reason, ev))
+        if beside:
+            verdict, reason = combine(beside, f"{spec.method} families")
+            variants.append(VariantResult(f"{', '.join(sorted({_scheme(e.family) for e in beside}))} families "
+                                          "where the case has a Crank-Nicolson family (not deciding unless "
+                                          "they fail)", False, verdict, reason, beside))
     for method in sorted({f.method for f in fams if f.case in spec.cases and f.method in registry.methods()
                           and not registry.is_builtin(f.method)}):
         ev = tuple(evidence_for(spec, f) for f in fams if f.method == method and f.case in spec.cases)

@@ -7,7 +7,10 @@ fails, inconclusive), ``rule`` (the rule's full text), ``reason``, ``cases_run``
 order; null where there is no fit), ``status``, ``used`` (whether the family decides the verdict:
 the raw Morris families of sph-fdm are shown but do not decide), ``variant``, ``verdict``, ``why``,
 and the second metric as ``secondary`` {``metric``, ``fitted_order``, ``ci_low``, ``ci_high``,
-``status``}.
+``status``}. Each metric object also has ``decided_by`` ("power": the one-power fit above, or
+"two-term": the two-term fit e = C dx^p (1 + D dx), see docs/claims.md) and ``two_term``
+(null, or {``order``, ``ci_low``, ``ci_high``, ``D``, ``f_statistic``, ``f_critical``,
+``warranted``}); the evidence object repeats the L∞ ones as ``decided_by`` and ``two_term``.
 """
 from __future__ import annotations
 
@@ -22,10 +25,19 @@ def _number(value: float) -> float | None:
     return float(value) if value is not None and math.isfinite(value) else None
 
 
+def _two_term(m: Metric) -> dict | None:
+    t = m.two_term
+    if t is None:
+        return None
+    return {"order": _number(t.order), "ci_low": _number(t.ci_low), "ci_high": _number(t.ci_high),
+            "D": _number(t.correction), "f_statistic": _number(t.f_statistic), "f_critical": _number(t.f_critical),
+            "warranted": t.warranted}
+
+
 def _metric(m: Metric) -> dict:
     lo, hi = m.ci
     return {"metric": m.key, "fitted_order": _number(m.order), "ci_low": _number(lo), "ci_high": _number(hi),
-            "status": m.status}
+            "status": m.status, "decided_by": m.interval()[2], "two_term": _two_term(m)}
 
 
 def claim_objects(results: list[ClaimResult]) -> list[dict]:
@@ -40,6 +52,7 @@ def claim_objects(results: list[ClaimResult]) -> list[dict]:
                                  "fitted_order": primary["fitted_order"], "ci_low": primary["ci_low"],
                                  "ci_high": primary["ci_high"], "status": primary["status"],
                                  "used": variant.deciding, "variant": variant.label, "verdict": e.verdict,
+                                 "decided_by": primary["decided_by"], "two_term": primary["two_term"],
                                  "why": e.why, "secondary": _metric(e.secondary)})
         out.append({"claim": result.spec.id, "statement": result.spec.statement, "verdict": result.verdict,
                     "rule": rule_text(result.spec), "reason": result.reason,

@@ -20,6 +20,18 @@
      else "asymptotic" if every remaining pairwise order is within ``tol`` of their median,
      otherwise "pre-asymptotic" (the orders have not settled on the levels available).
 
+* Two-term fit (``fit_two_term``): e ≈ C dx^p (1 + D dx), the leading term and the next one of
+  the error expansion (a second-order scheme whose boundary closure leaves an O(dx^3) term, as
+  Eq. 7-8 do; cf. Eça & Hoekstra 2014, who fit such expansions when one power does not describe
+  the data). Nonlinear least squares in (ln C, p, D) over every valid level, with the 95 % CI of
+  p from the Jacobian, p ± t_{0.975, n-3} · SE(p). It needs 4 levels. The extra term is
+  *warranted* when it explains the data significantly better than one power: the F statistic
+  (SSR_1 - SSR_2) / (SSR_2 / (n - 3)) exceeds F_{0.95}(1, n - 3).
+  Its range (``two_term_range``), the analogue of step 2: while more than 4 levels remain, drop
+  the coarsest if the two-term fit of the finer levels misses its error by more than a factor
+  2^tol (tol = 0.25, the same tolerance: a pairwise order off by 0.25 misses by that factor) or
+  puts it beyond a sign change of the leading term (1 + D dx <= 0).
+
 Everything accepts lists or arrays and is deterministic.
 """
 from __future__ import annotations
@@ -27,7 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy import optimize, stats
 
 STATUSES = ("asymptotic", "pre-asymptotic", "floor", "diverging", "insufficient")
 
@@ -212,3 +224,97 @@ def asymptotic_fit(dx, errors, expected: float | None = None, labels=None, *, st
     notes.append(f"pre-asymptotic: pairwise orders {_fmt_orders(q)} not within {tol:g} of "
                  f"their median {med:.2f}")
     return result("pre-asymptotic", used, dropped)
+
+
+@dataclass(frozen=True)
+class TwoTermFit:
+    """e ≈ constant · dx^order · (1 + correction · dx) over ``levels_used`` (module docstring)."""
+
+    order: float
+    ci_low: float
+    ci_high: float
+    half_width: float
+    constant: float
+    correction: float          # D (1/m): the relative size of the next term is D dx
+    levels_used: tuple[int, ...]
+    f_statistic: float
+    f_critical: float
+    dropped: tuple[int, ...] = ()
+
+    def predict(self, dx: float) -> float:
+        """The fitted error at spacing ``dx`` (negative beyond a sign change of the model)."""
+        return self.constant * dx ** self.order * (1.0 + self.correction * dx)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.levels_used)
+
+    @property
+    def warranted(self) -> bool:
+        """The second term explains the errors significantly better than one power (F test, 5 %)."""
+        return bool(self.f_statistic > self.f_critical)
+
+    def __str__(self) -> str:
+        return f"{self.order:.2f} [{self.ci_low:.2f}, {self.ci_high:.2f}] (two-term, D = {self.correction:.3g})"
+
+
+TWO_TERM_STARTS = (0.0, -0.9, -0.5, -0.2, 0.2, 0.5, 1.0, 3.0)
+"""Starting values of D dx_max for the nonlinear fit; the best valid optimum is kept."""
+
+
+def fit_two_term(dx, errors, levels=None, confidence: float = 0.95) -> TwoTermFit | None:
+    """The two-term fit over ``levels`` (default all valid levels); None with fewer than 4
+    valid levels, or when no optimum keeps 1 + D dx > 0 at every level (the model's log)."""
+    dx, errors = _as_float(dx), _as_float(errors)
+    idx = np.arange(dx.size) if levels is None else np.asarray(levels, dtype=int).ravel()
+    idx = np.array([i for i in idx if _valid(dx[i:i + 1], errors[i:i + 1])[0]], dtype=int)
+    if idx.size < 4 or np.unique(dx[idx]).size < idx.size:
+        return None
+    h, x, y = dx[idx], np.log(dx[idx]), np.log(errors[idx])
+    one = fit_order(dx, errors, idx)
+    ssr_one = float(np.sum((y - np.log(one.constant) - one.order * x) ** 2))
+
+    def residual(theta):
+        c, p, D = theta
+        return c + p * x + np.log(np.maximum(1.0 + D * h, 1e-300)) - y
+
+    best = None
+    for start in TWO_TERM_STARTS:
+        res = optimize.least_squares(residual, [np.log(one.constant), one.order, start / h.max()], method="lm")
+        if np.all(1.0 + res.x[2] * h > 0) and (best is None or res.cost < best.cost):
+            best = res
+    if best is None:
+        return None
+    dof = idx.size - 3
+    ssr = float(np.sum(best.fun ** 2))
+    try:
+        cov = np.linalg.inv(best.jac.T @ best.jac) * ssr / dof
+    except np.linalg.LinAlgError:
+        return None
+    half = float(stats.t.ppf(0.5 + confidence / 2, dof) * np.sqrt(max(cov[1, 1], 0.0)))
+    c, p, D = (float(v) for v in best.x)
+    f_stat = (ssr_one - ssr) / (ssr / dof) if ssr > 0 else float("inf")
+    return TwoTermFit(p, p - half, p + half, half, float(np.exp(c)), D, tuple(int(i) for i in idx),
+                      float(f_stat), float(stats.f.ppf(confidence, 1, dof)))
+
+
+def two_term_range(dx, errors, levels=None, tol: float = 0.25, min_levels: int = 4) -> TwoTermFit | None:
+    """The two-term fit over ``levels`` (default all valid) after dropping the coarse levels it
+    does not describe (module docstring); None where ``fit_two_term`` gives none."""
+    dx, errors = _as_float(dx), _as_float(errors)
+    idx = np.arange(dx.size) if levels is None else np.asarray(levels, dtype=int).ravel()
+    idx = sorted((int(i) for i in idx if _valid(dx[i:i + 1], errors[i:i + 1])[0]), key=lambda i: (-dx[i], i))
+    dropped: list[int] = []
+    while len(idx) > min_levels:
+        finer = fit_two_term(dx, errors, idx[1:])
+        if finer is None:
+            break
+        predicted = finer.predict(dx[idx[0]])
+        if predicted > 0 and abs(np.log2(errors[idx[0]] / predicted)) <= tol:
+            break
+        dropped.append(idx.pop(0))
+    fit = fit_two_term(dx, errors, idx)
+    if fit is None:
+        return None
+    return TwoTermFit(fit.order, fit.ci_low, fit.ci_high, fit.half_width, fit.constant, fit.correction,
+                      fit.levels_used, fit.f_statistic, fit.f_critical, tuple(dropped))

@@ -12,13 +12,13 @@ from typing import Iterable
 import numpy as np
 
 from . import figures
-from .claims import ClaimResult, metric_fit, short_rule
+from .claims import ClaimResult, metric, metric_fit, short_rule
 from .disorder import disorder_points, is_lattice_eq5
 from .figures import StyleBook
 from .gci_opinion import gci_opinion
 from sphfdm import registry
 from sphfdm.solver.band import DEFAULT_KAPPA, band_radius
-from .orders import pairwise_orders
+from .orders import TwoTermFit, pairwise_orders
 from .report_data import StudyData, builtin_problem
 from .report_template import figure, order_cell, sci, table, verdict_badge
 from .tables import Family
@@ -249,9 +249,18 @@ def _family_table(f: Family) -> str:
     if has_front:
         ff = metric_fit(f, "front_error")
         fits.append(f"front order <b>{escape(figures.fit_label(ff))}</b> ({escape(ff.status)})")
+    fits += [_two_term_text(f, m.two_term, name) for key, name in (("linf", "L∞"), ("band_linf", "band L∞"))
+             if (m := metric(f, key)).interval()[2] == "two-term"]  # where one power leaves 1.8 undecided
     reason = f'<p class="note">{escape(f.fit.reason)}</p>' if f.fit.reason else ""
     return (f'<div class="family"><h4>{escape(f.label)} <span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
             + table(head, rows, [True] * len(head)) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
+
+
+def _two_term_text(f: Family, t: TwoTermFit, name: str) -> str:
+    """A warranted two-term fit of one metric of ``f`` (docs/claims.md), with its levels."""
+    used = f"n = {int(f.n[t.levels_used[0]])}..{int(f.n[t.levels_used[-1]])}"
+    return (f"two-term {escape(name)} order <b>{t.order:.2f} [{t.ci_low:.2f}, {t.ci_high:.2f}]</b> "
+            f"(e ≈ C dx^p (1 + D dx), D = {t.correction:.3g} /m, over {used})")
 
 
 def _targets_table(fams: list[Family]) -> list[str]:
