@@ -154,7 +154,10 @@ CASES: tuple[Case, ...] = (
          f"a first-type edge against a third-type edge: {FIXED}"),
     Case("dirichlet-2d", dirichlet_2d, ("C1", "C2"), f"first-type edges and corners in 2D: {FIXED}"),
     Case("neumann-2d", neumann_2d, ("C1", "C3"),
-         f"four second-type edges (every corner joins two Neumann edges) in 2D: {FIXED}"),
+         f"four second-type edges (every corner joins two Neumann edges) in 2D: {FIXED}. It approaches "
+         "second order slowly: its decay-rate error -2.17 dx^2 + 35 dx^3 has a large next term of the "
+         "opposite sign (from the Eq. 7-8 closure and the band), and explicit Euler adds +1.23 dx^2 of the "
+         "opposite sign, so C3 is decided on its Crank-Nicolson family with the two-term fit (docs/cases.md)"),
     Case("robin-2d", robin_2d, ("C1", "C3", "C6"), f"insulated and third-type edges meeting at corners in 2D: {FIXED}"),
     Case("mixed-2d", mixed_2d, ("C1", "C3", "C6"), f"all three edge types on one square: {FIXED}"),
     Case("composite-1d", composite_1d, ("C4",), "a perfect-contact interface with a tenfold jump of k"),

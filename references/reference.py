@@ -14,7 +14,8 @@ midpoints, and the coarse field's quarter-point error there inflates E by 10-400
 at the Gauss points E / (true error) = 1.24-1.28 on every builtin case with an exact solution.
 The error at the nodes (where an SPH lattice usually samples it) is smaller still. Levels start at
 n_0 = 21 (1D) / 17 (2D) and stop at the cap n = 1281 (1D, 2561 dofs) / 129 (2D, 66049 dofs):
-reaching the cap without the target raises ``ReferenceAccuracyError``.
+reaching the cap without the target raises ``ReferenceAccuracyError``, or with ``best_effort``
+returns the finest level reached with its estimate (whoever uses it must check the estimate).
 
 Every level solution is cached on disk as ``<key>.npz`` (dof values) + ``<key>.json`` (metadata,
 written last, so its presence marks a complete entry), key = SHA-256 of ``problem.describe()``
@@ -173,8 +174,10 @@ class ReferenceSolution:
 
 
 def reference_solution(problem: Problem, finest_sph_error: float,
-                       settings: ReferenceSettings = ReferenceSettings()) -> ReferenceSolution:
-    """The coarsest level pair whose Richardson estimate is <= finest_sph_error / safety."""
+                       settings: ReferenceSettings = ReferenceSettings(),
+                       best_effort: bool = False) -> ReferenceSolution:
+    """The coarsest level pair whose Richardson estimate is <= finest_sph_error / safety; at the
+    cap, the finest pair if ``best_effort`` else ``ReferenceAccuracyError``."""
     if not (np.isfinite(finest_sph_error) and finest_sph_error > 0):
         raise ProblemError(f"finest_sph_error must be positive, got {finest_sph_error!r}")
     target = finest_sph_error / settings.safety
@@ -187,6 +190,8 @@ def reference_solution(problem: Problem, finest_sph_error: float,
         if estimate <= target:
             return ReferenceSolution(fine, n, estimate)
         coarse, n = fine, 2 * n - 1
+    if best_effort and np.isfinite(estimate):
+        return ReferenceSolution(coarse, (n + 1) // 2, estimate)
     raise ReferenceAccuracyError(
         f"FEM P2 reference for {problem.name!r}: estimated error {estimate:.3g} at n = {n} is above "
         f"the target {target:.3g} (= {finest_sph_error:.3g} / {settings.safety:g}) and the next "

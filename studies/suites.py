@@ -166,7 +166,10 @@ def paper_suite() -> Study:
 
     FiPy on the composite cases (alpha = 10 makes its CN step small and each FiPy step costs
     ~10 ms) stops at n = 161 in 1D; composite-2d (measured against a FEM P2 reference) stops at
-    n = 65 for every method but sph-fdm (129), to keep the suite within its time budget."""
+    n = 65 for every method but sph-fdm (257: 196 s), to keep the suite within its time budget.
+    neumann-2d also runs sph-fdm with Crank-Nicolson to n = 513 (140 s): claim C3's
+    time-accurate evidence (docs/claims.md). The long families come first, so that their finest
+    runs start early on a pool of workers."""
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
     methods = builtin_methods("particle", "reference")
     composite = ["composite-1d", "composite-2d"]
@@ -174,7 +177,8 @@ def paper_suite() -> Study:
                        levels_1d, levels_2d)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
-    comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
+    comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257])
+    neumann_cn = build_study("paper", ["neumann-2d"], ["sph-fdm"], [], levels_2d + [257, 513], {"scheme": ["cn"]})
     eigen_2d = [c for c in builtin_cases(dim=2, fixed_boundary=True) if "C1" in registry.cases()[c].claims]
     fine_2d = build_study("paper", eigen_2d, ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
@@ -188,13 +192,14 @@ def paper_suite() -> Study:
     disorder = build_study("paper", builtin_cases(dim=2, fixed_boundary=True, exact=True), ["sph-fdm"], [],
                            [17, 33, 65], DISORDER_GRID)
     disorder = Study("paper", tuple(r for r in disorder.runs if "C6" in registry.cases()[r.case].claims))
-    return _merge("paper", [main, comp, comp_fvm, comp_fine, fine_2d, kappa, schemes, enthalpy, benchmark,
-                                    benchmark_fine, disorder], [
+    return _merge("paper", [comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+                            benchmark, benchmark_fine, disorder], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
-        "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 129) "
+        "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 257) "
         "for every method; nafems-t3 (a 0.1 m bar) at dx = 0.005..0.000625 m, sph-fdm to 7.8e-6 m (n = 12801)",
-        "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha",
+        "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha on robin-1d, robin-2d "
+        "and neumann-2d (to n = 513: the time-accurate evidence of claim C3)",
         "FEM/FVM references: their default Crank-Nicolson steps; moving fronts: backward Euler with the "
         "enthalpy-consistent Picard iteration",
         "the enthalpy SPH baseline on the Stefan cases also at kappa = 2 (its raw operator stalls at 1.2)",

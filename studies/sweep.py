@@ -96,10 +96,12 @@ def failed_output(spec: RunSpec, problem, reason: str) -> RunOutput:
                       "case_tags": CaseTags.of(problem).as_record(), "status": "failed", "reason": reason})
 
 
-REFERENCE_FOR_ERROR = 5e-5
+REFERENCE_FOR_ERROR = 1e-5
 """Cases without an exact solution are measured against a FEM P2 reference whose estimated error
-is at most REFERENCE_FOR_ERROR / 50 (references.reference); its estimate is stored with every run
-so that the report can check it is 50x below each run's own error."""
+is at most REFERENCE_FOR_ERROR / 50 (references.reference), or the finest one below the reference
+cap; its estimate is stored with every run so that the claims check it is 50x below each run's own
+error. 1e-5 K: composite-2d's sph-fdm error at n = 257 is 2e-5 K (its reference is then fem-p2 at
+n = 129, estimated 1e-7 K)."""
 
 
 def _reference(problem) -> tuple[Callable | None, dict]:
@@ -107,7 +109,7 @@ def _reference(problem) -> tuple[Callable | None, dict]:
         return None, {}
     from sphfdm.references.reference import reference_solution
 
-    ref = reference_solution(problem, REFERENCE_FOR_ERROR)
+    ref = reference_solution(problem, REFERENCE_FOR_ERROR, best_effort=True)
     return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,
                                "reference_error_estimate": ref.error_estimate}
 

@@ -86,6 +86,14 @@ def test_cap_reached_is_a_clear_error():
         reference_solution(get_case("robin-1d"), 1e-12, ReferenceSettings(n_start=11, n_max=21))
 
 
+def test_best_effort_at_the_cap_returns_the_finest_pair_with_its_estimate():
+    """With best_effort the cap gives the finest level (n = 21, from 11) and its estimate, which
+    is above the unreachable target: the caller (the claims' margin rule) must judge it."""
+    result = reference_solution(get_case("robin-1d"), 1e-12, ReferenceSettings(n_start=11, n_max=21),
+                                best_effort=True)
+    assert (result.n, result.coarse_n) == (21, 11) and result.error_estimate > 1e-12 / 50
+
+
 def test_as_callable_is_a_norm_reference():
     problem = get_case("mixed-2d")
     result = reference_solution(problem, 1e-2, ReferenceSettings(n_start=9))
