@@ -22,12 +22,13 @@ from sphfdm.solver.expressions import ExpressionError
 from sphfdm.solver.problem import Problem, ProblemError
 from sphfdm.solver.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
 from sphfdm.solver.method import Method
-from sphfdm.solver.problem import level_for_dx
+from sphfdm.solver.problem import lattice_spacing, level_for_dx
 from sphfdm.solver.solution import Solution
 
 from sphfdm.registry import UnknownCase, load_case
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
+from .decomposition import TINY_DT_FACTOR, check_decomposable, decompose, format_table
 from .gate_markdown import format_markdown
 from .manifest import check_study_name, write_manifest
 from .probes import check_inside, parse_probe, probe, target_records
@@ -71,6 +72,17 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--save-front", type=Path, help="moving-front cases: write t, s, s_exact per step")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     _add_budget(run)
+
+    decompose = sub.add_parser("decompose", help="take the error of a run apart: spatial vs temporal, corner vs edge "
+                                                 "vs interior (docs/claims.md)")
+    where = decompose.add_mutually_exclusive_group(required=True)
+    where.add_argument("case", nargs="?", help="builtin case name (see 'sphfdm cases')")
+    where.add_argument("--case-file", type=Path, help="user case in TOML (docs/formats.md)")
+    decompose.add_argument("--method", default="sph-fdm", help="registered method (default sph-fdm)")
+    decompose.add_argument("--levels", required=True, metavar="N,N,...", help="the levels n, comma-separated")
+    _add_method_options(decompose)
+    decompose.add_argument("--json", action="store_true", help="print a JSON array, one object per level")
+    _add_budget(decompose)
 
     manufacture = sub.add_parser("manufacture", help="print the data a [manufactured] case file derives (runs no solver)")
     manufacture.add_argument("case_file", type=Path, help="a case file with [manufactured] T = \"...\"")
@@ -254,6 +266,43 @@ def _write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
 
 def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.4e}"
+
+
+def _levels(text: str) -> list[int]:
+    try:
+        levels = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--levels: expected comma-separated integers, got {text!r}") from None
+    if not levels or any(n < 3 for n in levels):
+        raise UsageError(f"--levels: every level must be an integer >= 3, got {text!r}")
+    return levels
+
+
+def cmd_decompose(args: argparse.Namespace) -> int:
+    method = registry.get_method(args.method)
+    options = _method_options(args, method)
+    method.make_options(options)
+    levels = _levels(args.levels)
+    problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
+    check_decomposable(method, problem)
+    for n in levels:
+        lattice_spacing(problem, n)
+        tiny = {**options, "scheme": "cn", "dt_factor": TINY_DT_FACTOR}
+        for opts in (options, tiny):
+            check_budget(estimate_run(method, problem, n, opts), _max_memory(args), args.max_steps,
+                         f"{problem.name} {method.name} n={n}")
+    rows = []
+    for n in levels:
+        rows.append(decompose(method, problem, n, options))
+        if not args.json:
+            print(f"sphfdm: n = {n} done", file=sys.stderr)
+    if args.json:
+        print(json.dumps([r.as_json() for r in rows]))
+    else:
+        print(f"case {problem.name}  method {method.name}  options {options or 'defaults'}; spatial = the error of "
+              f"CN at dt factor {TINY_DT_FACTOR}, temporal = T - T(tiny step); L∞ in K")
+        print(format_table(rows))
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -506,7 +555,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
-COMMANDS = {"manufacture": cmd_manufacture, "claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
+COMMANDS = {"decompose": cmd_decompose, "manufacture": cmd_manufacture, "claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 

@@ -8,6 +8,10 @@
 * ``linf_at``   the node (x[, y], m) where the L∞ error is largest
 * ``interface_linf`` (interface cases) max error over the nodes within 2h of the interface,
                 both sides of a contact jump: |T - T_ref| and |T_right - T_ref,right|
+* ``corner_linf``, ``edge_linf``, ``interior_linf`` (2D) the L∞ error over three regions that
+                split the nodes: within 2h of two edges (the four corner squares), within 2h of
+                exactly one edge, and the rest (an interface band counts as interior). 2h = 2 κ dx
+                with the run's κ (1.2 for the methods without a kernel), the band's width.
 """
 from __future__ import annotations
 
@@ -15,9 +19,11 @@ from typing import Callable
 
 import numpy as np
 
+from sphfdm.solver.band import DEFAULT_KAPPA, band_radius, inside
 from sphfdm.solver.solution import Solution
 
 NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
+REGION_KEYS = ("corner_linf", "edge_linf", "interior_linf")
 
 
 def reference_values(solution: Solution, reference: Callable) -> np.ndarray:
@@ -37,12 +43,37 @@ def error_norms(solution: Solution, reference: Callable | None,
         return _norms(solution, reference, reference_right)
 
 
-def _norms(solution: Solution, reference: Callable, reference_right: Callable | None) -> dict[str, float | None]:
-    ref = reference_values(solution, reference)
-    err = np.abs(solution.values - ref)
+def pointwise_error(solution: Solution, reference: Callable, reference_right: Callable | None = None) -> np.ndarray:
+    """|T - T_ref| per node (K); at a contact jump the larger of the two sides' errors."""
+    err = np.abs(solution.values - reference_values(solution, reference))
     if solution.interface is not None:
         right_ref = reference_values(solution, reference_right or reference)
         err = np.maximum(err, np.abs(np.asarray(solution.interface.T_right) - right_ref))
+    return err
+
+
+def region_masks(problem, solution: Solution) -> dict[str, np.ndarray]:
+    """2D: masks of the corner, edge and interior regions of [0, Lx] x [0, Ly] (module doc);
+    {} in 1D."""
+    if solution.dim != 2:
+        return {}
+    kappa = float(solution.options.get("kappa") or DEFAULT_KAPPA)
+    radius, dx, nodes = band_radius(solution.dx, kappa), solution.dx, solution.nodes
+    near = [inside(np.minimum(nodes[:, a], L - nodes[:, a]), radius, dx) for a, L in enumerate(problem.extent)]
+    corner = near[0] & near[1]
+    return {"corner": corner, "edge": (near[0] | near[1]) & ~corner, "interior": ~(near[0] | near[1])}
+
+
+def region_norms(problem, solution: Solution, err: np.ndarray) -> dict[str, float | None]:
+    """The 2D region L∞ errors ``corner_linf``, ``edge_linf``, ``interior_linf``; {} in 1D."""
+    with np.errstate(all="ignore"):
+        return {f"{k}_linf": float(np.max(err[m])) if np.any(m) else None
+                for k, m in region_masks(problem, solution).items()}
+
+
+def _norms(solution: Solution, reference: Callable, reference_right: Callable | None) -> dict[str, float | None]:
+    ref = reference_values(solution, reference)
+    err = pointwise_error(solution, reference, reference_right)
     l2 = float(np.sqrt(np.sum(solution.volumes * np.abs(solution.values - ref) ** 2)))
     ref_l2 = float(np.sqrt(np.sum(solution.volumes * ref ** 2)))
     worst = int(np.argmax(err))
@@ -58,10 +89,10 @@ def problem_norms(problem, solution: Solution, reference: Callable | None = None
     """Norms of ``solution`` against the exact solution of ``problem`` (both sides of an
     interface jump), or against ``reference`` (a fine FEM P2 solution) for cases without one,
     plus the front and energy-balance errors a moving-front method reports."""
-    if problem.exact is not None:
-        norms = error_norms(solution, problem.exact, problem.exact_right)
-    else:
-        norms = error_norms(solution, reference)
+    exact, right = (problem.exact, problem.exact_right) if problem.exact is not None else (reference, None)
+    norms = error_norms(solution, exact, right)
+    if exact is not None and norms["linf"] is not None:
+        norms.update(region_norms(problem, solution, pointwise_error(solution, exact, right)))
     if solution.front is not None:
         norms["front_error"] = solution.front.error
     if solution.energy is not None:

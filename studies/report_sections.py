@@ -228,7 +228,9 @@ def _family_table(f: Family) -> str:
     pf = pairwise_orders(f.dx, frontv)
     dim = _dim(f.records[0])
     where = dim == 2 and any(r.get("linf_at") for r in f.records)
-    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (["largest error at (x, y)"] if where else []) + [
+    regions = dim == 2 and any(r.get("corner_linf") is not None for r in f.records)
+    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (["largest error at (x, y)"] if where else []) + (
+            ["L∞ corner / edge / interior (K)"] if regions else []) + [
             "L2 (K·√m)" if dim == 1 else "L2 (K·m)", "band L∞ (K)", "p band"] + (
             ["front (m)", "p front"] if has_front else []) + ["wall (s)"]
     rows = []
@@ -239,6 +241,8 @@ def _family_table(f: Family) -> str:
         if where:
             at = rec.get("linf_at")
             row.append(escape(f"({at[0]:.4g}, {at[1]:.4g})") if isinstance(at, list) and len(at) == 2 else "")
+        if regions:
+            row.append(" / ".join(sci(rec.get(k)) for k in ("corner_linf", "edge_linf", "interior_linf")))
         row += [sci(f.l2[k]), sci(f.band_linf[k]), order_cell(pb[k - 1]) if k else ""]
         if has_front:
             row += [sci(frontv[k]), order_cell(pf[k - 1]) if k else ""]
