@@ -307,11 +307,9 @@ def _label(model: str) -> str:
 def _two_term_note(m: Metric) -> str:
     """Why the two-term fit did not decide a straddling metric."""
     t = m.two_term
-    if t is None:
+    if t is None or t.warranted:
         return ""
-    if not t.warranted:
-        return f" (two-term fit not warranted: F = {t.f_statistic:.3g} ≤ {t.f_critical:.3g})"
-    return ""
+    return f" (two-term fit not warranted: F = {t.f_statistic:.3g} ≤ {t.f_critical:.3g})"
 
 
 def judge_loses_accuracy(primary: Metric, threshold: float = LOW_ORDER) -> tuple[str, str]:
@@ -377,9 +375,10 @@ def next_level_cost(family: Family) -> tuple[int, float] | None:
     return 2 * (int(n[-1]) - 1) + 1, float(wall[-1]) * growth
 
 
-def settle_hint(unsure: list[Evidence]) -> str:
+def settle_hint(unsure: list[Evidence], spatial: bool = False) -> str:
     """What would settle an inconclusive verdict: one more level per undecided family, and its
-    estimated cost in core-minutes (one core per run)."""
+    estimated cost in core-minutes (one core per run); for a spatial claim on fixed particles,
+    also a Crank-Nicolson family (the time-accurate rule)."""
     steps = [(e, next_level_cost(e.family)) for e in unsure]
     known = [(e, c) for e, c in steps if c is not None]
     if not known:
@@ -387,14 +386,14 @@ def settle_hint(unsure: list[Evidence]) -> str:
     total = sum(c[1] for _, c in known) / 60.0
     runs = ", ".join(f"{e.family.label} on {e.case} at n = {c[0]}" for e, c in known)
     hint = f" — to settle: add {runs} (estimated {total:.2g} core-minutes in all)"
-    if any(_scheme(e.family) != "cn" and "scheme" in e.family.resolved
-           and not (e.family.records[-1].get("case_tags") or {}).get("phase_change") for e in unsure):
+    if spatial and any(_scheme(e.family) != "cn" and "scheme" in e.family.resolved
+                       and not (e.family.records[-1].get("case_tags") or {}).get("phase_change") for e in unsure):
         hint += ("; for a spatial claim, a Crank-Nicolson family of the same case (scheme = cn) decides "
                  "instead of an explicit one that does not fail")
     return hint
 
 
-def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str, str]:
+def combine(evidence: tuple[Evidence, ...], what: str = "families", spatial: bool = False) -> tuple[str, str]:
     """(verdict, reason) of a set of families: any fails → fails; any inconclusive/none → inconclusive."""
     if not evidence:
         return "inconclusive", f"not run: no {what} in this study"
@@ -405,7 +404,7 @@ def combine(evidence: tuple[Evidence, ...], what: str = "families") -> tuple[str
     unsure = [e for e in evidence if e.verdict == "inconclusive"]
     if unsure:
         return "inconclusive", f"inconclusive on {len(unsure)} of {len(evidence)}: " + "; ".join(
-            f"{e.family.label} on {e.case} ({e.why})" for e in unsure) + settle_hint(unsure)
+            f"{e.family.label} on {e.case} ({e.why})" for e in unsure) + settle_hint(unsure, spatial)
     if len(evidence) == 1:
         return "holds", f"holds on its one family ({evidence[0].family.label} on {evidence[0].case})"
     return "holds", f"holds on all {len(evidence)} {what}"
@@ -450,19 +449,19 @@ def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
             ev, beside = _time_accurate(ev)
         else:
             beside = ()
-        verdict, reason = combine(ev, f"{spec.method} families")
+        verdict, reason = combine(ev, f"{spec.method} families", spec.spatial)
         if not deciding and not ev:
             continue  # no raw families: nothing to show
         variants.append(VariantResult(label, deciding, verdict, reason, ev))
         if beside:
-            verdict, reason = combine(beside, f"{spec.method} families")
+            verdict, reason = combine(beside, f"{spec.method} families", spec.spatial)
             variants.append(VariantResult(f"{', '.join(sorted({_scheme(e.family) for e in beside}))} families "
                                           "where the case has a Crank-Nicolson family (not deciding unless "
                                           "they fail)", False, verdict, reason, beside))
     for method in sorted({f.method for f in fams if f.case in spec.cases and f.method in registry.methods()
                           and not registry.is_builtin(f.method)}):
         ev = tuple(evidence_for(spec, f) for f in fams if f.method == method and f.case in spec.cases)
-        verdict, reason = combine(ev, f"{method} families")
+        verdict, reason = combine(ev, f"{method} families", spec.spatial)
         variants.append(VariantResult(f"plugin method {method} (same rule, not deciding)", False, verdict, reason, ev))
     head = variants[0]
     reason = head.reason

@@ -54,11 +54,12 @@ def test_missing_store_is_exit_2(tmp_path, capsys):
 
 def test_an_inconclusive_claim_says_what_would_settle_it(tmp_path, capsys):
     """Two levels give no CI: C2 is inconclusive, and its reason names the next level (n = 81 after
-    21, 41) with a cost estimate in core-minutes."""
+    21, 41) with a cost estimate in core-minutes, and (a spatial claim on an explicit family) that
+    a Crank-Nicolson family would decide instead."""
     study = build_study("c2-short", ["dirichlet-1d"], ["sph-fdm"], [21, 41], [])
     store = ResultStore(tmp_path / "store")
     write_manifest(store, study, run_study(study, store, progress=QuietProgress()))
     c2 = claims_json(capsys, tmp_path / "store")["C2"]
     assert c2["verdict"] == "inconclusive"
     assert "to settle: add sph-fdm on dirichlet-1d at n = 81 (estimated" in c2["reason"]
-    assert "core-minutes" in c2["reason"]
+    assert "core-minutes" in c2["reason"] and "(scheme = cn) decides" in c2["reason"]
