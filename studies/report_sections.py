@@ -24,6 +24,8 @@ from .report_template import figure, order_cell, sci, table, verdict_badge
 from .tables import Family
 
 PROFILE_MAX = 6
+WRAPPED = ("largest error at", "L∞ corner")
+"""Family-table columns whose cells may wrap (so that a 2D table fits the PDF page width)."""
 PROVENANCE = (("code", (("commit", "git_commit"), ("uncommitted changes", "git_dirty"), ("sphfdm", "sphfdm_version"))),
               ("libraries", (("Python", "python_version"), ("NumPy", "numpy_version"), ("SciPy", "scipy_version"),
                              ("Numba", "numba_version"), ("scikit-fem", "scikit_fem_version"),
@@ -257,7 +259,7 @@ def _family_table(f: Family) -> str:
              if (m := metric(f, key)).interval()[2] == "two-term"]  # where one power leaves 1.8 undecided
     reason = f'<p class="note">{escape(f.fit.reason)}</p>' if f.fit.reason else ""
     return (f'<div class="family"><h4>{escape(f.label)} <span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
-            + table(head, rows, [True] * len(head)) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
+            + table(head, rows, [not h.startswith(WRAPPED) for h in head]) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
 
 
 def _two_term_text(f: Family, t: TwoTermFit, name: str) -> str:
