@@ -72,39 +72,6 @@ LAPLACIANS = ("eq5", "eq4", "fatehi")
 
 
 @jit
-def _morris_weights(points, rows, indptr, indices, h, volume):
-    """w_ij = -2 V W'(r)/r for the neighbours j of each listed row particle i (CSR order)."""
-    dim = points.shape[1]
-    count = 0
-    for i in rows:
-        count += indptr[i + 1] - indptr[i]
-    out_rows = np.empty(count, dtype=np.int64)
-    out_cols = np.empty(count, dtype=np.int64)
-    w = np.empty(count)
-    pos = 0
-    for i in rows:
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            r2 = 0.0
-            for d in range(dim):
-                diff = points[j, d] - points[i, d]
-                r2 += diff * diff
-            r = np.sqrt(r2)
-            out_rows[pos] = i
-            out_cols[pos] = j
-            w[pos] = -2.0 * volume * cubic_dw(r, h, dim) / r
-            pos += 1
-    return out_rows, out_cols, w
-
-
-def morris_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:
-    """(i, j, w_ij) for every row particle i and its neighbours j among ``points``."""
-    indptr, indices = neighbour_lists(points, SUPPORT * h)
-    return _morris_weights(np.ascontiguousarray(points, dtype=float), np.asarray(rows, dtype=np.int64),
-                           indptr, indices, h, volume)
-
-
-@jit
 def _kernel_pairs(points, rows, indptr, indices, h):
     """(i, j, r_ij, W'(r_ij), lap W(r_ij)) for the neighbours j of each listed row particle i."""
     dim = points.shape[1]
@@ -139,6 +106,13 @@ def kernel_pairs(points: np.ndarray, rows: np.ndarray, h: float):
     indptr, indices = neighbour_lists(points, SUPPORT * h)
     return _kernel_pairs(np.ascontiguousarray(points, dtype=float), np.asarray(rows, dtype=np.int64),
                          indptr, indices, h)
+
+
+def morris_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:
+    """(i, j, w_ij) of the Morris form, w_ij = -2 V W'(r_ij)/r_ij, for every row particle i and
+    its neighbours j among ``points``."""
+    i, j, r, dw, _ = kernel_pairs(points, rows, h)
+    return i, j, -2.0 * volume * dw / r
 
 
 def eq4_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:

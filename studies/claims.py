@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -262,9 +263,16 @@ def metric(family: Family, key: str, threshold: float = SECOND_ORDER) -> Metric:
     """One metric of ``family``: its asymptotic fit and, unless it stalled, the two-term fit over
     every valid level (those the asymptotic fit used or dropped as pre-asymptotic)."""
     fit = metric_fit(family, key)
-    levels = sorted(fit.levels_used + fit.dropped)
-    two = None if fit.status in STALLED else two_term_range(family.dx, _values(family, key), levels)
+    levels = tuple(sorted(fit.levels_used + fit.dropped))
+    two = None if fit.status in STALLED else _two_term(tuple(family.dx), tuple(_values(family, key)), levels)
     return Metric(key, fit, two, threshold)
+
+
+@lru_cache(maxsize=4096)
+def _two_term(dx: tuple, errors: tuple, levels: tuple) -> TwoTermFit | None:
+    """``two_term_range`` memoised on the numbers: the claims, the claims JSON and the report's
+    family tables all ask for the same fits (each a few nonlinear least-squares solves)."""
+    return two_term_range(np.array(dx), np.array(errors), list(levels))
 
 
 def _stall_text(m: Metric) -> str:

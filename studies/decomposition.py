@@ -24,7 +24,7 @@ from sphfdm.solver.method import Method
 from sphfdm.solver.problem import Problem, ProblemError
 from sphfdm.solver.solution import Solution
 
-from .norms import reference_values, region_masks
+from .norms import masked_max, reference_values, region_masks
 
 TINY_DT_FACTOR = 0.002
 REGIONS = ("all", "corner", "edge", "interior")
@@ -66,10 +66,6 @@ def _masks(problem: Problem, solution: Solution) -> dict[str, np.ndarray]:
     return {"all": np.ones(len(solution.values), dtype=bool), **region_masks(problem, solution)}
 
 
-def _linf(values: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, float | None]:
-    return {name: float(np.max(np.abs(values[m]))) if np.any(m) else None for name, m in masks.items()}
-
-
 def decompose(method: Method, problem: Problem, n: int, options: dict) -> Decomposition:
     """The decomposition at level n of ``method`` with ``options`` on ``problem`` (module doc)."""
     check_decomposable(method, problem)
@@ -80,7 +76,8 @@ def decompose(method: Method, problem: Problem, n: int, options: dict) -> Decomp
     temporal = run.values - tiny.values
     masks = _masks(problem, run)
     worst = int(np.argmax(np.abs(total)))
-    return Decomposition(n, run.dt, tiny.dt, _linf(total, masks), _linf(spatial, masks), _linf(temporal, masks),
+    return Decomposition(n, run.dt, tiny.dt, masked_max(total, masks), masked_max(spatial, masks),
+                         masked_max(temporal, masks),
                          tuple(float(v) for v in run.nodes[worst]),
                          (float(total[worst]), float(spatial[worst]), float(temporal[worst])))
 

@@ -23,33 +23,24 @@ from sphfdm.solver.band import DEFAULT_KAPPA, band_radius, inside
 from sphfdm.solver.solution import Solution
 
 NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
-REGION_KEYS = ("corner_linf", "edge_linf", "interior_linf")
 
 
 def reference_values(solution: Solution, reference: Callable) -> np.ndarray:
     return np.asarray(reference(solution.x, solution.y, solution.t), dtype=float)
 
 
-def error_norms(solution: Solution, reference: Callable | None,
-                reference_right: Callable | None = None) -> dict[str, float | None]:
+def error_norms(solution: Solution, reference: Callable | None, reference_right: Callable | None = None,
+                regions: dict[str, np.ndarray] | None = None) -> dict[str, float | None]:
     """The norms above; every value is None when there is no reference.
 
     ``reference_right`` is the right-side limit at an interface with a temperature jump (the
-    exact solution elsewhere); it is compared with ``solution.interface.T_right``.
+    exact solution elsewhere); it is compared with ``solution.interface.T_right``. ``regions``
+    (``region_masks``) adds ``<region>_linf`` per mask.
     """
     if reference is None:
         return dict.fromkeys(NORM_KEYS)
     with np.errstate(all="ignore"):  # an overflow gives inf: the run's status says non-finite
-        return _norms(solution, reference, reference_right)
-
-
-def pointwise_error(solution: Solution, reference: Callable, reference_right: Callable | None = None) -> np.ndarray:
-    """|T - T_ref| per node (K); at a contact jump the larger of the two sides' errors."""
-    err = np.abs(solution.values - reference_values(solution, reference))
-    if solution.interface is not None:
-        right_ref = reference_values(solution, reference_right or reference)
-        err = np.maximum(err, np.abs(np.asarray(solution.interface.T_right) - right_ref))
-    return err
+        return _norms(solution, reference, reference_right, regions or {})
 
 
 def region_masks(problem, solution: Solution) -> dict[str, np.ndarray]:
@@ -64,16 +55,18 @@ def region_masks(problem, solution: Solution) -> dict[str, np.ndarray]:
     return {"corner": corner, "edge": (near[0] | near[1]) & ~corner, "interior": ~(near[0] | near[1])}
 
 
-def region_norms(problem, solution: Solution, err: np.ndarray) -> dict[str, float | None]:
-    """The 2D region L∞ errors ``corner_linf``, ``edge_linf``, ``interior_linf``; {} in 1D."""
-    with np.errstate(all="ignore"):
-        return {f"{k}_linf": float(np.max(err[m])) if np.any(m) else None
-                for k, m in region_masks(problem, solution).items()}
+def masked_max(values: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """max |values| over each mask (None for an empty mask)."""
+    return {name: float(np.max(np.abs(values[m]))) if np.any(m) else None for name, m in masks.items()}
 
 
-def _norms(solution: Solution, reference: Callable, reference_right: Callable | None) -> dict[str, float | None]:
+def _norms(solution: Solution, reference: Callable, reference_right: Callable | None,
+           regions: dict[str, np.ndarray]) -> dict[str, float | None]:
     ref = reference_values(solution, reference)
-    err = pointwise_error(solution, reference, reference_right)
+    err = np.abs(solution.values - ref)
+    if solution.interface is not None:
+        right_ref = reference_values(solution, reference_right or reference)
+        err = np.maximum(err, np.abs(np.asarray(solution.interface.T_right) - right_ref))
     l2 = float(np.sqrt(np.sum(solution.volumes * np.abs(solution.values - ref) ** 2)))
     ref_l2 = float(np.sqrt(np.sum(solution.volumes * ref ** 2)))
     worst = int(np.argmax(err))
@@ -82,17 +75,19 @@ def _norms(solution: Solution, reference: Callable, reference_right: Callable | 
              "linf_at": [float(v) for v in solution.nodes[worst]]}
     if solution.interface is not None and np.any(solution.interface.band):
         norms["interface_linf"] = float(np.max(err[np.asarray(solution.interface.band)]))
+    norms.update({f"{name}_linf": v for name, v in masked_max(err, regions).items()})
     return norms
 
 
 def problem_norms(problem, solution: Solution, reference: Callable | None = None) -> dict[str, float | None]:
     """Norms of ``solution`` against the exact solution of ``problem`` (both sides of an
     interface jump), or against ``reference`` (a fine FEM P2 solution) for cases without one,
-    plus the front and energy-balance errors a moving-front method reports."""
-    exact, right = (problem.exact, problem.exact_right) if problem.exact is not None else (reference, None)
-    norms = error_norms(solution, exact, right)
-    if exact is not None and norms["linf"] is not None:
-        norms.update(region_norms(problem, solution, pointwise_error(solution, exact, right)))
+    plus the 2D region norms and the front and energy-balance errors a moving-front method reports."""
+    regions = region_masks(problem, solution)
+    if problem.exact is not None:
+        norms = error_norms(solution, problem.exact, problem.exact_right, regions)
+    else:
+        norms = error_norms(solution, reference, regions=regions)
     if solution.front is not None:
         norms["front_error"] = solution.front.error
     if solution.energy is not None:
