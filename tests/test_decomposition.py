@@ -65,7 +65,10 @@ def test_cli_json_and_refusals(capsys):
     assert [r["n"] for r in rows] == [9, 17]
     assert {"total", "spatial", "temporal", "worst_node", "worst_signed", "dt_tiny"} <= set(rows[0])
     for argv in (["decompose", "composite-2d", "--levels", "17"], ["decompose", "stefan-1d", "--levels", "21"],
-                 ["decompose", "robin-2d", "--levels", "17,x"], ["decompose", "robin-2d", "--levels", "2"]):
+                 ["decompose", "robin-2d", "--levels", "17,x"], ["decompose", "robin-2d", "--levels", "2"],
+                 ["decompose", "no-such-case", "--levels", "17"], ["decompose", "--case-file", "/no/such.toml",
+                                                                   "--levels", "17"],
+                 ["decompose", "robin-2d", "--levels", "17", "--method", "exact"]):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("sphfdm: error:") and err.count("\n") == 1
