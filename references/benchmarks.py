@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from sphfdm.solver.case import Case
-from sphfdm.solver.problem import Dirichlet, Field, Material, Problem, Target
+from ..core.case import Case
+from ..core.problem import Dirichlet, Field, Material, Problem, Target
 
 LENGTH = 0.1
 STEEL = Material(k=35.0, rho_c=7200.0 * 440.5)

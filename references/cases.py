@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sphfdm.references import exact
-from sphfdm.solver.case import Case
-from sphfdm.solver.problem import (Condition, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
+from . import exact
+from ..core.case import Case
+from ..core.problem import (Condition, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
                             Robin)
 
 UNIT = Material(k=1.0, rho_c=1.0)
@@ -269,7 +269,7 @@ def _manufactured_case(name: str):
     def build() -> Problem:
         from dataclasses import replace
 
-        from sphfdm.solver.case_file import load_case_text
+        from ..core.case_file import load_case_text
 
         problem = load_case_text(MMS_TOML[name], f"builtin:{name}")
         return replace(problem, description=MMS_PURPOSE[name])

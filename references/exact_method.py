@@ -5,11 +5,11 @@ import time
 
 import numpy as np
 
-from sphfdm.solver.band import DEFAULT_KAPPA, near_line
-from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import InterfaceFields, Solution
-from sphfdm.solver.sph import band_mask
+from ..core.band import DEFAULT_KAPPA, near_line
+from ..solver.particles import Lattice
+from ..core.problem import Problem, ProblemError
+from ..core.solution import InterfaceFields, Solution
+from ..solver.sph import band_mask
 
 
 def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solution:

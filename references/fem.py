@@ -67,10 +67,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, CellBasis, Functional, LinearForm
 
-from sphfdm.solver.band import band_mask as nodes_in_band, near_line
-from sphfdm.solver.problem import Problem, ProblemError, initial_values, lattice_spacing
-from sphfdm.solver.stepping import checked_dt_factor, steps_for, time_scheme
-from sphfdm.solver.solution import InterfaceFields, Solution
+from ..core.band import band_mask as nodes_in_band, near_line
+from ..core.problem import Problem, ProblemError, initial_values, lattice_spacing
+from ..solver.stepping import checked_dt_factor, steps_for, time_scheme
+from ..core.solution import InterfaceFields, Solution
 
 from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
 

@@ -47,7 +47,7 @@ from skfem import (Basis, BilinearForm, CellBasis, ElementLineP1, ElementLineP2,
                    ElementQuad2, FacetBasis, MeshLine, MeshQuad)
 from skfem.helpers import dot, grad
 
-from sphfdm.solver.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
+from ..core.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2}
 """(dimension, polynomial order) -> scikit-fem element class."""

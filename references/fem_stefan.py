@@ -91,13 +91,13 @@ import numpy as np
 from scipy.linalg import solve_banded
 from skfem import LinearForm
 
-from sphfdm.solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
-from sphfdm.solver.band import band_mask as nodes_in_band
-from sphfdm.solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+from ..solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from ..core.band import band_mask as nodes_in_band
+from ..solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
                                         exact_wall_inflow, front_result, initial_values, picard_failure,
                                         picard_tolerance, step_schedule)
-from sphfdm.solver.problem import Problem, ProblemError, lattice_spacing
-from sphfdm.solver.solution import EnergyBalance, Solution
+from ..core.problem import Problem, ProblemError, lattice_spacing
+from ..core.solution import EnergyBalance, Solution
 
 from .fem import FemField
 from .fem_assembly import build_basis

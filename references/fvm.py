@@ -116,12 +116,12 @@ from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariab
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.interpolate import RegularGridInterpolator
 
-from sphfdm.solver.interface import interface_column
-from sphfdm.solver.band import band_mask as nodes_in_band, near_line
-from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
-from sphfdm.solver.solution import InterfaceFields, Solution
-from sphfdm.solver.stepping import checked_dt_factor, steps_for, time_scheme
+from ..solver.interface import interface_column
+from ..core.band import band_mask as nodes_in_band, near_line
+from ..solver.particles import Lattice
+from ..core.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
+from ..core.solution import InterfaceFields, Solution
+from ..solver.stepping import checked_dt_factor, steps_for, time_scheme
 
 IMPLICIT = ("be", "cn")
 DEFAULT_DT_FACTOR = {"be": 0.5, "cn": 0.05}

@@ -83,13 +83,13 @@ from fipy import CellVariable, DiffusionTerm, FaceVariable
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
-from sphfdm.solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
-from sphfdm.solver.band import band_mask as nodes_in_band
-from sphfdm.solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
+from ..solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
+from ..core.band import band_mask as nodes_in_band
+from ..solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
                                  exact_wall_inflow, front_result, picard_failure,
                                  initial_values, picard_tolerance, step_schedule)
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import EnergyBalance, Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import EnergyBalance, Solution
 
 DT_FACTOR = 0.05
 """Default C of dt = C dx L / alpha_max."""

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sphfdm.solver.band import DEFAULT_KAPPA
-from sphfdm.solver.method import Method, option
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from ..core.band import DEFAULT_KAPPA
+from ..core.method import Method, option
+from ..core.problem import Problem, ProblemError
+from ..core.solution import Solution
 
 from .exact_method import solve_exact
 from .fem import IMPLICIT, solve_fem

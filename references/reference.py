@@ -36,8 +36,8 @@ from typing import Callable
 import numpy as np
 from skfem import Basis
 
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import Solution
 
 from . import fem
 from .fem_assembly import build_basis

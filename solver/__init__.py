@@ -1,1 +1,1 @@
-"""SPH-FDM heat-conduction solver: problem spec, the particle methods and the Method type."""
+"""The particle methods: SPH-FDM, its SPH baselines and their kernels, operators and closures."""

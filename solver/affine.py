@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .problem import Field
+from ..core.problem import Field
 
 
 @dataclass

@@ -27,11 +27,11 @@ from typing import Literal
 
 import numpy as np
 
-from . import defects
+from ..core import defects
 from .affine import Affine
 from .interface import node_materials
 from .particles import INWARD, Lattice
-from .problem import Condition, Dirichlet, Neumann, Problem, Robin
+from ..core.problem import Condition, Dirichlet, Neumann, Problem, Robin
 
 ClosureOrder = Literal["quadratic", "two-point"]
 

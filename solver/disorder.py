@@ -37,9 +37,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .band import band_mask, inside, wall_distance
+from ..core.band import band_mask, inside, wall_distance
 from .particles import Lattice
-from .problem import Problem, ProblemError
+from ..core.problem import Problem, ProblemError
 
 MAX_JITTER = 0.5
 """Jitter must be below this fraction of dx (particles stay in their own cells)."""

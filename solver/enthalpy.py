@@ -44,15 +44,16 @@ import time
 
 import numpy as np
 
-from . import defects, stepping
+from ..core import defects
+from . import stepping
 from ._jit import jit
-from .band import band_mask as nodes_in_band
+from ..core.band import band_mask as nodes_in_band
 from .front_common import (check_front_problem, default_mushy, energy_error, front_result, initial_values,
                            step_count, step_schedule)
 from .operators import morris_pairs, second_moment
 from .particles import Lattice, check_resolution
-from .problem import Problem, ProblemError
-from .solution import EnergyBalance, Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import EnergyBalance, Solution
 
 MUSHY_FRACTION = 0.05
 """Default mushy width eps as a fraction of |T_m - T(0, t_start)|."""

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import Dirichlet, Problem, ProblemError
-from .problem import initial_values as problem_initial_values
-from .solution import FrontResult
+from ..core.problem import Dirichlet, Problem, ProblemError
+from ..core.problem import initial_values as problem_initial_values
+from ..core.solution import FrontResult
 from .stepping import steps_for
 
 class PicardError(ProblemError):

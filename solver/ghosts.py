@@ -16,7 +16,7 @@ import numpy as np
 
 from .affine import Affine
 from .particles import Lattice
-from .problem import Dirichlet, Neumann, Problem, Robin
+from ..core.problem import Dirichlet, Neumann, Problem, Robin
 
 
 def ghost_points(lattice: Lattice, radius: float) -> np.ndarray:

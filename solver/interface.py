@@ -37,10 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import defects
+from ..core import defects
 from .affine import Affine
 from .particles import Lattice
-from .problem import Dirichlet, Problem, ProblemError
+from ..core.problem import Dirichlet, Problem, ProblemError
 
 MIN_CELLS = 3
 """Cells between the interface and each wall: the closure reaches 2 dx, and a wall closure of

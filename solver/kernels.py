@@ -22,10 +22,8 @@ from __future__ import annotations
 
 import math
 
+from ..core.band import SUPPORT
 from ._jit import jit
-
-SUPPORT = 2.0
-"""Support radius in units of h."""
 
 
 @jit

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .band import DEFAULT_KAPPA
+from ..core.band import DEFAULT_KAPPA
 from .enthalpy import solve_enthalpy
 from .disorder import MAX_JITTER, check_jitter
-from .method import Method, option
+from ..core.method import Method, option
 from .operators import LAPLACIANS
-from .problem import Problem, ProblemError
-from .solution import Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import Solution
 from .sph import VARIANTS, interface_reason, solve_particles
 from .stefan import solve_front_tracking
 from .stepping import SCHEMES

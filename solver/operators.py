@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import defects
+from ..core import defects
 from ._jit import jit
 from .kernels import SUPPORT, cubic_dw, cubic_laplacian
 from .neighbours import neighbour_lists

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .band import inside, wall_distance
-from .problem import Problem, ProblemError, lattice_spacing
+from ..core.band import inside, wall_distance
+from ..core.problem import Problem, ProblemError, lattice_spacing
 
 
 @dataclass(frozen=True, eq=False)

@@ -37,8 +37,9 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 
-from . import defects, disorder, stepping
-from .band import band_mask as nodes_in_band, near_line
+from ..core import defects
+from . import disorder, stepping
+from ..core.band import band_mask as nodes_in_band, near_line
 from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
@@ -46,8 +47,8 @@ from .interface import InterfaceLayout, interface_column, interface_relations, n
 from .kernels import SUPPORT
 from .operators import LAPLACIANS, fdm_rows, morris_rows
 from .particles import Lattice, check_resolution
-from .problem import Problem, ProblemError, initial_values
-from .solution import InterfaceFields, Solution
+from ..core.problem import Problem, ProblemError, initial_values
+from ..core.solution import InterfaceFields, Solution
 
 
 @dataclass(frozen=True)

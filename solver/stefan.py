@@ -55,15 +55,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import defects
+from ..core import defects
 from ._jit import jit
-from .band import band_mask as nodes_in_band, band_radius
+from ..core.band import band_mask as nodes_in_band, band_radius
 from .front_common import (check_front_problem, energy_error, front_result, initial_values, step_count,
                            step_schedule)
 from .operators import morris_pairs, second_moment
 from .particles import Lattice
-from .problem import Problem, ProblemError
-from .solution import EnergyBalance, Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import EnergyBalance, Solution
 
 THETA = 0.5
 """Slaving threshold: particles with delta < THETA dx from the front are not integrated."""

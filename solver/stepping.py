@@ -19,9 +19,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import defects
+from ..core import defects
 from ._jit import jit
-from .problem import ProblemError
+from ..core.problem import ProblemError
 
 
 

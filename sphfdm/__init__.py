@@ -14,13 +14,18 @@ The public API::
   groups ``sphfdm.methods`` and ``sphfdm.cases``).
 
 The command line is ``sphfdm`` (or ``python -m sphfdm``); see ``docs/``.
+
+The shared model moved from ``sphfdm.solver`` (and ``sphfdm.registry``) to ``sphfdm.core``; the old
+module paths, which user scripts and plugins import (docs/plugins.md), stay importable as aliases of
+the new modules (``legacy_paths``).
 """
-from sphfdm.registry import cases, get_case, get_method, load_case, methods, plugin_problems, solve
-from sphfdm.solver.case import Case, CaseTags
-from sphfdm.solver.method import Method, NoOptions, option
-from sphfdm.solver.problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
+from . import legacy_paths
+from .core.registry import cases, get_case, get_method, load_case, methods, plugin_problems, solve
+from .core.case import Case, CaseTags
+from .core.method import Method, NoOptions, option
+from .core.problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
                                    ProblemError, Robin)
-from sphfdm.solver.solution import EnergyBalance, FrontResult, InterfaceFields, Solution
+from .core.solution import EnergyBalance, FrontResult, InterfaceFields, Solution
 
 __all__ = ["Case", "CaseTags", "Dirichlet", "EnergyBalance", "Field", "FrontResult", "Interface", "InterfaceFields",
            "Material", "Method", "Neumann", "NoOptions", "PhaseChange", "Problem", "ProblemError", "Robin",

@@ -1,6 +1,6 @@
 """``python -m sphfdm`` is the ``sphfdm`` command."""
 import sys
 
-from sphfdm.studies.cli import main
+from .studies.cli import main
 
 sys.exit(main())

@@ -59,7 +59,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from sphfdm import registry
+from ..core import registry
 
 from .disorder import c6_verdict, disorder_points, is_lattice_eq5
 from .orders import AsymptoticFit, TwoTermFit, asymptotic_fit, two_term_range

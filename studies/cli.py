@@ -16,16 +16,16 @@ from typing import Sequence
 
 import numpy as np
 
-from sphfdm import registry
-from sphfdm.solver.case_file import CaseFileError
-from sphfdm.solver.expressions import ExpressionError
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
-from sphfdm.solver.method import Method
-from sphfdm.solver.problem import lattice_spacing, level_for_dx
-from sphfdm.solver.solution import Solution
+from ..core import registry
+from ..core.case_file import CaseFileError
+from ..core.expressions import ExpressionError
+from ..core.problem import Problem, ProblemError
+from ..core.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
+from ..core.method import Method
+from ..core.problem import lattice_spacing, level_for_dx
+from ..core.solution import Solution
 
-from sphfdm.registry import UnknownCase, load_case
+from ..core.registry import UnknownCase, load_case
 from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
                    load_gates, make_baseline, self_test, write_json, write_junit)
 from .decomposition import TINY_DT_FACTOR, check_decomposable, decompose, format_table
@@ -366,7 +366,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_manufacture(args: argparse.Namespace) -> int:
-    from sphfdm.solver.case_file import manufacture_report, manufactured_toml  # sympy only here
+    from ..core.case_file import manufacture_report, manufactured_toml  # sympy only here
 
     print(manufactured_toml(args.case_file) if args.toml else manufacture_report(args.case_file))
     return 0

@@ -5,9 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sphfdm import registry
+from ..core import registry
 
-from sphfdm.registry import get_case
+from ..core.registry import get_case
 from .norms import problem_norms
 from .orders import pairwise_orders
 

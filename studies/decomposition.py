@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sphfdm.solver.method import Method
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from ..core.method import Method
+from ..core.problem import Problem, ProblemError
+from ..core.solution import Solution
 
 from .norms import masked_max, reference_values, region_masks
 

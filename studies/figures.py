@@ -22,7 +22,7 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
 from matplotlib.tri import Triangulation
 
-from sphfdm import registry
+from ..core import registry
 
 from .claims import metric_fit
 from .orders import AsymptoticFit

@@ -342,7 +342,7 @@ def self_test(gates: list[Gate], baseline: dict | None, study, work_dir: Path, p
     clean run has 0 failures and every defect at least one."""
     import os
 
-    from sphfdm.solver import defects
+    from ..core import defects
 
     from .sweep import run_study
 

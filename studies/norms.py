@@ -19,8 +19,8 @@ from typing import Callable
 
 import numpy as np
 
-from sphfdm.solver.band import DEFAULT_KAPPA, band_radius, inside
-from sphfdm.solver.solution import Solution
+from ..core.band import DEFAULT_KAPPA, band_radius, inside
+from ..core.solution import Solution
 
 NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
 

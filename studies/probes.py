@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import LinearNDInterpolator, RegularGridInterpolator
 
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from ..core.problem import Problem, ProblemError
+from ..core.solution import Solution
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from sphfdm import registry
+from ..core import registry
 from .manifest import manifest_path, read_manifest, studies_in
 from .store import ResultStore, StoreProblem
 

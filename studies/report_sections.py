@@ -16,8 +16,8 @@ from .claims import ClaimResult, metric, metric_fit, short_rule
 from .disorder import disorder_points, is_lattice_eq5
 from .figures import StyleBook
 from .gci_opinion import gci_opinion
-from sphfdm import registry
-from sphfdm.solver.band import DEFAULT_KAPPA, band_radius
+from ..core import registry
+from ..core.band import DEFAULT_KAPPA, band_radius
 from .orders import TwoTermFit, pairwise_orders
 from .report_data import StudyData, builtin_problem
 from .report_template import figure, order_cell, sci, table, verdict_badge

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from sphfdm import registry
-from sphfdm.solver.problem import (Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing,
+from ..core import registry
+from ..core.problem import (Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing,
                                    level_for_dx)
 
 

@@ -23,11 +23,11 @@ from typing import Any, Callable, Iterable, TextIO
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from sphfdm import registry
-from sphfdm.solver import defects
+from ..core import registry
+from ..core import defects
 
-from sphfdm.registry import load_case
-from sphfdm.solver.case import CaseTags
+from ..core.registry import load_case
+from ..core.case import CaseTags
 from .gci_opinion import monitor_point
 from .norms import problem_norms, reference_values
 from .probes import probe, target_records
@@ -107,7 +107,7 @@ n = 129, estimated 1e-7 K)."""
 def _reference(problem) -> tuple[Callable | None, dict]:
     if problem.exact is not None:
         return None, {}
-    from sphfdm.references.reference import reference_solution
+    from ..references.reference import reference_solution
 
     ref = reference_solution(problem, REFERENCE_FOR_ERROR, best_effort=True)
     return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from sphfdm.solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem
+from sphfdm.core.problem import Dirichlet, Field, Interface, Material, Neumann, Problem
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"sphfdm": ROOT / "sphfdm", "sphfdm.solver": ROOT / "solver",
+PACKAGES = {"sphfdm": ROOT / "sphfdm", "sphfdm.core": ROOT / "core", "sphfdm.solver": ROOT / "solver",
             "sphfdm.references": ROOT / "references", "sphfdm.studies": ROOT / "studies"}
 
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from helpers import sine_slab_toml
-from sphfdm.solver.case_file import CaseFileError, load_case_file
-from sphfdm.solver.expressions import MAX_LENGTH, ExpressionError, parse_expression
+from sphfdm.core.case_file import CaseFileError, load_case_file
+from sphfdm.core.expressions import MAX_LENGTH, ExpressionError, parse_expression
 from sphfdm.studies import cli
 from sphfdm.studies.gate import DEFAULT_BASELINE, GateUsageError, load_baseline, load_gates
 from sphfdm.studies.store import ResultStore

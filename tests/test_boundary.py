@@ -7,7 +7,7 @@ from sphfdm.solver.affine import reduce_system
 from sphfdm.solver.boundary import boundary_relations
 from sphfdm.solver.ghosts import GhostValues, ghost_points
 from sphfdm.solver.particles import INWARD, Lattice
-from sphfdm.solver.problem import Dirichlet, Field, Material, Neumann, Problem, Robin
+from sphfdm.core.problem import Dirichlet, Field, Material, Neumann, Problem, Robin
 
 K, H = 2.5, 4.0
 NORMAL = {"left": (-1, 0), "right": (1, 0), "bottom": (0, -1), "top": (0, 1)}

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from sphfdm.solver.case_file import CaseFileError, load_case_file
-from sphfdm.solver.problem import Dirichlet, Neumann, Robin
+from sphfdm.core.case_file import CaseFileError, load_case_file
+from sphfdm.core.problem import Dirichlet, Neumann, Robin
 
 VALID = '''
 name = "slab-robin"

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from sphfdm import registry
-from sphfdm.solver.case_file import CaseFileError, load_case_file
-from sphfdm.solver.problem import Interface, PhaseChange
+from sphfdm.core.case_file import CaseFileError, load_case_file
+from sphfdm.core.problem import Interface, PhaseChange
 
 BASE = '''
 name = "two-layer"

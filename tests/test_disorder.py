@@ -8,7 +8,7 @@ import pytest
 from sphfdm import registry
 from sphfdm.solver import disorder
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import ProblemError
+from sphfdm.core.problem import ProblemError
 from sphfdm.solver.sph import VARIANTS
 from sphfdm.studies.cli import main
 from sphfdm.studies.suites import load_study_file

@@ -45,7 +45,7 @@ import pytest
 
 from sphfdm import registry
 from sphfdm.solver import enthalpy, stefan
-from sphfdm.solver.problem import ProblemError
+from sphfdm.core.problem import ProblemError
 from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import error_norms
 

@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 from scipy.special import erf, erfc
 
 from sphfdm.references import exact
-from sphfdm.registry import cases, get_case
+from sphfdm.core.registry import cases, get_case
 from sphfdm.references.exact import (
     SeparableSolution,
     composite_1d,

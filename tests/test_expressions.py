@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import special
 
-from sphfdm.solver.expressions import Expression, ExpressionError, check_finite, parse_expression
+from sphfdm.core.expressions import Expression, ExpressionError, check_finite, parse_expression
 
 X = np.linspace(-1.0, 2.0, 7)
 

@@ -11,10 +11,10 @@ from skfem import FacetBasis, LinearForm
 from sphfdm.references.fem import DEFAULT_DT_FACTOR, l2_error_quadrature, solve_fem
 from sphfdm.references.fem_assembly import LoadTerm, build_basis
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
-from sphfdm.registry import solve
+from sphfdm.core.problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
+from sphfdm.core.registry import solve
 from sphfdm.studies import cli
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import error_norms
 from sphfdm.studies.orders import fit_order
 

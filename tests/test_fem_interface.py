@@ -22,8 +22,8 @@ from sphfdm.references import exact
 from sphfdm.references.fem import l2_error_quadrature, solve_fem
 from sphfdm.references.fem_assembly import InterfaceDofs, assemble, build_basis, split_xy
 from sphfdm.references.reference import ReferenceSettings, reference_solution
-from sphfdm.solver.problem import Field, Problem, ProblemError
-from sphfdm.registry import solve
+from sphfdm.core.problem import Field, Problem, ProblemError
+from sphfdm.core.registry import solve
 from sphfdm.references.cases import composite_1d, composite_2d, contact_1d, stefan_1d
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.orders import fit_order

@@ -56,8 +56,8 @@ from sphfdm.references import fem_stefan
 from sphfdm.solver.front_common import PicardError
 from sphfdm.references.fem_assembly import _at_quadrature, _diffusion, build_basis
 from sphfdm.references.fem_stefan import EnthalpyLaw, crossing, solve_fem_stefan, tridiagonal_stiffness
-from sphfdm.solver.problem import ProblemError
-from sphfdm.registry import solve
+from sphfdm.core.problem import ProblemError
+from sphfdm.core.registry import solve
 from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import problem_norms
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from helpers import sine_slab_toml
-from sphfdm.solver.case_file import load_case_file
+from sphfdm.core.case_file import load_case_file
 from sphfdm.studies import cli
 from sphfdm.studies.gate import DEFAULT_GATES
 from sphfdm.studies.store import ResultStore

@@ -30,10 +30,10 @@ import pytest
 from sphfdm.references import fvm
 from sphfdm import registry
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
+from sphfdm.core.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
                             Robin, lattice_spacing)
 from sphfdm.studies import cli
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import error_norms
 from sphfdm.studies.orders import pairwise_orders
 

@@ -31,7 +31,7 @@ from fipy import CellVariable
 from sphfdm.references import exact, fvm
 from sphfdm import registry
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import Field, Interface, Material, Problem, ProblemError
+from sphfdm.core.problem import Field, Interface, Material, Problem, ProblemError
 from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
 from sphfdm.studies.norms import error_norms, problem_norms
 from sphfdm.studies.orders import pairwise_orders

@@ -65,7 +65,7 @@ from sphfdm.references import fvm, fvm_stefan
 from sphfdm.references.fvm_stefan import EnthalpyLaw, FiPyOperator, crossing, solve_fvm_stefan
 from sphfdm.solver.front_common import PicardError
 from sphfdm import registry
-from sphfdm.solver.problem import Field, Interface, Material, Neumann, ProblemError
+from sphfdm.core.problem import Field, Interface, Material, Neumann, ProblemError
 from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.orders import fit_order

@@ -4,7 +4,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from sphfdm.solver import defects
+from sphfdm.core import defects
 from sphfdm.studies.cli import main
 from sphfdm.studies.gate import DEFAULT_GATES, check_gates, load_baseline, load_gates, make_baseline
 from sphfdm.studies.store import ResultStore

@@ -42,9 +42,9 @@ from sphfdm.solver.boundary import boundary_relations
 from sphfdm.solver.interface import InterfaceLayout, interface_closure, interface_relations
 from sphfdm.solver.operators import morris_rows
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError, Robin
+from sphfdm.core.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError, Robin
 from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 K1, K2, HC, A = 2.0, 7.0, 3.0, 0.4
 LEVELS = [21, 41, 81, 161]

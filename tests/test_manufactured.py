@@ -16,9 +16,9 @@ import pytest
 
 from sphfdm import registry
 from sphfdm.references import exact
-from sphfdm.solver.case_file import CaseFileError, load_case_file, manufacture_report, manufactured_toml
-from sphfdm.solver.expressions import parse_expression
-from sphfdm.solver.manufactured import to_sympy, to_text
+from sphfdm.core.case_file import CaseFileError, load_case_file, manufacture_report, manufactured_toml
+from sphfdm.core.expressions import parse_expression
+from sphfdm.core.manufactured import to_sympy, to_text
 
 RNG = np.random.default_rng(20240521)
 TIMES = (0.0, 0.013, 0.031, 0.05)

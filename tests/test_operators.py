@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 from sphfdm.solver.operators import fdm_rows, morris_pairs, morris_rows, second_moment
 from sphfdm.solver.particles import Lattice
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 
 def dw_twin(r, h, dim):

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from sphfdm import registry
-from sphfdm.solver.method import Method, option
+from sphfdm.core.method import Method, option
 from sphfdm.studies import cli
 
 HERE = Path(__file__).parent

@@ -7,7 +7,7 @@ import pytest
 from sphfdm.references import fem
 from sphfdm.references import reference as ref
 from sphfdm.references.reference import ReferenceAccuracyError, ReferenceSettings, reference_solution
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import error_norms
 
 

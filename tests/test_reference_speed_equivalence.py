@@ -13,8 +13,8 @@ import pytest
 
 from sphfdm.references import fem, fvm
 from sphfdm.references.fem_assembly import assemble, build_basis
-from sphfdm.registry import get_case
-from sphfdm.solver.problem import initial_values
+from sphfdm.core.registry import get_case
+from sphfdm.core.problem import initial_values
 from fipy import CellVariable
 from fipy.solvers.scipy import LinearLUSolver
 

@@ -30,7 +30,7 @@ from sphfdm.references.exact import stefan_lambda, stefan_one_phase_lambda
 from sphfdm import registry
 from sphfdm.solver import stefan
 from sphfdm.solver.front_common import WallValues
-from sphfdm.solver.problem import Field, ProblemError
+from sphfdm.core.problem import Field, ProblemError
 from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import error_norms
 

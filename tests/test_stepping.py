@@ -5,9 +5,9 @@ import scipy.sparse as sp
 
 from sphfdm.solver import stepping
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import ProblemError
+from sphfdm.core.problem import ProblemError
 from sphfdm.solver.sph import VARIANTS, build_system
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 
 def system(case="robin-1d", n=21, method="sph-fdm", kappa=1.2, normalize=True):

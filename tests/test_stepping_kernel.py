@@ -14,9 +14,9 @@ import scipy.sparse as sp
 
 from sphfdm.solver import stepping
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import initial_values
+from sphfdm.core.problem import initial_values
 from sphfdm.solver.sph import VARIANTS, build_system
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 
 def setup(case, n, kappa):

@@ -13,10 +13,10 @@ import time
 import numpy as np
 import pytest
 
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.solver import stepping
 from sphfdm.solver.particles import Lattice
-from sphfdm.solver.problem import initial_values
+from sphfdm.core.problem import initial_values
 from sphfdm.solver.sph import VARIANTS, build_system
 
 STEPS = 10

@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 from sphfdm.references.fem import solve_fem
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 N = 317  # (N - 1)^2 = 99856 elements, N^2 = 100489 Q1 dofs
 STEPS = 100

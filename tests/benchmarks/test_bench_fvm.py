@@ -10,7 +10,7 @@ included) is in ``extra_info``. Case mixed-2d has Dirichlet, Neumann and Robin e
 from __future__ import annotations
 
 from sphfdm import registry
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 
 N = 317  # dx = 1/316: 316^2 = 99 856 cells
 STEPS = 20

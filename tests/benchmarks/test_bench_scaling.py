@@ -18,7 +18,7 @@ import json, resource, sys, time
 import numpy as np
 method, n, scheme = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 from sphfdm import registry
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 registry.methods()
 case = "mixed-2d" if method in ("fvm",) else "robin-2d"
 prob = get_case(case)

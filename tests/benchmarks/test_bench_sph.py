@@ -11,7 +11,7 @@ import pytest
 from sphfdm.solver import stepping
 from sphfdm.solver.particles import Lattice
 from sphfdm.solver.sph import VARIANTS, build_system
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.studies.cli import main
 
 N_BENCH = 317

@@ -16,7 +16,7 @@ import scipy.sparse.linalg as spla
 from sphfdm import registry
 from sphfdm.solver.particles import Lattice
 from sphfdm.solver.sph import VARIANTS, build_system
-from sphfdm.registry import get_case
+from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import quick_suite

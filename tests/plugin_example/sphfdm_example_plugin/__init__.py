@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sphfdm import Case, Dirichlet, Field, Material, Method, Problem, ProblemError, Solution, option
-from sphfdm.solver.band import band_mask
+from sphfdm.core.band import band_mask
 from sphfdm.solver.particles import Lattice
 
 

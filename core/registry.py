@@ -17,11 +17,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable
 
-from sphfdm.solver.case import Case
-from sphfdm.solver.case_file import load_case_file
-from sphfdm.solver.method import Method, OptionSpec
-from sphfdm.solver.problem import Problem, ProblemError
-from sphfdm.solver.solution import Solution
+from .case import Case
+from .case_file import load_case_file
+from .method import Method, OptionSpec
+from .problem import Problem, ProblemError
+from .solution import Solution
 
 BUILTIN_METHODS = ("sphfdm.solver.methods", "sphfdm.references.methods")
 BUILTIN_CASES = ("sphfdm.references.cases", "sphfdm.references.benchmarks")

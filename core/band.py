@@ -13,7 +13,8 @@ from typing import Iterable
 
 import numpy as np
 
-from .kernels import SUPPORT
+SUPPORT = 2.0
+"""The kernel support radius in units of h (the cubic B-spline of every particle method: 2h)."""
 
 DEFAULT_KAPPA = 1.2
 """h/dx of the particle methods by default (and of the band of the kernel-free methods)."""
