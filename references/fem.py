@@ -57,7 +57,6 @@ Phase change (``Problem.phase_change``): ``fem-p1``'s moving-front strategy is `
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable

@@ -28,7 +28,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -36,6 +35,7 @@ from typing import Callable
 import numpy as np
 from skfem import Basis
 
+from ..core.files import atomic_write
 from ..core.problem import Problem, ProblemError
 from ..core.solution import Solution
 
@@ -83,24 +83,13 @@ def cache_key(problem: Problem, n: int, settings: ReferenceSettings) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _write_atomic(path: Path, write: Callable, mode: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".part")
-    try:
-        with os.fdopen(fd, mode) as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
 def _store(key: str, identity: dict, solution: Solution) -> None:
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    _write_atomic(folder / f"{key}.npz", lambda fh: np.savez(fh, values=solution.values), "wb")
+    atomic_write(folder / f"{key}.npz", lambda fh: np.savez(fh, values=solution.values))
     meta = {**identity, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
             "wall_s": solution.wall_s}
-    _write_atomic(folder / f"{key}.json", lambda fh: json.dump(meta, fh, indent=1), "w")
+    atomic_write(folder / f"{key}.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
 
 
 def _load(key: str, problem: Problem, n: int) -> Solution | None:

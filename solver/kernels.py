@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 
-from ..core.band import SUPPORT
 from ._jit import jit
 
 

@@ -61,7 +61,8 @@ import numpy as np
 
 from ..core import defects
 from ._jit import jit
-from .kernels import SUPPORT, cubic_dw, cubic_laplacian
+from ..core.band import SUPPORT
+from .kernels import cubic_dw, cubic_laplacian
 from .neighbours import neighbour_lists
 from .particles import Lattice
 

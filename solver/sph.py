@@ -44,7 +44,7 @@ from .affine import Affine, ReducedSystem, reduce_system
 from .boundary import boundary_relations
 from .ghosts import GhostValues, ghost_points
 from .interface import InterfaceLayout, interface_column, interface_relations, node_materials
-from .kernels import SUPPORT
+from ..core.band import SUPPORT
 from .operators import LAPLACIANS, fdm_rows, morris_rows
 from .particles import Lattice, check_resolution
 from ..core.problem import Problem, ProblemError, initial_values

@@ -34,7 +34,8 @@ from .manifest import check_study_name, write_manifest
 from .probes import check_inside, parse_probe, probe, target_records
 from .report_data import ReportError
 from .norms import problem_norms, reference_values
-from .store import ResultStore, atomic_write
+from ..core.files import atomic_write
+from .store import ResultStore
 from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
 from .tables import family_key, format_study

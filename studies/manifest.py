@@ -12,7 +12,8 @@ import json
 import re
 from pathlib import Path
 
-from .store import ResultStore, atomic_write
+from ..core.files import atomic_write
+from .store import ResultStore
 from .suites import RunSpec, Study, StudyError
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}", re.ASCII)

@@ -15,12 +15,11 @@ WeasyPrint with a URL fetcher that only accepts ``data:`` URLs.
 from __future__ import annotations
 
 import json
-import os
 import re
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 
+from ..core.files import atomic_write
 from .claims import evaluate_claims
 from .claims_json import study_claims
 from .disorder import is_lattice_eq5
@@ -83,20 +82,6 @@ def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "study"
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _data_only_fetcher():
     """A WeasyPrint URL fetcher that refuses everything but data: URLs (nothing is fetched)."""
     try:
@@ -140,13 +125,14 @@ def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("htm
     written = []
     if "html" in fmts:
         path = out_dir / f"{stem}.html"
-        _write_atomic(path, html_text.encode("utf-8"))
+        atomic_write(path, lambda fh: fh.write(html_text.encode("utf-8")))
         written.append(path)
     if pdf is not None:
         path = out_dir / f"{stem}.pdf"
-        _write_atomic(path, pdf)
+        atomic_write(path, lambda fh: fh.write(pdf))
         written.append(path)
     path = out_dir / f"{stem}.claims.json"
-    _write_atomic(path, (json.dumps(study_claims(data), indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    text = json.dumps(study_claims(data), indent=1, allow_nan=False) + "\n"
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
     written.append(path)
     return written

@@ -27,12 +27,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import platform
 import re
 import subprocess
 import sys
-import tempfile
 import time
 import zipfile
 import zlib
@@ -44,6 +42,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..core.files import atomic_write
 from .norms import NORM_KEYS
 
 KEY_LENGTH = 24
@@ -141,31 +140,6 @@ def _decode(record: dict) -> dict:
         last = parts[-1]
         node[int(last) if isinstance(node, list) else last] = float(value)
     return record
-
-
-def atomic_write(path: Path, write) -> None:
-    """write(fh) into a temp file beside ``path``, fsync, then os.replace onto ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    try:  # make the rename durable; not possible on every platform
-        dfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
 
 
 _STRINGS = ("key", "case", "case_text", "method", "timestamp_utc")
