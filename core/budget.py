@@ -9,9 +9,9 @@ The estimate needs only the problem, the level and the method's options:
   (``tests/benchmarks/test_bench_scaling.py``): explicit sph-fdm peaks at 1.97 GB for 1e6 particles
   (about 1.8 KiB per unknown above the interpreter's 0.2 GB), sph-fdm CN at 9.2 GB for 1e6 unknowns
   (the LU factors of its 21-entry rows), fem-p1 CN at 1.06 GB for 2.6e5;
-* steps: explicit schemes take dt = C dx^2 / (2 d alpha_max) (the stability limit of the 2d+1
-  point stencil, C the dt factor, 0.5 by default); implicit schemes dt = C dx L / alpha_max (C 0.05
-  by default); the FEM P2 rule dt ~ dx^1.5 takes more steps, so its estimate is a lower bound.
+* steps: the run's time scheme estimates them from its dt rule for the method's discretisation
+  (``TimeScheme.estimate_steps``): stability-limited rules with the limit dx^2 / (2 d alpha_max) of
+  the 2d+1 point stencil, the others exactly as the solver will take them.
 
 Limits: half the memory available now, and ``MAX_STEPS`` steps; both can be overridden (the CLI's
 ``--max-memory`` and ``--max-steps``).
@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 from .method import Method
 from .problem import Problem, ProblemError
+from .schemes import DEFAULT_DISCRETISATION, SCHEMES, TimeScheme, default_scheme
 
 BYTES_PER_UNKNOWN = 4096
 BYTES_PER_UNKNOWN_IMPLICIT = 10240
@@ -59,9 +60,9 @@ def default_max_memory() -> float:
     return 0.5 * available_memory()
 
 
-def estimate(problem: Problem, n: int, scheme: str | None, dt_factor: float | None, implicit_default: bool) -> Estimate:
-    """The cost of solving ``problem`` at level n (module doc); ``scheme`` None means the
-    method's default, explicit unless ``implicit_default``."""
+def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | None,
+             discretisation: str = DEFAULT_DISCRETISATION) -> Estimate:
+    """The cost of solving ``problem`` at level n with ``scheme`` (module doc)."""
     if not isinstance(n, int) or n < 2:
         raise ProblemError(f"n must be an integer >= 2, got {n!r}")
     dx = 1.0 / (n - 1)
@@ -70,16 +71,10 @@ def estimate(problem: Problem, n: int, scheme: str | None, dt_factor: float | No
                 + ([problem.interface.right.alpha] if problem.interface is not None else [])
                 + ([problem.phase_change.solid.alpha, problem.phase_change.liquid.alpha]
                    if problem.phase_change is not None else []))
-    span = problem.t_end - problem.t_start
-    implicit = scheme in ("be", "cn") or (scheme is None and implicit_default)
-    if implicit:
-        C = 0.05 if dt_factor is None else dt_factor
-        dt = C * dx * max(problem.extent) / alpha
-    else:
-        C = 0.5 if dt_factor is None else dt_factor
-        dt = C * dx * dx / (2 * problem.dim * alpha)
-    steps = span / dt if dt > 0 else math.inf
-    return Estimate(unknowns, unknowns * (BYTES_PER_UNKNOWN_IMPLICIT if implicit else BYTES_PER_UNKNOWN), steps)
+    steps = scheme.estimate_steps(discretisation, dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                                  length=max(problem.extent), alpha_max=alpha, dim=problem.dim)
+    per_unknown = BYTES_PER_UNKNOWN_IMPLICIT if scheme.implicit else BYTES_PER_UNKNOWN
+    return Estimate(unknowns, unknowns * per_unknown, steps)
 
 
 def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) -> None:
@@ -94,6 +89,8 @@ def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) 
 
 def estimate_run(method: Method, problem: Problem, n: int, options: Mapping[str, Any]) -> Estimate:
     """The estimate for ``method`` with ``options`` (given by name; missing = the defaults)."""
-    resolved = {**method.defaults, **{k: v for k, v in options.items() if v is not None}}
-    est = estimate(problem, n, resolved.get("scheme"), resolved.get("dt_factor"), method.kind == "reference")
+    resolved = method.resolved(options)
+    discretisation = method.discretisation_for(problem) or DEFAULT_DISCRETISATION
+    scheme = SCHEMES.get(resolved.get("scheme")) or default_scheme(discretisation)  # a plugin's own scheme: the default's
+    est = estimate(problem, n, scheme, resolved.get("dt_factor"), discretisation)
     return Estimate(est.unknowns, est.memory_bytes, 0.0) if method.kind == "exact" else est

@@ -117,6 +117,8 @@ class Method:
     may be None (not supported). ``check(problem)`` returns a reason the method cannot solve a
     problem it otherwise could (e.g. no contact resistance), or None. ``style`` holds optional
     matplotlib line properties (color, marker, linestyle) for the report's figures.
+    ``discretisation`` and ``front_discretisation`` name the time-step rules (``core.schemes``)
+    of the two strategies; None means the generic particle rule (used by the cost estimate).
     """
 
     name: str
@@ -127,6 +129,8 @@ class Method:
     check: Callable[[Problem], str | None] | None = None
     kind: str = "particle"
     style: Mapping[str, str] = field(default_factory=dict)
+    discretisation: str | None = None
+    front_discretisation: str | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and self.name and self.name.strip() == self.name):
@@ -145,6 +149,14 @@ class Method:
     def defaults(self) -> dict[str, Any]:
         """Option name → default (None = the method chooses)."""
         return {s.name: s.default for s in self.specs}
+
+    def resolved(self, given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Option name -> value: the given values (None = not given) over the declared defaults."""
+        return {**self.defaults, **{k: v for k, v in (given or {}).items() if v is not None}}
+
+    def discretisation_for(self, problem: Problem) -> str | None:
+        """The time-step rule key of the strategy that solves ``problem``."""
+        return self.front_discretisation if problem.phase_change is not None else self.discretisation
 
     def supports(self, problem: Problem) -> str | None:
         """None if the method can solve ``problem``, else the reason it cannot (one line)."""

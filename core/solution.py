@@ -2,6 +2,7 @@
 interfaces, moving fronts and the energy balance."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
@@ -78,7 +79,10 @@ class Solution:
     weights of the nodes (m^d, summing to the domain size) used by the L2 norm; ``band`` marks
     the nodes within 2h of a boundary, interface or front (``solver.band``). ``dofs`` is the
     number of unknowns the method solved for; ``steps`` the number of time steps of size ``dt``
-    (s). ``options`` are the options as resolved by the method (defaults filled in).
+    (s). ``options`` are the options as resolved by the method (defaults filled in, the dt factor
+    the one used), by name; a method passes its options instance (a dataclass), which the Solution
+    keeps as ``method_options`` and lists by name in ``options`` (a plugin may pass a mapping;
+    ``method_options`` is then None).
 
     Typed parts: ``interface`` (interface cases), ``front`` and ``energy`` (moving fronts),
     ``interpolant`` (and ``interpolant_right``, the right limit at an interface) where the
@@ -106,6 +110,12 @@ class Solution:
     interpolant: Interpolant | None = None
     interpolant_right: Interpolant | None = None
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    method_options: Any = None
+
+    def __post_init__(self) -> None:
+        if dataclasses.is_dataclass(self.options) and not isinstance(self.options, type):
+            object.__setattr__(self, "method_options", self.options)
+            object.__setattr__(self, "options", dataclasses.asdict(self.options))
 
     @property
     def dim(self) -> int:
