@@ -2,7 +2,7 @@
 
 A ``Case`` keeps together what a study, the claims and the report need to know about a case:
 how to build its ``Problem`` (which carries the exact solution, if any), which of the paper's
-claims (C1-C5) it is evidence for, and why it is there. ``CaseTags`` are derived from the
+claims (C1-C6) it is evidence for, and why it is there. ``CaseTags`` are derived from the
 problem itself (dimension, edge conditions, interface, contact, phase change, exact solution),
 so no module has to parse a case's text or keep its own list of case names.
 """

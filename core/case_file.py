@@ -31,7 +31,8 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field as dataclass_field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -39,8 +40,7 @@ from typing import Any
 import numpy as np
 
 from .expressions import ExpressionError, parse_expression
-from .problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError,
-                      Robin, Target)
+from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
             "exact", "materials", "interface", "phase_change", "manufactured", "target"}
@@ -603,8 +603,8 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
 @dataclass(frozen=True, eq=False)
 class GradientField(Field):
     """The exact field of a manufactured case with its symbolic gradient ``grad(x, y, t)``
-    -> (dT/dx, dT/dy), as the analytic solutions of ``references.exact`` have (the left-side
-    gradient on an interface column)."""
+    -> (dT/dx, dT/dy), as the analytic solutions of the builtin cases (``references.cases``) have
+    (the left-side gradient on an interface column)."""
 
     grad_x: Field | None = None
     grad_y: Field | None = None

@@ -139,8 +139,6 @@ _Node = _Number | _Variable | _Negate | _Operation | _Call
 
 # Public names of the tree nodes (read-only use: walking a parsed tree).
 Number, Variable, Negate, Operation, Call = _Number, _Variable, _Negate, _Operation, _Call
-FUNCTION_NAMES = frozenset(_FUNCTIONS)
-COMPARISONS = frozenset(("<", "<=", ">", ">="))
 
 
 # --- tokenizer and parser ----------------------------------------------------------

@@ -34,7 +34,7 @@ from typing import Mapping
 
 import sympy as sp
 
-from .expressions import (Call, Expression, Negate, Number, Operation, Variable)
+from .expressions import Call, Expression, Negate, Number, Operation, Variable
 
 X, Y, TT = sp.symbols("x y t", real=True)
 SYMBOLS = {"x": X, "y": Y, "t": TT}

@@ -24,7 +24,7 @@ from .problem import Problem, ProblemError
 from .solution import Solution
 
 BUILTIN_METHODS = ("sphfdm.solver.methods", "sphfdm.references.methods")
-BUILTIN_CASES = ("sphfdm.references.cases", "sphfdm.references.benchmarks")
+BUILTIN_CASES = ("sphfdm.references.cases",)
 METHOD_GROUP = "sphfdm.methods"
 CASE_GROUP = "sphfdm.cases"
 

@@ -82,6 +82,8 @@ MAX_STEP_COUNT = 1e15
 def steps_for(span: float, target: float) -> tuple[float, int]:
     """(dt, steps): the fewest steps of at most ``target`` over ``span`` (at least one; a relative
     1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
+    if target <= 0:
+        raise ProblemError(f"time step target {target!r} s is not positive")
     ratio = span / target
     if not (math.isfinite(ratio) and ratio < MAX_STEP_COUNT):
         raise ProblemError(f"{ratio:.3g} time steps of {target:.3g} s over {span:.3g} s: more than a run can take")
@@ -90,12 +92,14 @@ def steps_for(span: float, target: float) -> tuple[float, int]:
 
 
 class TimeScheme:
-    """A time scheme: ``name``, ``summary``, ``theta`` (None = forward Euler), ``rules`` by
-    discretisation and, for the discretisations it cannot serve, the ``refusals`` saying why."""
+    """A time scheme: ``name``, ``summary``, ``theta`` (None = forward Euler), its ``order`` of
+    accuracy in time, ``rules`` by discretisation and, for the discretisations it cannot serve,
+    the ``refusals`` saying why."""
 
     name: ClassVar[str]
     summary: ClassVar[str]
     theta: ClassVar[float | None]
+    order: ClassVar[int]
     rules: ClassVar[Mapping[str, DtRule]]
     refusals: ClassVar[Mapping[str, str]] = {}
 
@@ -200,6 +204,7 @@ class ForwardEuler(TimeScheme):
     name = "explicit"
     summary = "forward Euler at a fraction of the stable step"
     theta = None
+    order = 1
     rules = {"particle": DtRule(0.5, default=True),
              "front-tracking": DtRule(1.0, default=True),
              "particle-enthalpy": DtRule(0.5, default=True)}
@@ -212,6 +217,7 @@ class BackwardEuler(TimeScheme):
     name = "be"
     summary = "backward Euler (theta = 1), first order, L-stable"
     theta = 1.0
+    order = 1
     rules = {"particle": DtRule(0.05, 1.0),
              "fem-p1": DtRule(0.05, 2.0), "fem-p2": DtRule(0.05, 2.0),
              "fvm": DtRule(0.5, 2.0),
@@ -224,6 +230,7 @@ class CrankNicolson(TimeScheme):
     name = "cn"
     summary = "Crank-Nicolson (theta = 1/2), second order"
     theta = 0.5
+    order = 2
     rules = {"particle": DtRule(0.05, 1.0),
              "fem-p1": DtRule(0.05, 1.0, default=True),
              "fem-p2": DtRule(0.05, 0.75, extrapolated=True, default=True),

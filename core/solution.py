@@ -16,7 +16,7 @@ Interpolant = Callable[[np.ndarray], np.ndarray]
 class InterfaceFields:
     """Fields of an interface case: ``T_right`` (N,) the right-side limit at every node (T^+ at
     the interface with a contact jump, the node value elsewhere) and ``band`` (N,) the nodes
-    within 2h of the interface (band of ``solver.band``)."""
+    within 2h of the interface (band of ``core.band``)."""
 
     T_right: np.ndarray
     band: np.ndarray
@@ -28,7 +28,7 @@ class EnergyBalance:
 
     ``wall_inflow`` = heat that entered through the walls (left + right); the balance is
     sensible_change + latent_change = wall_inflow up to ``defect``; ``error`` is the relative
-    defect |defect| / |wall_inflow| (``solver.front_common.energy_error``). The exact wall
+    defect |defect| / |wall_inflow| (``core.front.energy_error``). The exact wall
     inflows are given where the case has an exact solution and the method computes them.
     """
 
@@ -77,7 +77,7 @@ class Solution:
 
     ``nodes`` (N, d) in m, ``values`` (N,) at time ``t``; ``volumes`` (N,) are the quadrature
     weights of the nodes (m^d, summing to the domain size) used by the L2 norm; ``band`` marks
-    the nodes within 2h of a boundary, interface or front (``solver.band``). ``dofs`` is the
+    the nodes within 2h of a boundary, interface or front (``core.band``). ``dofs`` is the
     number of unknowns the method solved for; ``steps`` the number of time steps of size ``dt``
     (s). ``options`` are the options as resolved by the method (defaults filled in, the dt factor
     the one used), by name; a method passes its options instance (a dataclass), which the Solution

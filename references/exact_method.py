@@ -6,10 +6,10 @@ import time
 import numpy as np
 
 from ..core.band import DEFAULT_KAPPA, near_line
-from ..solver.particles import Lattice
+from ..core.lattice import Lattice
 from ..core.problem import Problem, ProblemError
 from ..core.solution import InterfaceFields, Solution
-from ..solver.sph import band_mask
+from ..solver.variants import band_mask
 
 
 def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solution:

@@ -10,32 +10,33 @@ their columns move to the right-hand side. The free-dof block is factorised once
 (``scipy.sparse.linalg.splu``). Initial values: the initial Field *interpolated* at the nodes,
 then the Dirichlet dofs set to g(t_start).
 
-Default time step (L the largest extent, alpha_max = max k/rho_c, C = ``dt_factor``):
+Time step (``core.schemes``, rule ``fem-p1`` / ``fem-p2``; L the largest extent, alpha_max =
+max k/rho_c, C = ``dt_factor``):
 
-    dt = C (L^2 / alpha_max) (dx / L)^r,   C = 0.05,   r = 1 for CN + P1, 3/2 for CN + P2, 2 for BE,
+    dt = C (L^2 / alpha_max) (dx / L)^r,   C = 0.05,   r = 1 for CN + P1, 3/4 for CN + P2, 2 for BE,
 
-(for CN + P1 this is the SPH methods' rule dt = C dx L / alpha), so the temporal error
+(for CN + P1 this is the particle methods' rule dt = C dx L / alpha), so the temporal error
 (CN ~ dt^2, BE ~ dt) scales like the spatial L2 error (P1 ~ dx^2, P2 ~ dx^3) and their ratio is
-the same at every level. Measured on all eight builtin cases at n = 11, 21, 41, 81, 161 (1D) and
-9, 17, 33, 65 (2D), temporal error = L2 difference to a dt/8 rerun (Richardson-corrected),
-spatial error = L2 quadrature error of that rerun: temporal/spatial <= 0.033 (CN + P1),
-0.20 (BE + P1), the maxima on dirichlet-2d and neumann-2d, constant in n.
+the same at every level (BE + P2 excepted, below). The number of steps is the fewest of at most
+dt over the span, dt shrunk to land on t_end.
 
-CN + P2 (``RICHARDSON``): Richardson extrapolation in time of two CN runs, ``steps`` steps of
-dt and 2 ``steps`` of dt/2 (the same theta-scheme, each with its own factorisation), combined as
-(4 T_{dt/2} - T_dt) / 3 at t_end (the Dirichlet dofs stay g exactly). CN's global error
-expands in even powers of dt, so the combination is fourth order and the rule uses
-r = 3/4 (dt^4 ~ dx^3): dt = C (L^2/alpha_max) (dx/L)^(3/4), C = 0.05. Measured as above on the
-ten fixed-domain builtin cases (dirichlet/neumann/robin/mixed-2d at n = 9...65; dirichlet,
-neumann, robin, robin-dirichlet, composite, contact-1d at n = 11...161): temporal/spatial
-<= 0.012 (dirichlet-2d and neumann-2d, n = 9; 0.007-0.009 at n = 17...65), constant in n.
-C = 0.25 would give up to 5.2 (dirichlet-2d, n = 9), so the default C stays 0.05. Step counts
-(steps of dt; the work is 3x that in CN solves): 2D n = 65: 23 (was 512 with CN, r = 3/2),
-n = 129: 38 (was 1449); 1D n = 161: 90 (was 4048). The previous single-run CN + P2 had
-temporal/spatial 0.32 at r = 3/2.
-BE with P2 uses r = 2 too (r = 3 would need ~1e8 steps at n = 161): its temporal error then
+CN + P2 (the rule's ``extrapolated``): Richardson extrapolation in time of two CN runs, ``steps``
+steps of dt and 2 ``steps`` of dt/2 (the same theta-scheme, each with its own factorisation),
+combined as (4 T_{dt/2} - T_dt) / 3 at t_end (the Dirichlet dofs stay g exactly). CN's global
+error expands in even powers of dt, so the combination is fourth order, and r = 3/4 makes
+dt^4 ~ dx^3. BE + P2 keeps r = 2 (r = 3 would need ~1e8 steps at n = 161): its temporal error
 dominates at fine levels, so ``be`` + P2 is for temporal-order studies, not for references.
-The number of steps is ceil(span / dt) and dt is shrunk to land on t_end.
+
+Measured (temporal error = L2 difference to a dt/8 rerun, Richardson-corrected; spatial error =
+L2 quadrature error of that rerun), constant in n:
+
+* CN + P1, BE + P1 on the eight builtin cases at n = 11, 21, 41, 81, 161 (1D) and 9, 17, 33, 65
+  (2D): temporal/spatial <= 0.033 (CN), 0.20 (BE), the maxima on dirichlet-2d and neumann-2d;
+* CN + P2 on the ten fixed-domain builtin cases (dirichlet/neumann/robin/mixed-2d at n = 9...65;
+  dirichlet, neumann, robin, robin-dirichlet, composite, contact-1d at n = 11...161):
+  temporal/spatial <= 0.012 (dirichlet-2d and neumann-2d at n = 9; 0.007-0.009 at n = 17...65).
+  C = 0.25 gives up to 5.2 (dirichlet-2d, n = 9); a single CN run at r = 3/2 gives 0.32. Steps of
+  dt (the work is 3x that in CN solves): 23 at n = 65 and 38 at n = 129 (2D), 90 at n = 161 (1D).
 
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
 summing to the domain size; ``Solution.interpolant`` is a ``FemField`` evaluating T_h anywhere.
@@ -57,6 +58,7 @@ Phase change (``Problem.phase_change``): ``fem-p1``'s moving-front strategy is `
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -66,36 +68,21 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, CellBasis, Functional, LinearForm
 
-from ..core.band import band_mask as nodes_in_band, near_line
+from ..core.band import band_mask as nodes_in_band
+from ..core.band import near_line
 from ..core.problem import Problem, ProblemError, initial_values, lattice_spacing
-from ..solver.stepping import checked_dt_factor, steps_for, time_scheme
+from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
-
 from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
-
-IMPLICIT = ("be", "cn")
-DT_EXPONENT = {("cn", 1): 1.0, ("cn", 2): 1.5, ("be", 1): 2.0, ("be", 2): 2.0}
-DEFAULT_DT_FACTOR = 0.05
-RICHARDSON = {("cn", 2): 0.75}
-"""(scheme, order) integrated by Richardson-extrapolated CN, and its dt exponent r (module doc)."""
+from .options import FEM_DISCRETISATION, ReferenceOptions
 
 
-def choose_dt(scheme: str, order: int, dt_factor: float | None, dx: float, length: float,
-              alpha_max: float, span: float) -> tuple[float, int, float]:
-    """(dt, steps, C) by the rule in the module docstring."""
-    time_scheme(scheme, IMPLICIT)
-    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR)
-    r = RICHARDSON.get((scheme, order), DT_EXPONENT[scheme, order])
-    target = C * length ** 2 / alpha_max * (dx / length) ** r
-    return (*steps_for(span, target), C)
-
-
-def richardson_cn_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float,
-                        steps: int) -> np.ndarray:
-    """(4 T_{dt/2} - T_dt) / 3 from CN runs with ``steps`` steps of dt and 2 ``steps`` of dt/2
-    (module doc)."""
-    coarse = theta_steps(disc, T0, t0, dt, steps, 0.5)
-    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, 0.5)
+def richardson_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
+                     theta: float) -> np.ndarray:
+    """(4 T_{dt/2} - T_dt) / 3 from theta-scheme runs with ``steps`` steps of dt and 2 ``steps``
+    of dt/2 (module doc: fourth order for CN, whose error expands in even powers of dt)."""
+    coarse = theta_steps(disc, T0, t0, dt, steps, theta)
+    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, theta)
     return (4.0 * fine - coarse) / 3.0
 
 
@@ -220,9 +207,9 @@ def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
 
 
 def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values: np.ndarray,
-                  dt: float, steps: int, wall_s: float, options: dict) -> Solution:
+                  dt: float, steps: int, wall_s: float, options: ReferenceOptions) -> Solution:
     """Wrap FEM dof values at t_end as a Solution (nodes = the dof locations, each once; module
-    doc for interfaces)."""
+    doc for interfaces); ``options`` the resolved options instance."""
     dx = lattice_spacing(problem, n)
     primary, right, owner = node_layout(basis)
     nodes = np.ascontiguousarray(basis.doflocs[:, primary].T)
@@ -238,9 +225,10 @@ def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values
                     interface=interface, interpolant=FemField(basis, values))
 
 
-def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
-              dt_factor: float | None = None) -> Solution:
-    """Solve ``problem`` with Lagrange P``order`` (Q``order`` in 2D) elements on dx = 1/(n-1).
+def solve_fem(problem: Problem, n: int, order: int,
+              options: ReferenceOptions = ReferenceOptions()) -> Solution:
+    """Solve ``problem`` with Lagrange P``order`` (Q``order`` in 2D) elements on dx = 1/(n-1),
+    with the time scheme and dt factor of ``options`` (the Solution carries them resolved).
 
     Interfaces (perfect or imperfect contact) are handled (module doc); a phase change is the
     moving-front strategy's (``references.fem_stefan``)."""
@@ -248,15 +236,15 @@ def solve_fem(problem: Problem, n: int, order: int, scheme: str = "cn",
         raise ProblemError("solve_fem solves fixed domains; a phase change is fem-p1's moving-front strategy "
                            "(references.fem_stefan)")
     start = time.perf_counter()
+    discretisation = FEM_DISCRETISATION[order]
+    scheme = scheme_for(options.scheme, discretisation)
     basis = build_basis(problem, n, order)
     disc = assemble(problem, basis)
-    span = problem.t_end - problem.t_start
-    dt, steps, C = choose_dt(scheme, order, dt_factor, lattice_spacing(problem, n),
-                             max(problem.extent), disc.alpha_max, span)
-    T0 = initial_dofs(problem, basis, lattice_spacing(problem, n))
-    if (scheme, order) in RICHARDSON:
-        T = richardson_cn_steps(disc, T0, problem.t_start, dt, steps)
-    else:
-        T = theta_steps(disc, T0, problem.t_start, dt, steps, time_scheme(scheme).theta)
-    return make_solution(problem, n, order, basis, T, dt, steps, time.perf_counter() - start,
-                         {"scheme": scheme, "dt_factor": C})
+    dx = lattice_spacing(problem, n)
+    step = scheme.step(discretisation, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                       length=max(problem.extent), alpha_max=disc.alpha_max)
+    T0 = initial_dofs(problem, basis, dx)
+    advance = richardson_steps if scheme.rule(discretisation).extrapolated else theta_steps
+    T = advance(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta)
+    return make_solution(problem, n, order, basis, T, step.dt, step.steps, time.perf_counter() - start,
+                         dataclasses.replace(options, scheme=scheme.name, dt_factor=step.factor))

@@ -43,8 +43,18 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import (Basis, BilinearForm, CellBasis, ElementLineP1, ElementLineP2, ElementQuad1,
-                   ElementQuad2, FacetBasis, MeshLine, MeshQuad)
+from skfem import (
+    Basis,
+    BilinearForm,
+    CellBasis,
+    ElementLineP1,
+    ElementLineP2,
+    ElementQuad1,
+    ElementQuad2,
+    FacetBasis,
+    MeshLine,
+    MeshQuad,
+)
 from skfem.helpers import dot, grad
 
 from ..core.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing

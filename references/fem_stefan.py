@@ -45,13 +45,14 @@ Mushy width (option ``mushy``, K): default eps = ``MUSHY_FACTOR`` * dx * G, G = 
 (the mean wall-to-far-field gradient scale), i.e. eps ∝ dx, fixed for the run. See
 ``tests/test_fem_stefan.py`` for the measured orders at fixed eps and at eps ∝ dx.
 
-Time step (backward Euler is first order in time anyway):
+Time step (``core.schemes``, rule ``reference-enthalpy``; backward Euler is first order in time
+anyway):
 
-    dt = C dx L / alpha_max,  C = ``DT_FACTOR`` (option ``dt_factor``),
+    dt = C dx L / alpha_max,  C = 0.05 (option ``dt_factor``),
 
 shrunk to land on t_end. With C = 0.05 the temporal part of the stefan-1d front error is ~10 %
-at every level (against a C/4 rerun), T Linf unchanged. Only ``scheme="be"`` is implemented;
-anything else ("cn") is a ProblemError.
+at every level (against a C/4 rerun), T Linf unchanged. Only backward Euler is implemented: the
+rule has no other scheme (ProblemError, the scheme says why).
 
 Initial state: the nodal enthalpy is the *sharp* enthalpy of the initial field (solid for
 x_i < s(t_start), liquid for x_i >= s(t_start)), and T_i = T(H_i); so the latent content is
@@ -78,11 +79,12 @@ centred interval (``tests/test_fem_stefan.py``).
 
 ``Solution.diagnostics``: ``front_volume`` = Σ W_i (1 - f_i) (the solid volume, an integral front
 position), ``picard`` (max / mean / total iterations per step), ``liquid_fraction``, ``mushy``
-(eps); ``Solution.interpolant`` is the P1 ``FemField``. ``options`` = scheme, dt_factor, mushy
-(resolved).
+(eps); ``Solution.interpolant`` is the P1 ``FemField``. ``options``: the options instance with
+scheme, dt_factor and mushy resolved.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -91,19 +93,28 @@ import numpy as np
 from scipy.linalg import solve_banded
 from skfem import LinearForm
 
-from ..solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
 from ..core.band import band_mask as nodes_in_band
-from ..solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
-                                        exact_wall_inflow, front_result, initial_values, picard_failure,
-                                        picard_tolerance, step_schedule)
+from ..core.front import (
+    ENTHALPY_DISCRETISATION,
+    EnthalpyLaw,  # noqa: F401  (re-exported: the law of this reference)
+    check_front_problem,
+    crossing,
+    energy_error,
+    enthalpy_setup,
+    exact_wall_inflow,
+    front_result,
+    initial_values,
+    picard_failure,
+    picard_tolerance,
+    step_schedule,
+)
 from ..core.problem import Problem, ProblemError, lattice_spacing
+from ..core.schemes import scheme_for
 from ..core.solution import EnergyBalance, Solution
-
 from .fem import FemField
 from .fem_assembly import build_basis
+from .options import EnthalpyReferenceOptions
 
-DT_FACTOR = 0.05
-"""Default C of dt = C dx L / alpha_max."""
 MUSHY_FACTOR = 8.0
 """Default eps = MUSHY_FACTOR dx |T_m - T_wall(t_start)| / L (4 dx on both Stefan cases)."""
 TOL = 1e-10
@@ -131,21 +142,22 @@ class PicardStats:
                 "tol": TOL, "max_iter": MAX_ITER}
 
 
-def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: float | None = None,
-                     mushy: float | None = None, *, update: str = "enthalpy") -> Solution:
-    """The enthalpy FEM P1 solution (module doc) at dx = 1/(n - 1).
+def solve_fem_stefan(problem: Problem, n: int, options: EnthalpyReferenceOptions = EnthalpyReferenceOptions(),
+                     *, update: str = "enthalpy") -> Solution:
+    """The enthalpy FEM P1 solution (module doc) at dx = 1/(n - 1) with the scheme, dt factor and
+    mushy width of ``options`` (the Solution carries them resolved).
 
     ``update`` (keyword only, not a registered option): "enthalpy" (the method) or
     "temperature", the plain apparent-heat-capacity Picard step T^{k+1} = T^k + δ with the same
     matrix and the same exact residual, kept to show in the tests why it is not used."""
     start = time.perf_counter()
-    check_front_problem(problem, scheme, "fem-p1 enthalpy", subject="phase change", allowed="be",
-                        reason=ENTHALPY_BE_REASON)
+    check_front_problem(problem, "fem-p1 enthalpy", subject="phase change")
+    scheme = scheme_for(options.scheme, ENTHALPY_DISCRETISATION)
     pc = problem.phase_change
     dx = lattice_spacing(problem, n)
-    law, C, steps, dt = enthalpy_setup(problem, dx, "fem-p1 enthalpy", update=update, mushy=mushy,
-                                       mushy_factor=MUSHY_FACTOR, dt_factor=dt_factor, dt_default=DT_FACTOR)
-    eps = law.eps
+    law, time_step = enthalpy_setup(problem, dx, "fem-p1 enthalpy", update=update, mushy=options.mushy,
+                                    mushy_factor=MUSHY_FACTOR, scheme=scheme, dt_factor=options.dt_factor)
+    eps, dt, steps, C = law.eps, time_step.dt, time_step.steps, time_step.factor
 
     basis = build_basis(problem, n, 1)
     x = basis.doflocs[0]
@@ -221,7 +233,7 @@ def solve_fem_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
                    "picard": stats.summary(), "liquid_fraction": law.fraction(T),
                    "rule": f"enthalpy P1, lumped mass, BE, Picard (Swaminathan-Voller, T from H); "
                            f"dt = {C} dx L/alpha_max; eps = {eps:.4g}"}
-    options = {"scheme": scheme, "dt_factor": C, "mushy": eps}
+    options = dataclasses.replace(options, scheme=scheme.name, dt_factor=C, mushy=eps)
     return Solution(method="fem-p1", case=problem.name, n=n, nodes=x[:, None].copy(), values=T.copy(),
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
                     options=options, band=band, volumes=np.asarray(W, dtype=float), energy=energy,

@@ -28,13 +28,13 @@ carries its own Dirichlet and Neumann constraints at t: without them FiPy's expl
 insulated faces (FiPy issues 487, 540; measured: first order on dirichlet-1d, no convergence on
 neumann-1d). Time-dependent data are re-evaluated every step.
 
-Default step: cn dt = C dx L / alpha_max (C = 0.05, L the largest extent, alpha_max the largest
-k/rho_c, both materials of an interface), be dt = C dx^2 / alpha_max (C = 0.5), so the temporal
-error is O(dx^2) for both; ``dt_factor`` overrides C.
-steps = ceil(span / dt) and dt is shrunk to land on t_end. Measured temporal / spatial L2 error
-(against a 16x smaller step) on the eight builtin cases at n = 17...81: cn <= 0.10 (worst
-dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at n = 21,
-41), so be keeps the order but not the split.
+Time step (``core.schemes``, rule ``fvm``): cn dt = C dx L / alpha_max (C = 0.05, L the largest
+extent, alpha_max the largest k/rho_c, both materials of an interface), be dt = C dx^2 / alpha_max
+(C = 0.5), so the temporal error is O(dx^2) for both; ``dt_factor`` overrides C. The number of
+steps is the fewest of at most dt over the span, dt shrunk to land on t_end. Measured temporal /
+spatial L2 error (against a 16x smaller step) on the eight builtin cases at n = 17...81: cn <= 0.10
+(worst dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at
+n = 21, 41), so be keeps the order but not the split.
 
 Linear solver: FiPy's ``LinearLUSolver`` algorithm (sparse LU with residual refinement), so
 that no iterative solver can return an unconverged answer; a step whose refinement does not
@@ -70,7 +70,7 @@ The field is (bi)linear on the tensor grid of cell centres and boundary lines: s
 
 Interfaces (``Problem.interface``, a straight line x = a). Cells take the material of their
 centre (left material for x_c < a). As in the particle methods a must be a whole number of dx
-(``solver.interface.interface_column``, here with at least 2 cells to each wall), so x = a is a
+(``core.lattice.interface_column``, here with at least 2 cells to each wall), so x = a is a
 cell FACE. Face diffusion coefficient: ``k.harmonicFaceValue`` everywhere, which at the
 interface face is 2 k1 k2/(k1 + k2), i.e. the series conductance of the two half cells
 k_eff/dx = 1/(dx/(2 k1) + dx/(2 k2)): exact for perfect contact. Imperfect contact (h_c): the
@@ -99,32 +99,41 @@ the y-edges included, except that a Dirichlet y-edge with perfect contact gives 
 (a, y_edge) (the rule of the particle methods, ``solver.interface``).
 
 Phase change (``Problem.phase_change``): ``fvm``'s moving-front strategy is
-``references.fvm_stefan`` (enthalpy method, backward Euler only; option ``mushy``). ``scheme`` defaults to "cn" without and "be"
-with a phase change; ``mushy`` is an error without one.
+``references.fvm_stefan`` (enthalpy method, backward Euler only; option ``mushy``). ``scheme``
+defaults to cn without and be with a phase change (the default schemes of the two rules);
+``mushy`` is an error without one.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
-from fipy import (CellVariable, DiffusionTerm, ExplicitDiffusionTerm, FaceVariable, Grid1D,
-                  Grid2D, ImplicitSourceTerm, TransientTerm)
+from fipy import (
+    CellVariable,
+    DiffusionTerm,
+    ExplicitDiffusionTerm,
+    FaceVariable,
+    Grid1D,
+    Grid2D,
+    ImplicitSourceTerm,
+    TransientTerm,
+)
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.interpolate import RegularGridInterpolator
+from scipy.sparse.linalg import splu
 
-from ..solver.interface import interface_column
-from ..core.band import band_mask as nodes_in_band, near_line
-from ..solver.particles import Lattice
+from ..core.band import band_mask as nodes_in_band
+from ..core.band import near_line
+from ..core.lattice import Lattice, interface_column
 from ..core.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
+from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
-from ..solver.stepping import checked_dt_factor, steps_for, time_scheme
+from .options import FVM_DISCRETISATION, ReferenceOptions
 
-IMPLICIT = ("be", "cn")
-DEFAULT_DT_FACTOR = {"be": 0.5, "cn": 0.05}
 LU_TOLERANCE = 1e-10
 LU_ITERATIONS = 10
 MIN_CELLS = 2
@@ -260,26 +269,6 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
 
     update.varies = bool(new.varies or (q is not None and q.time_dependent))
     return TransientTerm(coeff=rho_c) == rhs, update
-
-
-def choose_dt(scheme: str, dt_factor: float | None, dx: float, length: float,
-              alpha_max: float, span: float) -> tuple[float, int, float]:
-    """(dt, steps, C) with the rules of the module doc."""
-    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR[scheme])
-    target = C * (dx * length if scheme == "cn" else dx * dx) / alpha_max
-    return (*steps_for(span, target), C)
-
-
-def _checked_solve(eq, T: CellVariable, dt: float, solver: LinearLUSolver, step: int) -> None:
-    """One LU solve. FiPy's refinement loop (at most 10 sweeps) stops as soon as the residual
-    meets the tolerance and does not report failure, so a loop that used all its sweeps counts
-    as unconverged."""
-    eq.solve(var=T, dt=dt, solver=solver)
-    conv = solver.convergence
-    if conv.iterations >= LU_ITERATIONS or not math.isfinite(conv.residual):
-        raise FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
-                            f"{LU_TOLERANCE:g} (residual {conv.residual:.3e} after "
-                            f"{conv.iterations} sweeps)")
 
 
 def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
@@ -551,10 +540,12 @@ def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray,
     return interpolate
 
 
-def solve_fvm(problem: Problem, n: int, scheme: str = "cn", dt_factor: float | None = None) -> Solution:
-    """Solve ``problem`` (fixed domain) on (n - 1) cells per unit length to t_end (module doc)."""
+def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOptions()) -> Solution:
+    """Solve ``problem`` (fixed domain) on (n - 1) cells per unit length to t_end (module doc)
+    with the time scheme and dt factor of ``options`` (the Solution carries them resolved)."""
     start = time.perf_counter()
-    theta = time_scheme(scheme, IMPLICIT).theta
+    scheme = scheme_for(options.scheme, FVM_DISCRETISATION)
+    theta = scheme.theta
     mesh, dx = make_mesh(problem, n)
     iface = InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
@@ -565,9 +556,9 @@ def solve_fvm(problem: Problem, n: int, scheme: str = "cn", dt_factor: float | N
     k = CellVariable(mesh=mesh, value=k_cells)
     rho_c = CellVariable(mesh=mesh, value=rc_cells)
     eq, update = build_equation(problem, mesh, T, k, rho_c, theta, face_conductivity(mesh, k, iface))
-    span = problem.t_end - problem.t_start
-    alpha_max = float(np.max(k_cells / rc_cells))
-    dt, steps, C = choose_dt(scheme, dt_factor, dx, max(problem.extent), alpha_max, span)
+    time_step = scheme.step(FVM_DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                            length=max(problem.extent), alpha_max=float(np.max(k_cells / rc_cells)))
+    dt, steps = time_step.dt, time_step.steps
     solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
     shape = tuple(int(round(L / dx)) for L in problem.extent)
     cached = None
@@ -589,7 +580,8 @@ def solve_fvm(problem: Problem, n: int, scheme: str = "cn", dt_factor: float | N
                                          "contact: face k_eff = dx/(dx/(2k1) + 1/h_c + dx/(2k2))")
     return Solution(method="fvm", case=problem.name, n=n, nodes=nodes, values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
-                    wall_s=time.perf_counter() - start, options={"scheme": scheme, "dt_factor": C},
+                    wall_s=time.perf_counter() - start,
+                    options=dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor),
                     band=nodes_in_band(nodes, problem.extent, dx, lines=lines),
                     volumes=np.array(mesh.cellVolumes, dtype=float), interface=interface,
                     interpolant=make_interpolator(problem, values, k_cells, dx, iface),

@@ -2,7 +2,7 @@
 
 Grid: the cells of ``references.fvm`` (FiPy ``Grid1D``, size dx = 1/(n - 1), centres x_P =
 (P + 1/2) dx on [0, L]); Dirichlet walls on the two boundary faces, values g(t) at every step
-time (``solver.front_common.WallValues``: the far field T(L, t) of the Stefan cases is the exact
+time (``core.front.WallValues``: the far field T(L, t) of the Stefan cases is the exact
 solution, evaluated once for the array of step times).
 
 Enthalpy per unit volume (J/m^3), the latent heat spread over the mushy interval
@@ -47,9 +47,10 @@ values), at most ``MAX_ITER`` iterations per step, else ``PicardError`` (fails l
 Mushy width (option ``mushy``, K): default eps = ``MUSHY_CELLS`` dx |T_m - g_left(t_start)| / L
 (eps proportional to dx; 0.5 dx K/m on the Stefan cases), fixed for the run.
 
-Time step: dt = C dx L / alpha_max, C = ``DT_FACTOR`` = 0.05 (option ``dt_factor``), shrunk to
-land on t_end; backward Euler is first order in time, so with dt proportional to dx the temporal
-error scales like the (first-order) enthalpy error. Only ``scheme="be"``; "cn" is a ProblemError.
+Time step (``core.schemes``, rule ``reference-enthalpy``): dt = C dx L / alpha_max, C = 0.05
+(option ``dt_factor``), shrunk to land on t_end; backward Euler is first order in time, so with dt
+proportional to dx the temporal error scales like the (first-order) enthalpy error. Only backward
+Euler: the rule has no other scheme (ProblemError, the scheme says why).
 
 Initial state: the sharp enthalpy of the initial field, cell-averaged in its latent part: H_P =
 rho_c (T0(x_P) - T_m) with rho_c of the phase at x_P, plus latent x (the liquid length fraction
@@ -75,6 +76,7 @@ exact solution's wall inflow (analytic gradient, trapezoid over the steps), to j
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -83,16 +85,27 @@ from fipy import CellVariable, DiffusionTerm, FaceVariable
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
-from ..solver.front_common import EnthalpyLaw  # noqa: F401  (re-exported: the law of this reference)
 from ..core.band import band_mask as nodes_in_band
-from ..solver.front_common import (ENTHALPY_BE_REASON, check_front_problem, crossing, energy_error, enthalpy_setup,
-                                 exact_wall_inflow, front_result, picard_failure,
-                                 initial_values, picard_tolerance, step_schedule)
+from ..core.front import (
+    ENTHALPY_DISCRETISATION,
+    EnthalpyLaw,  # noqa: F401  (re-exported: the law of this reference)
+    check_front_problem,
+    crossing,
+    energy_error,
+    enthalpy_setup,
+    exact_wall_inflow,
+    front_result,
+    initial_values,
+    picard_failure,
+    picard_tolerance,
+    step_schedule,
+)
 from ..core.problem import Problem, ProblemError
+from ..core.schemes import scheme_for
 from ..core.solution import EnergyBalance, Solution
+from .fvm import make_mesh
+from .options import EnthalpyReferenceOptions
 
-DT_FACTOR = 0.05
-"""Default C of dt = C dx L / alpha_max."""
 MUSHY_CELLS = 2.0
 """Default eps = MUSHY_CELLS dx |T_m - T_wall| / L."""
 TOL = 1e-10
@@ -177,23 +190,22 @@ def initial_enthalpy(x: np.ndarray, T0: np.ndarray, dx: float, pc) -> np.ndarray
     return phase_rc * (T0 - pc.T_m) + pc.latent * liquid
 
 
-def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: float | None = None,
-                     mushy: float | None = None, *, update: str = "enthalpy") -> Solution:
-    """The enthalpy FVM solution (module doc) on cells of size dx = 1/(n - 1).
+def solve_fvm_stefan(problem: Problem, n: int, options: EnthalpyReferenceOptions = EnthalpyReferenceOptions(),
+                     *, update: str = "enthalpy") -> Solution:
+    """The enthalpy FVM solution (module doc) on cells of size dx = 1/(n - 1) with the scheme, dt
+    factor and mushy width of ``options`` (the Solution carries them resolved).
 
     ``update`` (keyword only, not a registered option): "enthalpy" (the method) or
     "temperature", the plain apparent-heat-capacity step T^{k+1} = T~ with the same matrix and
     the same exact residual, kept to show in the tests why it is not used."""
-    from .fvm import make_mesh  # fvm imports this module lazily
-
     start = time.perf_counter()
-    check_front_problem(problem, scheme, "fvm enthalpy", subject="phase change", allowed="be",
-                        reason=ENTHALPY_BE_REASON)
+    check_front_problem(problem, "fvm enthalpy", subject="phase change")
+    scheme = scheme_for(options.scheme, ENTHALPY_DISCRETISATION)
     pc = problem.phase_change
     mesh, dx = make_mesh(problem, n)
-    law, C, steps, dt = enthalpy_setup(problem, dx, "fvm enthalpy", update=update, mushy=mushy,
-                                       mushy_factor=MUSHY_CELLS, dt_factor=dt_factor, dt_default=DT_FACTOR)
-    eps = law.eps
+    law, time_step = enthalpy_setup(problem, dx, "fvm enthalpy", update=update, mushy=options.mushy,
+                                    mushy_factor=MUSHY_CELLS, scheme=scheme, dt_factor=options.dt_factor)
+    eps, dt, steps, C = law.eps, time_step.dt, time_step.steps, time_step.factor
     op = FiPyOperator(mesh)
     N = op.N
     x = np.asarray(mesh.cellCenters.value)[0].copy()
@@ -268,11 +280,12 @@ def solve_fvm_stefan(problem: Problem, n: int, scheme: str = "be", dt_factor: fl
                                     f"dt = {C} dx L/alpha_max, FiPy operator (assembled once) + solve_banded"}
     return Solution(method="fvm", case=problem.name, n=n, nodes=x[:, None].copy(), values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
-                    options={"scheme": scheme, "dt_factor": C, "mushy": eps}, band=band, volumes=V.copy(),
-                    energy=energy, diagnostics=diagnostics,
+                    options=dataclasses.replace(options, scheme=scheme.name, dt_factor=C, mushy=eps),
+                    band=band, volumes=V.copy(), energy=energy, diagnostics=diagnostics,
                     front=front_result(problem, times, s_hist, steps, (walls[0].mode, walls[1].mode),
                                        with_history_error=True),
                     interpolant=_interpolator(wall_x, np.concatenate([[g_left[-1]], values, [g_right[-1]]])))
+
 
 def _interpolator(xs: np.ndarray, Ts: np.ndarray):
     """Piecewise-linear T at t_end through the wall values and the cell centres."""

@@ -3,37 +3,23 @@ and ``exact`` (the exact solution sampled on the lattice).
 
 Fixed domains: ``references.fem`` and ``references.fvm`` (Crank-Nicolson by default); moving
 fronts: the enthalpy references ``references.fem_stefan`` (fem-p1) and ``references.fvm_stefan``
-(backward Euler by default, the only scheme they implement). FiPy is imported only when ``fvm``
-runs.
+(backward Euler, the only scheme their time-step rule has). Each strategy receives its options
+instance (``references.options``) and resolves the scheme from the registry (``core.schemes``).
+FiPy is imported only when ``fvm`` runs.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from ..core.band import DEFAULT_KAPPA
+from ..core.front import ENTHALPY_DISCRETISATION
 from ..core.method import Method, option
 from ..core.problem import Problem, ProblemError
 from ..core.solution import Solution
-
 from .exact_method import solve_exact
-from .fem import IMPLICIT, solve_fem
+from .fem import solve_fem
 from .fem_stefan import solve_fem_stefan
-
-
-@dataclass(frozen=True)
-class ReferenceOptions:
-    """Options of the FEM and FVM references; ``scheme`` None = cn (fixed) / be (moving front)."""
-
-    scheme: str | None = option(None, "time scheme (default cn; be on moving fronts)", choices=IMPLICIT)
-    dt_factor: float | None = option(None, "time-step factor C of the method's dt rule", bounds=(0.0, None))
-
-
-@dataclass(frozen=True)
-class EnthalpyReferenceOptions(ReferenceOptions):
-    """Options of the references with an enthalpy moving-front strategy."""
-
-    mushy: float | None = option(None, "enthalpy baselines: width of the mushy interval (K); phase-change "
-                                       "cases only")
+from .options import FEM_DISCRETISATION, FVM_DISCRETISATION, EnthalpyReferenceOptions, ReferenceOptions
 
 
 @dataclass(frozen=True)
@@ -52,23 +38,19 @@ def _no_mushy(o) -> None:
 def _fem(order: int):
     def solve(problem: Problem, n: int, o: ReferenceOptions) -> Solution:
         _no_mushy(o)
-        return solve_fem(problem, n, order, o.scheme or "cn", o.dt_factor)
+        return solve_fem(problem, n, order, o)
     return solve
-
-
-def _fem_front(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
-    return solve_fem_stefan(problem, n, scheme=o.scheme or "be", dt_factor=o.dt_factor, mushy=o.mushy)
 
 
 def _fvm(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
     from .fvm import solve_fvm  # FiPy only when fvm runs
     _no_mushy(o)
-    return solve_fvm(problem, n, o.scheme or "cn", o.dt_factor)
+    return solve_fvm(problem, n, o)
 
 
 def _fvm_front(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
     from .fvm_stefan import solve_fvm_stefan
-    return solve_fvm_stefan(problem, n, scheme=o.scheme or "be", dt_factor=o.dt_factor, mushy=o.mushy)
+    return solve_fvm_stefan(problem, n, o)
 
 
 def _has_exact(problem: Problem) -> str | None:
@@ -81,14 +63,17 @@ def _exact(problem: Problem, n: int, o: ExactOptions) -> Solution:
 
 METHODS = (
     Method("fem-p1", "FEM reference: P1 (1D) / Q1 (2D) Lagrange elements, theta-scheme (scikit-fem)",
-           EnthalpyReferenceOptions, _fem(1), _fem_front, kind="reference",
-           style={"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))}),
+           EnthalpyReferenceOptions, _fem(1), solve_fem_stefan, kind="reference",
+           style={"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
+           discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION),
     Method("fem-p2", "FEM reference: P2 (1D) / Q2 (2D) Lagrange elements, theta-scheme (scikit-fem)",
            ReferenceOptions, _fem(2), None, kind="reference",
-           style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))}),
+           style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
+           discretisation=FEM_DISCRETISATION[2]),
     Method("fvm", "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts",
            EnthalpyReferenceOptions, _fvm, _fvm_front, kind="reference",
-           style={"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))}),
+           style={"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
+           discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION),
     Method("exact", "the exact solution sampled on the lattice (no time stepping)",
            ExactOptions, _exact, _exact, _has_exact, kind="exact",
            style={"color": "#777777", "marker": "*", "linestyle": "-"}),

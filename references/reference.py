@@ -1,7 +1,8 @@
 """Fine FEM P2 reference solutions for cases without an exact solution, with their error estimate.
 
-``reference_solution(problem, finest_sph_error)`` solves the problem with ``fem-p2`` (CN, the
-default dt rule dt ∝ dx^{3/2}, so space and time errors both scale like dx^3) on levels
+``reference_solution(problem, finest_sph_error)`` solves the problem with ``fem-p2`` (its default
+scheme and dt rule: Richardson-extrapolated CN at dt ∝ dx^{3/4}, so space and time errors both
+scale like dx^3, ``references.fem``) on levels
 n_0, 2 n_0 - 1, 4 n_0 - 3, ... (dx halving) until the Richardson estimate of the finer level's
 error,
 
@@ -37,14 +38,17 @@ from skfem import Basis
 
 from ..core.files import atomic_write
 from ..core.problem import Problem, ProblemError
+from ..core.schemes import default_scheme
 from ..core.solution import Solution
-
 from . import fem
 from .fem_assembly import build_basis
+from .options import FEM_DISCRETISATION, ReferenceOptions
 
 ORDER = 3
-"""Convergence order p of the P2 + CN (dt ∝ dx^{3/2}) error, used in the Richardson estimate."""
+"""Convergence order p of the fem-p2 error at its default dt rule, used in the Richardson estimate."""
 CACHE_VERSION = 1
+_DISCRETISATION = FEM_DISCRETISATION[2]
+_SCHEME = default_scheme(_DISCRETISATION)
 
 
 class ReferenceAccuracyError(ProblemError):
@@ -55,8 +59,8 @@ class ReferenceAccuracyError(ProblemError):
 class ReferenceSettings:
     """How the reference is computed; ``n_start`` / ``n_max`` None = per-dimension defaults."""
 
-    scheme: str = "cn"
-    dt_factor: float = fem.DEFAULT_DT_FACTOR
+    scheme: str = _SCHEME.name
+    dt_factor: float = _SCHEME.rule(_DISCRETISATION).factor
     safety: float = 50.0
     n_start: int | None = None
     n_max: int | None = None
@@ -66,6 +70,11 @@ class ReferenceSettings:
 
     def cap(self, dim: int) -> int:
         return self.n_max if self.n_max is not None else {1: 1281, 2: 129}[dim]
+
+    @property
+    def options(self) -> ReferenceOptions:
+        """The fem-p2 options these settings solve with."""
+        return ReferenceOptions(scheme=self.scheme, dt_factor=self.dt_factor)
 
 
 def cache_dir() -> Path:
@@ -104,7 +113,7 @@ def _load(key: str, problem: Problem, n: int) -> Solution | None:
     if values.shape != (basis.N,):
         return None
     return fem.make_solution(problem, n, 2, basis, values, meta["dt"], meta["steps"],
-                             meta["wall_s"], {"scheme": meta["scheme"], "dt_factor": meta["dt_factor"]})
+                             meta["wall_s"], ReferenceOptions(scheme=meta["scheme"], dt_factor=meta["dt_factor"]))
 
 
 def level_solution(problem: Problem, n: int, settings: ReferenceSettings) -> Solution:
@@ -113,7 +122,7 @@ def level_solution(problem: Problem, n: int, settings: ReferenceSettings) -> Sol
     cached = _load(key, problem, n)
     if cached is not None:
         return cached
-    solution = fem.solve_fem(problem, n, 2, settings.scheme, settings.dt_factor)
+    solution = fem.solve_fem(problem, n, 2, settings.options)
     _store(key, _identity(problem, n, settings), solution)
     return solution
 

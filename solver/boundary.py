@@ -28,10 +28,10 @@ from typing import Literal
 import numpy as np
 
 from ..core import defects
+from ..core.lattice import INWARD, Lattice
+from ..core.problem import Condition, Dirichlet, Neumann, Problem, Robin
 from .affine import Affine
 from .interface import node_materials
-from .particles import INWARD, Lattice
-from ..core.problem import Condition, Dirichlet, Neumann, Problem, Robin
 
 ClosureOrder = Literal["quadratic", "two-point"]
 

@@ -7,10 +7,10 @@ whether the node moves or not, so a particle's offset depends only on the seed, 
 its index, and the same seed gives the same particles bit for bit. E = 0 returns the lattice
 itself (not a copy with zero offsets), so the results are exactly today's. E < 0.5 keeps every
 particle inside its own lattice cell: no two particles can coincide, and the trapezoid volumes
-and band tests of ``solver.particles.Lattice`` still index the cell a particle was placed in.
+and band tests of ``core.lattice.Lattice`` still index the cell a particle was placed in.
 
 Which particles stay on the lattice (``fixed_nodes``): every particle within the band of
-``solver.band`` (closer than 2h to a wall or to the interface, at the run's kappa), which holds
+``core.band`` (closer than 2h to a wall or to the interface, at the run's kappa), which holds
 the boundary particles, and in addition the particles the lattice operators read:
 
 * the particles of the boundary and interface closures (Eq. 7-8: s = dx and 2 dx along the
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.band import band_mask, inside, wall_distance
-from .particles import Lattice
+from ..core.lattice import Lattice
 from ..core.problem import Problem, ProblemError
 
 MAX_JITTER = 0.5

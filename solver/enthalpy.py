@@ -22,8 +22,9 @@ Conduction (Morris / Cleary-Monaghan form, raw by default, kernel truncated at t
 w_ij the Morris weights of ``solver.operators`` over the particles that exist (no ghosts);
 ``normalize`` divides by the (truncated) second moment M_i. The wall particles hold the
 Dirichlet T. Forward Euler; since dT/dH <= 1/rho_c_min the update is monotone for
-dt <= dt_max = rho_c_min / (k_max max_i sum_j w_ij); dt = dt_factor dt_max, dt_factor default
-``stepping.DEFAULT_DT_FACTOR["explicit"]`` (0.5, the convention of the static ``sph``).
+dt <= dt_max = rho_c_min / (k_max max_i sum_j w_ij); the time scheme's rule ``particle-enthalpy``
+(``core.schemes``) takes dt = dt_factor dt_max, dt_factor in (0, 1], default 0.5 (the convention
+of the static ``sph``).
 
 Front position: the first T_m crossing from the cold wall, by linear interpolation between the
 two particles around it.
@@ -31,29 +32,32 @@ two particles around it.
 Energy (same definitions as ``solver.stefan``): E = sum_i V_i H_i (trapezoid volumes, wall
 particles at H(T_wall) through the map), E_latent = latent sum_i V_i f_i, E_sensible = E -
 E_latent; Q = time integral (trapezoid) of the second-order wall heat flows of
-``solver.front_common``; ``energy_error`` = |dE - Q| / |Q|. With raw weights the pairwise sum
+``core.front``; ``energy_error`` = |dE - Q| / |Q|. With raw weights the pairwise sum
 is antisymmetric, so the interior enthalpy changes exactly by the heat exchanged with the wall
 particles: ``energy["discrete_defect"]`` (relative) is rounding-level, a check of the scheme.
 
-Only ``scheme="explicit"`` is implemented (anything else raises ``ProblemError``).
+Only forward Euler has a ``particle-enthalpy`` rule (the other schemes refuse it, saying why).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
-from ..core import defects
-from . import stepping
-from ._jit import jit
 from ..core.band import band_mask as nodes_in_band
-from .front_common import (check_front_problem, default_mushy, energy_error, front_result, initial_values,
-                           step_count, step_schedule)
-from .operators import morris_pairs, second_moment
-from .particles import Lattice, check_resolution
+from ..core.front import check_front_problem, default_mushy, energy_error, front_result, initial_values, step_schedule
+from ..core.lattice import Lattice, check_resolution
 from ..core.problem import Problem, ProblemError
+from ..core.schemes import scheme_for
 from ..core.solution import EnergyBalance, Solution
+from ._jit import jit
+from .operators import morris_csr
+from .options import EnthalpyParticleOptions
+
+DISCRETISATION = "particle-enthalpy"
+"""The time-step rule (``core.schemes``) of the enthalpy-form SPH."""
 
 MUSHY_FRACTION = 0.05
 """Default mushy width eps as a fraction of |T_m - T(0, t_start)|."""
@@ -152,33 +156,30 @@ def _steps(H, T, f, k, dt, gl, gr, dx, T_m, eps, latent, rc_s, rc_l, k_s, k_l,
     return 0
 
 
-def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool = False,
-                   scheme: str = "explicit", dt_factor: float | None = None,
-                   mushy: float | None = None) -> Solution:
-    """Enthalpy-form SPH (module doc) at resolution dx = 1/(n - 1)."""
+def solve_enthalpy(problem: Problem, n: int,
+                   options: EnthalpyParticleOptions = EnthalpyParticleOptions()) -> Solution:
+    """Enthalpy-form SPH (module doc) at resolution dx = 1/(n - 1) with ``options``' kappa,
+    normalize, scheme, dt factor and mushy width (the Solution carries them resolved)."""
     start = time.perf_counter()
-    check_front_problem(problem, scheme, "sph")
+    check_front_problem(problem, "sph")
+    scheme = scheme_for(options.scheme, DISCRETISATION)
+    kappa, normalize, mushy = options.kappa, options.normalize, options.mushy
     pc = problem.phase_change
     eps = default_mushy(problem, MUSHY_FRACTION) if mushy is None else float(mushy)
     if not (math.isfinite(eps) and eps >= 0.0):
         raise ProblemError(f"mushy interval width must be >= 0, got {mushy!r}")
-    C = stepping.DEFAULT_DT_FACTOR["explicit"] if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and 0.0 < C <= 1.0):
-        raise ProblemError(f"dt_factor must be in (0, 1], got {dt_factor!r}")
     lattice = Lattice.for_problem(problem, n)
     check_resolution(lattice, kappa)
     dx, N = lattice.dx, lattice.size
     x = lattice.nodes[:, 0]
-    i, j, w = morris_pairs(lattice.nodes, np.arange(N), kappa * dx, lattice.volume)
-    if normalize and not defects.active("no-normalize"):  # gate self-test hook, as in operators
-        w = w / second_moment(lattice.nodes, i, j, w, N)[i]
-    order = np.argsort(i, kind="stable")
-    i, j, w = i[order], j[order], w[order]
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=N))]).astype(np.int64)
+    indptr, i, j, w = morris_csr(lattice, kappa * dx, normalize)
     k_max = max(pc.solid.k, pc.liquid.k)
     rc_min = min(pc.solid.rho_c, pc.liquid.rho_c)
     dt_max = rc_min / (k_max * float(np.max(np.bincount(i, w, minlength=N))))
-    steps, dt = step_count(problem, C * dt_max)
+    step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                       length=problem.extent[0], alpha_max=max(pc.solid.alpha, pc.liquid.alpha),
+                       stable=lambda: dt_max)
+    dt, steps = step.dt, step.steps
 
     t_hist, walls, gl, gr = step_schedule(problem, dt, steps)
     T0 = initial_values(problem, x)
@@ -213,8 +214,8 @@ def solve_enthalpy(problem: Problem, n: int, kappa: float = 1.2, normalize: bool
     diagnostics = {"mushy": eps, "dt_max": dt_max, "liquid_fraction": f.copy(),
                    "discrete_inflow": float(acc[4]),
                    "discrete_defect": abs(H_int1 - H_int0 - acc[4]) / max(abs(acc[4]), 1e-300)}
-    options = {"kappa": kappa, "normalize": normalize, "scheme": scheme, "dt_factor": C, "mushy": eps}
     return Solution(method="sph", case=problem.name, n=n, nodes=lattice.nodes, values=T.copy(),
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=N, wall_s=time.perf_counter() - start,
-                    options=options, band=band, volumes=V, energy=energy, diagnostics=diagnostics,
+                    options=dataclasses.replace(options, dt_factor=step.factor, mushy=eps), band=band, volumes=V,
+                    energy=energy, diagnostics=diagnostics,
                     front=front_result(problem, t_hist, s_hist, steps, (walls[0].mode, walls[1].mode)))

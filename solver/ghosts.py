@@ -3,7 +3,7 @@
 Every lattice point outside the box within the kernel support of a particle gets a ghost whose
 value is reflected across the nearest violated edge (x edges first, then y, so corner ghosts
 are reflected twice). With p' the mirror point, d the distance of the ghost to the edge and f
-the foot of the perpendicular on the edge (sign conventions of ``solver.problem``):
+the foot of the perpendicular on the edge (sign conventions of ``core.problem``):
   * Dirichlet: T(p) = 2 g(f) - T(p')                     (odd reflection about g)
   * Neumann:   T(p) = T(p') + 2 d q(f) / k               (T(-s) = T(s) - 2 s dT/ds, dT/ds = -q/k)
   * Robin:     T(p) = T(p') - 2 d h (T(f) - T_inf(f)) / k
@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from .affine import Affine
-from .particles import Lattice
+from ..core.lattice import Lattice
 from ..core.problem import Dirichlet, Neumann, Problem, Robin
+from .affine import Affine
 
 
 def ghost_points(lattice: Lattice, radius: float) -> np.ndarray:

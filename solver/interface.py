@@ -38,9 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import defects
+from ..core.lattice import Lattice, interface_column
+from ..core.problem import Dirichlet, Problem
 from .affine import Affine
-from .particles import Lattice
-from ..core.problem import Dirichlet, Problem, ProblemError
 
 MIN_CELLS = 3
 """Cells between the interface and each wall: the closure reaches 2 dx, and a wall closure of
@@ -82,23 +82,6 @@ def interface_closure(k1: float, k2: float, dx: float, h_c: float | None,
     return minus, plus
 
 
-def interface_column(problem: Problem, lattice: Lattice, min_cells: int = MIN_CELLS) -> int:
-    """Column index m with a = m dx; a clear ProblemError when a is not on a lattice node or
-    fewer than ``min_cells`` cells from a wall."""
-    a, dx = problem.interface.x, lattice.dx
-    m = a / dx
-    n = int(round(1.0 / dx)) + 1
-    if abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ProblemError(f"interface x = {a:g} is not on a lattice node: a/dx = {m:.6g} with "
-                           f"dx = {dx:.6g} (n = {n}); choose n with (n - 1) a a whole number")
-    m = int(round(m))
-    cells_right = lattice.shape[0] - 1 - m
-    if min(m, cells_right) < min_cells:
-        raise ProblemError(f"interface x = {a:g} is {min(m, cells_right)} cell(s) of dx = {dx:.6g} (n = {n}) "
-                           f"from a wall; the interface closure needs at least {min_cells}")
-    return m
-
-
 @dataclass(frozen=True, eq=False)
 class InterfaceLayout:
     """Where the interface values live.
@@ -116,7 +99,7 @@ class InterfaceLayout:
 
     @classmethod
     def for_problem(cls, problem: Problem, lattice: Lattice) -> "InterfaceLayout":
-        m = interface_column(problem, lattice)
+        m = interface_column(problem, lattice, MIN_CELLS)
         ny = lattice.shape[1] if lattice.dim == 2 else 1
         nodes = np.array([lattice.index(m, j) for j in range(ny)], dtype=np.int64)
         if problem.interface.h_c is None:

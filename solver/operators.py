@@ -60,11 +60,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import defects
-from ._jit import jit
 from ..core.band import SUPPORT
+from ..core.lattice import Lattice
+from ._jit import jit
 from .kernels import cubic_dw, cubic_laplacian
 from .neighbours import neighbour_lists
-from .particles import Lattice
 
 Triplets = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -114,6 +114,21 @@ def morris_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) 
     its neighbours j among ``points``."""
     i, j, r, dw, _ = kernel_pairs(points, rows, h)
     return i, j, -2.0 * volume * dw / r
+
+
+def morris_csr(lattice: Lattice, h: float,
+               normalize: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(indptr, i, j, w): the Morris pairs (i, j, w_ij) of every particle of ``lattice`` stably
+    sorted by row i, w divided by M_i with ``normalize``, and the CSR row pointer of that order;
+    the 1D moving-front solvers step them in their own kernels."""
+    N = lattice.size
+    i, j, w = morris_pairs(lattice.nodes, np.arange(N), h, lattice.volume)
+    if normalize and not defects.active("no-normalize"):  # gate self-test hook, as in morris_rows
+        w = w / second_moment(lattice.nodes, i, j, w, N)[i]
+    order = np.argsort(i, kind="stable")
+    i, j, w = i[order], j[order], w[order]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=N))]).astype(np.int64)
+    return indptr, i, j, w
 
 
 def eq4_pairs(points: np.ndarray, rows: np.ndarray, h: float, volume: float) -> Triplets:

@@ -29,26 +29,29 @@ every row stays non-negative (forward Euler monotone) for
     dt <= dt_max = min( theta dx^2 / (2 alpha_max),  1 / (alpha_max max_i sum_j w_ij) )
 
 (the second term: the SPH rows; the regular FDM rows need dx^2/(2 alpha), weaker). At
-theta = 0.5 the first term is alpha_max dt/dx^2 = 0.25 (SPEC: 0.5 blows up). dt = dt_factor *
-dt_max with dt_factor (default 1) in (0, 1], shrunk so that the steps land on t_end.
+theta = 0.5 the first term is alpha_max dt/dx^2 = 0.25 (twice that step is not monotone: the
+front history oscillates at n = 161, docs/method.md). The time scheme's rule ``front-tracking``
+(``core.schemes``) takes dt = dt_factor * dt_max with dt_factor (default 1) in (0, 1], shrunk so
+that the steps land on t_end.
 
 Energy balance (reported, not enforced). E = E_sensible + E_latent with
     E_sensible = int_0^s rho_c_s (T - T_m) dx + int_s^L rho_c_l (T - T_m) dx,
     E_latent   = latent (L - s),
 each integral by the trapezoid rule over the particles of its phase plus the partial cell to the
 front (where T = T_m). Exactly dE/dt = q_left + q_right (heat flows into the body at the walls,
-``solver.front_common``: the one-sided quadratic through the wall particle and the next two
+``core.front``: the one-sided quadratic through the wall particle and the next two
 particles, or the front when it is nearer than the second particle), integrated by the
 trapezoid rule over the steps. ``energy_error`` = |dE_sensible + dE_latent - Q| / |Q|.
 
 Initial state: ``problem.initial`` at the particles, the wall values at t_start, and the slaved
-particles set by the rule above. Wall values: every step time (``front_common.WallValues``).
-``dofs`` = N particles + the front position. Only ``scheme="explicit"`` is implemented (anything
-else raises ``ProblemError``); ``theta`` is a keyword of ``solve_front_tracking`` only (not a
-registered option).
+particles set by the rule above. Wall values: every step time (``core.front.WallValues``).
+``dofs`` = N particles + the front position. Only forward Euler has a ``front-tracking`` rule (the
+other schemes refuse it, saying why); ``theta`` is a keyword of ``solve_front_tracking`` only (not
+a registered option).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -56,14 +59,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import defects
-from ._jit import jit
-from ..core.band import band_mask as nodes_in_band, band_radius
-from .front_common import (check_front_problem, energy_error, front_result, initial_values, step_count,
-                           step_schedule)
-from .operators import morris_pairs, second_moment
-from .particles import Lattice
+from ..core.band import band_mask as nodes_in_band
+from ..core.band import band_radius
+from ..core.front import check_front_problem, energy_error, front_result, initial_values, step_schedule
+from ..core.lattice import Lattice, check_resolution
 from ..core.problem import Problem, ProblemError
+from ..core.schemes import scheme_for
 from ..core.solution import EnergyBalance, Solution
+from ._jit import jit
+from .operators import morris_csr
+from .options import ParticleOptions
+
+DISCRETISATION = "front-tracking"
+"""The time-step rule (``core.schemes``) of the front tracker."""
 
 THETA = 0.5
 """Slaving threshold: particles with delta < THETA dx from the front are not integrated."""
@@ -249,20 +257,12 @@ class FrontSetup:
 
 def setup(problem: Problem, n: int, kappa: float = 1.2, normalize: bool = True,
           theta: float = THETA) -> FrontSetup:
-    from .sph import check_resolution  # sph dispatches here lazily: no import cycle at load time
-
     lattice = Lattice.for_problem(problem, n)
     check_resolution(lattice, kappa)
     if not (0.0 < theta < 1.0):
         raise ProblemError(f"theta must be in (0, 1), got {theta!r}")
     N = lattice.size
-    h = kappa * lattice.dx
-    i, j, w = morris_pairs(lattice.nodes, np.arange(N), h, lattice.volume)
-    if normalize and not defects.active("no-normalize"):  # gate self-test hook, as in operators
-        w = w / second_moment(lattice.nodes, i, j, w, N)[i]
-    order = np.argsort(i, kind="stable")
-    i, j, w = i[order], j[order], w[order]
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=N))]).astype(np.int64)
+    indptr, i, j, w = morris_csr(lattice, kappa * lattice.dx, normalize)
     pc = problem.phase_change
     alpha_max = max(pc.solid.alpha, pc.liquid.alpha)
     sph_rate = float(np.max(np.bincount(i, w, minlength=N)))
@@ -336,25 +336,25 @@ def integrate(st: FrontSetup, dt: float, steps: int) -> Run:
         m = min(CHUNK, steps - done)
         T, s, status, k = _steps(T, s, dt, g_left[done + 1:done + 1 + m], g_right[done + 1:done + 1 + m],
                                  st.dx, band, st.theta,
-                                 pc.T_m, pc.latent / (1.1 if defects.active("stefan-speed") else 1.0), pc.solid.k, pc.liquid.k, pc.solid.alpha, pc.liquid.alpha,
+                                 pc.T_m, pc.latent / (1.1 if defects.active("stefan-speed") else 1.0),
+                                 pc.solid.k, pc.liquid.k, pc.solid.alpha, pc.liquid.alpha,
                                  st.indptr, st.indices, st.weights, s_hist[done + 1:done + 1 + m], acc)
         _check_status(status, s, problem.t_start + (done + k) * dt, st)
         done += m
     return Run(T, s, T0, s0, t_hist, s_hist, float(acc[0]), float(acc[1]), (walls[0].mode, walls[1].mode))
 
 
-def solve_front_tracking(problem: Problem, n: int, kappa: float = 1.2, normalize: bool = True,
-                         scheme: str = "explicit", dt_factor: float | None = None, *,
+def solve_front_tracking(problem: Problem, n: int, options: ParticleOptions = ParticleOptions(), *,
                          theta: float = THETA) -> Solution:
-    """sph-fdm front tracking (module doc) at resolution dx = 1/(n - 1)."""
+    """sph-fdm front tracking (module doc) at resolution dx = 1/(n - 1) with ``options``' kappa,
+    normalize, scheme and dt factor (the Solution carries them, the dt factor the one used)."""
     start = time.perf_counter()
-    check_front_problem(problem, scheme, "sph-fdm")
-    C = 1.0 if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and 0.0 < C <= 1.0):
-        raise ProblemError(f"dt_factor must be in (0, 1] (dt = dt_factor * dt_max, the near-front "
-                           f"stability limit), got {dt_factor!r}")
-    st = setup(problem, n, kappa, normalize, theta)
-    steps, dt = step_count(problem, C * st.dt_max)
+    check_front_problem(problem, "sph-fdm")
+    scheme = scheme_for(options.scheme, DISCRETISATION)
+    st = setup(problem, n, options.kappa, options.normalize, theta)
+    step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=st.dx,
+                       length=problem.extent[0], alpha_max=st.alpha_max, stable=lambda: st.dt_max)
+    dt, steps, C = step.dt, step.steps, step.factor
     run = integrate(st, dt, steps)
     T, s, T0, s0, Q_left, Q_right = run.T, run.s, run.T0, run.s0, run.Q_left, run.Q_right
     pc = problem.phase_change
@@ -370,9 +370,8 @@ def solve_front_tracking(problem: Problem, n: int, kappa: float = 1.2, normalize
     diagnostics = {"theta": st.theta, "dt_max": st.dt_max,
                    "near_front_rule": f"slave delta < {st.theta} dx; Shortley-Weller next; "
                                       f"dt = {C} * min(theta dx^2/(2 alpha_max), 1/(alpha_max sum w))"}
-    options = {"kappa": kappa, "normalize": normalize, "scheme": scheme, "dt_factor": C}
     return Solution(method="sph-fdm", case=problem.name, n=n, nodes=st.lattice.nodes, values=T,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=st.lattice.size + 1,
-                    wall_s=time.perf_counter() - start, options=options, band=band,
+                    wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=C), band=band,
                     volumes=st.lattice.volumes, energy=energy, diagnostics=diagnostics,
                     front=front_result(problem, run.t_hist, run.s_hist, steps, run.wall_modes))

@@ -1,12 +1,13 @@
-"""Time schemes for the reduced linear system dT/dt = A T + b(t), registered by name.
+"""Time integration of the reduced linear system dT/dt = A T + b(t) of the particle methods.
 
-* ``explicit``: forward Euler, T += dt (A T + b(t_n)); dt = C * dt_stable with the stability
-  limit computed from the assembled A (``stable_dt``), C = ``dt_factor`` <= 1.
-* ``be`` (theta = 1) and ``cn`` (theta = 1/2): (I - theta dt A) T+ = (I + (1-theta) dt A) T
-  + dt (theta b+ + (1-theta) b), factorised once (splu). dt = C * dx * L / alpha_max, i.e.
-  dt proportional to dx (L the largest extent, so C is dimensionless).
+The scheme (``core.schemes``) sets dt and the number of steps; here it is applied:
 
-The number of steps is ceil((t_end - t_start)/dt) and dt is shrunk to land on t_end exactly.
+* forward Euler (no theta), T += dt (A T + b(t_n)), stepped through a stencil split of A
+  (``StencilSplit``, ``euler_steps``); its stability limit is computed from the assembled A
+  (``stable_dt``);
+* the theta-scheme (``be``: theta = 1, ``cn``: theta = 1/2),
+  (I - theta dt A) T+ = (I + (1-theta) dt A) T + dt (theta b+ + (1-theta) b), factorised once
+  (splu).
 """
 from __future__ import annotations
 
@@ -19,47 +20,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..core import defects
-from ._jit import jit
 from ..core.problem import ProblemError
-
-
-
-@dataclass(frozen=True)
-class TimeScheme:
-    """A time scheme by name: forward Euler (``theta`` None) or the theta-scheme with that theta."""
-
-    name: str
-    theta: float | None
-    summary: str
-
-    @property
-    def implicit(self) -> bool:
-        return self.theta is not None
-
-
-SCHEMES: dict[str, TimeScheme] = {s.name: s for s in (
-    TimeScheme("explicit", None, "forward Euler at a fraction of the stable step"),
-    TimeScheme("be", 1.0, "backward Euler (theta = 1), first order, L-stable"),
-    TimeScheme("cn", 0.5, "Crank-Nicolson (theta = 1/2), second order"),
-)}
-DEFAULT_DT_FACTOR = {"explicit": 0.5, "be": 0.05, "cn": 0.05}
-"""The particle methods' default dt factor per scheme (module doc)."""
-
-
-def time_scheme(name: str, allowed: tuple[str, ...] = tuple(SCHEMES)) -> TimeScheme:
-    """The scheme called ``name`` if it is one of ``allowed``, else a ProblemError listing them."""
-    if name not in allowed:
-        raise ProblemError(f"unknown time scheme {name!r}; choose one of {list(allowed)}")
-    return SCHEMES[name]
-
-
-def checked_dt_factor(value: float | None, default: float) -> float:
-    """The dt factor C (``default`` when None), checked to be a positive finite number."""
-    C = default if value is None else float(value)
-    if not (math.isfinite(C) and C > 0):
-        raise ProblemError(f"dt factor must be positive, got {value!r}")
-    return C
+from ..core.schemes import TimeScheme
+from ._jit import jit
 
 
 def stable_dt(A: sp.csr_matrix) -> float:
@@ -175,7 +138,7 @@ def _euler_steps_runs(starts, ends, offsets, weights, rest_rows, indptr, indices
     a run the update is a constant-coefficient convolution, written with the k loop outside and
     the row loop inside, four stencil entries per sweep, over unit-stride views indexed from 0
     (so numba emits no negative-index wraparound) and LLVM vectorises it (AVX2 vmulpd/vaddpd,
-    checked). The arithmetic per row is that of ``_euler_steps`` in the same order (acc = b_i,
+    checked). The arithmetic per row is that of a row-by-row loop in the same order (acc = b_i,
     acc += w_k T_{i+o_k} for k = 0, 1, ..., then T_i + dt acc; no fastmath, so no reassociation
     and no FMA contraction): for the same split the results are bitwise equal."""
     nxt = np.empty_like(T)
@@ -221,70 +184,12 @@ def _euler_steps_runs(starts, ends, offsets, weights, rest_rows, indptr, indices
     return cur
 
 
-@jit
-def _euler_steps(st_rows, offsets, weights, rest_rows, indptr, indices, data, T, b, dt, steps):
-    """The row-by-row kernel (the slow twin of ``_euler_steps_runs``, kept for the equivalence
-    test): ``steps`` forward-Euler steps with constant forcing b; returns the new T."""
-    nxt = np.empty_like(T)
-    cur = T.copy()
-    for _ in range(steps):
-        for p in range(st_rows.size):
-            i = st_rows[p]
-            acc = b[i]
-            for k in range(offsets.size):
-                acc += weights[k] * cur[i + offsets[k]]
-            nxt[i] = cur[i] + dt * acc
-        for p in range(rest_rows.size):
-            i = rest_rows[p]
-            acc = b[i]
-            for q in range(indptr[p], indptr[p + 1]):
-                acc += data[q] * cur[indices[q]]
-            nxt[i] = cur[i] + dt * acc
-        cur, nxt = nxt, cur
-    return cur
-
-
 def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, steps: int) -> np.ndarray:
     """Forward Euler T <- T + dt (A T + b), ``steps`` times, A given by its stencil split."""
     starts, ends = split.runs
     return _euler_steps_runs(starts, ends, split.offsets, split.weights, split.rest_rows,
                              split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
                              np.asarray(b, dtype=float), float(dt), int(steps))
-
-
-def euler_steps_rowwise(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float,
-                        steps: int) -> np.ndarray:
-    """``euler_steps`` by the row-by-row kernel (reference for tests and benchmarks)."""
-    return _euler_steps(split.stencil_rows, split.offsets, split.weights, split.rest_rows,
-                        split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
-                        np.asarray(b, dtype=float), float(dt), int(steps))
-
-
-def choose_dt(scheme: str, dt_factor: float | None, A: sp.csr_matrix, dx: float, length: float,
-              alpha_max: float, span: float) -> tuple[float, int]:
-    """(dt, steps) for ``scheme`` with the rules in the module doc."""
-    C = checked_dt_factor(dt_factor, DEFAULT_DT_FACTOR[time_scheme(scheme).name])
-    if scheme == "explicit":
-        if C > 1.0:
-            raise ProblemError(f"dt factor {C} exceeds the explicit stability limit (must be <= 1)")
-        target = C * stable_dt(A)
-    else:
-        target = C * dx * length / alpha_max
-    return steps_for(span, target)
-
-
-MAX_STEP_COUNT = 1e15
-"""Beyond any run (and beyond exact int64 step counters): refused even with --max-steps."""
-
-
-def steps_for(span: float, target: float) -> tuple[float, int]:
-    """(dt, steps): the fewest steps of at most ``target`` over ``span`` (at least one; a relative
-    1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
-    ratio = span / target
-    if not (math.isfinite(ratio) and ratio < MAX_STEP_COUNT):
-        raise ProblemError(f"{ratio:.3g} time steps of {target:.3g} s over {span:.3g} s: more than a run can take")
-    steps = max(1, math.ceil(ratio * (1 - 1e-12)))
-    return span / steps, steps
 
 
 FORCING_CHUNK = 64
@@ -305,11 +210,12 @@ def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, firs
 
 
 def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
-              T0: np.ndarray, t0: float, dt: float, steps: int, scheme: str) -> np.ndarray:
-    """Advance T0 from t0 by ``steps`` steps of size dt; returns T at t0 + steps*dt."""
+              T0: np.ndarray, t0: float, dt: float, steps: int, scheme: TimeScheme) -> np.ndarray:
+    """Advance T0 from t0 by ``steps`` steps of size dt with ``scheme`` (forward Euler, or the
+    theta-scheme at ``scheme.step_theta()``); returns T at t0 + steps*dt."""
     T = np.array(T0, dtype=float)
     A = sp.csr_matrix(A)
-    if scheme == "explicit":
+    if not scheme.implicit:
         split = StencilSplit.of(A)
         if not forcing_varies:
             return euler_steps(split, T, forcing(t0), dt, steps)
@@ -317,9 +223,7 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
             for b in _forcings(forcing, t0, dt, first, min(FORCING_CHUNK, steps - first)):
                 T = euler_steps(split, T, b, dt, 1)
         return T
-    theta = time_scheme(scheme).theta
-    if scheme == "cn" and defects.active("cn-as-be"):  # gate self-test hook
-        theta = 1.0
+    theta = scheme.step_theta()
     I = sp.identity(A.shape[0], format="csc")
     lu = spla.splu(sp.csc_matrix(I - theta * dt * A))
     B = sp.csr_matrix(I + (1.0 - theta) * dt * A)

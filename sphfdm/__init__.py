@@ -19,12 +19,11 @@ The shared model moved from ``sphfdm.solver`` (and ``sphfdm.registry``) to ``sph
 module paths, which user scripts and plugins import (docs/plugins.md), stay importable as aliases of
 the new modules (``legacy_paths``).
 """
-from . import legacy_paths
-from .core.registry import cases, get_case, get_method, load_case, methods, plugin_problems, solve
+from . import legacy_paths  # noqa: F401  (installs the finder of the old module paths)
 from .core.case import Case, CaseTags
 from .core.method import Method, NoOptions, option
-from .core.problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem,
-                                   ProblemError, Robin)
+from .core.problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin
+from .core.registry import cases, get_case, get_method, load_case, methods, plugin_problems, solve
 from .core.solution import EnergyBalance, FrontResult, InterfaceFields, Solution
 
 __all__ = ["Case", "CaseTags", "Dirichlet", "EnergyBalance", "Field", "FrontResult", "Interface", "InterfaceFields",

@@ -16,6 +16,7 @@ import sys
 MOVED = {**{f"sphfdm.solver.{name}": f"sphfdm.core.{name}"
             for name in ("band", "budget", "case", "case_file", "defects", "expressions", "manufactured",
                          "method", "problem", "solution")},
+         "sphfdm.solver.particles": "sphfdm.core.lattice", "sphfdm.solver.front_common": "sphfdm.core.front",
          "sphfdm.registry": "sphfdm.core.registry"}
 """Old module path -> the module it is now."""
 

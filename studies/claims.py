@@ -1,13 +1,17 @@
-"""The paper's claims C1–C5 (docs/claims.md) → evidence from stored run families → verdict.
+"""The paper's claims (docs/claims.md) as data, judged by rule objects on stored run families.
 
-Verdicts come only from stored numbers: each run family (``studies.tables.families``, one
-(case, method, options) over its levels) carries the least-squares order of its errors over the
+A claim is a ``ClaimSpec``: its id, statement, the method it is about and its rule; its cases are
+the registered cases that name it (``Case.claims``). A rule is an object: ``SecondOrder`` and
+``LosesAccuracy`` judge one family at a time (``judge(family)``), ``MoreRobust`` compares
+families (``judge(families)``); each writes its own rule text. Verdicts come only from stored
+numbers: each run family (``studies.tables.families``, one (case, method, options) over its
+levels) carries the least-squares order of its errors over the
 asymptotic range with a 95 % confidence interval and a status (asymptotic, pre-asymptotic,
 floor, diverging, insufficient) from ``studies.orders.asymptotic_fit``. A rule turns those into
 a verdict per family, and the families of a claim into the claim's verdict:
 
-* **Second order** (C2–C5; threshold ``SECOND_ORDER`` = 1.8, i.e. second order within 0.2).
-  For each family two metrics are fitted: the L∞ error and the boundary-band L∞ error (C5: the
+* **Second order** (``SecondOrder``, C2–C5; threshold ``SECOND_ORDER`` = 1.8, i.e. second
+  order within 0.2). For each family two metrics are fitted: the L∞ error and the boundary-band L∞ error (C5: the
   temperature L∞ and the front-position error |s − s_exact|).
 
   - *fails* if either metric is at an error floor or diverging, or either CI upper bound is
@@ -25,11 +29,13 @@ a verdict per family, and the families of a claim into the claim's verdict:
   fitting the next term of the expansion is how that is settled without levels no machine here
   can afford.
 
-* **Loses accuracy** (C1; threshold ``LOW_ORDER`` = 1.5), on the L∞ error:
+* **Loses accuracy** (``LosesAccuracy``, C1; threshold ``LOW_ORDER`` = 1.5), on the L∞ error:
 
   - *holds* if the status is floor or diverging, or the CI upper bound is below 1.5;
   - *fails* if the CI lower bound is ≥ 1.5 (the truncated kernel converges at ≥ 1.5 there);
   - *inconclusive* otherwise.
+
+* **More robust** (``MoreRobust``, C6): the disorder rule of ``studies.disorder``.
 
 * A claim's verdict over its families: *fails* if any family fails, else *inconclusive* if any
   is inconclusive or none was run, else *holds*. Claims about ``sph-fdm`` are decided by its
@@ -60,91 +66,21 @@ from functools import lru_cache
 import numpy as np
 
 from ..core import registry
-
-from .disorder import c6_verdict, disorder_points, is_lattice_eq5
+from ..core.schemes import SCHEMES
+from .disorder import disorder_points, is_lattice_eq5, more_robust_verdict
 from .orders import AsymptoticFit, TwoTermFit, asymptotic_fit, two_term_range
 from .tables import Family
 
 SECOND_ORDER = 1.8
 LOW_ORDER = 1.5
 REFERENCE_MARGIN = 50.0
-VERDICTS = ("holds", "fails", "inconclusive")
 STALLED = ("floor", "diverging")
-
-@dataclass(frozen=True)
-class ClaimSpec:
-    """What a claim is tested on: one method on the registered cases that name the claim
-    (``Case.claims``), with one rule."""
-
-    id: str
-    statement: str
-    method: str
-    rule: str            # "second-order" or "loses-accuracy"
-    secondary: str       # record key of the second fitted metric
-    split_normalize: bool
-    spatial: bool = False  # a claim about the spatial discretisation: time-accurate families decide
-
-    @property
-    def cases(self) -> tuple[str, ...]:
-        return tuple(name for name, case in registry.cases().items() if self.id in case.claims)
-
-
-CLAIMS: tuple[ClaimSpec, ...] = (
-    ClaimSpec("C1", "SPH with a kernel truncated at the boundary loses accuracy there "
-              "(zero- or first-order).", "sph", "loses-accuracy", "band_linf", False),
-    ClaimSpec("C2", "SPH in the interior + FDM in the boundary band is second order in the whole "
-              "domain, band included, for first-type (Dirichlet) boundaries.", "sph-fdm",
-              "second-order", "band_linf", True, spatial=True),
-    ClaimSpec("C3", "Second- and third-type (Neumann, Robin) boundaries turned into first-type ones "
-              "by the local quadratic (Eq. 7–8) keep second order.", "sph-fdm",
-              "second-order", "band_linf", True, spatial=True),
-    ClaimSpec("C4", "The same treatment handles a discontinuous interface inside the domain "
-              "(second order, interface band included).", "sph-fdm",
-              "second-order", "band_linf", True, spatial=True),
-    ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
-              "(second order in temperature and front position).", "sph-fdm",
-              "second-order", "front_error", True, spatial=True),
-    ClaimSpec("C6", "The interior Laplacian of Eq. 5 is less sensitive to particle disorder than the kernel's "
-              "second derivative (Eq. 4), the paper's reason for using it.", "sph-fdm",
-              "more-robust", "linf", False),
-)
 
 METRIC_NAMES = {"linf": "L∞", "band_linf": "band L∞", "front_error": "front |s − s_exact|"}
 
 
-def short_rule(spec: ClaimSpec) -> str:
-    """One line of the rule for the summary table (the full text is ``rule_text``)."""
-    if spec.rule == "more-robust":
-        return "at every jitter > 0: eq5's finest-level L∞ errors (all seeds) below eq4's"
-    if spec.rule == "loses-accuracy":
-        return (f"every {spec.method} family: L∞ order CI upper < {LOW_ORDER:g}, or error floor / diverging")
-    return (f"every {spec.method} family: CI lower ≥ {SECOND_ORDER:g} for the L∞ and the "
-            f"{METRIC_NAMES[spec.secondary]} orders")
-
-
-def rule_text(spec: ClaimSpec) -> str:
-    """The decision rule of ``spec``, written out for the report."""
-    cases = ", ".join(spec.cases)
-    if spec.rule == "more-robust":
-        return (f"On {cases}, sph-fdm with jittered interior particles: at every (case, κ, jitter > 0) run with "
-                "both Laplacians at the same finest level, Eq. 5 is more robust when its worst finest-level L∞ "
-                "error over the seeds is below Eq. 4's best, less robust when Eq. 4's worst is below Eq. 5's best, "
-                "undecided when the seed ranges overlap. Holds if Eq. 5 is more robust at every such point; fails "
-                "if it is less robust at one; otherwise inconclusive.")
-    if spec.rule == "loses-accuracy":
-        return (f"On every {spec.method} family on the fixed-boundary cases ({cases}): holds if the "
-                f"fitted L∞ order's 95 % CI upper bound is < {LOW_ORDER:g} or its status is floor or "
-                f"diverging; fails if the CI lower bound is ≥ {LOW_ORDER:g}; otherwise inconclusive. "
-                "The claim fails if any family fails, is inconclusive if any family is, else holds.")
-    second = METRIC_NAMES[spec.secondary]
-    split = (" Decided by the normalised-interior families (every κ and scheme); the raw Morris "
-             "families (normalize=False) get their own verdict by the same rule.") if spec.split_normalize else ""
-    return (f"On every {spec.method} family on {cases}: holds if the 95 % CI lower bounds of the fitted "
-            f"L∞ order and of the fitted {second} order are both ≥ {SECOND_ORDER:g}; fails if either "
-            f"metric is at an error floor or diverging, or either CI upper bound is < {SECOND_ORDER:g}; "
-            "otherwise inconclusive (CI straddles the threshold or is undefined with two levels, or no "
-            "errors stored). The claim fails if any family fails, is inconclusive if any family is "
-            f"or none was run, else holds.{split}")
+# ----------------------------------------------------------------------------------------------
+# the numbers a rule reads
 
 
 @dataclass(frozen=True)
@@ -196,49 +132,6 @@ class Metric:
         return f"{f.order:.2f} {ci} {self.fit.status}{extra}"
 
 
-@dataclass(frozen=True)
-class Evidence:
-    """One family's numbers and its verdict under the claim's rule."""
-
-    family: Family
-    primary: Metric
-    secondary: Metric
-    verdict: str
-    why: str
-
-    @property
-    def case(self) -> str:
-        return self.family.case
-
-    @property
-    def levels(self) -> str:
-        return ", ".join(str(int(n)) for n in self.family.n)
-
-
-@dataclass(frozen=True)
-class VariantResult:
-    label: str
-    deciding: bool
-    verdict: str
-    reason: str
-    evidence: tuple[Evidence, ...]
-
-
-@dataclass(frozen=True)
-class ClaimResult:
-    spec: ClaimSpec
-    rule: str
-    verdict: str
-    reason: str
-    variants: tuple[VariantResult, ...]
-    cases_run: tuple[str, ...]
-    cases_missing: tuple[str, ...]
-
-    @property
-    def evidence(self) -> tuple[Evidence, ...]:
-        return tuple(e for v in self.variants for e in v.evidence)
-
-
 def _values(family: Family, key: str) -> np.ndarray:
     if key == "linf":
         return family.linf
@@ -275,37 +168,60 @@ def _two_term(dx: tuple, errors: tuple, levels: tuple) -> TwoTermFit | None:
     return two_term_range(np.array(dx), np.array(errors), list(levels))
 
 
+# ----------------------------------------------------------------------------------------------
+# verdicts
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One family's numbers and its verdict under the claim's rule."""
+
+    family: Family
+    primary: Metric
+    secondary: Metric
+    verdict: str
+    why: str
+
+    @property
+    def case(self) -> str:
+        return self.family.case
+
+    @property
+    def levels(self) -> str:
+        return ", ".join(str(int(n)) for n in self.family.n)
+
+
+@dataclass(frozen=True)
+class VariantResult:
+    """The verdict of one group of a claim's families (``deciding``: whether it is the claim's)."""
+
+    label: str
+    deciding: bool
+    verdict: str
+    reason: str
+    evidence: tuple[Evidence, ...]
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    spec: ClaimSpec
+    rule: str
+    verdict: str
+    reason: str
+    variants: tuple[VariantResult, ...]
+    cases_run: tuple[str, ...]
+    cases_missing: tuple[str, ...]
+
+    @property
+    def evidence(self) -> tuple[Evidence, ...]:
+        return tuple(e for v in self.variants for e in v.evidence)
+
+
 def _stall_text(m: Metric) -> str:
     if m.status == "floor":
         return f"{m.name} error floor at {m.fit.floor_value:.2e} K" if m.key != "front_error" else \
             f"{m.name} floor at {m.fit.floor_value:.2e} m"
     return f"{m.name} error grows under refinement"
-
-
-def judge_second_order(primary: Metric, secondary: Metric, threshold: float = SECOND_ORDER) -> tuple[str, str]:
-    """(verdict, why) of the second-order rule (module docstring)."""
-    metrics = (primary, secondary)
-    fails = [_stall_text(m) for m in metrics if m.status in STALLED]
-    for m in metrics:
-        lo, hi, model = m.interval(threshold)
-        if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
-            fails.append(f"{m.name} {_label(model)}CI upper bound {hi:.3f} < {threshold:g}")
-    if fails:
-        return "fails", "; ".join(fails)
-    unsure = []
-    for m in metrics:
-        lo, hi, model = m.interval(threshold)
-        if m.fit.fit is None:
-            unsure.append(f"{m.name}: no fit ({m.fit.reason or m.status})")
-        elif not np.isfinite(lo):
-            unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels){_two_term_note(m)}")
-        elif lo < threshold:
-            unsure.append(f"{m.name} {_label(model)}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
-                          + ("" if model == "two-term" else _two_term_note(m)))
-    if unsure:
-        return "inconclusive", "; ".join(unsure)
-    return "holds", "; ".join(f"{m.name} {_label(model)}CI lower bound {lo:.3f} ≥ {threshold:g}"
-                              for m in metrics for lo, _, model in [m.interval(threshold)])
 
 
 def _label(model: str) -> str:
@@ -318,35 +234,6 @@ def _two_term_note(m: Metric) -> str:
     if t is None or t.warranted:
         return ""
     return f" (two-term fit not warranted: F = {t.f_statistic:.3g} ≤ {t.f_critical:.3g})"
-
-
-def judge_loses_accuracy(primary: Metric, threshold: float = LOW_ORDER) -> tuple[str, str]:
-    """(verdict, why) of the C1 rule on the L∞ metric (module docstring)."""
-    if primary.status in STALLED:
-        return "holds", _stall_text(primary)
-    if primary.fit.fit is None:
-        return "inconclusive", f"{primary.name}: no fit ({primary.fit.reason or primary.status})"
-    lo, hi, model = primary.interval(threshold)
-    name = f"{primary.name} {_label(model)}"
-    if np.isfinite(hi) and hi < threshold:
-        return "holds", f"{name}CI upper bound {hi:.3f} < {threshold:g}"
-    if np.isfinite(lo) and lo >= threshold:
-        return "fails", f"{name}CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
-    if not np.isfinite(lo):
-        return "inconclusive", f"{name}CI undefined ({primary.fit.fit.n_points} levels){_two_term_note(primary)}"
-    return "inconclusive", f"{name}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}" + \
-        ("" if model == "two-term" else _two_term_note(primary))
-
-
-def evidence_for(spec: ClaimSpec, family: Family) -> Evidence:
-    threshold = LOW_ORDER if spec.rule == "loses-accuracy" else SECOND_ORDER
-    primary, secondary = metric(family, "linf", threshold), metric(family, spec.secondary, threshold)
-    if spec.rule == "loses-accuracy":
-        verdict, why = judge_loses_accuracy(primary)
-    else:
-        verdict, why = judge_second_order(primary, secondary)
-    verdict, why = _check_reference(family, verdict, why)
-    return Evidence(family, primary, secondary, verdict, why)
 
 
 def _check_reference(family: Family, verdict: str, why: str) -> tuple[str, str]:
@@ -394,7 +281,7 @@ def settle_hint(unsure: list[Evidence], spatial: bool = False) -> str:
     total = sum(c[1] for _, c in known) / 60.0
     runs = ", ".join(f"{e.family.label} on {e.case} at n = {c[0]}" for e, c in known)
     hint = f" — to settle: add {runs} (estimated {total:.2g} core-minutes in all)"
-    if spatial and any(_scheme(e.family) != "cn" and "scheme" in e.family.resolved
+    if spatial and any(not _second_order_in_time(e.family) and "scheme" in e.family.resolved
                        and not (e.family.records[-1].get("case_tags") or {}).get("phase_change") for e in unsure):
         hint += ("; for a spatial claim, a Crank-Nicolson family of the same case (scheme = cn) decides "
                  "instead of an explicit one that does not fail")
@@ -419,12 +306,13 @@ def combine(evidence: tuple[Evidence, ...], what: str = "families", spatial: boo
 
 
 def _normalised(family: Family) -> bool:
-    value = family.resolved.get("normalize", family.options.get("normalize", True))
-    return bool(value)
+    return bool(family.option("normalize"))
 
 
-def _scheme(family: Family) -> str:
-    return str(family.resolved.get("scheme", family.options.get("scheme", "explicit")))
+def _second_order_in_time(family: Family) -> bool:
+    """Whether the family's time scheme is second order (its time error at dt ∝ dx is O(dx^2))."""
+    scheme = SCHEMES.get(family.option("scheme"))
+    return scheme is not None and scheme.order >= 2
 
 
 def _time_accurate(evidence: tuple[Evidence, ...]) -> tuple[tuple[Evidence, ...], tuple[Evidence, ...]]:
@@ -433,73 +321,258 @@ def _time_accurate(evidence: tuple[Evidence, ...]) -> tuple[tuple[Evidence, ...]
     def rest(e: Evidence) -> tuple:
         return e.case, tuple(sorted((k, str(v)) for k, v in e.family.options.items() if k not in ("scheme", "dt_factor")))
 
-    accurate = {rest(e) for e in evidence if _scheme(e.family) == "cn"}
-    beside = tuple(e for e in evidence if _scheme(e.family) != "cn" and rest(e) in accurate and e.verdict != "fails")
+    accurate = {rest(e) for e in evidence if _second_order_in_time(e.family)}
+    beside = tuple(e for e in evidence
+                   if not _second_order_in_time(e.family) and rest(e) in accurate and e.verdict != "fails")
     return tuple(e for e in evidence if e not in beside), beside
 
 
-def evaluate_claim(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
-    if spec.rule == "more-robust":
-        return _evaluate_disorder(spec, fams)
-    fams = [f for f in fams if is_lattice_eq5(f)]  # C1-C5 are about the lattice and the Morris form
-    mine = [f for f in fams if f.method == spec.method and f.case in spec.cases]
-    run = tuple(c for c in spec.cases if any(f.case == c for f in mine))
+def _result(spec: ClaimSpec, variants: list[VariantResult], run: tuple[str, ...]) -> ClaimResult:
+    """The claim's verdict: its first (deciding) variant's, with the cases not run named."""
     missing = tuple(c for c in spec.cases if c not in run)
-    if spec.split_normalize:
-        groups = [("normalised interior (default)", True, [f for f in mine if _normalised(f)]),
-                  ("raw Morris, normalize=False (paper-literal)", False, [f for f in mine if not _normalised(f)])]
-    else:
-        groups = [("all families", True, mine)]
-    variants = []
-    for label, deciding, group in groups:
-        ev = tuple(evidence_for(spec, f) for f in group)
-        if deciding and spec.spatial:
-            ev, beside = _time_accurate(ev)
-        else:
-            beside = ()
-        verdict, reason = combine(ev, f"{spec.method} families", spec.spatial)
-        if not deciding and not ev:
-            continue  # no raw families: nothing to show
-        variants.append(VariantResult(label, deciding, verdict, reason, ev))
-        if beside:
-            verdict, reason = combine(beside, f"{spec.method} families", spec.spatial)
-            variants.append(VariantResult(f"{', '.join(sorted({_scheme(e.family) for e in beside}))} families "
-                                          "where the case has a Crank-Nicolson family (not deciding unless "
-                                          "they fail)", False, verdict, reason, beside))
-    for method in sorted({f.method for f in fams if f.case in spec.cases and f.method in registry.methods()
-                          and not registry.is_builtin(f.method)}):
-        ev = tuple(evidence_for(spec, f) for f in fams if f.method == method and f.case in spec.cases)
-        verdict, reason = combine(ev, f"{method} families", spec.spatial)
-        variants.append(VariantResult(f"plugin method {method} (same rule, not deciding)", False, verdict, reason, ev))
     head = variants[0]
     reason = head.reason
     if missing and run:
         reason += f" — on {len(run)} of {len(spec.cases)} cases (not run: {', '.join(missing)})"
     elif not run:
         reason = f"not run: none of {', '.join(spec.cases)} with {spec.method} in this study"
-    return ClaimResult(spec, rule_text(spec), head.verdict, reason, tuple(variants), run, missing)
+    return ClaimResult(spec, spec.rule.text(spec), head.verdict, reason, tuple(variants), run, missing)
 
 
-def _evaluate_disorder(spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
-    """C6 by the rule of ``studies.disorder``: one Evidence per compared family (eq5 and eq4)."""
-    points = [p for p in disorder_points(fams) if p.method == spec.method and p.case in spec.cases]
-    verdict, reason, comps = c6_verdict(points)
-    evidence = []
-    for c in comps:
-        for point in (c.eq5, c.eq4):
-            for f in point.families:
-                primary = Metric("linf", metric_fit(f, "linf"))
-                evidence.append(Evidence(f, primary, Metric("band_linf", metric_fit(f, "band_linf")),
-                                         {"eq5 more robust": "holds", "eq5 less robust": "fails"}.get(c.outcome,
-                                                                                                      "inconclusive"),
-                                         c.text()))
-    run = tuple(sorted({c.eq5.case for c in comps}))
-    missing = tuple(c for c in spec.cases if c not in run)
-    variant = VariantResult("eq5 against eq4 at every jitter > 0 (seeds grouped)", True, verdict, reason,
-                            tuple(evidence))
-    return ClaimResult(spec, rule_text(spec), verdict, reason, (variant,), run, missing)
+# ----------------------------------------------------------------------------------------------
+# rules
+
+
+class Rule:
+    """How a claim is decided from a study's families: ``evaluate`` gives the claim's result,
+    ``short`` one line of the rule for the summary table, ``text`` the rule written out."""
+
+    def evaluate(self, spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+        raise NotImplementedError
+
+    def short(self, spec: ClaimSpec) -> str:
+        raise NotImplementedError
+
+    def text(self, spec: ClaimSpec) -> str:
+        raise NotImplementedError
+
+
+class FamilyRule(Rule):
+    """A rule that judges one family at a time on its L∞ and one ``secondary`` metric (both fitted
+    against ``threshold``), then the claim over the families of its method on its lattice cases
+    with the Morris interior (module docstring). ``split_normalize``: the raw Morris families
+    (normalize=False) get their own, not deciding, verdict; ``spatial``: a claim about the spatial
+    discretisation, decided by the time-accurate families."""
+
+    threshold: float
+    secondary: str
+    split_normalize = False
+    spatial = False
+
+    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
+        """(verdict, why) from one family's two metrics."""
+        raise NotImplementedError
+
+    def judge(self, family: Family) -> Evidence:
+        """One family's metrics and verdict (a FEM reference too coarse turns 'holds' inconclusive)."""
+        primary = metric(family, "linf", self.threshold)
+        secondary = metric(family, self.secondary, self.threshold)
+        verdict, why = _check_reference(family, *self.decide(primary, secondary))
+        return Evidence(family, primary, secondary, verdict, why)
+
+    def _groups(self, mine: list[Family]) -> list[tuple[str, bool, list[Family]]]:
+        if not self.split_normalize:
+            return [("all families", True, mine)]
+        return [("normalised interior (default)", True, [f for f in mine if _normalised(f)]),
+                ("raw Morris, normalize=False (paper-literal)", False, [f for f in mine if not _normalised(f)])]
+
+    def evaluate(self, spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+        fams = [f for f in fams if is_lattice_eq5(f)]
+        mine = [f for f in fams if f.method == spec.method and f.case in spec.cases]
+        run = tuple(c for c in spec.cases if any(f.case == c for f in mine))
+        what = f"{spec.method} families"
+        variants = []
+        for label, deciding, group in self._groups(mine):
+            ev = tuple(self.judge(f) for f in group)
+            ev, beside = _time_accurate(ev) if deciding and self.spatial else (ev, ())
+            verdict, reason = combine(ev, what, self.spatial)
+            if not deciding and not ev:
+                continue  # no raw families: nothing to show
+            variants.append(VariantResult(label, deciding, verdict, reason, ev))
+            if beside:
+                verdict, reason = combine(beside, what, self.spatial)
+                schemes = ", ".join(sorted({str(e.family.option("scheme")) for e in beside}))
+                variants.append(VariantResult(f"{schemes} families "
+                                              "where the case has a Crank-Nicolson family (not deciding unless "
+                                              "they fail)", False, verdict, reason, beside))
+        for method in sorted({f.method for f in fams if f.case in spec.cases and f.method in registry.methods()
+                              and not registry.is_builtin(f.method)}):
+            ev = tuple(self.judge(f) for f in fams if f.method == method and f.case in spec.cases)
+            verdict, reason = combine(ev, f"{method} families", self.spatial)
+            variants.append(VariantResult(f"plugin method {method} (same rule, not deciding)", False, verdict,
+                                          reason, ev))
+        return _result(spec, variants, run)
+
+
+@dataclass(frozen=True)
+class SecondOrder(FamilyRule):
+    """Second order in the L∞ and the ``secondary`` metric (C2–C5): both CI lower bounds ≥ 1.8."""
+
+    secondary: str = "band_linf"
+    threshold: float = SECOND_ORDER
+    split_normalize = True
+    spatial = True
+
+    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
+        threshold = self.threshold
+        metrics = (primary, secondary)
+        fails = [_stall_text(m) for m in metrics if m.status in STALLED]
+        for m in metrics:
+            lo, hi, model = m.interval(threshold)
+            if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
+                fails.append(f"{m.name} {_label(model)}CI upper bound {hi:.3f} < {threshold:g}")
+        if fails:
+            return "fails", "; ".join(fails)
+        unsure = []
+        for m in metrics:
+            lo, hi, model = m.interval(threshold)
+            if m.fit.fit is None:
+                unsure.append(f"{m.name}: no fit ({m.fit.reason or m.status})")
+            elif not np.isfinite(lo):
+                unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels){_two_term_note(m)}")
+            elif lo < threshold:
+                unsure.append(f"{m.name} {_label(model)}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
+                              + ("" if model == "two-term" else _two_term_note(m)))
+        if unsure:
+            return "inconclusive", "; ".join(unsure)
+        return "holds", "; ".join(f"{m.name} {_label(model)}CI lower bound {lo:.3f} ≥ {threshold:g}"
+                                  for m in metrics for lo, _, model in [m.interval(threshold)])
+
+    def short(self, spec: ClaimSpec) -> str:
+        return (f"every {spec.method} family: CI lower ≥ {self.threshold:g} for the L∞ and the "
+                f"{METRIC_NAMES[self.secondary]} orders")
+
+    def text(self, spec: ClaimSpec) -> str:
+        cases = ", ".join(spec.cases)
+        second = METRIC_NAMES[self.secondary]
+        split = (" Decided by the normalised-interior families (every κ and scheme); the raw Morris "
+                 "families (normalize=False) get their own verdict by the same rule.") if self.split_normalize else ""
+        return (f"On every {spec.method} family on {cases}: holds if the 95 % CI lower bounds of the fitted "
+                f"L∞ order and of the fitted {second} order are both ≥ {self.threshold:g}; fails if either "
+                f"metric is at an error floor or diverging, or either CI upper bound is < {self.threshold:g}; "
+                "otherwise inconclusive (CI straddles the threshold or is undefined with two levels, or no "
+                "errors stored). The claim fails if any family fails, is inconclusive if any family is "
+                f"or none was run, else holds.{split}")
+
+
+@dataclass(frozen=True)
+class LosesAccuracy(FamilyRule):
+    """Accuracy lost at the boundary (C1), on the L∞ error: its CI upper bound < 1.5, or it
+    stalls; the band L∞ is shown beside."""
+
+    threshold: float = LOW_ORDER
+    secondary = "band_linf"
+
+    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
+        threshold = self.threshold
+        if primary.status in STALLED:
+            return "holds", _stall_text(primary)
+        if primary.fit.fit is None:
+            return "inconclusive", f"{primary.name}: no fit ({primary.fit.reason or primary.status})"
+        lo, hi, model = primary.interval(threshold)
+        name = f"{primary.name} {_label(model)}"
+        if np.isfinite(hi) and hi < threshold:
+            return "holds", f"{name}CI upper bound {hi:.3f} < {threshold:g}"
+        if np.isfinite(lo) and lo >= threshold:
+            return "fails", f"{name}CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
+        if not np.isfinite(lo):
+            return "inconclusive", f"{name}CI undefined ({primary.fit.fit.n_points} levels){_two_term_note(primary)}"
+        return "inconclusive", f"{name}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}" + \
+            ("" if model == "two-term" else _two_term_note(primary))
+
+    def short(self, spec: ClaimSpec) -> str:
+        return f"every {spec.method} family: L∞ order CI upper < {self.threshold:g}, or error floor / diverging"
+
+    def text(self, spec: ClaimSpec) -> str:
+        return (f"On every {spec.method} family on the fixed-boundary cases ({', '.join(spec.cases)}): holds if "
+                f"the fitted L∞ order's 95 % CI upper bound is < {self.threshold:g} or its status is floor or "
+                f"diverging; fails if the CI lower bound is ≥ {self.threshold:g}; otherwise inconclusive. "
+                "The claim fails if any family fails, is inconclusive if any family is, else holds.")
+
+
+OUTCOME_VERDICT = {"eq5 more robust": "holds", "eq5 less robust": "fails"}
+"""The verdict of one disorder comparison (``studies.disorder.Comparison.outcome``); else inconclusive."""
+
+
+@dataclass(frozen=True)
+class MoreRobust(Rule):
+    """Eq. 5 less sensitive to particle disorder than Eq. 4 (C6), by ``studies.disorder``."""
+
+    def judge(self, families: list[Family]) -> VariantResult:
+        """The verdict over the jittered families of the claim's method on its cases: one
+        Evidence per compared family (eq5 and eq4, every seed)."""
+        verdict, reason, comps = more_robust_verdict(disorder_points(families))
+        evidence = tuple(Evidence(f, Metric("linf", metric_fit(f, "linf")),
+                                  Metric("band_linf", metric_fit(f, "band_linf")),
+                                  OUTCOME_VERDICT.get(c.outcome, "inconclusive"), c.text())
+                         for c in comps for point in (c.eq5, c.eq4) for f in point.families)
+        return VariantResult("eq5 against eq4 at every jitter > 0 (seeds grouped)", True, verdict, reason, evidence)
+
+    def evaluate(self, spec: ClaimSpec, fams: list[Family]) -> ClaimResult:
+        variant = self.judge([f for f in fams if f.method == spec.method and f.case in spec.cases])
+        run = tuple(sorted({e.case for e in variant.evidence}))
+        missing = tuple(c for c in spec.cases if c not in run)
+        return ClaimResult(spec, self.text(spec), variant.verdict, variant.reason, (variant,), run, missing)
+
+    def short(self, spec: ClaimSpec) -> str:
+        return "at every jitter > 0: eq5's finest-level L∞ errors (all seeds) below eq4's"
+
+    def text(self, spec: ClaimSpec) -> str:
+        return (f"On {', '.join(spec.cases)}, {spec.method} with jittered interior particles: at every (case, κ, "
+                "jitter > 0) run with both Laplacians at the same finest level, Eq. 5 is more robust when its worst "
+                "finest-level L∞ error over the seeds is below Eq. 4's best, less robust when Eq. 4's worst is below "
+                "Eq. 5's best, undecided when the seed ranges overlap. Holds if Eq. 5 is more robust at every such point; fails "
+                "if it is less robust at one; otherwise inconclusive.")
+
+
+# ----------------------------------------------------------------------------------------------
+# the claims
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """A claim: what it states, the method it is about and the rule that decides it, on the
+    registered cases that name it (``Case.claims``)."""
+
+    id: str
+    statement: str
+    method: str
+    rule: Rule
+
+    @property
+    def cases(self) -> tuple[str, ...]:
+        return tuple(name for name, case in registry.cases().items() if self.id in case.claims)
+
+    def evaluate(self, fams: list[Family]) -> ClaimResult:
+        return self.rule.evaluate(self, fams)
+
+
+CLAIMS: tuple[ClaimSpec, ...] = (
+    ClaimSpec("C1", "SPH with a kernel truncated at the boundary loses accuracy there "
+              "(zero- or first-order).", "sph", LosesAccuracy()),
+    ClaimSpec("C2", "SPH in the interior + FDM in the boundary band is second order in the whole "
+              "domain, band included, for first-type (Dirichlet) boundaries.", "sph-fdm", SecondOrder()),
+    ClaimSpec("C3", "Second- and third-type (Neumann, Robin) boundaries turned into first-type ones "
+              "by the local quadratic (Eq. 7–8) keep second order.", "sph-fdm", SecondOrder()),
+    ClaimSpec("C4", "The same treatment handles a discontinuous interface inside the domain "
+              "(second order, interface band included).", "sph-fdm", SecondOrder()),
+    ClaimSpec("C5", "The same treatment handles solidification with a moving phase-change boundary "
+              "(second order in temperature and front position).", "sph-fdm", SecondOrder("front_error")),
+    ClaimSpec("C6", "The interior Laplacian of Eq. 5 is less sensitive to particle disorder than the kernel's "
+              "second derivative (Eq. 4), the paper's reason for using it.", "sph-fdm", MoreRobust()),
+)
 
 
 def evaluate_claims(fams: list[Family], specs: tuple[ClaimSpec, ...] = CLAIMS) -> list[ClaimResult]:
     """Every claim's verdict from the families of one study (no solver is run)."""
-    return [evaluate_claim(spec, fams) for spec in specs]
+    return [spec.evaluate(fams) for spec in specs]

@@ -1,6 +1,6 @@
 """The claims table as data: ``sphfdm claims --json`` and the report's ``<study>.claims.json``.
 
-A JSON array with one object per claim: ``claim`` (C1..C6), ``statement``, ``verdict`` (holds,
+A JSON array with one object per claim: ``claim`` (its id, e.g. C1), ``statement``, ``verdict`` (holds,
 fails, inconclusive), ``rule`` (the rule's full text), ``reason``, ``cases_run``,
 ``cases_missing`` and ``evidence``: one object per run family with ``case``, ``method``,
 ``options`` (as requested), ``levels``, ``fitted_order``, ``ci_low``, ``ci_high`` (of the L∞
@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import math
 
-from .claims import ClaimResult, Metric, evaluate_claims, rule_text
-from .report_data import StudyData, disambiguate
+from .claims import CLAIMS, ClaimResult, ClaimSpec, Metric, evaluate_claims
 from .tables import families
 
 
@@ -55,12 +54,12 @@ def claim_objects(results: list[ClaimResult]) -> list[dict]:
                                  "decided_by": primary["decided_by"], "two_term": primary["two_term"],
                                  "why": e.why, "secondary": _metric(e.secondary)})
         out.append({"claim": result.spec.id, "statement": result.spec.statement, "verdict": result.verdict,
-                    "rule": rule_text(result.spec), "reason": result.reason,
+                    "rule": result.rule, "reason": result.reason,
                     "cases_run": list(result.cases_run), "cases_missing": list(result.cases_missing),
                     "evidence": evidence})
     return out
 
 
-def study_claims(data: StudyData) -> list[dict]:
-    """The claims of a loaded study (as the report computes them)."""
-    return claim_objects(evaluate_claims(families(disambiguate(data.records))))
+def study_claims(data, claims: tuple[ClaimSpec, ...] = CLAIMS) -> list[dict]:
+    """The claims of a study loaded by ``studies.report.load_study`` (as the report computes them)."""
+    return claim_objects(evaluate_claims(families(data.records), claims))

@@ -17,24 +17,34 @@ from typing import Sequence
 import numpy as np
 
 from ..core import registry
+from ..core.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
 from ..core.case_file import CaseFileError
 from ..core.expressions import ExpressionError
-from ..core.problem import Problem, ProblemError
-from ..core.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
+from ..core.files import atomic_write
 from ..core.method import Method
-from ..core.problem import lattice_spacing, level_for_dx
-from ..core.solution import Solution
-
+from ..core.problem import Problem, ProblemError, lattice_spacing, level_for_dx
 from ..core.registry import UnknownCase, load_case
-from .gate import (DEFAULT_BASELINE, DEFAULT_GATES, GateUsageError, check_gates, format_checks, load_baseline,
-                   load_gates, make_baseline, self_test, write_json, write_junit)
-from .decomposition import TINY_DT_FACTOR, check_decomposable, decompose, format_table
+from ..core.solution import Solution
+from .decomposition import TINY_DT_FACTOR, check_decomposable, decompose, format_table, tiny_step_options
+from .gate import (
+    DEFAULT_BASELINE,
+    DEFAULT_GATES,
+    GateUsageError,
+    check_gates,
+    format_checks,
+    load_baseline,
+    load_gates,
+    make_baseline,
+    self_test,
+    write_json,
+    write_junit,
+)
 from .gate_markdown import format_markdown
 from .manifest import check_study_name, write_manifest
-from .probes import check_inside, parse_probe, probe, target_records
-from .report_data import ReportError
 from .norms import problem_norms, reference_values
-from ..core.files import atomic_write
+from .probes import check_inside, parse_probe, probe, target_records
+from .records import run_record
+from .report import ReportError
 from .store import ResultStore
 from .suites import SUITES, Study, StudyError, load_study_file
 from .sweep import run_study, study_records
@@ -223,17 +233,6 @@ def _method_options(args: argparse.Namespace, method: Method) -> dict:
     return given
 
 
-def run_record(problem: Problem, solution: Solution) -> dict:
-    """The JSON/record of one run: identifiers, resolution, cost and norms."""
-    norms = problem_norms(problem, solution)
-    finite = bool(np.all(np.isfinite(solution.values)))
-    return {"case": problem.name, "method": solution.method, "n": solution.n,
-            "options": dict(solution.options), "dx": solution.dx, "dt": solution.dt,
-            "steps": solution.steps, "dofs": solution.dofs, "wall_s": solution.wall_s,
-            **{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in norms.items()},
-            "status": "ok" if finite else "non-finite"}
-
-
 def _save_csv(path: Path, problem: Problem, solution: Solution) -> None:
     columns = [solution.x] + ([solution.y] if solution.dim == 2 else []) + [solution.values]
     header = ["x"] + (["y"] if solution.dim == 2 else []) + ["T"]
@@ -288,8 +287,7 @@ def cmd_decompose(args: argparse.Namespace) -> int:
     check_decomposable(method, problem)
     for n in levels:
         lattice_spacing(problem, n)
-        tiny = {**options, "scheme": "cn", "dt_factor": TINY_DT_FACTOR}
-        for opts in (options, tiny):
+        for opts in (options, tiny_step_options(options)):
             check_budget(estimate_run(method, problem, n, opts), _max_memory(args), args.max_steps,
                          f"{problem.name} {method.name} n={n}")
     rows = []
@@ -326,7 +324,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_budget(estimate_run(method, problem, args.n, options), _max_memory(args), args.max_steps,
                  f"{problem.name} {method.name} n={args.n}")
     solution = method.solve(problem, args.n, options)
-    record = run_record(problem, solution)
+    record = run_record(problem, method.name, args.n, options, solution, problem_norms(problem, solution),
+                        options_as="resolved")
     probes = probe(problem, solution, points) if points else []
     if probes:
         record["probes"] = [p.as_json() for p in probes]
@@ -337,9 +336,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.save_front is not None:
         _save_front(args.save_front, problem, solution)
     if args.json:
-        print(json.dumps(record))
+        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                          for k, v in record.items()}))  # strict JSON: a non-finite error is null
     else:
-        opts = " ".join(f"{k}={v}" for k, v in record["options"].items())
+        opts = " ".join(f"{k}={v}" for k, v in record["resolved_options"].items())
         print(f"case {record['case']}  method {record['method']}  n {record['n']}  ({opts})")
         print(f"dx {record['dx']:.4e}  dt {record['dt']:.4e}  steps {record['steps']}  "
               f"dofs {record['dofs']}  wall {record['wall_s']:.3f} s")
@@ -444,7 +444,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_claims(args: argparse.Namespace) -> int:
     """Exit 0 whatever the verdicts; 2 on a missing or empty store."""
     from .claims_json import study_claims
-    from .report_data import load_study
+    from .report import load_study
 
     _store_or_fail(args.store)
     claims = study_claims(load_study(args.store, args.study))

@@ -23,7 +23,6 @@ import numpy as np
 from ..core.method import Method
 from ..core.problem import Problem, ProblemError
 from ..core.solution import Solution
-
 from .norms import masked_max, reference_values, region_masks
 
 TINY_DT_FACTOR = 0.002
@@ -62,6 +61,11 @@ def check_decomposable(method: Method, problem: Problem) -> None:
         raise ProblemError(f"method {method.name!r} does not support case {problem.name!r}: {reason}")
 
 
+def tiny_step_options(options: dict) -> dict:
+    """``options`` of the spatial-error reference run: Crank–Nicolson at ``TINY_DT_FACTOR``."""
+    return {**options, "scheme": "cn", "dt_factor": TINY_DT_FACTOR}
+
+
 def _masks(problem: Problem, solution: Solution) -> dict[str, np.ndarray]:
     return {"all": np.ones(len(solution.values), dtype=bool), **region_masks(problem, solution)}
 
@@ -70,7 +74,7 @@ def decompose(method: Method, problem: Problem, n: int, options: dict) -> Decomp
     """The decomposition at level n of ``method`` with ``options`` on ``problem`` (module doc)."""
     check_decomposable(method, problem)
     run = method.solve(problem, n, options)
-    tiny = method.solve(problem, n, {**options, "scheme": "cn", "dt_factor": TINY_DT_FACTOR})
+    tiny = method.solve(problem, n, tiny_step_options(options))
     exact = reference_values(run, problem.exact)
     total, spatial = run.values - exact, tiny.values - exact
     temporal = run.values - tiny.values

@@ -1,13 +1,13 @@
 """The particle-disorder study: orders and errors against jitter, per Laplacian and kappa, and
-the verdict of claim C6 (the paper's sentence that Eq. 5 is less sensitive to disorder than the
-kernel's second derivative, Eq. 4).
+the verdict of the more-robust rule (claim C6: the paper's sentence that Eq. 5 is less sensitive
+to disorder than the kernel's second derivative, Eq. 4).
 
 A *point* is one (case, method, kappa, Laplacian, jitter) over its seeds: the fitted L∞ orders of
 the seed families (each over its asymptotic range) and their finest-level L∞ errors. Seeds are
 independent draws of the particle positions, so the spread over them is the uncertainty of the
 point; it is reported as min … max.
 
-C6 rule, over every point with jitter > 0 that has both an eq5 and an eq4 family (same case,
+The rule, over every point with jitter > 0 that has both an eq5 and an eq4 family (same case,
 kappa, jitter and finest level): Eq. 5 is *more robust* at the point when its worst finest-level
 error over the seeds is below Eq. 4's best (the seed ranges do not overlap), *less robust* when
 Eq. 4's worst is below Eq. 5's best, and *undecided* when the ranges overlap. The claim **holds**
@@ -22,19 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.band import DEFAULT_KAPPA
 from .tables import Family
-
-SECOND_ORDER = 1.8
-
-
-def _option(f: Family, name: str, default):
-    value = f.resolved.get(name, f.options.get(name, default))
-    return default if value is None else value
 
 
 def is_lattice_eq5(f: Family) -> bool:
-    """A family on the lattice with the Morris (Eq. 5) interior: what claims C1-C5 are about."""
-    return float(_option(f, "jitter", 0.0)) == 0.0 and _option(f, "laplacian", "eq5") == "eq5"
+    """A family on the lattice with the Morris (Eq. 5) interior: what the claims judged family by
+    family are about (a method without a jitter or a Laplacian option counts as one)."""
+    return float(f.option("jitter", 0.0)) == 0.0 and f.option("laplacian", "eq5") == "eq5"
 
 
 @dataclass(frozen=True)
@@ -71,10 +66,10 @@ def disorder_points(fams: list[Family]) -> list[DisorderPoint]:
     for f in fams:
         if "jitter" not in f.options and "laplacian" not in f.options:
             continue
-        key = (f.case, f.method, float(_option(f, "kappa", 1.2)), str(_option(f, "laplacian", "eq5")),
-               float(_option(f, "jitter", 0.0)))
+        key = (f.case, f.method, float(f.option("kappa", DEFAULT_KAPPA)), str(f.option("laplacian", "eq5")),
+               float(f.option("jitter", 0.0)))
         groups[key].append(f)
-    return [DisorderPoint(*key, tuple(sorted(v, key=lambda f: int(_option(f, "seed", 0)))))
+    return [DisorderPoint(*key, tuple(sorted(v, key=lambda f: int(f.option("seed", 0)))))
             for key, v in sorted(groups.items())]
 
 
@@ -109,7 +104,7 @@ def comparisons(points: list[DisorderPoint]) -> list[Comparison]:
     return out
 
 
-def c6_verdict(points: list[DisorderPoint]) -> tuple[str, str, list[Comparison]]:
+def more_robust_verdict(points: list[DisorderPoint]) -> tuple[str, str, list[Comparison]]:
     """(verdict, reason, the comparisons) by the rule of the module doc."""
     comps = comparisons(points)
     if not comps:

@@ -343,7 +343,6 @@ def self_test(gates: list[Gate], baseline: dict | None, study, work_dir: Path, p
     import os
 
     from ..core import defects
-
     from .sweep import run_study
 
     results = []

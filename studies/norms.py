@@ -11,7 +11,8 @@
 * ``corner_linf``, ``edge_linf``, ``interior_linf`` (2D) the L∞ error over three regions that
                 split the nodes: within 2h of two edges (the four corner squares), within 2h of
                 exactly one edge, and the rest (an interface band counts as interior). 2h = 2 κ dx
-                with the run's κ (1.2 for the methods without a kernel), the band's width.
+                with the run's κ (its method's default if not resolved; the band's 1.2 for the
+                methods without a kernel), the band's width.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import numpy as np
 
 from ..core.band import DEFAULT_KAPPA, band_radius, inside
 from ..core.solution import Solution
+from .records import option_value
 
 NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
 
@@ -48,7 +50,7 @@ def region_masks(problem, solution: Solution) -> dict[str, np.ndarray]:
     {} in 1D."""
     if solution.dim != 2:
         return {}
-    kappa = float(solution.options.get("kappa") or DEFAULT_KAPPA)
+    kappa = float(option_value(solution.method, solution.options, "kappa", DEFAULT_KAPPA))
     radius, dx, nodes = band_radius(solution.dx, kappa), solution.dx, solution.nodes
     near = [inside(np.minimum(nodes[:, a], L - nodes[:, a]), radius, dx) for a, L in enumerate(problem.extent)]
     corner = near[0] & near[1]

@@ -10,8 +10,8 @@ key makes every write an independent atomic ``os.replace`` (temp file in the sam
 fsync, rename), so concurrent sweeps — local processes or Dask workers on a shared disk —
 cannot corrupt each other or a shared table, a crash leaves at worst a stray temp file, and a
 damaged record is detected and recomputed alone. JSON is human-readable, needs no extra
-dependency and keeps nested options intact. ``table()`` builds the pandas DataFrame on demand;
-``snapshot()`` writes it as CSV (or Parquet if pyarrow is installed) for other tools.
+dependency and keeps nested options intact. The record keys are in docs/formats.md; one
+run's record is built by ``records.run_record``.
 
 Key: the first 24 hex digits of SHA-256 over the canonical JSON (sorted keys, no spaces) of
 {case_text = Problem.describe(), method, options, n, version = sphfdm package version}.
@@ -289,10 +289,6 @@ class ResultStore:
         path = self._record_path(key)
         return self._load(path)[0] if path.exists() else None
 
-    def has(self, key: str) -> bool:
-        """True only for a complete, valid record (any status); corrupt ones are recomputed."""
-        return self.get(key) is not None
-
     def walk(self) -> tuple[list[dict], list[StoreProblem]]:
         """(valid records, files that do not count) in one pass over the store."""
         good, bad = [], []
@@ -321,49 +317,6 @@ class ResultStore:
                   + "; ".join(f"{Path(p.path).name}: {p.kind}" for p in bad[:5]), file=sys.stderr)
         return good
 
-    def table(self):
-        """pandas DataFrame, one row per valid record sorted by case, method, options, n;
-        ``options`` as canonical JSON text plus one ``opt_<name>`` column per option (nested
-        values as JSON text)."""
-        import pandas as pd
-
-        rows = []
-        for rec in self.records():
-            row = dict(rec)
-            opts = row.pop("options")
-            row["options"] = canonical_json(_encode(opts, "", {}))
-            for k, v in opts.items():
-                row[f"opt_{k}"] = canonical_json(_encode(v, "", {})) if isinstance(v, (dict, list)) else v
-            rows.append(row)
-        first = ["key", "case", "method", "n", "options"]
-        frame = pd.DataFrame(rows, columns=None if rows else first + list(RESOLUTION + NORM_KEYS))
-        if rows:
-            cols = list(frame.columns)
-            lead = first + sorted(c for c in cols if c.startswith("opt_"))
-            frame = frame[lead + [c for c in cols if c not in lead]]
-            frame = frame.sort_values(["case", "method", "options", "n"], kind="stable",
-                                      ignore_index=True)
-        return frame
-
-    def snapshot(self, path=None, fmt: str = "csv") -> Path:
-        """Write ``table()`` atomically to ``path`` (default DIR/table.csv or .parquet)."""
-        frame = self.table()
-        path = Path(path) if path is not None else self.path / f"table.{fmt}"
-        if fmt == "csv":
-            atomic_write(path, lambda fh: fh.write(frame.to_csv(index=False).encode()))
-        elif fmt == "parquet":
-            atomic_write(path, lambda fh: frame.to_parquet(fh, index=False))  # needs pyarrow
-        else:
-            raise ValueError(f"fmt must be 'csv' or 'parquet', got {fmt!r}")
-        return path
-
-    @property
-    def field_problems(self) -> list[StoreProblem]:
-        """Field files that ``load_field`` found unusable (treated as absent)."""
-        if not hasattr(self, "_field_problems"):
-            self._field_problems: list[StoreProblem] = []
-        return self._field_problems
-
     # per-node fields ------------------------------------------------------------------------
     def save_field(self, key: str, nodes, values, exact=None, extra: Mapping | None = None) -> Path:
         """nodes (N, d), values (N,), optional exact (N,) and named extra arrays → .npz."""
@@ -389,8 +342,7 @@ class ResultStore:
         """{"nodes", "values", "exact" (or None), "extra": {name: array}} or None if absent or
         unusable. An unusable file (not an npz, truncated, missing arrays, non-numeric arrays or
         wrong shapes: nodes (N, d) with d = 1 or 2, values (N,), exact (N,)) is treated as absent
-        and reported once per call as a ``sphfdm: warning:`` line on stderr (a StoreProblem of
-        kind "bad-field" is also kept in ``self.field_problems``); it never raises."""
+        and reported once per call as a ``sphfdm: warning:`` line on stderr; it never raises."""
         self._record_path(key)
         path = self.fields_dir / f"{key}.npz"
         if not path.exists():
@@ -409,7 +361,6 @@ class ResultStore:
                 raise ValueError(problem)
         except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile, zlib.error) as err:
             detail = f"{type(err).__name__}: {' '.join(str(err).split())[:200]}"
-            self.field_problems.append(StoreProblem(str(path), "bad-field", detail))
             print(f"sphfdm: warning: store: unusable field file {path} ignored ({detail})", file=sys.stderr)
             return None
         return out
@@ -429,10 +380,3 @@ def _field_shape_problem(field: dict) -> str | None:
         if arr is not None and arr.shape != (nodes.shape[0],):
             return f"{name}: shape {arr.shape}, expected ({nodes.shape[0]},)"
     return None
-
-
-if __name__ == "__main__":  # pragma: no cover - quick look at a store
-    store = ResultStore(sys.argv[1])
-    for p in store.scan():
-        print(f"{p.kind:<13} {p.path}: {p.detail}")
-    print(store.table().to_string())

@@ -24,10 +24,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from ..core import registry
-from ..core.problem import (Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing,
-                                   level_for_dx)
-
-
+from ..core.problem import Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing, level_for_dx
 
 
 class StudyError(ValueError):

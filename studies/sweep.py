@@ -23,16 +23,15 @@ from typing import Any, Callable, Iterable, TextIO
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..core import registry
-from ..core import defects
-
+from ..core import defects, registry
 from ..core.registry import load_case
-from ..core.case import CaseTags
 from .gci_opinion import monitor_point
 from .norms import problem_norms, reference_values
 from .probes import probe, target_records
+from .records import failed_record, run_record
 from .store import ResultStore
 from .suites import RunSpec, Study
+
 
 @dataclass
 class RunOutput:
@@ -51,26 +50,18 @@ def run_one(spec: RunSpec) -> RunOutput:
 
 
 def _run_one(spec: RunSpec) -> RunOutput:
-    base = {"case": spec.case, "method": spec.method, "n": spec.n, "options": spec.options_dict,
-            "defects": os.environ.get(defects.ENV) or None}
+    case = spec.case  # its Problem once loaded
     try:
-        problem = load_case(spec.case)
-        base["case"] = problem.name
-        base["case_text"] = problem.describe()
-        base["case_tags"] = CaseTags.of(problem).as_record()
+        problem = case = load_case(spec.case)
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
         reference, reference_info = _reference(problem)
-        norms = problem_norms(problem, solution, reference)
         point = monitor_point(problem.extent)
-        monitor = {"point": list(point), "T": probe(problem, solution, [point])[0].T}
         targets = target_records(problem, solution)
-        record = {**base, "resolved_options": dict(solution.options),
-                  "dx": solution.dx, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
-                  "wall_s": solution.wall_s, **norms, **reference_info, "monitor": monitor,
+        record = {**run_record(problem, spec.method, spec.n, spec.options_dict, solution,
+                               problem_norms(problem, solution, reference)),
+                  "defects": _active_defects(), **reference_info,
+                  "monitor": {"point": list(point), "T": probe(problem, solution, [point])[0].T},
                   **({"targets": targets} if targets else {})}
-        finite = bool(np.all(np.isfinite(solution.values)))
-        record["status"] = "ok" if finite else "non-finite"
-        record["reason"] = None if finite else "the solution has non-finite values"
         field = None
         if spec.keep_field:
             truth = problem.exact or reference
@@ -83,17 +74,20 @@ def _run_one(spec: RunSpec) -> RunOutput:
             field = {"nodes": solution.nodes, "values": solution.values, "exact": exact, "extra": extra}
         return RunOutput(record, field)
     except Exception as err:  # recorded, and the study goes on
-        base.setdefault("case_text", base["case"])
         reason = f"{type(err).__name__}: {err}".splitlines()[0]
-        return RunOutput({**base, "status": "failed", "reason": reason,
-                          "traceback": traceback.format_exc(limit=8)})
+        return RunOutput({**failed_record(case, spec.method, spec.n, spec.options_dict, reason),
+                          "defects": _active_defects(), "traceback": traceback.format_exc(limit=8)})
 
 
 def failed_output(spec: RunSpec, problem, reason: str) -> RunOutput:
     """The failed record of a run that did not return (its worker died)."""
-    return RunOutput({"case": problem.name, "case_text": problem.describe(), "method": spec.method, "n": spec.n,
-                      "options": spec.options_dict, "defects": os.environ.get(defects.ENV) or None,
-                      "case_tags": CaseTags.of(problem).as_record(), "status": "failed", "reason": reason})
+    return RunOutput({**failed_record(problem, spec.method, spec.n, spec.options_dict, reason),
+                      "defects": _active_defects()})
+
+
+def _active_defects() -> str | None:
+    """The defects the gate self-test injects into this process (``core.defects``), else None."""
+    return os.environ.get(defects.ENV) or None
 
 
 REFERENCE_FOR_ERROR = 1e-5
@@ -149,11 +143,6 @@ class Progress:
 def _clock(seconds: float) -> str:
     seconds = int(math.ceil(seconds))
     return f"{seconds // 60}m{seconds % 60:02d}s"
-
-
-def pending_runs(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str]]:
-    """Runs without a valid stored record, and the store key of every run."""
-    return _pending(study, store)[:2]
 
 
 def _pending(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str], dict]:
@@ -322,9 +311,9 @@ def _run_dask(todo, keys, store, progress, workers: int, scheduler: str | None, 
                 cluster.close()
 
 
-def study_records(study: Study, store: ResultStore, keys: dict[RunSpec, str] | None = None) -> list[dict[str, Any]]:
-    """The stored records of a study's runs (in study order), missing ones left out."""
-    keys = keys or pending_runs(study, store)[1]
+def study_records(study: Study, store: ResultStore, keys: dict[RunSpec, str]) -> list[dict[str, Any]]:
+    """The stored records of a study's runs (in study order, ``keys`` from ``run_study``), missing
+    ones left out."""
     out = []
     for spec in study.runs:
         record = store.get(keys[spec])

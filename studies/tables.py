@@ -7,6 +7,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from ..core import registry
 from .orders import AsymptoticFit, asymptotic_fit, pairwise_orders
 
 
@@ -32,6 +33,17 @@ class Family:
     @property
     def key(self) -> tuple[str, str, str]:
         return family_key(self.case, self.method, self.options)
+
+    def option(self, name: str, fallback: Any = None) -> Any:
+        """The value of option ``name`` in this family's runs: as resolved and stored, else as
+        requested, else the method's declared default (``Method.defaults``); ``fallback`` when none
+        gives a value (a method without that option, or one no longer installed)."""
+        method = registry.methods().get(self.method)
+        declared = method.defaults if method is not None else {}
+        for value in (self.resolved.get(name), self.options.get(name), declared.get(name)):
+            if value is not None:
+                return value
+        return fallback
 
     @property
     def label(self) -> str:

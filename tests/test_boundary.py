@@ -6,7 +6,7 @@ import scipy.sparse as sp
 from sphfdm.solver.affine import reduce_system
 from sphfdm.solver.boundary import boundary_relations
 from sphfdm.solver.ghosts import GhostValues, ghost_points
-from sphfdm.solver.particles import INWARD, Lattice
+from sphfdm.core.lattice import INWARD, Lattice
 from sphfdm.core.problem import Dirichlet, Field, Material, Neumann, Problem, Robin
 
 K, H = 2.5, 4.0

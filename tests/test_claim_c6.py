@@ -6,10 +6,12 @@ import pytest
 
 from helpers import QuietProgress
 from sphfdm.studies import cli
+from sphfdm.studies.claims import CLAIMS, VariantResult
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import build_study
 from sphfdm.studies.sweep import run_study
+from sphfdm.studies.tables import families
 
 
 def claims(capsys, store) -> dict:
@@ -51,3 +53,14 @@ def test_c6_flips_when_eq4_is_better(store_dir, tmp_path, capsys):
         eq4 = r["options"].get("laplacian") == "eq4"
         copy.put(dict(r, linf=r["linf"] * (1e-9 if eq4 else 1.0)))  # eq4 (blown up, ~1e3-1e6) below eq5
     assert claims(capsys, tmp_path / "copy")["C6"]["verdict"] == "fails"
+
+
+def test_more_robust_judges_the_jittered_families(store_dir):
+    """The rule object alone, on the stored families: one verdict over the seeds, one piece of
+    evidence per jittered family (the lattice families are not compared)."""
+    c6 = next(c for c in CLAIMS if c.id == "C6")
+    fams = families(ResultStore(store_dir).records())
+    variant = c6.rule.judge(fams)
+    assert isinstance(variant, VariantResult) and variant.deciding and variant.verdict == "holds"
+    assert len(variant.evidence) == 4 and {e.verdict for e in variant.evidence} == {"holds"}
+    assert all(e.family.options.get("jitter") == 0.2 for e in variant.evidence)

@@ -1,7 +1,7 @@
 """A claim judged against a FEM reference counts only when the reference is 50x more accurate."""
 import numpy as np
 
-from sphfdm.studies.claims import CLAIMS, evidence_for
+from sphfdm.studies.claims import CLAIMS
 from sphfdm.studies.tables import families
 
 C4 = next(c for c in CLAIMS if c.id == "C4")
@@ -20,12 +20,12 @@ def records(estimate):
 
 
 def test_accurate_reference_keeps_the_verdict():
-    ev = evidence_for(C4, families(records(1e-8))[0])
+    ev = C4.rule.judge(families(records(1e-8))[0])
     assert ev.verdict == "holds" and "FEM P2 reference" in ev.why
 
 
 def test_coarse_reference_makes_the_verdict_inconclusive():
     finest = 0.1 * (1 / 128) ** 2  # 6.1e-6: a reference estimate of 1e-6 is only 6x below it
-    ev = evidence_for(C4, families(records(1e-6))[0])
+    ev = C4.rule.judge(families(records(1e-6))[0])
     assert ev.verdict == "inconclusive" and "reference not accurate enough" in ev.why
     assert np.isclose(finest, 6.1e-6, rtol=0.01)

@@ -16,7 +16,9 @@ def test_run_json_has_the_contract_keys(capsys):
     record = json.loads(capsys.readouterr().out)
     assert JSON_KEYS <= set(record)
     assert record["case"] == "robin-1d" and record["n"] == 21 and record["linf"] < 1e-3
-    assert record["options"] == {"kappa": 1.2, "normalize": True, "scheme": "explicit", "dt_factor": 0.5}
+    resolved = {"kappa": 1.2, "normalize": True, "scheme": "explicit", "dt_factor": 0.5}
+    assert resolved.items() <= record["options"].items()  # run --json: the resolved options, as always
+    assert record["options"] == record["resolved_options"] and record["requested_options"] == {}
 
 
 def test_run_text_and_save_2d(tmp_path, capsys):

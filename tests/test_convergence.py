@@ -1,84 +1,237 @@
 """Measured spatial convergence of the particle methods on the fixed-boundary builtin cases.
 
-Explicit Euler at dt = 0.5 x the stable step of the assembled operator (dt ~ dx^2), so the
-temporal error is of the same order as the spatial one. Orders are pairwise,
-p = ln(e_coarse/e_fine)/ln(2), over the finest pair of the listed levels.
+The expected order of a method on a family of cases is declared once, as the class attributes
+of a ``Test*`` class below (scikit-fem's ``rateL2``); ``ConvergenceTest.test_order`` checks every
+declaration. Explicit Euler runs at dt = 0.5 x the stable step of the assembled operator
+(dt ~ dx^2), so the temporal error is of the same order as the spatial one. Orders are pairwise,
+p = ln(e_coarse/e_fine)/ln(2), over the finest pair of the levels (or over every pair).
 """
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+
 import numpy as np
 import pytest
 
-from sphfdm.studies.convergence import convergence
+from sphfdm.core import registry
+from sphfdm.studies.norms import problem_norms
+from sphfdm.studies.orders import pairwise_orders
 
-LEVELS_1D = [21, 41, 81, 161]
-LEVELS_2D = [17, 33, 65]
-CASES_1D = ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"]
-CASES_2D = ["dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d"]
+from registries import eigen_cases
 
-# Where the default levels are pre-asymptotic, finer levels are added (measured, see notes):
-# neumann-1d at kappa = 1.5: the boundary error changes sign between n = 41 and 81 (two error
-# terms of opposite sign), pairwise orders 4.24, 0.59, 1.51, 1.79, 1.90 up to n = 641.
-EXTRA_LEVELS = {("neumann-1d", 1.5): [161, 321, 641]}
+LEVELS_1D = (21, 41, 81, 161)
+LEVELS_2D = (17, 33, 65)
 
 
-@pytest.mark.parametrize("kappa", [1.2, 1.5])
-@pytest.mark.parametrize("case", CASES_1D + CASES_2D)
-def test_sph_fdm_is_second_order_in_linf_and_band(case, kappa):
-    """SPEC C2/C3: order >= 1.8 over the finest pair, whole domain and boundary band."""
-    if case == "neumann-2d":
-        pytest.skip("pre-asymptotic up to n = 257 with explicit Euler; see the CN test below")
-    levels = EXTRA_LEVELS.get((case, kappa), LEVELS_1D if case.endswith("1d") else LEVELS_2D)
-    study = convergence(case, "sph-fdm", levels, kappa=kappa)
-    assert study.orders("linf")[-1] >= 1.8, study
-    assert study.orders("band_linf")[-1] >= 1.8, study
-    assert np.all(np.diff(study.linf) < 0)
+@dataclass(frozen=True)
+class Convergence:
+    """Errors of ``method`` on ``case`` at each level n and the pairwise orders between them."""
+
+    case: str
+    method: str
+    options: dict
+    levels: tuple[int, ...]
+    dx: np.ndarray
+    linf: np.ndarray
+    band_linf: np.ndarray
+
+    def orders(self, norm: str = "linf") -> np.ndarray:
+        return pairwise_orders(self.dx, getattr(self, norm))
 
 
-@pytest.mark.parametrize("kappa", [1.2, 1.5])
-def test_sph_fdm_neumann_2d_spatial_order_with_cn(kappa):
+@cache
+def _convergence(case: str, method: str, levels: tuple[int, ...], options: tuple) -> Convergence:
+    problem = registry.get_case(case)
+    rows = []
+    for n in levels:
+        sol = registry.solve(problem, n, method, **dict(options))
+        rows.append((sol.dx, problem_norms(problem, sol)))
+    return Convergence(case, method, dict(options), tuple(levels), np.array([r[0] for r in rows]),
+                       *(np.array([r[1][k] for r in rows], dtype=float) for k in ("linf", "band_linf")))
+
+
+def convergence(case: str, method: str, levels, **options) -> Convergence:
+    """The refinement study of ``method`` on ``case`` (computed once per test session)."""
+    return _convergence(case, method, tuple(levels), tuple(sorted(options.items())))
+
+
+def _run_id(case: str, options: dict) -> str:
+    return "-".join([case, *(f"{k}={v}" for k, v in options.items())])
+
+
+class ConvergenceTest:
+    """A method's expected order on a family of cases, declared as data, and the test of it.
+
+    A subclass declares ``method``, ``cases``, ``options`` (one run family per dict, for every
+    case) and ``levels``; ``finer_levels`` (run id -> levels) replaces the levels where they are
+    pre-asymptotic, ``skip`` (case -> reason) leaves a case out. ``rate_linf`` is the expected
+    L-inf order over the whole domain and ``rate_band`` (None: not checked) over the boundary
+    band; ``tolerance = (below, above)``: every checked order p lies strictly inside
+    (rate - below, rate + above), over the finest pair or, with ``pairs = "all"``, every pair;
+    ``reason`` says where the tolerance comes from. ``decreasing``: the L-inf error falls at every
+    refinement; ``floor``: the finest L-inf error stays above it (a stall, not slow convergence).
+    """
+
+    method: str
+    cases: tuple[str, ...]
+    options: tuple[dict, ...] = ({},)
+    levels: tuple[int, ...]
+    finer_levels: dict[str, tuple[int, ...]] = {}
+    skip: dict[str, str] = {}
+    rate_linf: float
+    rate_band: float | None = None
+    tolerance: tuple[float, float]
+    reason: str
+    pairs: str = "finest"
+    decreasing: bool = False
+    floor: float | None = None
+
+    def test_order(self, case, options):
+        if case in self.skip:
+            pytest.skip(self.skip[case])
+        study = convergence(case, self.method, self.finer_levels.get(_run_id(case, options), self.levels),
+                            **options)
+        below, above = self.tolerance
+        for norm, rate in (("linf", self.rate_linf), ("band_linf", self.rate_band)):
+            if rate is None:
+                continue
+            orders = study.orders(norm) if self.pairs == "all" else study.orders(norm)[-1:]
+            assert np.all((rate - below < orders) & (orders < rate + above)), (norm, orders, self.reason, study)
+        if self.decreasing:
+            assert np.all(np.diff(study.linf) < 0), study
+        if self.floor is not None:
+            assert study.linf[-1] > self.floor, study
+
+
+def pytest_generate_tests(metafunc):
+    """One test per (case, options) of each declaration."""
+    cls = metafunc.cls
+    if cls is not None and issubclass(cls, ConvergenceTest) and metafunc.function.__name__ == "test_order":
+        runs = [(case, options) for case in cls.cases for options in cls.options]
+        metafunc.parametrize("case, options", runs, ids=[_run_id(*run) for run in runs])
+
+
+class SecondOrder(ConvergenceTest):
+    """The second order the method claims (C2/C3), in L-inf."""
+
+    rate_linf = 2.0
+    tolerance = (0.2, math.inf)
+    reason = "claims C2/C3: second order means a finest-pair order of at least 1.8"
+
+
+class SphFdmEigen(SecondOrder):
+    """sph-fdm on the eigen cases at two kernel widths: second order in L-inf and in the band."""
+
+    method = "sph-fdm"
+    options = ({"kappa": 1.2}, {"kappa": 1.5})
+    rate_band = 2.0
+    decreasing = True
+
+
+class TestSphFdmEigen1D(SphFdmEigen):
+    cases = eigen_cases(dim=1)
+    levels = LEVELS_1D
+    # neumann-1d at kappa = 1.5: the boundary error changes sign between n = 41 and 81 (two error
+    # terms of opposite sign), pairwise orders 4.24, 0.59, 1.51, 1.79, 1.90 up to n = 641.
+    finer_levels = {"neumann-1d-kappa=1.5": (161, 321, 641)}
+
+
+class TestSphFdmEigen2D(SphFdmEigen):
+    cases = eigen_cases(dim=2)
+    levels = LEVELS_2D
+    skip = {"neumann-2d": "pre-asymptotic up to n = 257 with explicit Euler; see TestSphFdmNeumann2dCrankNicolson"}
+
+
+class TestSphFdmNeumann2dCrankNicolson(SecondOrder):
     """neumann-2d is slow to reach its asymptotic range (largest error near the corners, a few
     particles inside the band).
 
     Measured pairwise L-inf orders over n = 17..257 with explicit Euler: kappa = 1.2: 3.70, 2.07,
     1.25, 1.65; kappa = 1.5: 2.77, 0.99, 1.52, 1.77 (the temporal and spatial errors partly
     cancel). With Crank-Nicolson (dt ~ dx, temporal error far below the spatial one): kappa = 1.2:
-    1.40, 1.70, 1.85 over n = 33..257; kappa = 1.5: 0.77, 1.40, 1.70, 1.85. The test checks the
+    1.40, 1.70, 1.85 over n = 33..257; kappa = 1.5: 0.77, 1.40, 1.70, 1.85. This checks the
     spatial order with CN over the finest pair; the paper report shows the explicit finding.
     """
-    study = convergence("neumann-2d", "sph-fdm", [129, 257], kappa=kappa, scheme="cn")
-    assert study.orders("linf")[-1] >= 1.8, study
+
+    method = "sph-fdm"
+    cases = ("neumann-2d",)
+    options = ({"kappa": 1.2, "scheme": "cn"}, {"kappa": 1.5, "scheme": "cn"})
+    levels = (129, 257)
 
 
-@pytest.mark.parametrize("case", ["dirichlet-1d", "robin-1d", "robin-dirichlet-1d"])
-def test_raw_morris_interior_stalls_at_kappa_1_2(case):
+RAW_MORRIS_CASES = ("dirichlet-1d", "robin-1d", "robin-dirichlet-1d")
+
+
+class TestRawMorrisStallsAtKappa12(ConvergenceTest):
     """The paper-literal (raw) Morris interior at kappa = 1.2 has an O(1) consistency error
     (discrete second moment 1.0224): the error does not fall with dx. Measured L-inf floors:
     8.1e-3 (dirichlet-1d), 1.5e-3 (robin-1d), 5.9e-3 (robin-dirichlet-1d); |orders| <= 0.2.
-    At kappa = 1 and 2 (moment exactly 1) raw and normalised coincide.
+    At kappa = 1 and 2 (moment exactly 1) raw and normalised coincide (next class).
     """
-    raw = convergence(case, "sph-fdm", LEVELS_1D, kappa=1.2, normalize=False)
-    assert np.all(np.abs(raw.orders("linf")) < 0.4), raw
-    assert raw.linf[-1] > 1e-3
-    exact_moment = convergence(case, "sph-fdm", [41, 81], kappa=2.0, normalize=False)
-    assert exact_moment.orders("linf")[-1] >= 1.8
+
+    method = "sph-fdm"
+    cases = RAW_MORRIS_CASES
+    options = ({"kappa": 1.2, "normalize": False},)
+    levels = LEVELS_1D
+    rate_linf = 0.0
+    tolerance = (0.4, 0.4)
+    reason = "a stall: every pairwise order within 0.4 of zero (measured |orders| <= 0.2)"
+    pairs = "all"
+    floor = 1e-3
 
 
-@pytest.mark.parametrize("case", ["neumann-1d", "robin-1d"])
-def test_truncated_sph_is_not_second_order(case):
-    """SPEC C1: the truncated kernel with two-point closures loses the order (measured finest-pair
+class TestRawMorrisWithExactMomentIsSecondOrder(SecondOrder):
+    """Raw Morris at kappa = 2 (discrete second moment exactly 1) keeps the second order."""
+
+    method = "sph-fdm"
+    cases = RAW_MORRIS_CASES
+    options = ({"kappa": 2.0, "normalize": False},)
+    levels = (41, 81)
+
+
+class TestTruncatedSphIsNotSecondOrder(ConvergenceTest):
+    """C1: the truncated kernel with two-point closures loses the order (measured finest-pair
     orders 0.25 on neumann-1d, -0.05 on robin-1d)."""
-    study = convergence(case, "sph", LEVELS_1D)
-    assert study.orders("linf")[-1] < 1.0, study
+
+    method = "sph"
+    cases = ("neumann-1d", "robin-1d")
+    levels = LEVELS_1D
+    rate_linf = 0.0
+    tolerance = (math.inf, 1.0)
+    reason = "claim C1: any finest-pair order below 1 is not the second order sph-fdm keeps"
 
 
-def test_crank_nicolson_with_dt_proportional_to_dx_keeps_the_order():
+class TestSphFdmCrankNicolson(SecondOrder):
     """robin-1d with CN at dt = 0.05 dx L/alpha: measured orders 1.98, 1.99, 1.99."""
+
+    method = "sph-fdm"
+    cases = ("robin-1d",)
+    options = ({"scheme": "cn"},)
+    levels = LEVELS_1D
+
+
+class TestSphFdmBackwardEuler(ConvergenceTest):
+    """BE at dt ~ dx is limited by its O(dt) temporal error (measured finest-pair order 1.04)."""
+
+    method = "sph-fdm"
+    cases = ("dirichlet-1d",)
+    options = ({"scheme": "be"},)
+    levels = LEVELS_1D
+    rate_linf = 1.0
+    tolerance = (0.15, 0.2)
+    reason = "first order in dt: the finest-pair order within [0.85, 1.2] (measured 1.04)"
+
+
+def test_crank_nicolson_keeps_the_explicit_order():
+    """With dt ~ dx, CN's finest-pair order on robin-1d is that of explicit Euler within 0.1."""
     explicit = convergence("robin-1d", "sph-fdm", LEVELS_1D)
     cn = convergence("robin-1d", "sph-fdm", LEVELS_1D, scheme="cn")
-    assert cn.orders("linf")[-1] >= 1.8
     assert abs(cn.orders("linf")[-1] - explicit.orders("linf")[-1]) < 0.1
 
 
-def test_backward_euler_with_dt_proportional_to_dx_is_first_order():
-    """BE at dt ~ dx is limited by its O(dt) temporal error (measured finest-pair order 1.04)."""
-    be = convergence("dirichlet-1d", "sph-fdm", LEVELS_1D, scheme="be")
-    assert 0.85 <= be.orders("linf")[-1] <= 1.2
+def test_the_eigen_families_are_the_eight_separable_cases():
+    """The registry selects the cases the eigen declarations were measured on."""
+    assert eigen_cases(1) == ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"]
+    assert eigen_cases(2) == ["dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d"]

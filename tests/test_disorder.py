@@ -7,13 +7,15 @@ import pytest
 
 from sphfdm import registry
 from sphfdm.solver import disorder
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import ProblemError
-from sphfdm.solver.sph import VARIANTS
+from sphfdm.solver.variants import VARIANTS
 from sphfdm.studies.cli import main
 from sphfdm.studies.suites import load_study_file
 
-PARTICLE_METHODS = ("sph-fdm", "sph", "sph-ghost", "cspm")
+from registries import methods_of
+
+PARTICLE_METHODS = methods_of("particle")
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -39,8 +41,8 @@ def test_zero_jitter_is_the_lattice_bit_for_bit(method):
         same = solve(method, n=17, **options)
         np.testing.assert_array_equal(same.values, plain.values)
         np.testing.assert_array_equal(same.nodes, plain.nodes)
-        assert same.dt == plain.dt and same.options == plain.options
-    assert set(plain.options) == {"kappa", "normalize", "scheme", "dt_factor"}
+        assert same.dt == plain.dt and same.options == {**plain.options, **options}
+    assert plain.options["jitter"] == 0.0 and plain.options["laplacian"] == "eq5"
 
 
 @pytest.mark.parametrize("method", PARTICLE_METHODS)
@@ -107,7 +109,7 @@ def test_consistent_laplacian_recovers_second_order_on_disorder():
 
 
 @pytest.mark.parametrize("options", [{"jitter": 0.1}, {"laplacian": "eq4"}, {"laplacian": "fatehi"}])
-@pytest.mark.parametrize("method", ["sph-fdm", "sph"])
+@pytest.mark.parametrize("method", methods_of("particle", moving_front=True))
 def test_moving_fronts_refuse_disorder_and_other_laplacians(method, options):
     with pytest.raises(ProblemError, match="moving-front"):
         solve(method, case="stefan-1d", n=41, **options)

@@ -45,11 +45,14 @@ import pytest
 
 from sphfdm import registry
 from sphfdm.solver import enthalpy, stefan
+from sphfdm.solver.options import EnthalpyParticleOptions
 from sphfdm.core.problem import ProblemError
-from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.references.cases.stefan import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import error_norms
 
-CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
+from registries import phase_change_cases
+
+CASES = phase_change_cases()
 LEVELS = (21, 41, 81, 161)
 
 
@@ -58,7 +61,7 @@ def kappa2():
     out = {}
     for name, build in CASES.items():
         p = build()
-        out[name] = (p, {n: enthalpy.solve_enthalpy(p, n, kappa=2.0) for n in LEVELS})
+        out[name] = (p, {n: enthalpy.solve_enthalpy(p, n, EnthalpyParticleOptions(kappa=2.0)) for n in LEVELS})
     return out
 
 
@@ -119,13 +122,14 @@ def test_mushy_width_dependence():
     eps = 0.01, 0.05, 0.2) while T Linf rises at eps = 0.2 (9.9e-3 -> 2.15e-2). One-phase: eps = 0.2
     is 8x worse than 0.05 (5.9e-2 vs 7.1e-3) and T Linf ~ 0.42 eps (superheated liquid)."""
     p = stefan_1d()
-    runs = {eps: enthalpy.solve_enthalpy(p, 81, kappa=2.0, mushy=eps) for eps in (0.01, 0.05, 0.2)}
+    runs = {eps: enthalpy.solve_enthalpy(p, 81, EnthalpyParticleOptions(kappa=2.0, mushy=eps))
+            for eps in (0.01, 0.05, 0.2)}
     front = [runs[e].front.error for e in (0.01, 0.05, 0.2)]
     assert front[0] > front[1] > front[2], front
     linf = {e: error_norms(r, p.exact)["linf"] for e, r in runs.items()}
     assert linf[0.2] > 1.5 * linf[0.05]
     q = stefan_1phase_1d()
-    wide, default = (enthalpy.solve_enthalpy(q, 81, kappa=2.0, mushy=e) for e in (0.2, 0.05))
+    wide, default = (enthalpy.solve_enthalpy(q, 81, EnthalpyParticleOptions(kappa=2.0, mushy=e)) for e in (0.2, 0.05))
     assert wide.front.error > 5 * default.front.error
     assert 0.3 * 0.05 < error_norms(default, q.exact)["linf"] < 0.5 * 0.05
     assert default.diagnostics["mushy"] == 0.05 and wide.options["mushy"] == 0.2
@@ -144,7 +148,7 @@ def test_energy(kappa2, kappa):
         e = sols[n].energy
         assert sols[n].diagnostics["discrete_defect"] < 1e-12
         assert sols[n].energy.error == pytest.approx(ref, rel=0.1)
-    norm = enthalpy.solve_enthalpy(p, 41, kappa=kappa, normalize=True)
+    norm = enthalpy.solve_enthalpy(p, 41, EnthalpyParticleOptions(kappa=kappa, normalize=True))
     assert norm.diagnostics["discrete_defect"] > 1e-3
 
 
@@ -159,9 +163,11 @@ def test_solution_record_and_errors(kappa2):
     assert sol.band[0] and sol.band[-1] and sol.band[np.argmin(np.abs(sol.x - sol.front.position))]
     assert sol.volumes.sum() == pytest.approx(2.0) and sol.steps * sol.dt == pytest.approx(1.0)
     assert np.all(sol.diagnostics["liquid_fraction"][sol.x < sol.front.position - 0.1] == 0.0)
-    with pytest.raises(ProblemError, match="explicit"):
-        enthalpy.solve_enthalpy(p, 21, scheme="be")
+    assert sol.method_options == EnthalpyParticleOptions(kappa=2.0, dt_factor=0.5, mushy=sol.diagnostics["mushy"])
+    for scheme in ("be", "cn"):
+        with pytest.raises(ProblemError, match="operator change every step; choose one of \\['explicit'\\]"):
+            enthalpy.solve_enthalpy(p, 21, EnthalpyParticleOptions(scheme=scheme))
     with pytest.raises(ProblemError, match="mushy"):
-        enthalpy.solve_enthalpy(p, 21, mushy=-0.1)
-    with pytest.raises(ProblemError, match="dt_factor"):
-        enthalpy.solve_enthalpy(p, 21, dt_factor=2.0)
+        enthalpy.solve_enthalpy(p, 21, EnthalpyParticleOptions(mushy=-0.1))
+    with pytest.raises(ProblemError, match="dt factor 2.0 exceeds the explicit stability limit"):
+        enthalpy.solve_enthalpy(p, 21, EnthalpyParticleOptions(dt_factor=2.0))

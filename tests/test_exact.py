@@ -1,4 +1,5 @@
-"""Tests of references.exact: eigenvalues, PDE, boundary and interface conditions, Stefan law.
+"""Tests of the builtin cases' exact solutions: eigenvalues, PDE, boundary and interface conditions,
+Stefan law.
 
 Tolerances used below:
   * eigen/similarity equations: |sum of terms| <= 1e-12 * max(1, sum |terms|);
@@ -10,31 +11,25 @@ Tolerances used below:
 
 from __future__ import annotations
 
+import ast
 import math
+from collections import Counter
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.special import erf, erfc
 
-from sphfdm.references import exact
 from sphfdm.core.registry import cases, get_case
-from sphfdm.references.exact import (
-    SeparableSolution,
-    composite_1d,
-    composite_eigenvalue,
-    contact_1d,
-    contact_eigenvalue,
-    flux_into_body,
-    neumann_2d_flux_in,
-    robin_dirichlet_eigenvalue,
-    robin_eigenvalue,
-    stefan_lambda,
-    stefan_one_phase,
-    stefan_one_phase_lambda,
-    stefan_two_phase,
-)
+from sphfdm.references import cases as case_package
+from sphfdm.references.cases.common import flux_into_body
+from sphfdm.references.cases.interface import (composite_eigenvalue, composite_solution, contact_eigenvalue,
+                                               contact_solution)
+from sphfdm.references.cases.separable import SeparableSolution, robin_dirichlet_eigenvalue, robin_eigenvalue
+from sphfdm.references.cases.stefan import (stefan_lambda, stefan_one_phase, stefan_one_phase_lambda,
+                                            stefan_two_phase)
 
 RNG_SEED = 20180517
 PI = math.pi
@@ -82,9 +77,9 @@ def one_phase_terms(st: float) -> Callable[[float], list[float]]:
     return lambda lam: [math.sqrt(math.pi) * lam * math.exp(lam ** 2) * math.erf(lam), -st]
 
 
-STEFAN_SPEC = dict(k_s=2.0, rc_s=1.0, k_l=1.0, rc_l=1.0, latent=2.0, T_w=-1.0, T_m=0.0, T_i=0.5)
+STEFAN_1D = dict(k_s=2.0, rc_s=1.0, k_l=1.0, rc_l=1.0, latent=2.0, T_w=-1.0, T_m=0.0, T_i=0.5)
 
-# (id, computed root, equation terms, SPEC's printed value or None)
+# (id, computed root, equation terms, the value docs/cases.md prints or None)
 EIGEN_CASES = [
     ("robin-Bi1", lambda: robin_eigenvalue(1.0), robin_terms(1.0), 0.860334),
     ("robin-Bi0.05", lambda: robin_eigenvalue(0.05), robin_terms(0.05), None),
@@ -95,7 +90,7 @@ EIGEN_CASES = [
      robin_dirichlet_terms(0.05), None),
     ("robin-dirichlet-Bi30", lambda: robin_dirichlet_eigenvalue(30.0),
      robin_dirichlet_terms(30.0), None),
-    ("composite-spec", lambda: composite_eigenvalue(1, 1, 10, 1, 0.5, 1),
+    ("composite-1d", lambda: composite_eigenvalue(1, 1, 10, 1, 0.5, 1),
      composite_terms(1, 1, 10, 1, 0.5, 1), 5.554795),
     ("composite-reversed", lambda: composite_eigenvalue(10, 1, 1, 1, 0.5, 1),
      composite_terms(10, 1, 1, 1, 0.5, 1), None),
@@ -103,7 +98,7 @@ EIGEN_CASES = [
      composite_terms(2, 3, 0.5, 0.25, 0.3, 2), None),
     ("composite-equal-poles", lambda: composite_eigenvalue(1, 1, 4, 1, 1 / 3, 1),
      composite_terms(1, 1, 4, 1, 1 / 3, 1), None),
-    ("contact-spec", lambda: contact_eigenvalue(1, 2, 0.4, 1), contact_terms(1, 2, 0.4, 1),
+    ("contact-1d", lambda: contact_eigenvalue(1, 2, 0.4, 1), contact_terms(1, 2, 0.4, 1),
      3.014468),
     ("contact-right", lambda: contact_eigenvalue(1, 2, 0.7, 1), contact_terms(1, 2, 0.7, 1), None),
     ("contact-stiff", lambda: contact_eigenvalue(1, 50, 0.2, 1), contact_terms(1, 50, 0.2, 1),
@@ -112,12 +107,12 @@ EIGEN_CASES = [
      None),
     ("contact-quarter", lambda: contact_eigenvalue(1, 2, 0.25, 1), contact_terms(1, 2, 0.25, 1),
      None),
-    ("stefan-spec", lambda: stefan_lambda(**STEFAN_SPEC), stefan_terms(**STEFAN_SPEC), 0.396642),
+    ("stefan-1d", lambda: stefan_lambda(**STEFAN_1D), stefan_terms(**STEFAN_1D), 0.396642),
     ("stefan-other", lambda: stefan_lambda(0.5, 2.0, 3.0, 1.5, 0.7, -2.0, 1.0, 4.0),
      stefan_terms(0.5, 2.0, 3.0, 1.5, 0.7, -2.0, 1.0, 4.0), None),
     ("stefan-hot-liquid", lambda: stefan_lambda(1, 1, 1, 1, 1, -1, 0, 30),
      stefan_terms(1, 1, 1, 1, 1, -1, 0, 30), None),
-    ("one-phase-spec", lambda: stefan_one_phase_lambda(1.0), one_phase_terms(1.0), 0.620063),
+    ("stefan-1phase-1d", lambda: stefan_one_phase_lambda(1.0), one_phase_terms(1.0), 0.620063),
     ("one-phase-St0.1", lambda: stefan_one_phase_lambda(0.1), one_phase_terms(0.1), None),
     ("one-phase-St5", lambda: stefan_one_phase_lambda(5.0), one_phase_terms(5.0), None),
 ]
@@ -129,14 +124,14 @@ def _residual(terms: Callable[[float], list[float]], x: float) -> float:
     return abs(sum(parts)) / max(1.0, sum(abs(p) for p in parts))
 
 
-@pytest.mark.parametrize("compute, terms, spec", [c[1:] for c in EIGEN_CASES],
+@pytest.mark.parametrize("compute, terms, printed", [c[1:] for c in EIGEN_CASES],
                          ids=[c[0] for c in EIGEN_CASES])
-def test_root_satisfies_equation_and_matches_spec(compute, terms, spec):
+def test_root_satisfies_equation_and_matches_the_printed_value(compute, terms, printed):
     root = compute()
     assert root > 0.0
     assert _residual(terms, root) <= 1e-12
-    if spec is not None:
-        assert round(root, 6) == spec
+    if printed is not None:
+        assert round(root, 6) == printed
 
 
 @pytest.mark.parametrize("compute, terms", [c[1:3] for c in EIGEN_CASES],
@@ -158,7 +153,7 @@ def test_root_is_smallest_positive(compute, terms):
 def test_contact_symmetric_interface_gives_continuous_mode():
     """a = L/2: beta = pi/L with the mode sin(pi x/L) (no jump, zero flux at a)."""
     assert contact_eigenvalue(1.0, 2.0, 0.5, 1.0) == PI
-    sol = contact_1d(a=0.5)
+    sol = contact_solution(a=0.5)
     x = np.linspace(0.0, 1.0, 101)
     np.testing.assert_allclose(sol.mode(x), np.sin(PI * x), atol=1e-14)
 
@@ -183,11 +178,11 @@ def test_invalid_parameters_raise(call):
 
 
 # ---------------------------------------------------------------------------------------------
-# Formulas of the SPEC table, the PDE and the gradient
+# Formulas of the docs/cases.md table, the PDE and the gradient
 # ---------------------------------------------------------------------------------------------
 
 LAM1, BETA1 = robin_eigenvalue(1.0), robin_dirichlet_eigenvalue(1.0)
-SPEC_FORMULAS = {
+TABLE_FORMULAS = {
     "dirichlet-1d": lambda x, y, t: np.exp(-PI ** 2 * t) * np.sin(PI * x),
     "neumann-1d": lambda x, y, t: 1 - x / 2 + np.exp(-PI ** 2 * t) * np.cos(PI * x),
     "robin-1d": lambda x, y, t: 0.5 + np.cos(LAM1 * x) * np.exp(-LAM1 ** 2 * t),
@@ -204,13 +199,13 @@ T_END = {"dirichlet-1d": 0.1, "neumann-1d": 0.1, "robin-1d": 0.1, "robin-dirichl
          "dirichlet-2d": 0.05, "neumann-2d": 0.05, "robin-2d": 0.05, "mixed-2d": 0.05}
 
 
-@pytest.mark.parametrize("name", sorted(SPEC_FORMULAS))
-def test_matches_spec_table_formula(name):
+@pytest.mark.parametrize("name", sorted(TABLE_FORMULAS))
+def test_matches_the_table_formula(name):
     rng = np.random.default_rng(RNG_SEED)
     x, y = rng.random(50), rng.random(50)
     sol = BUILTIN_EXACT[name]()
     for t in (0.0, 0.5 * T_END[name], T_END[name]):
-        np.testing.assert_allclose(sol(x, y, t), SPEC_FORMULAS[name](x, y, t),
+        np.testing.assert_allclose(sol(x, y, t), TABLE_FORMULAS[name](x, y, t),
                                    rtol=1e-14, atol=1e-14)
 
 
@@ -232,7 +227,7 @@ def grad_error(sol, x, y, t, h=1e-6):
     return err, 1.0 + max(np.max(np.abs(gx)), np.max(np.abs(gy)))
 
 
-HOMOGENEOUS = {name: BUILTIN_EXACT[name] for name in SPEC_FORMULAS}
+HOMOGENEOUS = {name: BUILTIN_EXACT[name] for name in TABLE_FORMULAS}
 HOMOGENEOUS["custom-alpha"] = lambda: SeparableSolution(0.3, 1.0, 2.0, "sin", 2.0, "cos", 3.0,
                                                         k=2.0, rho_c=0.5)
 
@@ -250,7 +245,7 @@ def test_homogeneous_pde_and_gradient(name):
 
 
 # ---------------------------------------------------------------------------------------------
-# Boundary conditions of the homogeneous cases (SPEC table, written out independently)
+# Boundary conditions of the homogeneous cases (docs/cases.md table, written out independently)
 # ---------------------------------------------------------------------------------------------
 
 # edge -> ("dirichlet", value) | ("neumann", q_in) | ("robin", (Bi, T_inf)); k = 1, h = Bi k
@@ -295,10 +290,12 @@ def test_boundary_conditions(name):
 
 @pytest.mark.parametrize("edge, q", [("left", 0.5), ("right", -0.5), ("bottom", -0.25),
                                      ("top", 0.25)])
-def test_neumann_2d_flux_in(edge, q):
+def test_neumann_2d_edge_fluxes(edge, q):
+    """The flux data of neumann-2d, taken from its exact gradient, are the constants of docs/cases.md."""
     s = np.linspace(0.0, 1.0, 11)
     x, y = edge_points(edge, s)
-    np.testing.assert_allclose(neumann_2d_flux_in(edge)(x, y, 0.02), q, atol=1e-12)
+    flux_in = get_case("neumann-2d").boundaries[edge].flux_in
+    np.testing.assert_allclose(flux_in.fn(x, y, 0.02), q, atol=1e-12)
 
 
 def test_flux_sign_convention():
@@ -313,11 +310,11 @@ def test_flux_sign_convention():
 # ---------------------------------------------------------------------------------------------
 
 COMPOSITES = {
-    "spec": dict(),
+    "composite-1d": dict(),
     "rc": dict(k1=2.0, rc1=3.0, k2=0.5, rc2=0.25, a=0.3, length=2.0, T0=1.0, TL=-2.0),
 }
 CONTACTS = {
-    "spec": dict(),
+    "contact-1d": dict(),
     "right-rc": dict(k=2.0, rc=3.0, h_c=0.7, a=1.3, length=2.0, T0=-1.0, TL=2.0),
     "symmetric": dict(a=0.5),
 }
@@ -331,7 +328,7 @@ def sides(a: float, length: float, n: int = 30):
 
 @pytest.mark.parametrize("params", COMPOSITES.values(), ids=COMPOSITES.keys())
 def test_composite(params):
-    sol = composite_1d(**params)
+    sol = composite_solution(**params)
     a, length = sol.a, sol.length
     left, right = sides(a, length)
     y = np.zeros_like(left)
@@ -350,7 +347,7 @@ def test_composite(params):
         q_left = sol.k1 * sol.grad(a, 0.0, t)[0]
         q_right = sol.k2 * sol.grad(a, 0.0, t, right_limit=True)[0]
         assert q_left == pytest.approx(q_right, rel=1e-12, abs=1e-12)
-    # the steady part is SPEC's piecewise-linear profile
+    # the steady part is the piecewise-linear profile of equal fluxes
     g1, g2 = sol.k1 / a, sol.k2 / (length - a)
     t_i = (g1 * sol.T0 + g2 * sol.TL) / (g1 + g2)
     assert sol.steady(a) == pytest.approx(t_i, abs=1e-14)
@@ -360,7 +357,7 @@ def test_composite(params):
     assert np.max(np.abs(sol.mode(np.linspace(0, length, 101)))) > 0.5
 
 
-def test_composite_defaults_are_spec_case():
+def test_composite_defaults_are_the_composite_1d_case():
     sol = BUILTIN_EXACT["composite-1d"]()
     assert (sol.k1, sol.k2, sol.rc1, sol.rc2, sol.a, sol.length, sol.T0, sol.TL) == \
         (1.0, 10.0, 1.0, 1.0, 0.5, 1.0, 0.0, 1.0)
@@ -369,7 +366,7 @@ def test_composite_defaults_are_spec_case():
 
 @pytest.mark.parametrize("params", CONTACTS.values(), ids=CONTACTS.keys())
 def test_contact(params):
-    sol = contact_1d(**params)
+    sol = contact_solution(**params)
     a, length, k = sol.a, sol.length, sol.k
     left, right = sides(a, length)
     y = np.zeros_like(left)
@@ -399,8 +396,8 @@ def test_contact(params):
     assert np.max(np.abs(sol.mode(xs))) > 0.5
 
 
-def test_contact_spec_mode_amplitude():
-    """SPEC's A = -cos(beta a)/cos(beta (L-a)) equals the contact-law amplitude used."""
+def test_contact_flux_continuity_amplitude():
+    """The flux-continuity A = -cos(beta a)/cos(beta (L-a)) equals the contact-law amplitude used."""
     sol = BUILTIN_EXACT["contact-1d"]()
     assert round(sol.beta, 6) == 3.014468 and round(sol.beta ** 2, 6) == 9.087017
     b = sol.beta
@@ -454,16 +451,16 @@ def test_stefan(name):
     assert sol(1e3, 0.0, 0.01) == pytest.approx(sol.T_i, abs=1e-12)
 
 
-def test_stefan_spec_profiles():
-    """The SPEC formulas for T_s, T_l written out with erf/erfc."""
+def test_stefan_1d_profiles():
+    """The Neumann formulas for T_s, T_l of stefan-1d written out with erf/erfc."""
     sol = stefan_two_phase()
     t = 0.4
     lam, a_s, nu = sol.lam, 2.0, math.sqrt(2.0)
     x = np.linspace(0.0, 2.0, 201)
     eta = x / (2 * math.sqrt(a_s * t))
-    spec = np.where(eta < lam, -1 + erf(eta) / math.erf(lam),
-                    0.5 - 0.5 * erfc(nu * eta) / math.erfc(nu * lam))
-    np.testing.assert_allclose(sol(x, 0.0, t), spec, rtol=1e-13, atol=1e-14)
+    written = np.where(eta < lam, -1 + erf(eta) / math.erf(lam),
+                       0.5 - 0.5 * erfc(nu * eta) / math.erfc(nu * lam))
+    np.testing.assert_allclose(sol(x, 0.0, t), written, rtol=1e-13, atol=1e-14)
 
 
 def test_one_phase_liquid_is_at_melting_point():
@@ -478,11 +475,20 @@ def test_one_phase_liquid_is_at_melting_point():
 # ---------------------------------------------------------------------------------------------
 
 def test_builtin_registry_names():
-    """The case names of the specification stay (more cases may be added)."""
+    """The case names of docs/cases.md stay (more cases may be added)."""
     assert set(BUILTIN_EXACT) >= {
         "dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "dirichlet-2d",
         "neumann-2d", "robin-2d", "mixed-2d", "composite-1d", "contact-1d", "stefan-1d",
         "stefan-1phase-1d"}
+
+
+def test_every_builtin_case_name_is_written_once_in_its_package():
+    """A case is declared in one place: its name is one string literal in references/cases/."""
+    names = {case.name for case in case_package.CASES}
+    literals = Counter(node.value for path in Path(case_package.__file__).parent.glob("*.py")
+                       for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+                       if isinstance(node, ast.Constant) and node.value in names)
+    assert literals == Counter(names)
 
 
 @pytest.mark.parametrize("name", sorted(BUILTIN_EXACT))

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 from skfem import FacetBasis, LinearForm
 
-from sphfdm.references.fem import DEFAULT_DT_FACTOR, l2_error_quadrature, solve_fem
+from sphfdm.references.fem import l2_error_quadrature, solve_fem
+from sphfdm.references.options import ReferenceOptions
 from sphfdm.references.fem_assembly import LoadTerm, build_basis
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import Dirichlet, Field, Material, Neumann, Problem, ProblemError, Robin
-from sphfdm.core.registry import solve
+from sphfdm.core.registry import get_method, solve
+from sphfdm.core.schemes import get_scheme
 from sphfdm.studies import cli
 from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import error_norms
@@ -59,9 +61,9 @@ def test_temporal_order(case, n, order, scheme, expected):
     own temporal error (~dt^2) is < 1e-4 of every error compared. Tolerance +-0.1 from the
     issue: measured slopes 1.00 / 1.00 (BE), 1.995 / 2.000 (CN)."""
     problem = get_case(case)
-    fine = solve_fem(problem, n, order, "cn", 2e-4)
+    fine = solve_fem(problem, n, order, ReferenceOptions("cn", 2e-4))
     factors = [0.2, 0.1, 0.05, 0.025]
-    runs = [solve_fem(problem, n, order, scheme, C) for C in factors]
+    runs = [solve_fem(problem, n, order, ReferenceOptions(scheme, C)) for C in factors]
     errors = [np.sqrt(np.sum(s.volumes * (s.values - fine.values) ** 2)) for s in runs]
     assert fit_order([s.dt for s in runs], errors).order == pytest.approx(expected, abs=0.1), errors
 
@@ -73,8 +75,8 @@ def test_p2_time_error_is_below_its_space_error(case, n):
     most 0.3 of the spatial L2 error (the rule for a reference; measured 1.2e-3 at robin-1d n = 21:
     2.3e-10 against 1.96e-7), with far fewer steps than CN at dt ~ dx^1.5."""
     problem = get_case(case)
-    fine = solve_fem(problem, n, 2, "cn", 2e-4)
-    run = solve_fem(problem, n, 2, "cn", None)
+    fine = solve_fem(problem, n, 2, ReferenceOptions("cn", 2e-4))
+    run = solve_fem(problem, n, 2, ReferenceOptions("cn"))
     temporal = np.sqrt(np.sum(run.volumes * (run.values - fine.values) ** 2))
     spatial = l2_error_quadrature(fine, problem.exact)
     assert temporal <= 0.3 * spatial, (temporal, spatial, run.steps)
@@ -100,9 +102,10 @@ def test_default_dt_keeps_temporal_below_spatial(case, levels, scheme, order):
     (dirichlet-2d: 0.03 / 0.32 / 0.20 for CN P1 / CN P2 / BE P1, level-independent). Temporal
     error = difference to a dt/8 run; bound 0.5 (fails if the rule lets time errors dominate)."""
     problem = get_case(case)
+    default_factor = get_scheme(scheme).rule(f"fem-p{order}").factor
     for n in levels:
-        run = solve_fem(problem, n, order, scheme)
-        finer = solve_fem(problem, n, order, scheme, DEFAULT_DT_FACTOR / 8)
+        run = solve_fem(problem, n, order, ReferenceOptions(scheme))
+        finer = solve_fem(problem, n, order, ReferenceOptions(scheme, default_factor / 8))
         temporal = np.sqrt(np.sum(run.volumes * (run.values - finer.values) ** 2))
         assert temporal < 0.5 * l2_error_quadrature(finer, problem.exact), (n, temporal)
 
@@ -197,7 +200,7 @@ def test_solution_fields(case, method, dofs):
     assert sol.volumes.sum() == pytest.approx(1.0, rel=1e-12)
     wall = Lattice.for_problem(problem, sol.n).wall_distance(sol.nodes)
     np.testing.assert_array_equal(sol.band, wall < 2.4 * sol.dx - 1e-12)
-    assert sol.options == {"scheme": "cn", "dt_factor": DEFAULT_DT_FACTOR}
+    assert sol.method_options == get_method(method).options(scheme="cn", dt_factor=get_scheme("cn").rule(method).factor)
     assert sol.steps * sol.dt == pytest.approx(problem.t_end - problem.t_start, rel=1e-12)
 
 

@@ -18,13 +18,15 @@ import pytest
 import scipy.sparse.linalg as spla
 from skfem import Basis, Functional
 
-from sphfdm.references import exact
 from sphfdm.references.fem import l2_error_quadrature, solve_fem
+from sphfdm.references.options import ReferenceOptions
 from sphfdm.references.fem_assembly import InterfaceDofs, assemble, build_basis, split_xy
 from sphfdm.references.reference import ReferenceSettings, reference_solution
 from sphfdm.core.problem import Field, Problem, ProblemError
 from sphfdm.core.registry import solve
-from sphfdm.references.cases import composite_1d, composite_2d, contact_1d, stefan_1d
+from sphfdm.references.cases.interface import (composite_1d, composite_2d, composite_solution, contact_1d,
+                                               contact_solution)
+from sphfdm.references.cases.stefan import stefan_1d
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.orders import fit_order
 from interface_fields import PiecewiseLinear
@@ -143,7 +145,7 @@ def test_contact_solution_fields():
     differs = np.flatnonzero(T_right != sol.values)
     np.testing.assert_array_equal(differs, on)
     jump = T_right[on[0]] - sol.values[on[0]]
-    ref = exact.contact_1d()
+    ref = contact_solution()
     assert jump == pytest.approx(ref.right(a, 0, sol.t) - ref(a, 0, sol.t), rel=1e-3)
     near = np.abs(sol.x - a) < 2.4 * sol.dx - 1e-12
     np.testing.assert_array_equal(sol.interface.band, near)
@@ -173,11 +175,11 @@ def test_composite_2d_reference(tmp_path, monkeypatch):
 def test_composite_1d_extruded_to_2d():
     """The composite-1d solution on the unit square (insulated y edges), Q1: L2 order 2 over
     n = 9, 17, 33 (the 2D interface on a vertical mesh line)."""
-    ref = exact.composite_1d()
+    ref = composite_solution()
     problem = dataclasses.replace(composite_2d(), exact=ref,
                                   initial=Field.function(lambda x, y, t: ref(x, y, 0.0), "c1d", False))
     levels = (9, 17, 33)
-    l2 = [l2_error_quadrature(solve_fem(problem, n, 1, "cn", DT_FACTOR), ref) for n in levels]
+    l2 = [l2_error_quadrature(solve_fem(problem, n, 1, ReferenceOptions("cn", DT_FACTOR)), ref) for n in levels]
     assert abs(fit_order([1 / (n - 1) for n in levels], l2).order - 2.0) <= TOL[1], l2
 
 
@@ -186,7 +188,7 @@ def test_phase_change_and_option_errors():
         solve(stefan_1d(), 21, "fem-p2")
     with pytest.raises(ProblemError, match="solve_fem solves fixed domains"):
         solve_fem(stefan_1d(), 21, 2)
-    with pytest.raises(ProblemError, match="scheme='be'"):
+    with pytest.raises(ProblemError, match="Crank-Nicolson oscillates on the enthalpy jump"):
         solve(stefan_1d(), 21, "fem-p1", scheme="cn")
     with pytest.raises(ProblemError, match="phase-change cases only"):
         solve(composite_1d(), 21, "fem-p1", mushy=0.1)

@@ -11,7 +11,7 @@ n = 21, 41, 81, 161, 321 on [0, 2]; pairwise orders, least-squares slope (LS) ov
                       max_t |s - s_exact| 7.36e-2 1.51e-2 5.13e-3 2.48e-3 9.40e-4  2.28 1.56 1.05 1.40
                       T Linf       2.67e-2 2.86e-2 2.09e-2 1.20e-2 6.17e-3  -0.10 0.45 0.80 0.96
 
-So about first order, as SPEC expects of an enthalpy baseline. The one-phase front error at
+So about first order, as expected of an enthalpy baseline. The one-phase front error at
 t_end falls fast at coarse levels (the mushy width eps = 4 dx dominates there) and then sits at
 the node-passing "staircase" noise (2e-5 .. 6e-5); the history maximum shows the first order.
 The one-phase T Linf is the superheat of the liquid: T_i = T_m is the middle of the centred
@@ -53,15 +53,19 @@ import pytest
 from skfem import ElementLineP1
 
 from sphfdm.references import fem_stefan
-from sphfdm.solver.front_common import PicardError
+from sphfdm.core.front import PicardError
 from sphfdm.references.fem_assembly import _at_quadrature, _diffusion, build_basis
 from sphfdm.references.fem_stefan import EnthalpyLaw, crossing, solve_fem_stefan, tridiagonal_stiffness
+from sphfdm.references.options import EnthalpyReferenceOptions
 from sphfdm.core.problem import ProblemError
 from sphfdm.core.registry import solve
-from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.core.schemes import get_scheme
+from sphfdm.references.cases.stefan import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import problem_norms
 
-CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
+from registries import phase_change_cases
+
+CASES = phase_change_cases()
 LEVELS = (41, 81, 161)
 
 
@@ -196,10 +200,10 @@ def test_picard_does_not_stall_as_the_mushy_interval_shrinks():
     1e-3, 1e-4, and matches the enthalpy update at eps = 0.1)."""
     problem = stefan_1d()
     for eps in (0.1, 1e-4):
-        stats = solve_fem_stefan(problem, 41, mushy=eps).diagnostics["picard"]
+        stats = solve_fem_stefan(problem, 41, EnthalpyReferenceOptions(mushy=eps)).diagnostics["picard"]
         assert stats["max"] <= 10, (eps, stats)
     with pytest.raises(ProblemError, match="Picard did not converge"):
-        solve_fem_stefan(problem, 41, mushy=1e-3, update="temperature")
+        solve_fem_stefan(problem, 41, EnthalpyReferenceOptions(mushy=1e-3), update="temperature")
 
 
 def test_non_convergence_fails_loudly(monkeypatch):
@@ -216,7 +220,8 @@ def test_solution_record(runs):
     problem, sols = runs["stefan-1d"]
     s = sols[0]
     assert s.method == "fem-p1" and s.dofs == len(s.values) == 81
-    assert s.options == {"scheme": "be", "dt_factor": fem_stefan.DT_FACTOR, "mushy": pytest.approx(4 * s.dx)}
+    assert s.options == {"scheme": "be", "dt_factor": get_scheme("be").rule("reference-enthalpy").factor,
+                         "mushy": pytest.approx(4 * s.dx)}
     assert s.volumes.sum() == pytest.approx(2.0, rel=1e-12)
     assert s.steps * s.dt == pytest.approx(1.0, rel=1e-12) and s.dt == pytest.approx(0.05 * s.dx)
     t, front = s.front.times, s.front.positions
@@ -237,7 +242,7 @@ def test_solution_record(runs):
 
 
 def test_errors():
-    with pytest.raises(ProblemError, match="scheme='be'"):
+    with pytest.raises(ProblemError, match="Crank-Nicolson oscillates on the enthalpy jump"):
         solve(stefan_1d(), 21, "fem-p1", scheme="cn")
     with pytest.raises(ProblemError, match="mushy width must be > 0"):
         solve(stefan_1d(), 21, "fem-p1", mushy=0.0)

@@ -29,17 +29,20 @@ import pytest
 
 from sphfdm.references import fvm
 from sphfdm import registry
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import (Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
                             Robin, lattice_spacing)
 from sphfdm.studies import cli
 from sphfdm.core.registry import get_case
+from sphfdm.core.schemes import get_scheme
+from sphfdm.references.options import EnthalpyReferenceOptions
 from sphfdm.studies.norms import error_norms
 from sphfdm.studies.orders import pairwise_orders
 
+from registries import eigen_cases
+
 LEVELS = {1: (21, 41, 81), 2: (17, 33, 65)}
-CASES = ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d",
-         "dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d")
+CASES = tuple(eigen_cases())
 
 
 def manufactured_1d() -> Problem:
@@ -105,7 +108,7 @@ def l2_orders(name: str) -> np.ndarray:
 def factor_for_steps(prob: Problem, n: int, scheme: str, steps: int) -> float:
     """dt_factor C giving exactly ``steps`` steps (cn: dt = C dx L/alpha, be: C dx^2/alpha)."""
     dx = lattice_spacing(prob, n)
-    unit = (dx * max(prob.extent) if scheme == "cn" else dx * dx) / prob.material.alpha
+    unit = get_scheme(scheme).rule("fvm").target(1.0, dx, max(prob.extent), prob.material.alpha, None)
     return (prob.t_end - prob.t_start) / (steps * unit)
 
 
@@ -118,7 +121,7 @@ def test_spatial_order_is_two(name):
 def test_default_cn_step_does_not_pollute_the_spatial_error():
     p, n = problem("dirichlet-2d"), 17  # the measured ratio is the same at n = 17, 33, 65
     default = solve("dirichlet-2d", n)
-    fine = registry.solve(p, n, "fvm", dt_factor=fvm.DEFAULT_DT_FACTOR["cn"] / 8)
+    fine = registry.solve(p, n, "fvm", dt_factor=get_scheme("cn").rule("fvm").factor / 8)
     temporal = np.sqrt(np.sum(default.volumes * (default.values - fine.values) ** 2))
     spatial = error_norms(fine, p.exact)["l2"]
     assert temporal < 0.25 * spatial, (temporal, spatial)
@@ -206,7 +209,7 @@ def test_solution_layout():
     wall = Lattice.for_problem(p, n).wall_distance(sol.nodes)
     assert np.array_equal(sol.band, wall < 2.4 * dx)
     assert sol.band.sum() == (n - 1) ** 2 - (n - 1 - 4) ** 2  # two cell rings (0.5, 1.5 dx)
-    assert sol.options == {"scheme": "cn", "dt_factor": fvm.DEFAULT_DT_FACTOR["cn"]}
+    assert sol.method_options == EnthalpyReferenceOptions(scheme="cn", dt_factor=get_scheme("cn").rule("fvm").factor)
     assert math.isclose(sol.dt * sol.steps, p.t_end - p.t_start) and sol.t == p.t_end
 
 

@@ -28,11 +28,11 @@ import numpy as np
 import pytest
 from fipy import CellVariable
 
-from sphfdm.references import exact, fvm
+from sphfdm.references import fvm
 from sphfdm import registry
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import Field, Interface, Material, Problem, ProblemError
-from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
+from sphfdm.references.cases.interface import composite_1d, composite_2d, composite_solution, contact_1d
 from sphfdm.studies.norms import error_norms, problem_norms
 from sphfdm.studies.orders import pairwise_orders
 from interface_fields import PiecewiseLinear
@@ -144,7 +144,7 @@ def test_problem_norms_report_the_interface_band(name):
 
 
 def _uniform_composite_2d() -> Problem:
-    sol = exact.composite_1d()
+    sol = composite_solution()
     return replace(composite_2d(), name="composite-2d-uniform", exact=sol,
                    initial=Field.function(lambda x, y, t: sol(x, y, 0.0), "composite-1d@t=0", False))
 
@@ -163,7 +163,7 @@ def test_composite_2d_runs_and_keeps_the_y_antisymmetry():
     antisymmetric about y = 1/2, and the scheme preserves it; the interface limits coincide."""
     p, n = composite_2d(), 11
     sol = registry.solve(p, n, "fvm", dt_factor=0.25)
-    steady = exact.composite_1d().steady(sol.x)
+    steady = composite_solution().steady(sol.x)
     dev = (sol.values - steady).reshape(n - 1, n - 1)
     assert np.max(np.abs(dev)) > 1e-3
     np.testing.assert_allclose(dev + dev[::-1], 0.0, rtol=0, atol=1e-12)

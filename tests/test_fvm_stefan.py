@@ -63,15 +63,18 @@ from scipy.linalg import solve_banded
 
 from sphfdm.references import fvm, fvm_stefan
 from sphfdm.references.fvm_stefan import EnthalpyLaw, FiPyOperator, crossing, solve_fvm_stefan
-from sphfdm.solver.front_common import PicardError
+from sphfdm.references.options import EnthalpyReferenceOptions
+from sphfdm.core.front import PicardError
 from sphfdm import registry
 from sphfdm.core.problem import Field, Interface, Material, Neumann, ProblemError
-from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.core.schemes import get_scheme
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.orders import fit_order
 
+from registries import phase_change_cases
+
 LEVELS = (21, 41, 81, 161)
-BUILDERS = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
+BUILDERS = phase_change_cases()
 
 
 @lru_cache(maxsize=None)
@@ -175,7 +178,6 @@ def test_picard_iterations_are_bounded_and_energy_is_conserved(name, max_iter):
         picard = sol.diagnostics["picard"]
         assert picard["max"] <= max_iter and picard["mean"] <= 6, (n, picard)
         assert sol.energy.error < 1e-10, (n, sol.energy)
-        e = sol.energy
 
 
 @pytest.mark.parametrize("name", list(BUILDERS))
@@ -203,8 +205,8 @@ def test_mushy_width_and_the_apparent_capacity_update():
     assert fronts[0.05] < 1.5e-3 and fronts[0.002] < 4e-3, fronts
     # the plain apparent-capacity update: same fixed point where it converges (wide interval),
     # loud failure at the default width (eps = 0.0125 at n = 81)
-    wide = solve_fvm_stefan(p, 41, mushy=0.1, update="temperature")
-    ref = solve_fvm_stefan(p, 41, mushy=0.1)
+    wide = solve_fvm_stefan(p, 41, EnthalpyReferenceOptions(mushy=0.1), update="temperature")
+    ref = solve_fvm_stefan(p, 41, EnthalpyReferenceOptions(mushy=0.1))
     np.testing.assert_allclose(wide.values, ref.values, rtol=0, atol=1e-8)
     with pytest.raises(PicardError, match="fvm enthalpy: Picard did not converge in 50 iterations"):
         solve_fvm_stefan(p, n, update="temperature")
@@ -227,7 +229,8 @@ def test_solution_layout_and_front_history():
     assert sol.method == "fvm" and sol.dofs == 80 == len(sol.values)
     np.testing.assert_allclose(sol.x, (np.arange(80) + 0.5) * dx)
     assert sol.volumes.sum() == pytest.approx(2.0)
-    assert sol.options == {"scheme": "be", "dt_factor": fvm_stefan.DT_FACTOR, "mushy": 2.0 * dx * 1.0 / 2.0}
+    assert sol.options == {"scheme": "be", "dt_factor": get_scheme("be").rule("reference-enthalpy").factor,
+                           "mushy": 2.0 * dx * 1.0 / 2.0}
     assert sol.steps == int(np.ceil(1.0 / (0.05 * dx * 2.0 / 2.0) - 1e-9))
     assert sol.dt * sol.steps == pytest.approx(1.0)
     t, s = sol.front.times, sol.front.positions
@@ -243,7 +246,7 @@ def test_solution_layout_and_front_history():
     assert norms["front_error"] == sol.front.error and norms["energy_error"] == sol.energy.error
 
 
-@pytest.mark.parametrize("options, match", [({"scheme": "cn"}, "only scheme='be'"),
+@pytest.mark.parametrize("options, match", [({"scheme": "cn"}, "Crank-Nicolson oscillates on the enthalpy jump"),
                                             ({"mushy": 0.0}, "mushy width must be > 0"),
                                             ({"dt_factor": -1.0}, "option .dt_factor.: -1.0 is outside")])
 def test_bad_phase_change_options_are_clear_errors(options, match):

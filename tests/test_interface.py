@@ -35,15 +35,15 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from sphfdm.references import exact
 from sphfdm import registry
 from sphfdm.solver.affine import reduce_system
 from sphfdm.solver.boundary import boundary_relations
 from sphfdm.solver.interface import InterfaceLayout, interface_closure, interface_relations
 from sphfdm.solver.operators import morris_rows
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError, Robin
-from sphfdm.references.cases import composite_1d, composite_2d, contact_1d
+from sphfdm.references.cases.interface import (composite_1d, composite_2d, composite_solution, contact_1d,
+                                               contact_solution)
 from sphfdm.core.registry import get_case
 
 K1, K2, HC, A = 2.0, 7.0, 3.0, 0.4
@@ -271,12 +271,12 @@ def test_composite_2d_runs_bounded_and_reaches_the_1d_steady_profile():
     inner = (sol.x > 0) & (sol.x < 1)
     assert 0 < sol.values[inner].min() and sol.values[inner].max() < 1
     steady = registry.solve(dataclasses.replace(problem, t_end=1.0), 17, "sph-fdm")
-    np.testing.assert_allclose(steady.values, exact.composite_1d().steady(steady.x), atol=1e-9)
+    np.testing.assert_allclose(steady.values, composite_solution().steady(steady.x), atol=1e-9)
 
 
 def test_contact_2d_reaches_the_two_sided_steady_profile():
     """A 2D contact slab (insulated y edges, the edge rule at the column ends) at steady state."""
-    ref = exact.contact_1d(a=0.5)
+    ref = contact_solution(a=0.5)
     problem = dataclasses.replace(composite_2d(), interface=Interface(0.5, Material(1.0, 1.0), 2.0),
                                   boundaries={"left": Dirichlet(Field.constant(1.0)),
                                               "right": Dirichlet(Field.constant(0.0)),
@@ -291,7 +291,7 @@ def test_composite_1d_extruded_to_2d_keeps_second_order():
     """The composite-1d solution on the unit square (insulated y edges: the edge rule meets the
     interface column): sph-fdm L-inf orders 1.87, 1.96 over n = 17, 33, 65 (L-inf 3.5e-4 at 65);
     interface band 2.06, 2.12 (2.6e-4 at 65)."""
-    ref = exact.composite_1d()
+    ref = composite_solution()
     problem = dataclasses.replace(composite_2d(), initial=Field.function(lambda x, y, t: ref(x, y, 0.0), "c1d", False),
                                   exact=ref)
     linf, band = [], []

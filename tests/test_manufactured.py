@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sphfdm import registry
-from sphfdm.references import exact
+from sphfdm.references.cases.separable import robin_eigenvalue
 from sphfdm.core.case_file import CaseFileError, load_case_file, manufacture_report, manufactured_toml
 from sphfdm.core.expressions import parse_expression
 from sphfdm.core.manufactured import to_sympy, to_text
@@ -65,7 +65,7 @@ def builtin_data(problem, edge):
 # --- the derived data reproduce hand-derived builtin cases ------------------------------------
 
 def test_robin_2d_from_its_exact_solution(tmp_path):
-    lam = exact.robin_eigenvalue(1.0)
+    lam = robin_eigenvalue(1.0)
     field = f"0.5 + cos({lam!r}*x)*cos({lam!r}*y)*exp(-2*{lam!r}**2*t)"
     path = write(tmp_path, SQUARE + boundaries(
         left={"type": "neumann"}, bottom={"type": "neumann"},

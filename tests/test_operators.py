@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from sphfdm.solver.operators import fdm_rows, morris_pairs, morris_rows, second_moment
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.registry import get_case
 
 

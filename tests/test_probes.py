@@ -9,7 +9,9 @@ from sphfdm import registry
 from sphfdm.studies import cli
 from sphfdm.studies.probes import probe
 
-METHODS = ["sph-fdm", "sph", "sph-ghost", "cspm", "fem-p1", "fem-p2", "fvm", "exact"]
+from registries import methods_of
+
+METHODS = methods_of()
 
 
 def run_json(capsys, *argv) -> dict:

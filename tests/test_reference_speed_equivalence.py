@@ -2,28 +2,44 @@
 
 * fvm: ``CachedLU`` (FiPy's matrix assembled and factorised once, b = R T^m + c probed from
   FiPy, or FiPy's b each step with time-dependent data) against FiPy's own per-step
-  assemble + ``LinearLUSolver`` solve (the previous ``solve_fvm`` loop, rebuilt here from
-  ``build_equation`` and ``_checked_solve``): max relative difference <= 1e-10 (the issue's
-  bound; measured <= 2.4e-14 on every builtin fixed-domain case, cn and be).
+  assemble + ``LinearLUSolver`` solve (rebuilt here from ``build_equation`` and ``checked_solve``
+  below): max relative difference <= 1e-10 (the issue's bound; measured <= 2.4e-14 on every
+  builtin fixed-domain case, cn and be).
 * fem-p2: Richardson-extrapolated CN keeps the temporal / spatial L2 ratio <= 0.3 at the
   default step (measured 0.012 on dirichlet-2d, module doc of ``references.fem``).
 """
+import math
+
 import numpy as np
 import pytest
 
 from sphfdm.references import fem, fvm
 from sphfdm.references.fem_assembly import assemble, build_basis
+from sphfdm.references.options import ReferenceOptions
 from sphfdm.core.registry import get_case
 from sphfdm.core.problem import initial_values
+from sphfdm.core.schemes import default_scheme, get_scheme
 from fipy import CellVariable
 from fipy.solvers.scipy import LinearLUSolver
 
 from test_fvm import manufactured_1d, manufactured_2d
 
 
+def checked_solve(eq, T: CellVariable, dt: float, solver: LinearLUSolver, step: int) -> None:
+    """One FiPy LU solve. FiPy's refinement loop (at most 10 sweeps) stops as soon as the residual
+    meets the tolerance and does not report failure, so a loop that used all its sweeps counts
+    as unconverged."""
+    eq.solve(var=T, dt=dt, solver=solver)
+    conv = solver.convergence
+    if conv.iterations >= fvm.LU_ITERATIONS or not math.isfinite(conv.residual):
+        raise fvm.FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
+                                f"{fvm.LU_TOLERANCE:g} (residual {conv.residual:.3e} after "
+                                f"{conv.iterations} sweeps)")
+
+
 def fvm_per_step(problem, n, scheme):
-    """The previous solve_fvm time loop: FiPy re-assembles and re-factorises every step."""
-    theta = fvm.time_scheme(scheme, fvm.IMPLICIT).theta
+    """The per-step solve_fvm time loop: FiPy re-assembles and re-factorises every step."""
+    theta = get_scheme(scheme).theta
     mesh, dx = fvm.make_mesh(problem, n)
     iface = fvm.InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
@@ -33,14 +49,15 @@ def fvm_per_step(problem, n, scheme):
     k = CellVariable(mesh=mesh, value=k_cells)
     eq, update = fvm.build_equation(problem, mesh, T, k, CellVariable(mesh=mesh, value=rc_cells), theta,
                                     fvm.face_conductivity(mesh, k, iface))
-    dt, steps, _ = fvm.choose_dt(scheme, None, dx, max(problem.extent), float(np.max(k_cells / rc_cells)),
-                                 problem.t_end - problem.t_start)
+    time_step = get_scheme(scheme).step("fvm", None, span=problem.t_end - problem.t_start, dx=dx,
+                                        length=max(problem.extent), alpha_max=float(np.max(k_cells / rc_cells)))
+    dt, steps = time_step.dt, time_step.steps
     solver = LinearLUSolver(tolerance=fvm.LU_TOLERANCE, criterion="RHS", iterations=fvm.LU_ITERATIONS)
     for step in range(steps):
         t = problem.t_start + step * dt
         update(t, t + dt)
         T.updateOld()
-        fvm._checked_solve(eq, T, dt, solver, step)
+        checked_solve(eq, T, dt, solver, step)
     return np.array(T.value, dtype=float), steps
 
 
@@ -55,7 +72,7 @@ MANUFACTURED = {"manufactured-1d": manufactured_1d, "manufactured-2d": manufactu
 def test_fvm_cached_factorisation_equals_fipy_per_step(case, n, scheme):
     problem = MANUFACTURED[case]() if case in MANUFACTURED else get_case(case)
     old, steps = fvm_per_step(problem, n, scheme)
-    new = fvm.solve_fvm(problem, n, scheme)
+    new = fvm.solve_fvm(problem, n, ReferenceOptions(scheme))
     assert new.steps == steps
     assert np.max(np.abs(new.values - old)) <= 1e-10 * np.max(np.abs(old))
 
@@ -77,7 +94,7 @@ def test_fvm_static_data_use_the_probed_rhs(monkeypatch):
 def test_fem_p2_richardson_keeps_the_temporal_error_below_the_spatial():
     problem = get_case("dirichlet-2d")
     coarse = fem.solve_fem(problem, 17, 2)
-    fine = fem.solve_fem(problem, 17, 2, dt_factor=fem.DEFAULT_DT_FACTOR / 8)
+    fine = fem.solve_fem(problem, 17, 2, ReferenceOptions(dt_factor=default_scheme("fem-p2").rule("fem-p2").factor / 8))
     M = assemble(problem, build_basis(problem, 17, 2)).mass
     d = coarse.interpolant.values - fine.interpolant.values
     assert np.sqrt(d @ (M @ d)) <= 0.3 * fem.l2_error_quadrature(fine, problem.exact)

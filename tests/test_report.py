@@ -1,5 +1,5 @@
-"""The study report (studies/report.py, claims.py, figures.py): verdicts from stored numbers,
-a self-contained and escaped HTML file, a PDF of it, and a browser rendering."""
+"""The study report (studies/report/, studies/claims.py): verdicts from stored numbers by the
+claims' rule objects, a self-contained and escaped HTML file, a PDF of it, and a browser rendering."""
 import json
 import re
 import shutil
@@ -9,13 +9,14 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from sphfdm.studies.claims import (LOW_ORDER, SECOND_ORDER, Metric, judge_loses_accuracy, judge_second_order)
+from sphfdm.studies.claims import CLAIMS, LOW_ORDER, SECOND_ORDER, LosesAccuracy, Metric, SecondOrder
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.orders import asymptotic_fit
 from sphfdm.studies.report import ReportError, build_report
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import Study, build_study
 from sphfdm.studies.sweep import run_study
+from sphfdm.studies.tables import families
 from helpers import QuietProgress, sine_slab_toml
 
 EVIL = "<script>alert(1)</script>"
@@ -232,26 +233,61 @@ def metric(errors, key="linf"):
 
 
 def test_second_order_rule():
+    rule = SecondOrder()
     clean = metric(3 * DX ** 2)
-    assert judge_second_order(clean, metric(DX ** 2, "band_linf"))[0] == "holds"
+    assert rule.decide(clean, metric(DX ** 2, "band_linf"))[0] == "holds"
     first = metric(DX ** 1.0, "band_linf")
-    verdict, why = judge_second_order(clean, first)
+    verdict, why = rule.decide(clean, first)
     assert verdict == "fails" and "upper bound" in why
     floor = metric(np.array([4e-3, 1e-3, 9.9e-4, 9.9e-4]))
-    assert judge_second_order(floor, clean)[0] == "fails"
+    assert rule.decide(floor, clean)[0] == "fails"
     noisy = metric(DX ** 2 * np.array([1.0, 1.6, 0.7, 1.0]))  # wide CI around 2
-    assert judge_second_order(noisy, clean)[0] == "inconclusive"
+    assert rule.decide(noisy, clean)[0] == "inconclusive"
     two = metric(DX[:2] ** 2)
-    assert judge_second_order(two, two)[0] == "inconclusive"  # CI undefined with two levels
+    assert rule.decide(two, two)[0] == "inconclusive"  # CI undefined with two levels
     none = metric(np.array([np.nan] * 4))
-    assert judge_second_order(none, none)[0] == "inconclusive"
+    assert rule.decide(none, none)[0] == "inconclusive"
 
 
 def test_loses_accuracy_rule():
-    assert judge_loses_accuracy(metric(DX ** 0.9))[0] == "holds"
-    assert judge_loses_accuracy(metric(np.array([1e-2, 1.1e-2, 1.2e-2, 1.3e-2])))[0] == "holds"  # diverging
-    assert judge_loses_accuracy(metric(DX ** 2))[0] == "fails"
+    rule = LosesAccuracy()
+    band = metric(DX ** 2, "band_linf")  # shown beside, not judged
+    assert rule.decide(metric(DX ** 0.9), band)[0] == "holds"
+    assert rule.decide(metric(np.array([1e-2, 1.1e-2, 1.2e-2, 1.3e-2])), band)[0] == "holds"  # diverging
+    assert rule.decide(metric(DX ** 2), band)[0] == "fails"
     assert LOW_ORDER < SECOND_ORDER
+
+
+def test_every_claim_is_a_spec_with_a_rule_object():
+    for spec in CLAIMS:
+        assert spec.cases, spec.id  # registered cases name it
+        assert spec.rule.short(spec) and ", ".join(spec.cases) in spec.rule.text(spec)
+    assert {type(s.rule).__name__ for s in CLAIMS} == {"LosesAccuracy", "SecondOrder", "MoreRobust"}
+    assert next(s for s in CLAIMS if s.id == "C5").rule.secondary == "front_error"
+
+
+def test_options_are_read_through_the_declared_defaults():
+    """An option a record does not store takes its method's declared default (sph: normalize=False,
+    where sph-fdm's is True); a method no longer installed gives the caller's fallback."""
+    def family(method, resolved):
+        (f,) = families([{"case": "dirichlet-1d", "method": method, "options": {}, "resolved_options": resolved,
+                          "n": 21, "dx": 0.05, "linf": 1e-3, "band_linf": 1e-3, "status": "ok"}])
+        return f
+
+    assert family("sph", {"kappa": 1.5}).option("normalize") is False
+    assert family("sph-fdm", {"kappa": 1.5}).option("normalize") is True
+    assert family("sph-fdm", {"kappa": 1.5}).option("kappa") == 1.5
+    gone = family("not-installed", {"kappa": 1.5})
+    assert gone.option("normalize") is None and gone.option("jitter", 0.0) == 0.0 and gone.option("kappa") == 1.5
+
+
+def test_the_report_shows_the_claims_it_is_given(tiny, tmp_path):
+    given = tuple(s for s in CLAIMS if s.id in ("C2", "C3"))
+    html_path, claims_path = build_report(tiny["store"].path, tmp_path / "out", "html", claims=given)
+    html_text = html_path.read_text("utf-8")
+    assert {c for c, _ in verdicts(html_text)} == {"C2", "C3"}
+    assert '<a href="#claims">Claims C2–C3</a>' in html_text and "Claims C1–C6" not in html_text
+    assert [c["claim"] for c in json.loads(claims_path.read_text())] == ["C2", "C3"]
 
 
 def test_verdict_from_records_written_with_put(tmp_path):
@@ -279,7 +315,7 @@ def test_verdict_from_records_written_with_put(tmp_path):
 
 def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
     """κ sweep, CN vs explicit, a Stefan case with a front history, a case without exact errors."""
-    from sphfdm.references import cases
+    from sphfdm.references.cases import interface, separable, stefan
 
     store = ResultStore(tmp_path / "store")
     levels = [21, 41, 81]
@@ -296,7 +332,7 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
         if field is not None:
             store.save_field(key, *field(1.0 / (levels[-1] - 1)))
 
-    robin = cases.robin_1d().describe()
+    robin = separable.robin_1d().describe()
     x = np.linspace(0, 1, levels[-1])[:, None]
     field_1d = lambda dx: (x, np.cos(x[:, 0]) + dx ** 2, np.cos(x[:, 0]), None)  # noqa: E731
     for kappa in (1.0, 1.5):
@@ -306,7 +342,7 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
                    {"kappa": kappa, "normalize": normalize, "scheme": "explicit"}, err, err, field=field_1d)
     family(robin, "robin-1d", {"kappa": 1.0, "normalize": True, "scheme": "cn"},
            {"kappa": 1.0, "normalize": True, "scheme": "cn"}, lambda dx: 3 * dx ** 2, lambda dx: 3 * dx ** 2)
-    stefan = cases.stefan_1d()
+    stefan = stefan.stefan_1d()
     t = np.linspace(0.01, 1.01, 50)
     family(stefan.describe(), "stefan-1d", {}, {"kappa": 1.2, "normalize": True, "scheme": "explicit"},
            lambda dx: dx ** 2, lambda dx: dx ** 2, front=lambda dx: 0.5 * dx ** 2,
@@ -315,7 +351,7 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
     g = np.linspace(0, 1, levels[-1])
     xx, yy = np.meshgrid(g, g)
     nodes = np.column_stack([xx.ravel(), yy.ravel()])
-    family(cases.composite_2d().describe(), "composite-2d", {}, {"kappa": 1.2, "normalize": True},
+    family(interface.composite_2d().describe(), "composite-2d", {}, {"kappa": 1.2, "normalize": True},
            None, field=lambda dx: (nodes, np.sin(nodes[:, 0]), None, None), dim=2)
 
     (path, _) = build_report(store.path, tmp_path / "out", "html")

@@ -26,15 +26,19 @@ import math
 import numpy as np
 import pytest
 
-from sphfdm.references.exact import stefan_lambda, stefan_one_phase_lambda
+from sphfdm.references.cases.stefan import stefan_lambda, stefan_one_phase_lambda
 from sphfdm import registry
 from sphfdm.solver import stefan
-from sphfdm.solver.front_common import WallValues
+from sphfdm.core.front import WallValues
+from sphfdm.solver.operators import second_moment
+from sphfdm.solver.options import ParticleOptions
 from sphfdm.core.problem import Field, ProblemError
-from sphfdm.references.cases import stefan_1d, stefan_1phase_1d
+from sphfdm.references.cases.stefan import stefan_1d, stefan_1phase_1d
 from sphfdm.studies.norms import error_norms
 
-CASES = {"stefan-1d": stefan_1d, "stefan-1phase-1d": stefan_1phase_1d}
+from registries import phase_change_cases
+
+CASES = phase_change_cases()
 LEVELS = (21, 41, 81, 161)
 
 
@@ -53,7 +57,7 @@ def runs():
 
 
 # ---------------------------------------------------------------------------------------------
-# The exact Neumann solution (references.exact has its own tests; this is the contract used here)
+# The exact Neumann solution (tests/test_exact.py tests it; this is the contract used here)
 # ---------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", CASES)
@@ -188,7 +192,7 @@ def test_step_is_exact_on_piecewise_quadratics(normalize):
     T1, s1, _ = kernel_step(st, T, s, dt, T[0], T[-1])
     speed = (pc.solid.k * (-b_s) - pc.liquid.k * b_l) / pc.latent
     assert (s1 - s) / dt == pytest.approx(speed, rel=1e-12)
-    M = stefan.second_moment(st.lattice.nodes, np.repeat(np.arange(len(x)), np.diff(st.indptr)),
+    M = second_moment(st.lattice.nodes, np.repeat(np.arange(len(x)), np.diff(st.indptr)),
                              st.indices, st.weights, len(x))
     h2 = 2 * st.kappa * st.dx
     sph = (np.minimum(x, 2 - x) >= h2) & (np.abs(x - s) >= h2)
@@ -335,7 +339,7 @@ def test_the_rule_is_what_keeps_it_stable():
     """Can-fail checks of the rule. (a) theta = 0.05 (almost no slaving) at the theta = 0.5 step:
     the front runs back and forth and ends far off (measured error 0.95 at n = 41). (b) theta =
     0.5 at twice dt_max (alpha_max dt/dx^2 = 0.5): bounded at n = 41 but broken at n = 161
-    (front not monotone, error 0.087) - the SPEC's "0.5 blows up"."""
+    (front not monotone, error 0.087): alpha_max dt/dx^2 = 0.5 is not stable."""
     p = stefan_1d()
     span = p.t_end - p.t_start
     st5 = stefan.setup(p, 41)
@@ -359,12 +363,12 @@ def test_kappa_and_normalize_options():
     the raw interior at kappa = 1.2 stalls near 3e-3 (M = 1.022); the raw interior at kappa = 2
     equals the normalised one (M = 1 exactly there) to 1e-12."""
     p = stefan_1d()
-    k15 = [stefan.solve_front_tracking(p, n, kappa=1.5).front.error for n in (41, 81, 161)]
+    k15 = [stefan.solve_front_tracking(p, n, ParticleOptions(kappa=1.5)).front.error for n in (41, 81, 161)]
     assert order(k15[1], k15[2]) >= 1.8 and k15[2] < 1e-5
-    raw = [stefan.solve_front_tracking(p, n, normalize=False).front.error for n in (41, 161)]
+    raw = [stefan.solve_front_tracking(p, n, ParticleOptions(normalize=False)).front.error for n in (41, 161)]
     assert raw[1] > 2e-3 and order(raw[0], raw[1]) / 2 < 0.3
-    a = stefan.solve_front_tracking(p, 41, kappa=2.0, normalize=False)
-    b = stefan.solve_front_tracking(p, 41, kappa=2.0, normalize=True)
+    a = stefan.solve_front_tracking(p, 41, ParticleOptions(kappa=2.0, normalize=False))
+    b = stefan.solve_front_tracking(p, 41, ParticleOptions(kappa=2.0, normalize=True))
     np.testing.assert_allclose(a.values, b.values, rtol=0, atol=1e-12)
     assert a.options["kappa"] == 2.0 and a.options["normalize"] is False
 
@@ -372,12 +376,15 @@ def test_kappa_and_normalize_options():
 def test_dispatch_through_the_registry_and_errors():
     p = stefan_1phase_1d()
     sol = registry.solve(p, 41, "sph-fdm", kappa=1.5, dt_factor=0.5)
-    assert sol.method == "sph-fdm" and sol.options == {"kappa": 1.5, "normalize": True, "scheme": "explicit",
-                                                       "dt_factor": 0.5}
+    assert sol.method == "sph-fdm" and sol.method_options == ParticleOptions(kappa=1.5, dt_factor=0.5)
+    assert sol.options == {"kappa": 1.5, "normalize": True, "scheme": "explicit", "dt_factor": 0.5,
+                           "jitter": 0.0, "seed": 0, "laplacian": "eq5"}
+    assert registry.solve(p, 41, "sph-fdm").options["dt_factor"] == 1.0  # the front-tracking rule's default
     assert sol.front.error < 3e-4
-    with pytest.raises(ProblemError, match="explicit"):
-        registry.solve(p, 41, "sph-fdm", scheme="cn")
-    with pytest.raises(ProblemError, match="dt_factor"):
-        stefan.solve_front_tracking(p, 41, dt_factor=1.5)
+    for scheme in ("be", "cn"):
+        with pytest.raises(ProblemError, match="operator change every step; choose one of \\['explicit'\\]"):
+            registry.solve(p, 41, "sph-fdm", scheme=scheme)
+    with pytest.raises(ProblemError, match="dt factor 1.5 exceeds the explicit stability limit"):
+        stefan.solve_front_tracking(p, 41, ParticleOptions(dt_factor=1.5))
     with pytest.raises(ProblemError, match="left wall"):
         stefan.solve_front_tracking(p, 11)  # s(0.01) = 0.124 < (1 + theta) dx = 0.15

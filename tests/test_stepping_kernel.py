@@ -1,7 +1,7 @@
 """The vectorised forward-Euler kernel (``stepping._euler_steps_runs``) against its slow twins.
 
 Tolerances, and why:
-  * same StencilSplit: bitwise equal to the row-by-row kernel ``_euler_steps`` (same operations
+  * same StencilSplit: bitwise equal to the row-by-row kernel (``particle_helpers``; same operations
     in the same order, no fastmath), 1000 steps;
   * against stepping every row from the assembled CSR matrix (what the kernel did for the rows
     whose weights differ by more than 1e-12 before ``stencil_rtol``): max relative difference
@@ -13,10 +13,13 @@ import pytest
 import scipy.sparse as sp
 
 from sphfdm.solver import stepping
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import initial_values
-from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.solver.variants import VARIANTS
 from sphfdm.core.registry import get_case
+from sphfdm.core.schemes import get_scheme
+
+from particle_helpers import build_system, euler_steps_rowwise
 
 
 def setup(case, n, kappa):
@@ -49,7 +52,7 @@ def test_bitwise_equal_to_the_rowwise_kernel(case, n, kappa):
     assert split.stencil_rows.size > 0
     b = system.forcing(0.0)
     fast = stepping.euler_steps(split, T0, b, dt, 1000)
-    slow = stepping.euler_steps_rowwise(split, T0, b, dt, 1000)
+    slow = euler_steps_rowwise(split, T0, b, dt, 1000)
     assert np.array_equal(fast, slow)
 
 
@@ -60,7 +63,7 @@ def test_large_lattice_uses_the_stencil_and_matches_csr_to_rounding(kappa):
     assert split.stencil_rows.size >= system.A.shape[0] - 20
     b = system.forcing(0.0)
     fast = stepping.euler_steps(split, T0, b, dt, 1000)
-    slow = stepping.euler_steps_rowwise(csr_only(system.A), T0, b, dt, 1000)
+    slow = euler_steps_rowwise(csr_only(system.A), T0, b, dt, 1000)
     assert np.max(np.abs(fast - slow)) <= 1e-13 * np.max(np.abs(slow))
 
 
@@ -68,6 +71,6 @@ def test_forcing_varies_path_matches_constant_forcing():
     system, T0, dt = setup("robin-2d", 33, 1.3)
     A = system.A
     b = system.forcing(0.0)
-    T1 = stepping.integrate(A, lambda t: b, True, T0, 0.0, dt, 50, "explicit")
-    T2 = stepping.integrate(A, lambda t: b, False, T0, 0.0, dt, 50, "explicit")
+    T1 = stepping.integrate(A, lambda t: b, True, T0, 0.0, dt, 50, get_scheme("explicit"))
+    T2 = stepping.integrate(A, lambda t: b, False, T0, 0.0, dt, 50, get_scheme("explicit"))
     assert np.array_equal(T1, T2)

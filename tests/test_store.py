@@ -47,23 +47,8 @@ def test_round_trip_preserves_everything(store):
     assert [r["key"] for r in store.records()] == [key]
 
 
-def test_table_has_options_as_json_and_flattened(store):
-    k1 = store.put(record(21))
-    k2 = store.put(record(41, options={"kappa": 1.5}))
-    store.put(record(81, status="failed", reason="solver blew up", dx=None, linf=None))
-    table = store.table().set_index("key")
-    assert len(table) == 3
-    assert json.loads(table.loc[k1, "options"]) == {"kappa": 1.2, "normalize": True}
-    assert table.loc[k2, "opt_kappa"] == 1.5 and table.loc[k1, "opt_kappa"] == 1.2
-    assert {"case", "method", "n", "dx", "linf", "l2", "l2_rel", "band_linf", "wall_s", "status",
-            "reason", "git_commit", "numpy_version", "timestamp_utc"} <= set(table.columns)
-    assert (table["status"] == "failed").sum() == 1
-    path = store.snapshot()
-    assert path.exists() and path.read_text().count("\n") == 4
-
-
-def test_empty_table(store):
-    assert store.table().empty and store.records() == [] and store.scan() == []
+def test_empty_store(store):
+    assert store.records() == [] and store.scan() == []
 
 
 def test_key_stable_and_sensitive(store):
@@ -115,16 +100,14 @@ def test_corrupt_records_are_reported_and_not_counted(store, capsys):
     good = store.put(record(321))
     (store.records_dir / ("f" * 24 + ".json")).write_text(json.dumps(store.get(good)))  # wrong file
 
-    assert [store.has(k) for k in keys] == [False] * 4 and store.has(good)
-    assert all(store.get(k) is None for k in keys)
+    assert all(store.get(k) is None for k in keys) and store.get(good) is not None
     kinds = sorted(p.kind for p in store.scan())
     assert kinds == ["bad-json", "bad-json", "key-mismatch", "key-mismatch", "missing-keys"]
     assert [r["key"] for r in store.records()] == [good]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("sphfdm: warning: 5 record file")
-    assert len(store.table()) == 1
     store.put(record(21))  # recomputing repairs it
-    assert store.has(keys[0])
+    assert store.get(keys[0]) is not None
 
 
 def test_stale_temp_files_are_reported(store):
@@ -158,7 +141,7 @@ def test_concurrent_writers_do_not_corrupt(store):
     recs = store.records()
     written = {float(w * 1000 + r) for w in (1, 2) for r in range(5)}
     assert len(recs) == 20 and all(r["wall_s"] in written for r in recs)
-    assert all(store.has(store.key_for(CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": True}, n))
+    assert all(store.get(store.key_for(CASE_TEXT, "sph-fdm", {"kappa": 1.2, "normalize": True}, n)) is not None
                for n in range(3, 23))
     assert not list(store.records_dir.glob(".*.tmp"))
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sphfdm.studies.cli import main
+from sphfdm.studies.manifest import read_manifest
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import StudyError, build_study, load_study_file, quick_suite
 from sphfdm.studies.sweep import run_study, study_records
@@ -98,7 +99,7 @@ def test_resume_after_kill_gives_the_uninterrupted_table(tmp_path):
     for name, mtime in done_before.items():
         assert (records_dir / name).stat().st_mtime_ns == mtime  # not recomputed
     study = load_study_file(study_file)
-    resumed = by_identity(study_records(study, store))
+    resumed = by_identity(store.get(run["key"]) for run in read_manifest(store, "killme")["runs"])
     fresh_store = ResultStore(tmp_path / "fresh")
     fresh = by_identity(study_records(study, fresh_store, run_study(study, fresh_store, progress=QuietProgress())))
     assert resumed.keys() == fresh.keys() and len(resumed) == total

@@ -5,8 +5,7 @@ import json
 import pytest
 
 from helpers import QuietProgress
-from sphfdm import registry
-from sphfdm.references.benchmarks import t3_exact
+from sphfdm.references.cases.nafems import t3_exact
 from sphfdm.studies import cli
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.report import build_report

@@ -3,7 +3,7 @@ the fallback when one power straddles the threshold, and time-accurate (CN) evid
 import numpy as np
 import pytest
 
-from sphfdm.studies.claims import CLAIMS, SECOND_ORDER, evaluate_claim, evidence_for
+from sphfdm.studies.claims import CLAIMS, SECOND_ORDER
 from sphfdm.studies.orders import asymptotic_fit, fit_two_term, two_term_range
 from sphfdm.studies.tables import families
 
@@ -66,10 +66,10 @@ def test_fallback_decides_a_straddling_family_both_ways():
     (one power: 1.84 [1.73, 1.94], undecided) fails by the two-term CI upper bound: the fallback
     is not one-sided."""
     (second,) = families(records("neumann-2d", {"scheme": "cn"}, slow(), "cn"))
-    ev = evidence_for(C3, second)
+    ev = C3.rule.judge(second)
     assert ev.verdict == "holds" and "two-term fit CI lower bound" in ev.why
     (low,) = families(records("neumann-2d", {"scheme": "cn"}, slow(p=1.65, D=25.0), "cn"))
-    ev = evidence_for(C3, low)
+    ev = C3.rule.judge(low)
     assert ev.primary.fit.fit.ci_low < SECOND_ORDER < ev.primary.fit.fit.ci_high
     assert ev.verdict == "fails" and "two-term fit CI upper bound" in ev.why
 
@@ -82,8 +82,8 @@ def erratic():
 
 def test_a_crank_nicolson_family_decides_instead_of_an_inconclusive_explicit_one():
     fams = families(records("neumann-2d", {}, erratic()) + records("neumann-2d", {"scheme": "cn"}, slow(), "cn"))
-    assert evidence_for(C3, next(f for f in fams if not f.options)).verdict == "inconclusive"
-    result = evaluate_claim(C3, fams)
+    assert C3.rule.judge(next(f for f in fams if not f.options)).verdict == "inconclusive"
+    result = C3.evaluate(fams)
     assert result.verdict == "holds"
     deciding, beside = result.variants[0], result.variants[1]
     assert [e.family.options for e in deciding.evidence] == [{"scheme": "cn"}]
@@ -93,8 +93,8 @@ def test_a_crank_nicolson_family_decides_instead_of_an_inconclusive_explicit_one
 def test_a_failing_explicit_family_still_fails_the_claim():
     first_order = 0.3 * DX * WOBBLE
     fams = families(records("neumann-2d", {}, first_order) + records("neumann-2d", {"scheme": "cn"}, slow(), "cn"))
-    assert evaluate_claim(C3, fams).verdict == "fails"
+    assert C3.evaluate(fams).verdict == "fails"
 
 
 def test_without_a_crank_nicolson_family_the_explicit_one_decides():
-    assert evaluate_claim(C3, families(records("neumann-2d", {}, erratic()))).verdict == "inconclusive"
+    assert C3.evaluate(families(records("neumann-2d", {}, erratic()))).verdict == "inconclusive"

@@ -5,7 +5,7 @@ median of 15, measured before and after the step timings (geometric mean used). 
 step reads and writes T, at least 16 B per update: bound = bandwidth / 16 updates/s.
 ``extra_info``: bandwidth, updates/s of the vectorised kernel and of the row-by-row twin,
 and their ratios to the bound. Systems as ``test_bench_sph``: ``build_system(problem, lattice,
-VARIANTS["sph-fdm"], kappa, True)``, 2D robin-2d n = 317 (~1e5 particles), 1D robin-1d
+VARIANTS["sph-fdm"], kappa, True)`` (``particle_helpers``), 2D robin-2d n = 317 (~1e5 particles), 1D robin-1d
 n = 1 000 001 (~1e6 particles).
 """
 import time
@@ -15,9 +15,11 @@ import pytest
 
 from sphfdm.core.registry import get_case
 from sphfdm.solver import stepping
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import initial_values
-from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.solver.variants import VARIANTS
+
+from particle_helpers import build_system, euler_steps_rowwise
 
 STEPS = 10
 
@@ -53,10 +55,10 @@ def test_explicit_step_vs_bandwidth(benchmark, dim, kappa):
     dt = 0.5 * stepping.stable_dt(A)
     split = stepping.StencilSplit.of(A)
     stepping.euler_steps(split, T, b, dt, 1)  # compile / load the cache
-    stepping.euler_steps_rowwise(split, T, b, dt, 1)
+    euler_steps_rowwise(split, T, b, dt, 1)
     bw_before = bandwidth()
     benchmark.pedantic(stepping.euler_steps, args=(split, T, b, dt, STEPS), rounds=7, iterations=1)
-    rowwise = median_time(lambda: stepping.euler_steps_rowwise(split, T, b, dt, STEPS))
+    rowwise = median_time(lambda: euler_steps_rowwise(split, T, b, dt, STEPS))
     bw = float(np.sqrt(bw_before * bandwidth()))
     particles = A.shape[0]
     fast = particles * STEPS / benchmark.stats.stats.median

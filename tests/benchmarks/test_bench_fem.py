@@ -11,6 +11,7 @@ from __future__ import annotations
 import pytest
 
 from sphfdm.references.fem import solve_fem
+from sphfdm.references.options import ReferenceOptions
 from sphfdm.core.registry import get_case
 
 N = 317  # (N - 1)^2 = 99856 elements, N^2 = 100489 Q1 dofs
@@ -22,7 +23,7 @@ def test_bench_fem_p1_2d_cn(benchmark):
     # CN + P1: dt = C dx L^2/alpha / L = C dx (L = alpha = 1), so C = span / (STEPS dx) gives
     # exactly STEPS steps
     dt_factor = (problem.t_end - problem.t_start) / (STEPS / (N - 1))
-    solution = benchmark.pedantic(solve_fem, args=(problem, N, 1, "cn", dt_factor), rounds=3,
+    solution = benchmark.pedantic(solve_fem, args=(problem, N, 1, ReferenceOptions("cn", dt_factor)), rounds=3,
                                   iterations=1)
     assert solution.steps == STEPS and solution.dofs == N * N
 

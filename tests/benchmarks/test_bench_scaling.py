@@ -24,12 +24,15 @@ case = "mixed-2d" if method in ("fvm",) else "robin-2d"
 prob = get_case(case)
 t0 = time.perf_counter()
 if method == "sph-fdm" and scheme == "explicit":
+    from sphfdm.core.schemes import get_scheme
     from sphfdm.solver import stepping
-    from sphfdm.solver.particles import Lattice
-    from sphfdm.solver.sph import VARIANTS, build_system
-    system = build_system(prob, Lattice.for_problem(prob, n), VARIANTS["sph-fdm"], 1.3, True)
+    from sphfdm.core.lattice import Lattice
+    from sphfdm.solver.sph import assemble
+    from sphfdm.solver.variants import VARIANTS
+    system = assemble(prob, Lattice.for_problem(prob, n), VARIANTS["sph-fdm"], 1.3, True).system
     dt = 0.5 * stepping.stable_dt(system.A)
-    stepping.integrate(system.A, system.forcing, False, np.ones(system.A.shape[0]), 0.0, dt, 100, "explicit")
+    stepping.integrate(system.A, system.forcing, False, np.ones(system.A.shape[0]), 0.0, dt, 100,
+                       get_scheme("explicit"))
     dofs = system.A.shape[0]
 else:
     dx = 1.0 / (n - 1)

@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from sphfdm.solver import stepping
-from sphfdm.solver.particles import Lattice
-from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.core.lattice import Lattice
+from sphfdm.solver.variants import VARIANTS
 from sphfdm.core.registry import get_case
 from sphfdm.studies.cli import main
+
+from particle_helpers import build_system
 
 N_BENCH = 317
 

@@ -14,13 +14,15 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from sphfdm import registry
-from sphfdm.solver.particles import Lattice
-from sphfdm.solver.sph import VARIANTS, build_system
+from sphfdm.core.lattice import Lattice
+from sphfdm.solver.variants import VARIANTS
 from sphfdm.core.registry import get_case
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import quick_suite
 from sphfdm.studies.sweep import run_study
+
+from particle_helpers import build_system
 
 TARGET = 1e-4
 

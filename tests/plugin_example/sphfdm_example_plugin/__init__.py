@@ -16,7 +16,7 @@ import numpy as np
 
 from sphfdm import Case, Dirichlet, Field, Material, Method, Problem, ProblemError, Solution, option
 from sphfdm.core.band import band_mask
-from sphfdm.solver.particles import Lattice
+from sphfdm.core.lattice import Lattice
 
 
 @dataclass(frozen=True)

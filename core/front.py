@@ -1,14 +1,14 @@
 """Shared pieces of the moving-front solvers (``solver.stefan``, ``solver.enthalpy``) and of the
 enthalpy references (``references.fem_stefan``, ``references.fvm_stefan``).
 
-* input checks (1D, a ``PhaseChange``, Dirichlet walls, the one implemented time scheme:
-  ``check_front_problem``), the initial field (``initial_values``);
-* the step count and step times, and the wall values T(0, t_k), T(L, t_k) at every step time
-  t_k = t_start + k dt (``step_count``, ``step_schedule``, ``WallValues``);
+* input checks (1D, a ``PhaseChange``, Dirichlet walls: ``check_front_problem``; the time scheme
+  is checked by its own rule, ``core.schemes``), the initial field (``initial_values``);
+* the step times and the wall values T(0, t_k), T(L, t_k) at every step time
+  t_k = t_start + k dt (``step_schedule``, ``WallValues``);
 * the default mushy width ``default_mushy`` and the smoothed enthalpy law of the references
   (``EnthalpyLaw``), the T_m crossing of a nodal field (``crossing``);
-* the second-order wall heat flow (SPEC Eq. 7-8 one-sided quadratic), the exact-solution wall
-  inflows (``exact_wall_inflow``), the energy error;
+* the second-order wall heat flow (the one-sided quadratic of the paper's Eq. 7-8 closures,
+  docs/method.md), the exact-solution wall inflows (``exact_wall_inflow``), the energy error;
 * front-history subsampling and errors, and the ``FrontResult`` every front solver returns.
 
 Wall heat flow (W/m^2, positive into the body; computed inside each solver's jitted step), from
@@ -28,10 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.problem import Dirichlet, Problem, ProblemError
-from ..core.problem import initial_values as problem_initial_values
-from ..core.solution import FrontResult
-from .stepping import steps_for
+from .problem import Dirichlet, Problem, ProblemError
+from .problem import initial_values as problem_initial_values
+from .schemes import Step, TimeScheme
+from .solution import FrontResult
+
+ENTHALPY_DISCRETISATION = "reference-enthalpy"
+"""The time-step rule (``core.schemes``) of the enthalpy references."""
+
 
 class PicardError(ProblemError):
     """A Picard iteration of an enthalpy time step did not reach its tolerance."""
@@ -47,18 +51,13 @@ def picard_failure(method: str, step: int, t: float, dx: float, eps: float, resi
 
 HISTORY_POINTS = 2000
 """Front history is stored every ``ceil(steps / HISTORY_POINTS)`` steps, the last one included."""
-ENTHALPY_BE_REASON = "backward Euler; Crank-Nicolson oscillates on the enthalpy jump"
-"""``check_front_problem``'s reason for the enthalpy references, which implement scheme='be' only."""
 
 
-def check_front_problem(problem: Problem, scheme: str, method: str, *, subject: str = "moving front",
-                        allowed: str = "explicit",
-                        reason: str = "the front position makes the operator change every step") -> None:
-    """Raise ProblemError unless ``problem`` is a 1D phase-change problem this solver handles.
+def check_front_problem(problem: Problem, method: str, *, subject: str = "moving front") -> None:
+    """Raise ProblemError unless ``problem`` is a 1D phase-change problem with Dirichlet walls.
 
     ``method`` starts every message (e.g. "sph-fdm", "fvm enthalpy"), ``subject`` names the
-    physics in them ("moving front", "phase change"); ``allowed`` is the one implemented
-    ``scheme`` and ``reason`` says why the others are not."""
+    physics in them ("moving front", "phase change")."""
     if problem.phase_change is None:
         raise ProblemError(f"{method}: the problem has no phase_change")
     if problem.dim != 1:
@@ -71,9 +70,6 @@ def check_front_problem(problem: Problem, scheme: str, method: str, *, subject: 
         if not isinstance(problem.boundaries[edge], Dirichlet):
             raise ProblemError(f"{method}: the {edge} wall must be Dirichlet (got "
                                f"{problem.boundaries[edge].kind}); only first-type walls are implemented")
-    if scheme != allowed:
-        raise ProblemError(f"{method}: only scheme={allowed!r} is implemented with a {subject} "
-                           f"(got {scheme!r}); {reason}")
 
 
 def initial_values(problem: Problem, x: np.ndarray) -> np.ndarray:
@@ -145,29 +141,25 @@ class WallValues:
 
 
 
-def enthalpy_setup(problem: Problem, dx: float, method: str, *, update: str, mushy: float | None,
-                   mushy_factor: float, dt_factor: float | None,
-                   dt_default: float) -> tuple[EnthalpyLaw, float, int, float]:
-    """(law, C, steps, dt) of an enthalpy reference (``references.fem_stefan``/``fvm_stefan``) at
-    spacing ``dx``, after checking its options (ProblemError, messages start with ``method``):
+def enthalpy_setup(problem: Problem, dx: float, method: str, *, scheme: TimeScheme, update: str,
+                   mushy: float | None, mushy_factor: float, dt_factor: float | None) -> tuple[EnthalpyLaw, Step]:
+    """(law, step) of an enthalpy reference (``references.fem_stefan``/``fvm_stefan``) at spacing
+    ``dx``, after checking its options (ProblemError, messages start with ``method``):
 
     * ``update`` "enthalpy" or "temperature" (the Picard update, see the references);
     * the mushy width eps = ``mushy`` (K, > 0), or ``default_mushy(problem, mushy_factor, dx)``;
-    * C = ``dt_factor`` (> 0) or ``dt_default``, and the steps of dt <= C dx L / alpha_max
-      (``step_count``; alpha_max the larger phase diffusivity)."""
+    * the step of ``scheme``'s ``reference-enthalpy`` rule with factor ``dt_factor`` (None: the
+      rule's), dt <= C dx L / alpha_max (L the length, alpha_max the larger phase diffusivity)."""
     if update not in ("enthalpy", "temperature"):
         raise ProblemError(f"update must be 'enthalpy' or 'temperature', got {update!r}")
     pc = problem.phase_change
     eps = float(default_mushy(problem, mushy_factor, dx) if mushy is None else mushy)
     if not (math.isfinite(eps) and eps > 0.0):
         raise ProblemError(f"{method}: the mushy width must be > 0 (K), got {mushy!r}")
-    C = dt_default if dt_factor is None else float(dt_factor)
-    if not (math.isfinite(C) and C > 0.0):
-        raise ProblemError(f"dt factor must be positive, got {dt_factor!r}")
     law = EnthalpyLaw(pc.T_m, eps, pc.latent, pc.solid.rho_c, pc.liquid.rho_c, pc.solid.k, pc.liquid.k)
-    alpha_max = max(pc.solid.alpha, pc.liquid.alpha)
-    steps, dt = step_count(problem, C * dx * problem.extent[0] / alpha_max)
-    return law, C, steps, dt
+    step = scheme.step(ENTHALPY_DISCRETISATION, dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                       length=problem.extent[0], alpha_max=max(pc.solid.alpha, pc.liquid.alpha))
+    return law, step
 
 
 def picard_tolerance(problem: Problem, rel_tol: float, *fields: np.ndarray) -> float:
@@ -176,13 +168,6 @@ def picard_tolerance(problem: Problem, rel_tol: float, *fields: np.ndarray) -> f
     pc = problem.phase_change
     spread = max(np.max(np.abs(f - pc.T_m)) for f in fields)
     return rel_tol * (pc.latent + max(pc.solid.rho_c, pc.liquid.rho_c) * spread)
-
-
-def step_count(problem: Problem, dt_target: float) -> tuple[int, float]:
-    """(steps, dt): the fewest steps of at most ``dt_target`` over [t_start, t_end] (at least one;
-    a relative 1e-12 slack so that an exact multiple is not rounded up), dt = span / steps."""
-    dt, steps = steps_for(problem.t_end - problem.t_start, dt_target)
-    return steps, dt
 
 
 def step_schedule(problem: Problem, dt: float,

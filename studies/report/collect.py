@@ -1,5 +1,6 @@
-"""Which records a report shows: the study chosen through its manifest, the latest record of
-every run, and case names made unique when two definitions share a name."""
+"""Collect from the store: which records a report (and ``sphfdm claims``) shows — the study
+chosen through its manifest, the latest record of every run, and case names made unique when two
+definitions share a name."""
 from __future__ import annotations
 
 import json
@@ -7,21 +8,19 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core import registry
-from .manifest import manifest_path, read_manifest, studies_in
-from .store import ResultStore, StoreProblem
+from ...core import registry
+from ..manifest import manifest_path, read_manifest, studies_in
+from ..store import ResultStore, StoreProblem
 
 
 class ReportError(ValueError):
     """A report that cannot be built (one line)."""
 
 
-# ----------------------------------------------------------------------------------------------
-# loading
-
-
 @dataclass
 class StudyData:
+    """A study read from the store; ``records`` are its valid records with unique case labels."""
+
     name: str
     manifest: dict | None
     records: list[dict]
@@ -56,7 +55,7 @@ def load_study(store_dir: Path, study: str | None = None) -> StudyData:
         raise ReportError(f"results store {store_dir} has no valid records")
     name = _choose(store, study)
     if name is None:
-        return StudyData("all", None, _latest(records), [], problems, store)
+        return StudyData("all", None, disambiguate(_latest(records)), [], problems, store)
     manifest = read_manifest(store, name)
     by_key = {r["key"]: r for r in records}
     chosen, missing, seen = [], [], set()
@@ -69,7 +68,7 @@ def load_study(store_dir: Path, study: str | None = None) -> StudyData:
             chosen.append(rec)
     if not chosen:
         raise ReportError(f"study {name!r}: none of its {len(manifest.get('runs', []))} runs are in {store_dir}")
-    return StudyData(name, manifest, chosen, missing, problems, store)
+    return StudyData(name, manifest, disambiguate(chosen), missing, problems, store)
 
 
 def _latest(records: list[dict]) -> list[dict]:
@@ -114,7 +113,3 @@ def builtin_problem(name: str):
         return case.problem()
     except Exception:  # a broken case must not break the report
         return None
-
-
-# ----------------------------------------------------------------------------------------------
-# formatting helpers

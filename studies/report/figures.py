@@ -2,10 +2,10 @@
 
 Every method declares its colour (Okabe–Ito, colour-blind safe), marker and line style
 (``Method.style``), so a method looks the same in every figure and stays distinguishable in grey
-print; a method without one (a plugin, or one no longer installed) gets a spare style. ``StyleBook`` derives the look of option variants of a method (raw vs normalised,
-κ, scheme) from it once per report: variant 0 (the method's default options) is drawn as the
-method's style; further variants keep the colour and marker, with open markers and their own
-dash pattern. Units: dx and x, y, s in m; t and wall time in s; errors and T in K.
+print; a method without one (a plugin, or one no longer installed) gets a spare style.
+``StyleBook`` derives the look of option variants of a method (raw vs normalised, κ, scheme) from
+it once per report: variant 0 (the method's default options) is drawn as the method's style;
+further variants keep the colour and marker, with open markers and their own dash pattern. Units: dx and x, y, s in m; t and wall time in s; errors and T in K.
 """
 from __future__ import annotations
 
@@ -22,11 +22,10 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
 from matplotlib.tri import Triangulation
 
-from ..core import registry
-
-from .claims import metric_fit
-from .orders import AsymptoticFit
-from .tables import Family
+from ...core import registry
+from ..claims import metric_fit
+from ..orders import AsymptoticFit
+from ..tables import Family
 
 _SPARE = [{"color": c, "marker": m, "linestyle": "-"} for c, m in
           (("#F0E442", "h"), ("#999999", "p"), ("#882255", "<"), ("#44AA99", ">"))]

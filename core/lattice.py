@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.band import inside, wall_distance
-from ..core.problem import Problem, ProblemError, lattice_spacing
+from .band import inside, wall_distance
+from .problem import Problem, ProblemError, lattice_spacing
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,3 +118,20 @@ def check_resolution(lattice: Lattice, kappa: float) -> None:
 
 INWARD = {"left": (0, +1), "right": (0, -1), "bottom": (1, +1), "top": (1, -1)}
 """Edge -> (axis, sign of the inward direction along that axis)."""
+
+
+def interface_column(problem: Problem, lattice: Lattice, min_cells: int) -> int:
+    """Column index m of the interface x = a = m dx; a clear ProblemError when a is not on a
+    lattice node or fewer than ``min_cells`` cells from a wall (each method states its need)."""
+    a, dx = problem.interface.x, lattice.dx
+    m = a / dx
+    n = int(round(1.0 / dx)) + 1
+    if abs(m - round(m)) > 1e-9 * max(1.0, m):
+        raise ProblemError(f"interface x = {a:g} is not on a lattice node: a/dx = {m:.6g} with "
+                           f"dx = {dx:.6g} (n = {n}); choose n with (n - 1) a a whole number")
+    m = int(round(m))
+    cells_right = lattice.shape[0] - 1 - m
+    if min(m, cells_right) < min_cells:
+        raise ProblemError(f"interface x = {a:g} is {min(m, cells_right)} cell(s) of dx = {dx:.6g} (n = {n}) "
+                           f"from a wall; the interface closure needs at least {min_cells}")
+    return m

@@ -1,4 +1,4 @@
-"""Builtin cases from published engineering benchmarks, with their published target values.
+"""The published engineering benchmark NAFEMS T3, with its published target value.
 
 ``nafems-t3``: NAFEMS benchmark T3, one-dimensional transient heat transfer (The Standard NAFEMS
 Benchmarks, TNSB Rev. 3, NAFEMS, 1990; also in the verification manuals of code_aster, TTLL01,
@@ -25,8 +25,9 @@ import math
 
 import numpy as np
 
-from ..core.case import Case
-from ..core.problem import Dirichlet, Field, Material, Problem, Target
+from ...core.case import Case
+from ...core.problem import Dirichlet, Field, Material, Problem, Target
+from .common import declare
 
 LENGTH = 0.1
 STEEL = Material(k=35.0, rho_c=7200.0 * 440.5)
@@ -47,17 +48,16 @@ def t3_exact(x, y, t) -> np.ndarray:
     return periodic + transient
 
 
-def nafems_t3() -> Problem:
+CASES: list[Case] = []
+
+
+@declare(CASES, "nafems-t3", ("C2",),
+         "a published engineering benchmark (NAFEMS T3) with a target value, time-dependent first-type data, "
+         "physical units (a 0.1 m steel bar over 32 s)")
+def nafems_t3(name: str) -> Problem:
     zero = Dirichlet(Field.constant(0.0))
     hot = Dirichlet(Field.expression("100*sin(pi*t/40)"))
-    return Problem(name="nafems-t3", extent=(LENGTH,), material=STEEL, boundaries={"left": zero, "right": hot},
+    return Problem(name=name, extent=(LENGTH,), material=STEEL, boundaries={"left": zero, "right": hot},
                    initial=Field.constant(0.0), t_end=32.0, exact=t3_exact,
                    targets=(Target(x=0.08, y=None, t=32.0, T=36.60, tol=0.005, source=SOURCE),),
                    description="NAFEMS T3: steel bar 0.1 m, T(0)=0, T(L)=100 sin(pi t/40) °C, target T(0.08 m, 32 s)")
-
-
-CASES = (
-    Case("nafems-t3", nafems_t3, ("C2",),
-         "a published engineering benchmark (NAFEMS T3) with a target value, time-dependent first-type data, "
-         "physical units (a 0.1 m steel bar over 32 s)"),
-)

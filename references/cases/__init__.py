@@ -1,0 +1,23 @@
+"""The builtin cases, one module per case family; ``CASES`` in the order the report shows them.
+
+Each family module holds its exact solution, its ``Problem`` builders and its ``Case`` objects
+(claims, purpose, published targets), each case declared once with ``common.declare``:
+
+* ``separable``: fixed domains with an exact eigenfunction solution (the boundary closures alone);
+* ``interface``: perfect and imperfect contact of two layers (and a 2D one against a FEM reference);
+* ``stefan``: solidification with a moving front (Neumann's similarity solution);
+* ``manufactured``: manufactured solutions given as case-file text (``MMS_TOML``, also importable
+  from this package, where docs/manufactured.md points);
+* ``nafems``: the published benchmark NAFEMS T3 with its target value.
+
+``common`` holds what the families share (docs/cases.md lists every case).
+"""
+from __future__ import annotations
+
+from ...core.case import Case
+from . import interface, manufactured, nafems, separable, stefan
+from .manufactured import MMS_TOML
+
+CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *nafems.CASES)
+
+__all__ = ["CASES", "MMS_TOML"]

@@ -1,0 +1,104 @@
+"""Build the report: collect the study from the store, render its sections into the page
+template, and write ``<study>.html``, ``.pdf`` and ``<study>.claims.json``.
+
+The sections are ``SECTIONS`` in order; the table of contents is their list. The PDF is rendered
+by WeasyPrint with a URL fetcher that only accepts ``data:`` URLs (figures are PNG data URIs, the
+CSS is inline, nothing is fetched).
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from ...core.files import atomic_write
+from ..claims import CLAIMS, ClaimSpec
+from ..claims_json import claim_objects
+from .cases import CasesSection
+from .collect import ReportError, StudyData, load_study
+from .options import OptionsSection
+from .runs import FailuresSection, RunSection, title_block
+from .sections import Section, StudyView, study_view, toc
+from .template import page
+from .verdicts import ClaimsSection
+
+FORMATS = ("html", "pdf")
+SECTIONS: tuple[Section, ...] = (RunSection(), ClaimsSection(), CasesSection(), OptionsSection(), FailuresSection())
+
+
+def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS) -> str:
+    """The whole report as one HTML string: the title block, the table of contents, the sections."""
+    body = [title_block(view), toc(sections, view), *(s.html(view) for s in sections)]
+    return page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body))
+
+
+def _formats(formats) -> tuple[str, ...]:
+    if isinstance(formats, str):
+        formats = [f for f in formats.split(",")]
+    out = tuple(dict.fromkeys(f.strip().lower() for f in formats if f.strip()))
+    unknown = [f for f in out if f not in FORMATS]
+    if unknown or not out:
+        raise ReportError(f"unknown report format {unknown[0] if unknown else '(none)'!r} (formats: html, pdf)")
+    return out
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "study"
+
+
+def _data_only_fetcher():
+    """A WeasyPrint URL fetcher that refuses everything but data: URLs (nothing is fetched)."""
+    try:
+        from weasyprint.urls import URLFetcher
+        return URLFetcher(allowed_protocols={"data"})
+    except (ImportError, TypeError):  # older WeasyPrint: function fetchers
+        from weasyprint import default_url_fetcher
+
+        def fetch(url, *args, **kwargs):
+            if not url.startswith("data:"):
+                raise ValueError(f"report fetches nothing: {url[:40]}")
+            return default_url_fetcher(url, *args, **kwargs)
+        return fetch
+
+
+def html_to_pdf(html_text: str) -> bytes:
+    try:
+        import weasyprint
+    except (ImportError, OSError) as err:
+        raise ReportError("PDF output needs WeasyPrint (pip install weasyprint) and Debian's libpango-1.0-0 "
+                          f"libpangoft2-1.0-0 libharfbuzz-subset0: {str(err).splitlines()[0]}") from None
+    return weasyprint.HTML(string=html_text, url_fetcher=_data_only_fetcher()).write_pdf()
+
+
+def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("html", "pdf"),
+                 study: str | None = None, claims: tuple[ClaimSpec, ...] = CLAIMS) -> list[Path]:
+    """Write ``out_dir/<study>.html`` and/or ``.pdf``, and ``<study>.claims.json`` (the claims as
+    data, ``studies.claims_json``), from the store; returns the paths written.
+
+    ``study``: a manifest name; default "paper" if stored, else the only or most recent
+    manifest, else every record ("all"). ``claims``: the claims judged and shown. Raises
+    ReportError (one line) on a missing or empty store, an unknown study or format, or a PDF
+    renderer that cannot load.
+    """
+    fmts = _formats(formats)
+    data: StudyData = load_study(Path(store_dir), study)
+    view = study_view(data, claims)
+    html_text = render_html(view)
+    pdf = html_to_pdf(html_text) if "pdf" in fmts else None
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = _safe_name(data.name)
+    written = []
+    if "html" in fmts:
+        path = out_dir / f"{stem}.html"
+        atomic_write(path, lambda fh: fh.write(html_text.encode("utf-8")))
+        written.append(path)
+    if pdf is not None:
+        path = out_dir / f"{stem}.pdf"
+        atomic_write(path, lambda fh: fh.write(pdf))
+        written.append(path)
+    path = out_dir / f"{stem}.claims.json"
+    text = json.dumps(claim_objects(view.claims), indent=1, allow_nan=False) + "\n"
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+    written.append(path)
+    return written

@@ -1,0 +1,151 @@
+"""The report's title block and the sections about the runs themselves: what was run (cases,
+methods, levels, options, provenance) and what failed or is missing."""
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from html import escape
+from pathlib import Path
+
+from .figures import StyleBook
+from .sections import Section, StudyView, case_order, dim, opts
+from .template import table
+
+PROVENANCE = (("code", (("commit", "git_commit"), ("uncommitted changes", "git_dirty"), ("sphfdm", "sphfdm_version"))),
+              ("libraries", (("Python", "python_version"), ("NumPy", "numpy_version"), ("SciPy", "scipy_version"),
+                             ("Numba", "numba_version"), ("scikit-fem", "scikit_fem_version"),
+                             ("FiPy", "fipy_version"))),
+              ("machine", (("node", "machine_node"), ("arch", "machine_arch"), ("processor", "machine_processor"))))
+RECONSTRUCTION = ("The source paper (Bai, Rao, Xu, Chen, “SPH-FDM boundary for the analysis of thermal process in "
+                  "homogeneous media with a discontinuous interface”, Int. J. Heat Mass Transfer 117 (2018) "
+                  "517–526) survives only up to its Eq. (8). The paper's examples after Eq. (8) are reconstructed: "
+                  "the cases, their exact solutions and everything the method does beyond Eq. (8) here are a "
+                  "faithful reconstruction (docs/method.md, docs/cases.md, docs/claims.md), not the paper's own numbers.")
+
+
+def title_block(view: StudyView) -> str:
+    """The heading, what the report answers and where its numbers come from."""
+    data = view.data
+    return "\n".join([f"<h1>SPH-FDM verification report — study “{escape(data.name)}”</h1>",
+                      f'<p class="lead">Does the SPH-FDM heat-conduction method converge at the order its paper '
+                      f"claims? Every number, figure and verdict below is read from the results store "
+                      f"<code>{escape(str(data.store.path))}</code>; no solver was run to build this report.</p>",
+                      f'<p class="reconstruction">{escape(RECONSTRUCTION)}</p>'])
+
+
+@dataclass(frozen=True)
+class RunData:
+    study: str
+    manifest: bool
+    runs: int
+    stored: int
+    status: str                          # 'ok 12, failed 1'
+    missing: int
+    methods: list[str]
+    options: dict[str, list[str]]        # option -> the values swept
+    notes: list[str]
+    cases: list[tuple[str, str, str, str, str]]  # case, dim, methods, levels, option sets
+    provenance: list[tuple[str, list[tuple[str, list[str]]]]]  # group -> (label, distinct values)
+    stamps: tuple[str, str]              # first and last run stored (UTC)
+    built: str                           # when the report was built (UTC)
+
+
+class RunSection(Section):
+    anchor, name, first = "run", "What was run", True
+
+    def collect(self, view: StudyView) -> RunData:
+        records, m = view.records, view.data.manifest
+        runs = m.get("runs", []) if m else [{"case": r["case"], "method": r["method"], "options": r["options"],
+                                             "n": r["n"]} for r in records]
+        by_status: dict[str, int] = defaultdict(int)
+        for r in records:
+            by_status[r["status"]] += 1
+        by_key = {r["key"]: r for r in records}
+        per_case: dict[str, dict] = {}
+        for run in runs:
+            rec = by_key.get(run.get("key"))
+            label = rec["case"] if rec else str(run["case"])
+            row = per_case.setdefault(label, {"methods": set(), "levels": set(), "options": set(),
+                                              "dim": dim(rec) if rec else None})
+            row["methods"].add(run["method"])
+            row["levels"].add(int(run["n"]))
+            row["options"].add(opts(run.get("options") or {}))
+        values: dict[str, set] = defaultdict(set)
+        for run in runs:
+            for k, v in (run.get("options") or {}).items():
+                values[k].add(str(v))
+        cases = [(c, str(d["dim"] or "?"), ", ".join(sorted(d["methods"])), ", ".join(map(str, sorted(d["levels"]))),
+                  "; ".join(sorted(d["options"]))) for c in case_order(per_case) for d in [per_case[c]]]
+        provenance = [(group, [(label, list(dict.fromkeys(str(r.get(key)) for r in
+                                                          sorted(records, key=lambda r: str(r.get(key))))))
+                               for label, key in fields]) for group, fields in PROVENANCE]
+        stamps = sorted(r.get("timestamp_utc") or "" for r in records)
+        return RunData(view.data.name, bool(m), len(runs), len(records),
+                       ", ".join(f"{k} {v}" for k, v in sorted(by_status.items())), len(view.data.missing),
+                       sorted({r["method"] for r in runs}), {k: sorted(v) for k, v in sorted(values.items())},
+                       [str(n) for n in (m or {}).get("notes") or []], cases, provenance, (stamps[0], stamps[-1]),
+                       datetime.now(timezone.utc).isoformat(timespec="seconds"))
+
+    def render(self, d: RunData, book: StyleBook) -> list[str]:
+        swept = "; ".join(f"{k} ∈ {{{', '.join(v)}}}" for k, v in d.options.items())
+        return [table(["item", "value"], [
+                    ["study", escape(d.study) + ("" if d.manifest else " (no manifest: every valid record in the store)")],
+                    ["runs", escape(f"{d.runs} in the study; {d.stored} stored ({d.status})"
+                                    + (f"; {d.missing} missing from the store" if d.missing else ""))],
+                    ["methods", escape(", ".join(d.methods))],
+                    ["options swept", escape(swept or "none (each method's defaults)")],
+                    ["notes", "<br>".join(escape(n) for n in d.notes) or "none"],
+                ], cls="kv"),
+                "<h4>Cases, methods, levels and options</h4>",
+                table(["case", "dim", "methods", "levels n (dx = 1/(n−1) m)", "option sets"],
+                      [[escape(cell) for cell in row] for row in d.cases]),
+                '<p class="note">Options not listed take each method\'s defaults; the resolved options of every '
+                "family are shown in its table below.</p>",
+                "<h4>Provenance</h4>", self._provenance(d)]
+
+    @staticmethod
+    def _provenance(d: RunData) -> str:
+        """Distinct values of the provenance fields over the study's records (several = mixed runs)."""
+        rows = [[escape(group), "; ".join(f"{escape(label)} <span class=\"mono\">{escape(' | '.join(values))}</span>"
+                                          + (f' <span class="note">({len(values)} different)</span>'
+                                             if len(values) > 1 else "") for label, values in fields)]
+                for group, fields in d.provenance]
+        rows.append(["dates (UTC)", escape(f"runs stored {d.stamps[0][:19]} … {d.stamps[1][:19]}; report built "
+                                           f"{d.built[:19]}")])
+        return table(["item", "value"], rows, cls="kv")
+
+
+@dataclass(frozen=True)
+class FailureData:
+    failed: list[dict]       # records of runs that failed or went non-finite
+    missing: list[dict]      # manifest runs with no valid stored record
+    problems: list           # record files that do not count (StoreProblem)
+
+
+class FailuresSection(Section):
+    anchor, name = "failures", "Failures"
+
+    def collect(self, view: StudyView) -> FailureData:
+        return FailureData(view.failures, view.data.missing, view.data.problems)
+
+    def render(self, d: FailureData, book: StyleBook) -> list[str]:
+        out = []
+        if d.failed:
+            rows = [[escape(r["case"]), escape(r["method"]), str(r["n"]), escape(opts(r["options"])),
+                     escape(r["status"]), escape(str(r.get("reason") or ""))] for r in d.failed]
+            out.append(table(["case", "method", "n", "options", "status", "reason"], rows))
+        else:
+            out.append("<p>No run of this study failed or went non-finite.</p>")
+        if d.missing:
+            rows = [[escape(str(r.get("case"))), escape(str(r.get("method"))), escape(str(r.get("n"))),
+                     escape(opts(r.get("options") or {})), f'<span class="mono">{escape(str(r.get("key")))}</span>']
+                    for r in d.missing]
+            out.append("<h4>Runs of the study missing from the store</h4>")
+            out.append(table(["case", "method", "n", "options", "key"], rows))
+        if d.problems:
+            rows = [[f'<span class="mono">{escape(Path(p.path).name)}</span>', escape(p.kind), escape(p.detail)]
+                    for p in d.problems]
+            out.append("<h4>Record files that do not count (corrupt or partial)</h4>")
+            out.append(table(["file", "kind", "detail"], rows))
+        return out

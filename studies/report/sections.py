@@ -1,0 +1,92 @@
+"""What the report's sections share: the study as they read it, the section pair (collect, then
+render), and the helpers several sections use.
+
+A section is collected from the study (records, run families, verdicts, stored fields; no HTML)
+and then rendered from what it collected and the figures' style book alone (every text that comes
+from a record, a manifest or a case file is escaped there). The table of contents is the list of
+top-level sections.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from html import escape
+from typing import Any, Iterable
+
+from ...core import registry
+from ..claims import ClaimResult, ClaimSpec, evaluate_claims
+from ..tables import Family, failures, families
+from .collect import StudyData
+from .figures import StyleBook
+
+
+@dataclass(frozen=True)
+class StudyView:
+    """The study as the sections read it: its records (``data``), their run families and failed
+    runs, the verdicts of the claims it is given and the style book of every figure (fixed once
+    from all families, so a family looks the same in every figure)."""
+
+    data: StudyData
+    families: list[Family]
+    failures: list[dict]
+    claims: list[ClaimResult]
+    book: StyleBook
+
+    @property
+    def records(self) -> list[dict]:
+        return self.data.records
+
+
+def study_view(data: StudyData, claims: tuple[ClaimSpec, ...]) -> StudyView:
+    fams = families(data.records)
+    return StudyView(data, fams, failures(data.records), evaluate_claims(fams, claims), StyleBook(fams))
+
+
+class Section:
+    """One part of the report under a heading (``level`` 2: a top-level section, listed in the
+    table of contents by ``title`` and linked by ``anchor``). ``collect`` reads what it shows from
+    the study; ``render`` turns that into HTML fragments."""
+
+    anchor = ""
+    name = ""
+    level = 2
+    first = False  # the section right after the title block: no page break before it
+
+    def title(self, view: StudyView) -> str:
+        """The table-of-contents entry."""
+        return self.name
+
+    def heading(self, view: StudyView) -> str:
+        return self.title(view)
+
+    def collect(self, view: StudyView) -> Any:
+        raise NotImplementedError
+
+    def render(self, data: Any, book: StyleBook) -> list[str]:
+        raise NotImplementedError
+
+    def head(self, view: StudyView) -> str:
+        cls = ' class="first"' if self.first else ""
+        return f'<h{self.level}{cls} id="{self.anchor}">{escape(self.heading(view))}</h{self.level}>'
+
+    def html(self, view: StudyView) -> str:
+        return "\n".join([self.head(view), *self.render(self.collect(view), view.book)])
+
+
+def toc(sections: Iterable[Section], view: StudyView) -> str:
+    return '<nav class="toc"><ol>' + "".join(f'<li><a href="#{s.anchor}">{escape(s.title(view))}</a></li>'
+                                             for s in sections) + "</ol></nav>"
+
+
+def opts(options: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sorted(options.items())) or "defaults"
+
+
+def dim(record: dict) -> int | None:
+    """The dimension of a record's case (None for a failed run whose case did not load)."""
+    return (record.get("case_tags") or {}).get("dim")
+
+
+def case_order(names: Iterable[str]) -> list[str]:
+    """The registered cases in registry order, then the others by name."""
+    rank = {n: i for i, n in enumerate(registry.cases())}
+    return sorted(set(names), key=lambda n: (rank.get(n, len(rank)), n))

@@ -1,0 +1,27 @@
+"""The builtin methods and cases by family, read from the registries: what a test parametrises over
+when it means "every particle method" or "every eigen case", so that a new method or case is
+tested the moment it registers. Plugins are left out (they are their distribution's to test)."""
+from __future__ import annotations
+
+from sphfdm.core import registry
+from sphfdm.core.method import KINDS
+from sphfdm.studies.suites import builtin_cases, builtin_methods
+
+
+def methods_of(*kinds: str, moving_front: bool | None = None) -> list[str]:
+    """The builtin methods of ``kinds`` (every kind if none); with ``moving_front``, only those
+    that have (True) or lack (False) a moving-front strategy."""
+    return [name for name in builtin_methods(*(kinds or KINDS))
+            if moving_front is None or (registry.get_method(name).moving_front is not None) == moving_front]
+
+
+def eigen_cases(dim: int | None = None) -> list[str]:
+    """The separable eigenfunction cases (of ``dim``): the fixed-boundary builtin cases that are
+    evidence for claim C1, as the paper suite selects them."""
+    tags = {"fixed_boundary": True} if dim is None else {"fixed_boundary": True, "dim": dim}
+    return [name for name in builtin_cases(**tags) if "C1" in registry.cases()[name].claims]
+
+
+def phase_change_cases() -> dict:
+    """The builtin moving-front (Stefan) cases: name -> a builder of a fresh Problem."""
+    return {name: registry.cases()[name].problem for name in builtin_cases(phase_change=True)}
