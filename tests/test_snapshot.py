@@ -1,50 +1,111 @@
-"""The quick suite reproduces its stored errors of before the Method/Case redesign.
+"""The quick and paper suites reproduce the store keys, step counts and error norms of main before
+the restructuring into core/ (commit 1961ce0).
 
-``tests/data/quick_snapshot.json`` holds, per run of the quick suite, the store key and every
-stored error norm written by commit aef4a40 (the last commit before the redesign). The redesign
-moved code, not arithmetic, so each norm must agree to 1e-12 relative (rounding of reordered
-sums only), fvm's to 1e-12 K absolute (``FVM_ATOL``); the store keys must be the same, so that old
-stores stay valid.
+``tests/data/quick_snapshot.json`` and ``paper_snapshot.json`` hold, per run, the store key, the
+steps and dt and every stored error norm written by 1961ce0 (``tests/data/make_snapshot.py``),
+with the library versions they were made with. The restructuring moves code, not arithmetic, so:
+
+* every store key is the same (old stores stay valid), and so are steps and dt;
+* each norm agrees to 1e-12 relative (rounding of reordered sums only), or to 1e-12 K absolute
+  where the value is below that scale (``ATOL``: fvm's norms of 1e-7..1e-5 K move by up to 8e-7
+  relative under FiPy's matrix factorised once, but by < 1e-12 K).
+
+The quick suite runs whole. Of the paper suite, every key is checked without running, and the
+cheapest runs (``PAPER_BUDGET_S`` seconds of snapshot wall time: 798 of its 1038 runs) are run
+and compared; ``SPHFDM_SNAPSHOT=full`` runs all 1038 (about 8 minutes on 2 cores).
+
+A library release can move the last digits (the snapshot of aef4a40 drifted by 1.5e-11 relative
+in fem-p1 between scipy/scikit-fem releases): CI installs the versions of ``.ci/constraints.txt``,
+and a failure names the versions the snapshot was made with.
 """
 import json
 import math
+import os
+from importlib import metadata
 from pathlib import Path
 
 import pytest
 
 from helpers import QuietProgress
+from sphfdm import load_case
 from sphfdm.studies.store import ResultStore
-from sphfdm.studies.suites import SUITES
+from sphfdm.studies.suites import SUITES, Study
 from sphfdm.studies.sweep import run_study
 
-SNAPSHOT = Path(__file__).parent / "data" / "quick_snapshot.json"
+DATA = Path(__file__).parent / "data"
 RTOL = 1e-12
-FVM_ATOL = 1e-12
-"""fvm now factorises FiPy's matrix once (issue 15): its values differ from the snapshot's by
-<= 2.2e-13 relative (references.fvm, tests/test_reference_speed_equivalence.py), which moves its
-small error norms (1e-7..1e-5 K) by up to 8e-7 relative but by < 1e-12 K absolute."""
-METRICS = ("linf", "l2", "l2_rel", "band_linf", "interface_linf", "front_error", "energy_error")
+ATOL = 1e-12
+METRICS = ("steps", "dt", "linf", "l2", "l2_rel", "band_linf", "interface_linf", "front_error", "energy_error")
+PAPER_BUDGET_S = 60.0
 
 
-@pytest.fixture(scope="module")
-def quick_store(tmp_path_factory):
-    store = ResultStore(tmp_path_factory.mktemp("quick") / "store")
-    run_study(SUITES["quick"](), store, "local", 2, None, progress=QuietProgress())
-    return store
+def _snapshot(name: str) -> dict:
+    return json.loads((DATA / f"{name}_snapshot.json").read_text())
 
 
-def test_quick_suite_matches_the_snapshot(quick_store):
-    expected = json.loads(SNAPSHOT.read_text())["runs"]
-    records = {r["key"]: r for r in quick_store.records()}
-    assert len(records) >= len(expected)  # the suite may grow; every snapshot run must still be in it
+def _versions(snapshot: dict) -> str:
+    now = {lib: metadata.version(lib) for lib in snapshot["libraries"]}
+    changed = {lib: f"{v} (snapshot {snapshot['libraries'][lib]})" for lib, v in now.items()
+               if v != snapshot["libraries"][lib]}
+    return f"library versions differ from the snapshot's: {changed}" if changed else "same library versions"
+
+
+def _run_key(run: dict) -> tuple:
+    return run["case"], run["method"], tuple(sorted(run["options"].items())), run["n"]
+
+
+def _compare(expected: list[dict], store: ResultStore, snapshot: dict) -> None:
+    records = {r["key"]: r for r in store.records()}
     for run in expected:
         rec = records.get(run["key"])
-        assert rec is not None, f"no run with the key of {run['case']} {run['method']} n={run['n']}"
+        assert rec is not None, f"no run with the key of {_run_key(run)}"
         assert rec["status"] == "ok", rec.get("reason")
         for metric in METRICS:
             if metric in run:
-                atol = FVM_ATOL if run["method"] == "fvm" else 0.0
-                assert math.isclose(rec[metric], run[metric], rel_tol=RTOL, abs_tol=atol), \
-                    (run["case"], run["method"], run["options"], run["n"], metric, rec[metric], run[metric])
+                assert math.isclose(rec[metric], run[metric], rel_tol=RTOL, abs_tol=ATOL), \
+                    (_run_key(run), metric, rec[metric], run[metric], _versions(snapshot))
             else:
-                assert rec.get(metric) is None, (run["case"], run["method"], metric)
+                assert rec.get(metric) is None, (_run_key(run), metric)
+
+
+def _specs(suite: str) -> dict[tuple, object]:
+    """Run key (case, method, options, n) -> RunSpec of the suite as it is now."""
+    return {(s.case, s.method, tuple(sorted(s.options)), s.n): s for s in SUITES[suite]().runs}
+
+
+def test_quick_suite_matches_the_snapshot(tmp_path):
+    snapshot = _snapshot("quick")
+    store = ResultStore(tmp_path / "store")
+    run_study(SUITES["quick"](), store, "local", 2, None, progress=QuietProgress())
+    assert len(store.records()) >= len(snapshot["runs"])  # the suite may grow; every snapshot run stays
+    _compare(snapshot["runs"], store, snapshot)
+
+
+@pytest.mark.parametrize("suite", ["quick", "paper"])
+def test_every_store_key_of_the_suite_is_unchanged(tmp_path, suite):
+    snapshot = _snapshot(suite)
+    specs = _specs(suite)
+    store = ResultStore(tmp_path / "empty")
+    texts = {case: load_case(case).describe() for case in {s.case for s in specs.values()}}
+    for run in snapshot["runs"]:
+        spec = specs.get(_run_key(run))
+        assert spec is not None, f"{_run_key(run)} is no longer in the {suite} suite"
+        assert store.key_for(texts[spec.case], spec.method, spec.options_dict, spec.n) == run["key"], _run_key(run)
+
+
+def test_paper_suite_matches_the_snapshot(tmp_path):
+    snapshot = _snapshot("paper")
+    runs = sorted(snapshot["runs"], key=lambda r: r["wall_s"])
+    if os.environ.get("SPHFDM_SNAPSHOT") != "full":
+        cumulative, chosen = 0.0, []
+        for run in runs:
+            cumulative += run["wall_s"]
+            if cumulative > PAPER_BUDGET_S:
+                break
+            chosen.append(run)
+        runs = chosen
+    specs = _specs("paper")
+    store = ResultStore(tmp_path / "store")
+    run_study(Study("paper", tuple(specs[_run_key(r)] for r in runs)), store, "local", 2, None,
+              progress=QuietProgress())
+    _compare(runs, store, snapshot)
