@@ -67,10 +67,15 @@ def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | No
         raise ProblemError(f"n must be an integer >= 2, got {n!r}")
     dx = 1.0 / (n - 1)
     unknowns = math.prod(L / dx + 1.0 for L in problem.extent)
-    alpha = max([problem.material.alpha]
-                + ([problem.interface.right.alpha] if problem.interface is not None else [])
-                + ([problem.phase_change.solid.alpha, problem.phase_change.liquid.alpha]
-                   if problem.phase_change is not None else []))
+    alphas = ([problem.material.alpha]
+              + ([problem.interface.right.alpha] if problem.interface is not None else [])
+              + ([problem.phase_change.solid.alpha, problem.phase_change.liquid.alpha]
+                 if problem.phase_change is not None else []))
+    bad = [a for a in alphas if not (math.isfinite(a) and a > 0)]  # k / rho_c under- or overflowed
+    if bad:
+        raise ProblemError(f"case {problem.name!r}: the diffusivity k / rho_c is {bad[0]:g} m^2/s, not a positive "
+                           "finite number (k and rho_c are too far apart)")
+    alpha = max(alphas)
     steps = scheme.estimate_steps(discretisation, dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                                   length=max(problem.extent), alpha_max=alpha, dim=problem.dim)
     per_unknown = BYTES_PER_UNKNOWN_IMPLICIT if scheme.implicit else BYTES_PER_UNKNOWN
@@ -78,7 +83,11 @@ def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | No
 
 
 def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) -> None:
-    """A ProblemError naming the estimate and the flag that overrides the limit, when over it."""
+    """A ProblemError naming the estimate and the flag that overrides the limit, when over it; a
+    limit that is not a positive finite number (NaN would switch it off) is a ProblemError too."""
+    for flag, limit in (("--max-memory", max_memory), ("--max-steps", max_steps)):
+        if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not (math.isfinite(limit) and limit > 0):
+            raise ProblemError(f"{flag} must be a positive finite number, got {limit!r}")
     if est.memory_bytes > max_memory:
         raise ProblemError(f"{what} would need {est.describe()}: over the memory limit of "
                            f"{max_memory / GIB:.3g} GiB (by default half the available memory); --max-memory GIB overrides it")

@@ -1,8 +1,11 @@
 """User-defined cases from TOML (format of docs/formats.md) into a ``Problem``.
 
-Every error is a ``CaseFileError`` with one line "FILE: KEY: problem". Expressions go through the
-whitelist parser of ``solver.expressions``; each field is also evaluated on a sample of the
-domain (and its edges) at t_start and t_end so that non-finite values are caught before a run.
+Every error is a ``CaseFileError`` with one line "FILE: KEY: problem". The file is read by
+``core.inputs`` (a regular UTF-8 file of at most 16 MiB, TOML nested at most 32 levels deep), and
+a ``[manufactured]`` field is derived within the limits of ``manufactured.LIMITS``. Expressions go
+through the whitelist parser of ``solver.expressions``; each field is also evaluated on a sample
+of the domain (and its edges) at t_start and t_end so that non-finite values are caught before a
+run.
 
 Materials: exactly one of ``[material]`` (one medium) or ``materials = [left, right]`` with an
 ``[interface]`` table (x = a strictly inside the domain, optional contact conductance h_c > 0);
@@ -28,9 +31,7 @@ column (the ``T_right`` a method stores there); the manufactured ``--toml`` outp
 """
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from functools import lru_cache
@@ -40,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from .expressions import ExpressionError, parse_expression
+from .inputs import InputError, parse_toml, read_text_file
 from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
@@ -150,10 +152,6 @@ def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, x, y, time
             point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
             raise reader.fail(f"{where}.h", f"Robin h must be > 0, got {values.flat[bad]:.4g} at {point}, "
                                             f"t={t:.4g} (set allow_negative_h = true in [{where}] to allow it)")
-
-
-def _one_line(err: Exception) -> str:
-    return " ".join(str(err).split())
 
 
 def _edge_points(edge: str, extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +268,7 @@ def _tolerance(reader: _Reader, value: Any, where: str) -> tuple[float | None, f
 def load_case_file(path: str | Path) -> Problem:
     """Read a docs/formats.md TOML case; raises ``CaseFileError`` naming file, key and problem."""
     path = Path(path)
-    return _build(*_read(path, _text_of(path)))
+    return _build(*_read(path, read_case_text(path)))
 
 
 def load_case_text(text: str, origin: str | Path = "<text>") -> Problem:
@@ -284,7 +282,7 @@ def manufacture_report(path: str | Path) -> str:
     the interface checks, the initial field, the source, the exact solution and each edge's data.
     Raises ``CaseFileError`` (a file without ``[manufactured]`` is one)."""
     path = Path(path)
-    reader, data, made = _read(path, _text_of(path))
+    reader, data, made = _read(path, read_case_text(path))
     if made is None:
         raise reader.fail("manufactured", "missing table: the case file has no [manufactured] field")
     _build(reader, data, made)  # every check of a hand-written case (finite values, Robin h, ...)
@@ -310,28 +308,25 @@ def manufactured_toml(path: str | Path) -> str:
     """An equivalent hand-written case file (TOML text) of a ``[manufactured]`` case file: it
     loads with ``load_case_file`` to the same Problem data. Raises ``CaseFileError``."""
     path = Path(path)
-    reader, data, made = _read(path, _text_of(path))
+    reader, data, made = _read(path, read_case_text(path))
     if made is None:
         raise reader.fail("manufactured", "missing table: the case file has no [manufactured] field")
     _build(reader, data, made)
     data = dict(data)
     data.setdefault("name", Path(str(path)).stem)
-    header = [f"# Hand-written equivalent of the manufactured case {path.name}, derived by sphfdm:"]
-    header += [f"#   {key} = {text}" for key, text in made.fields.items()]
+    header = [f"# Hand-written equivalent of the manufactured case {_comment(path.name)}, derived by sphfdm:"]
+    header += [f"#   {key} = {_comment(text)}" for key, text in made.fields.items()]
     return "\n".join(header) + "\n" + _toml(data)
 
 
 # --- reading ----------------------------------------------------------------------------------
 
-def _text_of(path: Path) -> str:
+def read_case_text(path: Path) -> str:
+    """The case file's text, read by the one bounded reader (``core.inputs``)."""
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CaseFileError(f"{path}: no such case file") from None
-    except UnicodeDecodeError as err:
-        raise CaseFileError(f"{path}: invalid TOML: {_one_line(err)}") from None
-    except OSError as err:
-        raise CaseFileError(f"{path}: cannot read the case file: {err.strerror or err}") from None
+        return read_text_file(path, "case file")
+    except InputError as err:
+        raise CaseFileError(str(err)) from None
 
 
 @dataclass
@@ -349,9 +344,9 @@ def _read(path: Path | str, text: str) -> tuple[_Reader, dict, _Manufactured | N
     gives ``[manufactured]``."""
     reader = _Reader(path)
     try:
-        data: dict[str, Any] = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CaseFileError(f"{path}: invalid TOML: {_one_line(err)}") from None
+        data: dict[str, Any] = parse_toml(text, path)
+    except InputError as err:
+        raise CaseFileError(str(err)) from None
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise reader.fail(unknown[0], "unknown key")
@@ -493,15 +488,16 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
 
 @lru_cache(maxsize=64)
 def _derived(texts: tuple, dim: int, extent: tuple, t_start: float, material: tuple, edges: tuple, iface):
-    """``manufactured.derive`` of the (hashable) inputs; the user text is parsed again here by the
-    whitelist parser (never given to sympy as text)."""
+    """``manufactured.derive_bounded`` (the derivation within its time and memory limits) of the
+    (hashable) inputs; the user text is parsed again here by the whitelist parser (never given to
+    sympy as text)."""
     from . import manufactured
 
     fields = {key: parse_expression(text) if isinstance(text, str) and not _is_number(text) else float(text)
               for key, text in texts}
     edge_map = {edge: (kind, None if h is None else (parse_expression(h) if isinstance(h, str) else h))
                 for edge, kind, h in edges}
-    return manufactured.derive(fields, dim, extent, t_start, material, edge_map, iface)
+    return manufactured.derive_bounded(fields, dim, extent, t_start, material, edge_map, iface)
 
 
 def _is_number(text: str) -> bool:
@@ -644,7 +640,7 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, str):
-        return json.dumps(value)
+        return _toml_string(value)
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, dict):
@@ -652,8 +648,37 @@ def _toml_value(value: Any) -> str:
     raise CaseFileError(f"cannot write the value {_short(value)} as TOML")
 
 
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
+def _toml_string(text: str) -> str:
+    r"""``text`` as a TOML basic string in ASCII: printable ASCII kept, ``"``, ``\`` and control
+    characters escaped, any other character as ``\uXXXX`` or, beyond U+FFFF, ``\UXXXXXXXX``
+    (JSON's surrogate pairs, ``\ud83d\ude00``, are not TOML). A lone surrogate (from a file
+    name that is not UTF-8) is no character TOML can hold: a CaseFileError."""
+    out = []
+    for char in text:
+        code = ord(char)
+        if char in _TOML_ESCAPES:
+            out.append(_TOML_ESCAPES[char])
+        elif 0x20 <= code < 0x7F:
+            out.append(char)
+        elif 0xD800 <= code <= 0xDFFF:
+            raise CaseFileError(f"cannot write the value {_short(text)} as TOML (it is not valid Unicode)")
+        else:
+            out.append(f"\\u{code:04X}" if code <= 0xFFFF else f"\\U{code:08X}")
+    return '"' + "".join(out) + '"'
+
+
+def _comment(text: str) -> str:
+    """``text`` fit for one TOML comment line: control characters (a newline of a multi-line
+    expression) as spaces, and a lone surrogate (a file name that is not UTF-8) as "?"."""
+    text = text.encode("utf-8", "replace").decode("utf-8")
+    return "".join(" " if ord(char) < 0x20 or ord(char) == 0x7F else char for char in text)
+
+
 def _toml_key(key: str) -> str:
-    return key if key.replace("_", "a").replace("-", "a").isalnum() and key.isascii() else json.dumps(key)
+    return key if key.replace("_", "a").replace("-", "a").isalnum() and key.isascii() else _toml_string(key)
 
 
 def _toml(data: dict) -> str:

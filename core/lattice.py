@@ -127,11 +127,11 @@ def interface_column(problem: Problem, lattice: Lattice, min_cells: int) -> int:
     m = a / dx
     n = int(round(1.0 / dx)) + 1
     if abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ProblemError(f"interface x = {a:g} is not on a lattice node: a/dx = {m:.6g} with "
+        raise ProblemError(f"interface x = {a!r} is not on a lattice node: a/dx = {m:.12g} with "
                            f"dx = {dx:.6g} (n = {n}); choose n with (n - 1) a a whole number")
     m = int(round(m))
     cells_right = lattice.shape[0] - 1 - m
     if min(m, cells_right) < min_cells:
-        raise ProblemError(f"interface x = {a:g} is {min(m, cells_right)} cell(s) of dx = {dx:.6g} (n = {n}) "
+        raise ProblemError(f"interface x = {a!r} is {min(m, cells_right)} cell(s) of dx = {dx:.6g} (n = {n}) "
                            f"from a wall; the interface closure needs at least {min_cells}")
     return m

@@ -29,15 +29,21 @@ function outside the whitelist is refused with a one-line reason.
 """
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass, field
 from typing import Mapping
 
 import sympy as sp
 
+from .bounded import LimitExceeded, run_bounded
 from .expressions import Call, Expression, Negate, Number, Operation, Variable
 
 X, Y, TT = sp.symbols("x y t", real=True)
 SYMBOLS = {"x": X, "y": Y, "t": TT}
+LIMITS = {"time": ("SPHFDM_MANUFACTURE_TIMEOUT", 30.0, "seconds"),
+          "memory": ("SPHFDM_MANUFACTURE_MEMORY", 1024.0, "MiB")}
+"""The bounds of one derivation (``derive_bounded``): limit -> (environment variable, default, unit)."""
 INTERFACE_TOLERANCE = "1e-12"  # m: the interface column stays on the left (see the module doc)
 EDGE_AXIS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1)}
 
@@ -45,10 +51,18 @@ EDGE_AXIS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1)}
 class ManufactureError(ValueError):
     """A manufactured field that cannot be used; ``key`` names the case-file key."""
 
+    MAX_MESSAGE = 400  # characters: sympy's messages may print whole expressions
+
     def __init__(self, key: str, message: str):
+        message = " ".join(str(message).split())  # one line: sympy's messages span several
+        if len(message) > self.MAX_MESSAGE:
+            message = message[:self.MAX_MESSAGE - 3] + "..."
         super().__init__(f"{key}: {message}")
         self.key = key
         self.message = message
+
+    def __reduce__(self):  # pickles (it comes back from the bounded child process)
+        return type(self), (self.key, self.message)
 
 
 class _Unprintable(ValueError):
@@ -96,17 +110,16 @@ def _node(node) -> sp.Expr:
         return -_node(node.operand)
     if isinstance(node, Operation):
         value = _node(node.first)
-        for op, operand in node.rest:
-            other = _node(operand)
-            if op == "+":
-                value = value + other
-            elif op == "-":
-                value = value - other
-            elif op == "*":
-                value = value * other
-            elif op == "/":
-                value = value / other
-            elif op == "**":
+        rest = [(op, _node(operand)) for op, operand in node.rest]
+        ops = {op for op, _ in rest}
+        # a chain of sums or of products is one n-ary Add or Mul (sympy's canonical form either
+        # way): adding the terms one at a time re-sorts the sum at each step, quadratic in its length
+        if ops <= {"+", "-"}:
+            return sp.Add(value, *(other if op == "+" else -other for op, other in rest))
+        if ops <= {"*", "/"}:
+            return sp.Mul(value, *(other if op == "*" else 1 / other for op, other in rest))
+        for op, other in rest:
+            if op == "**":
                 value = value ** other
             else:
                 value = sp.Piecewise((1, _RELATION[op](value, other)), (0, True))
@@ -336,7 +349,10 @@ def _drop_null_deltas(expr: sp.Expr) -> sp.Expr:
         if coefficient.has(sp.DiracDelta):
             continue
         symbol = sorted(u.free_symbols, key=sp.default_sort_key)[0] if u.free_symbols else None
-        roots = sp.solve(u, symbol) if symbol is not None else []
+        try:
+            roots = sp.solve(u, symbol) if symbol is not None else []
+        except NotImplementedError:  # e.g. x - Min(1/2, t): sympy has no solver; the delta is kept
+            roots = []
         if roots and all(sp.simplify(coefficient.subs(symbol, r)) == 0 for r in roots):
             expr = expr.subs(delta, 0)
     return expr
@@ -451,3 +467,38 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
         boundaries[edge] = {key: text}
     return Derived(initial=initial, source=derived_source, exact=exact, boundaries=boundaries,
                    exact_right=exact_right, checks=checks, gradient=gradient)
+
+
+def _limit(which: str) -> float:
+    """The value of one of ``LIMITS``: its environment variable (a positive number) or its default."""
+    env, default, unit = LIMITS[which]
+    text = os.environ.get(env)
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ManufactureError("manufactured", f"{env} must be a positive number of {unit}, got {text!r}")
+    return value
+
+
+def derive_bounded(*args) -> Derived:
+    """``derive(*args)`` within a time and a memory limit (``LIMITS``), in a forked child process
+    (``core.bounded``): sympy's cost is not bounded by its input's size (docs/manufactured.md).
+    Running out of a limit is a ``ManufactureError`` naming the limit and how to raise it."""
+    seconds, megabytes = _limit("time"), _limit("memory")
+    try:
+        return run_bounded(derive, *args, seconds=seconds, megabytes=megabytes)
+    except ManufactureError:
+        raise
+    except LimitExceeded as err:
+        if err.limit not in LIMITS:
+            raise ManufactureError("manufactured", f"the symbolic derivation {err}") from None
+        env, default, unit = LIMITS[err.limit]
+        raise ManufactureError("manufactured", f"the symbolic derivation {err}: the {err.limit} limit of a "
+                                               f"derivation (raise it with {env}=N, in {unit}; default "
+                                               f"{default:g}), or simplify the field") from None
+    except Exception as err:  # noqa: BLE001 - sympy raises many kinds; one line
+        raise ManufactureError("manufactured", f"cannot derive it: {type(err).__name__}: {err}") from None

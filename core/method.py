@@ -15,6 +15,7 @@ import math
 import types
 import typing
 from dataclasses import dataclass, field
+from functools import cache
 from typing import Any, Callable, Mapping
 
 from .problem import Problem, ProblemError
@@ -86,8 +87,11 @@ def _value_type(annotation: Any) -> type:
     return annotation
 
 
+@cache
 def option_specs(options: type) -> tuple[OptionSpec, ...]:
-    """The ``OptionSpec`` of every field of an options dataclass (TypeError if it is not one)."""
+    """The ``OptionSpec`` of every field of an options dataclass (TypeError if it is not one);
+    computed once per options class (a class's fields do not change; the command line asks for
+    them for every method and flag)."""
     if not (isinstance(options, type) and dataclasses.is_dataclass(options)):
         raise TypeError(f"options must be a dataclass type, got {options!r}")
     hints = typing.get_type_hints(options)

@@ -88,6 +88,10 @@ class Material:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ProblemError(f"material {name} must be a positive number, got {value!r}")
+        alpha = self.k / self.rho_c
+        if not (math.isfinite(alpha) and alpha > 0):  # k tiny or rho_c huge: k / rho_c under/overflows
+            raise ProblemError(f"material diffusivity k/rho_c = {self.k!r}/{self.rho_c!r} is not a positive "
+                               f"finite number of m^2/s")
 
     @property
     def alpha(self) -> float:
@@ -308,6 +312,8 @@ def level_for_dx(problem: Problem, dx: float, where: str = "dx") -> int:
     if isinstance(dx, bool) or not isinstance(dx, (int, float)) or not (math.isfinite(dx) and dx > 0):
         raise ProblemError(f"{where} must be a positive number of m, got {dx!r}")
     cells = 1.0 / dx
+    if not math.isfinite(cells):
+        raise ProblemError(f"{where} = {dx!r} m is too small: 1/dx overflows")
     if abs(cells - round(cells)) > 1e-9 * max(1.0, cells) or round(cells) < 1:
         raise ProblemError(f"{where} = {dx:g} m: 1/dx = {cells:.6g} is not a whole number "
                            f"(levels are dx = 1/(n-1) m; e.g. {1 / max(1, round(cells)):g})")

@@ -4,8 +4,9 @@ Builtins: ``METHODS`` of ``sphfdm.solver.methods`` and ``sphfdm.references.metho
 ``sphfdm.references.cases``. Plugins: entry points of the groups ``sphfdm.methods`` and
 ``sphfdm.cases`` (``importlib.metadata``); an entry point names a ``Method`` / ``Case``, a
 list or tuple of them, or a callable without arguments returning either. A plugin that fails to load,
-is of the wrong type, reuses a registered name or declares an option that clashes with another
-method's option of the same name (another type or another meaning of the flag) is left out, and
+is of the wrong type, reuses a registered name, declares an option that clashes with another
+method's option of the same name (another type or another meaning of the flag) or is named like one
+of the command line's own flags (``RESERVED_OPTIONS``) is left out, and
 one line naming the plugin and its distribution is kept in ``plugin_problems()`` (the CLI prints
 them); everything else keeps working.
 """
@@ -27,6 +28,15 @@ BUILTIN_METHODS = ("sphfdm.solver.methods", "sphfdm.references.methods")
 BUILTIN_CASES = ("sphfdm.references.cases",)
 METHOD_GROUP = "sphfdm.methods"
 CASE_GROUP = "sphfdm.cases"
+RESERVED_OPTIONS = frozenset({
+    "allow_defects", "baseline", "case", "case_file", "command", "dx", "executor", "format", "gates", "h", "help",
+    "json", "json_out", "junit", "level", "levels", "max_memory", "max_runs", "max_steps", "method", "n", "option", "out",
+    "oversubscribe", "probe", "save", "save_front", "scheduler", "self_test", "store", "study", "study_file", "suite",
+    "toml", "update_baseline", "workers"})
+"""The names (flags with "_" for "-", and their values) the ``sphfdm`` commands declare besides the
+method options, in one place: a method option of one of these names would be a second ``--json``
+or ``--n``, so a plugin declaring one is left out (tests/test_plugins.py keeps this set equal to
+what the parser declares)."""
 
 
 class UnknownCase(ProblemError):
@@ -72,8 +82,26 @@ def _entry_objects(group: str, kind: type) -> Iterable[tuple[Any, str]]:
             yield item, origin
 
 
+def _flags(spec: OptionSpec) -> set[str]:
+    """The flags of an option: --name, and --no-name for a bool."""
+    return {spec.flag} | ({f"--no-{spec.flag[2:]}"} if spec.kind is bool else set())
+
+
+def _of_kind(value: Any, kind: type) -> bool:
+    return type(value) is kind or (kind is float and type(value) is int)
+
+
 def _option_clash(method: Method, known: dict[str, OptionSpec]) -> str | None:
+    """Why ``method``'s options cannot join the one set of flags every method shares (``known``:
+    the options registered so far), or None."""
     for spec in method.specs:
+        if spec.name in RESERVED_OPTIONS:
+            return f"option {spec.name!r} is named like the command line's own {spec.flag}"
+        if spec.choices and not all(_of_kind(c, spec.kind) for c in spec.choices):
+            return f"option {spec.name!r} is {spec.kind.__name__} but its choices {spec.choices!r} are not"
+        taken = next((o for o in known.values() if o.name != spec.name and _flags(o) & _flags(spec)), None)
+        if taken is not None:
+            return f"option {spec.name!r} takes the flag {min(_flags(taken) & _flags(spec))} of option {taken.name!r}"
         other = known.get(spec.name)
         if other is not None and other.kind is not spec.kind:
             return (f"option {spec.name!r} is {spec.kind.__name__} but another method's {spec.name!r} is "

@@ -80,7 +80,7 @@ def interface_column(problem: Problem, dx: float) -> int | None:
     m = a / dx
     if abs(m - round(m)) > 1e-9 * max(1.0, m):
         n = int(round(1.0 / dx)) + 1
-        raise ProblemError(f"FEM: interface x = {a:g} is not on a mesh node: a/dx = {m:.6g} with dx = "
+        raise ProblemError(f"FEM: interface x = {a!r} is not on a mesh node: a/dx = {m:.12g} with dx = "
                            f"{dx:.6g} (n = {n}); choose n with (n - 1) a a whole number")
     return int(round(m))
 

@@ -21,14 +21,27 @@ returns the finest level reached with its estimate (whoever uses it must check t
 Every level solution is cached on disk as ``<key>.npz`` (dof values) + ``<key>.json`` (metadata,
 written last, so its presence marks a complete entry), key = SHA-256 of ``problem.describe()``
 and the settings that determine the solution (method, scheme, dt factor, n, cache version).
-Directory: ``$SPHFDM_CACHE``, default ``~/.cache/sphfdm/references``. Files are written to a
-temporary name in the same directory and moved into place with ``os.replace``.
+Directory: ``$SPHFDM_CACHE``, default ``~/.cache/sphfdm/references``; set but empty, or naming
+something that is not a directory, it is a ``ReferenceCacheError`` (one line), never the current
+directory. Files are written to a temporary name in the same directory and moved into place with
+``os.replace``.
+
+A cached entry is used only once validated whole, like a store record: its metadata is a JSON
+object of at most ``MAX_META_BYTES`` whose identity (problem, method, scheme, dt factor, n, cache
+version) is the one asked for and whose ``dt``, ``steps``, ``dofs`` and ``wall_s`` are numbers of
+the right sign, and its values are a finite float array with one value per dof. Any other entry
+(``{}``, a truncated file, a text saved as ``.npz``) is reported in one warning line and solved
+again, which replaces it.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
+import sys
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -37,6 +50,7 @@ import numpy as np
 from skfem import Basis
 
 from ..core.files import atomic_write
+from ..core.inputs import read_text_file
 from ..core.problem import Problem, ProblemError
 from ..core.schemes import default_scheme
 from ..core.solution import Solution
@@ -51,8 +65,17 @@ _DISCRETISATION = FEM_DISCRETISATION[2]
 _SCHEME = default_scheme(_DISCRETISATION)
 
 
+CACHE_ENV = "SPHFDM_CACHE"
+MAX_META_BYTES = 64 * 1024
+"""The largest metadata file of a cache entry read (one is about 1 KB)."""
+
+
 class ReferenceAccuracyError(ProblemError):
     """The requested reference accuracy was not reached below the refinement cap."""
+
+
+class ReferenceCacheError(ProblemError):
+    """The reference cache directory cannot be used (one line naming it)."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +101,19 @@ class ReferenceSettings:
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("SPHFDM_CACHE", Path.home() / ".cache" / "sphfdm" / "references"))
+    """The cache directory (module doc): ``$SPHFDM_CACHE``, else ~/.cache/sphfdm/references; it is
+    a ReferenceCacheError if set but empty or if it names something that is not a directory."""
+    text = os.environ.get(CACHE_ENV)
+    if text == "":
+        raise ReferenceCacheError(f"{CACHE_ENV} is set but empty: give the reference cache directory "
+                                  "(or unset it for ~/.cache/sphfdm/references)")
+    folder = Path(text) if text is not None else Path.home() / ".cache" / "sphfdm" / "references"
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise ReferenceCacheError(f"reference cache {folder} (${CACHE_ENV}) is not a directory")
+    except OSError as err:
+        raise ReferenceCacheError(f"reference cache {str(folder)[:120]}: {err.strerror or err}") from None
+    return folder
 
 
 def _identity(problem: Problem, n: int, settings: ReferenceSettings) -> dict:
@@ -94,36 +129,75 @@ def cache_key(problem: Problem, n: int, settings: ReferenceSettings) -> str:
 
 def _store(key: str, identity: dict, solution: Solution) -> None:
     folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ReferenceCacheError(f"reference cache {folder}: cannot create it: {err.strerror or err}") from None
     atomic_write(folder / f"{key}.npz", lambda fh: np.savez(fh, values=solution.values))
     meta = {**identity, "dt": solution.dt, "steps": solution.steps, "dofs": solution.dofs,
             "wall_s": solution.wall_s}
     atomic_write(folder / f"{key}.json", lambda fh: fh.write(json.dumps(meta, indent=1).encode()))
 
 
-def _load(key: str, problem: Problem, n: int) -> Solution | None:
+def _meta_problem(meta, identity: dict) -> str | None:
+    """Why the metadata of a cache entry cannot be used (module doc), or None."""
+    if not isinstance(meta, dict):
+        return "the metadata is not a JSON object"
+    for name, value in identity.items():
+        if meta.get(name) != value or type(meta.get(name)) is not type(value):
+            return f"{name}: not the {name} asked for"
+    for name, low in (("dt", 0.0), ("wall_s", 0.0)):
+        v = meta.get(name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < low \
+                or (name == "dt" and v == 0):
+            return f"{name}: {str(v)[:40]} is not a finite number {'> 0' if name == 'dt' else '>= 0'}"
+    for name in ("steps", "dofs"):
+        if type(meta.get(name)) is not int or meta[name] < 0:
+            return f"{name}: {str(meta.get(name))[:40]} is not an integer >= 0"
+    return None
+
+
+def _unusable(path: Path, why: str) -> None:
+    print(f"sphfdm: warning: reference cache: {path} is unusable ({why}): solved again", file=sys.stderr)
+
+
+def _load(key: str, problem: Problem, n: int, identity: dict) -> Solution | None:
+    """The cached level solution if its entry is complete and valid (module doc); None if there is
+    none, and None with a warning if it is unusable."""
     folder = cache_dir()
+    meta_path, values_path = folder / f"{key}.json", folder / f"{key}.npz"
+    if not meta_path.exists():
+        return None
     try:
-        meta = json.loads((folder / f"{key}.json").read_text())
-        with np.load(folder / f"{key}.npz") as data:
-            values = data["values"]
-    except (OSError, ValueError, KeyError):
-        return None
+        meta = json.loads(read_text_file(meta_path, "reference cache entry", MAX_META_BYTES))
+    except (ValueError, RecursionError) as err:
+        return _unusable(meta_path, " ".join(str(err).split())[:200] or type(err).__name__)
+    why = _meta_problem(meta, identity)
+    if why:
+        return _unusable(meta_path, why)
     basis = build_basis(problem, n, 2)
-    if values.shape != (basis.N,):
-        return None
+    try:
+        if not zipfile.is_zipfile(values_path):
+            return _unusable(values_path, "not a field file: not an .npz archive")
+        with np.load(values_path, allow_pickle=False) as data:
+            values = data["values"]
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error) as err:
+        return _unusable(values_path, " ".join(str(err).split())[:200] or type(err).__name__)
+    if values.dtype.kind != "f" or values.shape != (basis.N,) or not np.all(np.isfinite(values)):
+        return _unusable(values_path, f"values of dtype {values.dtype} and shape {values.shape}, expected "
+                                      f"{basis.N} finite floats")
     return fem.make_solution(problem, n, 2, basis, values, meta["dt"], meta["steps"],
                              meta["wall_s"], ReferenceOptions(scheme=meta["scheme"], dt_factor=meta["dt_factor"]))
 
 
 def level_solution(problem: Problem, n: int, settings: ReferenceSettings) -> Solution:
     """The fem-p2 solution at level n, from the cache or solved (and then cached)."""
-    key = cache_key(problem, n, settings)
-    cached = _load(key, problem, n)
+    key, identity = cache_key(problem, n, settings), _identity(problem, n, settings)
+    cached = _load(key, problem, n, identity)
     if cached is not None:
         return cached
     solution = fem.solve_fem(problem, n, 2, settings.options)
-    _store(key, _identity(problem, n, settings), solution)
+    _store(key, identity, solution)
     return solution
 
 

@@ -1,6 +1,6 @@
-"""``python -m sphfdm`` is the ``sphfdm`` command."""
+"""``python -m sphfdm`` is the ``sphfdm`` command (``launcher``: interrupts end it quietly)."""
 import sys
 
-from .studies.cli import main
+from .launcher import main
 
 sys.exit(main())

@@ -9,7 +9,6 @@ imported before it is asked for (sympy stays lazy).
 from __future__ import annotations
 
 import importlib
-import importlib.abc
 import importlib.util
 import sys
 
@@ -21,7 +20,9 @@ MOVED = {**{f"sphfdm.solver.{name}": f"sphfdm.core.{name}"
 """Old module path -> the module it is now."""
 
 
-class _Alias(importlib.abc.Loader):
+class _Alias:
+    """A loader (the two methods the import system calls) that hands back the target module."""
+
     def __init__(self, target: str) -> None:
         self.target = target
 
@@ -32,7 +33,9 @@ class _Alias(importlib.abc.Loader):
         """The target module is already executed."""
 
 
-class _MovedModules(importlib.abc.MetaPathFinder):
+class _MovedModules:
+    """A meta-path finder (``find_spec``) of the old module paths."""
+
     def find_spec(self, fullname, path, target=None):
         new = MOVED.get(fullname)
         return None if new is None else importlib.util.spec_from_loader(fullname, _Alias(new))

@@ -1,6 +1,10 @@
 """The ``sphfdm`` command line (also ``python -m sphfdm``).
 
 Bad arguments or cases exit with status 2 and one line on stderr, no traceback, nothing written.
+Every error and warning line is printed by ``_say``, which escapes control characters (a case name
+with a newline or a terminal escape prints as ``\\n`` or ``\\x1b``). Outputs are checked before any
+work (``core.files.check_outputs``); a failed write, to a file or to stdout, is one line and exit 2;
+a closed stdout pipe (``sphfdm cases | head -1``) ends the command quietly with status 141.
 """
 from __future__ import annotations
 
@@ -11,16 +15,17 @@ import json
 import math
 import os
 import sys
+import unicodedata
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from ..core import registry
+from ..core import defects, registry
 from ..core.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
 from ..core.case_file import CaseFileError
 from ..core.expressions import ExpressionError
-from ..core.files import atomic_write
+from ..core.files import OutputError, atomic_write, check_outputs
 from ..core.method import Method
 from ..core.problem import Problem, ProblemError, lattice_spacing, level_for_dx
 from ..core.registry import UnknownCase, load_case
@@ -36,6 +41,7 @@ from .gate import (
     load_gates,
     make_baseline,
     self_test,
+    write_baseline,
     write_json,
     write_junit,
 )
@@ -45,12 +51,14 @@ from .norms import problem_norms, reference_values
 from .probes import check_inside, parse_probe, probe, target_records
 from .records import run_record
 from .report import ReportError
-from .store import ResultStore
-from .suites import SUITES, Study, StudyError, load_study_file
-from .sweep import run_study, study_records
+from . import strict_json
+from .store import STORE_ENV, ResultStore, StoreError, default_store, store_location
+from .suites import MAX_RUNS, SUITES, Study, StudyError, load_study_file
+from .sweep import check_budgets, read_cases, run_study, study_records
 from .tables import family_key, format_study
 
-USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError)
+USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError,
+                OutputError)
 DEFAULT_STORE = "results/store"
 
 
@@ -58,9 +66,76 @@ class UsageError(Exception):
     """Reported as one line with exit status 2."""
 
 
+class StdoutError(Exception):
+    """Writing to stdout failed (other than a closed pipe): one line, exit 2."""
+
+
+class StdoutClosed(Exception):
+    """The reader of stdout went away (``sphfdm cases | head -1``): a quiet exit."""
+
+
+class _GuardedStdout:
+    """sys.stdout during a command: a failed write or flush raises StdoutClosed (a closed pipe)
+    or StdoutError, so that ``main`` tells them from a failed file write or another pipe."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        return self._guard(self._stream.write, text)
+
+    def flush(self):
+        return self._guard(self._stream.flush)
+
+    @staticmethod
+    def _guard(call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise StdoutClosed() from None
+        except OSError as err:
+            raise StdoutError(f"cannot write to stdout: {err.strerror or err}") from None
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line instead of argparse's usage block
         raise UsageError(f"{self.prog}: {message}")
+
+
+def _count(minimum: int):
+    """An argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+    return parse
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a positive finite number whose reciprocal is finite too (a spacing of
+    1e-320 m would overflow 1/dx; NaN would switch a limit off)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0 and math.isfinite(1.0 / value)):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the platform tells, else the count)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -73,8 +148,8 @@ def _build_parser() -> argparse.ArgumentParser:
     where.add_argument("--case-file", type=Path, help="user case in TOML (docs/formats.md)")
     run.add_argument("--method", default="sph-fdm", help="registered method (default sph-fdm)")
     resolution = run.add_mutually_exclusive_group(required=True)
-    resolution.add_argument("--n", type=int, help="particles per unit length: dx = 1/(n-1) m")
-    resolution.add_argument("--dx", type=float, help="lattice spacing in m instead of --n (1/dx a whole number that "
+    resolution.add_argument("--n", type=_count(2), help="particles per unit length: dx = 1/(n-1) m")
+    resolution.add_argument("--dx", type=_positive, help="lattice spacing in m instead of --n (1/dx a whole number that "
                                                      "divides every extent)")
     run.add_argument("--probe", action="append", default=[], metavar="X[,Y]",
                      help="print T at this point (m) from the method's own interpolant, and the exact T; repeatable")
@@ -106,6 +181,8 @@ def _build_parser() -> argparse.ArgumentParser:
     which = study.add_mutually_exclusive_group(required=True)
     which.add_argument("--suite", choices=sorted(SUITES), help="a named suite")
     which.add_argument("--study-file", type=Path, help="a study described in TOML")
+    study.add_argument("--max-runs", type=_count(1), default=MAX_RUNS, metavar="N",
+                       help=f"refuse a study file that sweeps more runs (default {MAX_RUNS:,})")
     _add_store(study)
     _add_executor(study)
     _add_budget(study)
@@ -134,7 +211,7 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_store(export)
     export.add_argument("--case", required=True)
     export.add_argument("--method", required=True)
-    export.add_argument("--level", type=int, required=True, help="the n of the run")
+    export.add_argument("--level", type=_count(2), required=True, help="the n of the run")
     export.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="pick one family when several match (e.g. kappa=1.5)")
     export.add_argument("--format", choices=("vtu", "xdmf"), default="vtu")
@@ -172,30 +249,14 @@ def _add_method_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_budget(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--max-memory", type=float, metavar="GIB",
+    p.add_argument("--max-memory", type=_positive, metavar="GIB",
                    help="refuse a run estimated to need more memory (GiB; default half the available memory)")
-    p.add_argument("--max-steps", type=float, default=MAX_STEPS, metavar="N",
+    p.add_argument("--max-steps", type=_positive, default=MAX_STEPS, metavar="N",
                    help=f"refuse a run estimated to take more time steps (default {MAX_STEPS:.0e})")
 
 
 def _max_memory(args: argparse.Namespace) -> float:
-    if args.max_memory is None:
-        return default_max_memory()
-    if not (math.isfinite(args.max_memory) and args.max_memory > 0):
-        raise UsageError(f"--max-memory must be a positive number of GiB, got {args.max_memory}")
-    return args.max_memory * GIB
-
-
-def _check_output_file(flag: str, path: Path | None) -> None:
-    """An output file must be creatable: its folder exists and is writable, and it is no folder."""
-    if path is None:
-        return
-    if path.is_dir():
-        raise UsageError(f"{flag}: {path} is a directory, not a file")
-    if not path.parent.is_dir():
-        raise UsageError(f"{flag}: directory {path.parent} does not exist")
-    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise UsageError(f"{flag}: {path} is not writable")
+    return default_max_memory() if args.max_memory is None else args.max_memory * GIB
 
 
 def _check_output_dir(flag: str, path: Path) -> None:
@@ -208,8 +269,14 @@ def _check_output_dir(flag: str, path: Path) -> None:
 
 
 def _add_store(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--store", type=Path, default=Path(os.environ.get("SPHFDM_STORE", DEFAULT_STORE)),
-                   help=f"results store directory (default $SPHFDM_STORE or {DEFAULT_STORE})")
+    def location(text: str) -> Path:  # argparse applies it to the default too (store.store_location)
+        try:
+            return store_location(text)
+        except StoreError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    p.add_argument("--store", type=location, default=default_store(),
+                   help=f"results store directory: absent, empty or a store (default ${STORE_ENV} or {DEFAULT_STORE})")
 
 
 def _add_report_args(p: argparse.ArgumentParser) -> None:
@@ -220,8 +287,12 @@ def _add_report_args(p: argparse.ArgumentParser) -> None:
 def _add_executor(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port (default: a LocalCluster)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="processes (local pool or LocalCluster; default: the number of cores)")
+    p.add_argument("--workers", type=_count(1), default=available_cpus(),
+                   help="processes (local pool or LocalCluster; default and at most: the CPUs available)")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="run more --workers than CPUs available (with a warning) instead of capping them")
+    p.add_argument("--allow-defects", action="store_true",
+                   help="self-test only: run with the defects SPHFDM_DEFECTS injects (the gate refuses such a store)")
 
 
 def _method_options(args: argparse.Namespace, method: Method) -> dict:
@@ -264,6 +335,21 @@ def _write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
     atomic_write(path, lambda fh: fh.write(buffer.getvalue().encode()))
 
 
+def _injected_defects(command: str, allowed: bool = True) -> str | None:
+    """The defects SPHFDM_DEFECTS injects (comma-separated names), else None. ``allowed``: say so
+    on stderr; not allowed (a study without --allow-defects): a UsageError, so that no store is
+    filled with numbers that are wrong on purpose."""
+    names = sorted(defects.active_set())  # an unknown name: a DefectError (one line)
+    if not names:
+        return None
+    text = ",".join(names)
+    if not allowed:
+        raise UsageError(f"{defects.ENV}={text} injects defects: {command} refuses them unless --allow-defects "
+                         "is given (the gate's self-test); unset it for real results")
+    _say("warning", f"{defects.ENV}={text}: {command} with injected defects, its numbers are wrong on purpose")
+    return text
+
+
 def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.4e}"
 
@@ -283,6 +369,7 @@ def cmd_decompose(args: argparse.Namespace) -> int:
     options = _method_options(args, method)
     method.make_options(options)
     levels = _levels(args.levels)
+    _injected_defects("decompose")
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
     check_decomposable(method, problem)
     for n in levels:
@@ -296,7 +383,7 @@ def cmd_decompose(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"sphfdm: n = {n} done", file=sys.stderr)
     if args.json:
-        print(json.dumps([r.as_json() for r in rows]))
+        print(strict_json.dumps([r.as_json() for r in rows]))
     else:
         print(f"case {problem.name}  method {method.name}  options {options or 'defaults'}; spatial = the error of "
               f"CN at dt factor {TINY_DT_FACTOR}, temporal = T - T(tiny step); L∞ in K")
@@ -308,8 +395,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     method = registry.get_method(args.method)
     options = _method_options(args, method)
     method.make_options(options)  # bad values before any file is read
-    for flag, path in (("--save", args.save), ("--save-front", args.save_front)):
-        _check_output_file(flag, path)
+    check_outputs({"--save": args.save, "--save-front": args.save_front}, {"--case-file": args.case_file})
+    injected = _injected_defects("run")
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
     if args.dx is not None:
         args.n = level_for_dx(problem, args.dx, "--dx")
@@ -331,13 +418,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         record["probes"] = [p.as_json() for p in probes]
     if problem.targets:
         record["targets"] = target_records(problem, solution)
+    record["defects"] = injected
     if args.save is not None:
         _save_csv(args.save, problem, solution)
     if args.save_front is not None:
         _save_front(args.save_front, problem, solution)
     if args.json:
-        print(json.dumps({k: None if isinstance(v, float) and not math.isfinite(v) else v
-                          for k, v in record.items()}))  # strict JSON: a non-finite error is null
+        print(strict_json.dumps(record))
     else:
         opts = " ".join(f"{k}={v}" for k, v in record["resolved_options"].items())
         print(f"case {record['case']}  method {record['method']}  n {record['n']}  ({opts})")
@@ -389,16 +476,17 @@ def cmd_methods(args: argparse.Namespace) -> int:
 
 
 def _run_study(study: Study, args: argparse.Namespace) -> int:
-    if args.workers < 1:
-        raise UsageError("--workers must be at least 1")
     if args.scheduler and args.executor != "dask":
         raise UsageError("--scheduler needs --executor dask")
+    _injected_defects(f"study {study.name}", args.allow_defects)
+    workers = _workers(args.workers, args.oversubscribe)
     check_study_name(study.name)
     _check_output_dir("--store", args.store)
-    _check_budgets(study, _max_memory(args), args.max_steps)
+    cases = read_cases(study)
+    check_budgets(study, cases, _max_memory(args), args.max_steps)
     store = ResultStore(args.store)
     print(f"study {study.name}: {len(study.runs)} runs, store {args.store}", file=sys.stderr)
-    keys = run_study(study, store, args.executor, args.workers, args.scheduler)
+    keys = run_study(study, store, args.executor, workers, args.scheduler, cases=cases)
     records = study_records(study, store, keys)
     write_manifest(store, study, keys)
     print(format_study(records))
@@ -408,24 +496,40 @@ def _run_study(study: Study, args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_budgets(study: Study, max_memory: float, max_steps: float) -> None:
-    """Refuse the study up front if any of its runs is over a limit (``solver.budget``)."""
-    problems = {}
-    for run in study.runs:
-        problem = problems.get(run.case) or problems.setdefault(run.case, load_case(run.case))
-        check_budget(estimate_run(registry.get_method(run.method), problem, run.n, run.options_dict),
-                     max_memory, max_steps, f"study {study.name}: {run.label()}")
+def _workers(asked: int, oversubscribe: bool) -> int:
+    """--workers capped at the CPUs available (more processes than CPUs only compete), unless
+    --oversubscribe; either way a warning on stderr when more were asked for."""
+    cpus = available_cpus()
+    if asked <= cpus:
+        return asked
+    if oversubscribe:
+        _say("warning", f"--workers {asked} with {cpus} CPUs available: the workers compete for them (--oversubscribe)")
+        return asked
+    _say("warning", f"--workers {asked} capped at the {cpus} CPUs available (--oversubscribe runs {asked})")
+    return cpus
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    study = SUITES[args.suite]() if args.suite else load_study_file(args.study_file)
+    study = SUITES[args.suite]() if args.suite else load_study_file(args.study_file, args.max_runs)
     return _run_study(study, args)
+
+
+def _check_report_outputs(args: argparse.Namespace, study: str | None) -> None:
+    """The report's --format, renderer and output files, checked before any work (the paper
+    suite runs for minutes before its report is built)."""
+    from .report.build import check_renderer, report_formats, report_paths  # matplotlib only when reporting
+
+    _check_output_dir("--out", args.out)
+    formats = report_formats(args.format)
+    check_renderer(formats)
+    if study is not None and args.out.is_dir():
+        check_outputs({f"--out {p.name}": p for p in report_paths(args.out, study, formats).values()})
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
     from .report import build_report  # matplotlib and WeasyPrint only when reporting
 
-    _check_output_dir("--out", args.out)
+    _check_report_outputs(args, "paper")
     code = _run_study(SUITES["paper"](), args)
     for path in build_report(args.store, args.out, args.format, "paper"):
         print(path)
@@ -435,7 +539,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from .report import build_report
 
-    _check_output_dir("--out", args.out)
+    _check_report_outputs(args, None)
     for path in build_report(args.store, args.out, args.format, args.study):
         print(path)
     return 0
@@ -449,7 +553,7 @@ def cmd_claims(args: argparse.Namespace) -> int:
     _store_or_fail(args.store)
     claims = study_claims(load_study(args.store, args.study))
     if args.json:
-        print(json.dumps(claims, indent=1, allow_nan=False))
+        print(strict_json.dumps(claims, indent=1))
         return 0
     for c in claims:
         used = [e for e in c["evidence"] if e["used"]]
@@ -460,11 +564,15 @@ def cmd_claims(args: argparse.Namespace) -> int:
 
 
 def _store_or_fail(path: Path) -> ResultStore:
+    """The existing store at ``path`` (``--store`` has checked the location)."""
     if not (path / "records").is_dir():
         raise UsageError(f"no results store at {path}")
     if not os.access(path / "records", os.R_OK | os.X_OK):
         raise UsageError(f"results store {path} is not readable")
-    return ResultStore(path)
+    try:
+        return ResultStore(path)
+    except StoreError as err:
+        raise UsageError(str(err)) from None
 
 
 RESULT_COLUMNS = ("case", "method", "n", "options", "dx", "dt", "steps", "dofs", "linf", "l2", "l2_rel",
@@ -474,10 +582,9 @@ RESULT_COLUMNS = ("case", "method", "n", "options", "dx", "dt", "steps", "dofs",
 def cmd_results(args: argparse.Namespace) -> int:
     store = _store_or_fail(args.store)
     records = sorted(store.records(), key=lambda r: (r["case"], r["method"], json.dumps(r["options"], sort_keys=True), r["n"]))
-    rows = [{k: (None if isinstance(r.get(k), float) and not math.isfinite(r[k]) else r.get(k))
-             for k in RESULT_COLUMNS} for r in records]  # strict JSON: a non-finite error is null
+    rows = strict_json.nulls_for_nonfinite([{k: r.get(k) for k in RESULT_COLUMNS} for r in records])
     if args.format == "json":
-        print(json.dumps(rows, allow_nan=False, default=str))
+        print(strict_json.dumps(rows, default=str))
     elif args.format == "csv":
         writer = csv.DictWriter(sys.stdout, fieldnames=RESULT_COLUMNS)
         writer.writeheader()
@@ -511,7 +618,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if field is None:
         raise UsageError(f"no field stored for n={args.level}: fields are kept for the finest level of each run family")
     out = args.out or Path(f"{args.case}_{args.method}_n{args.level}.{args.format}")
-    _check_output_file("--out", out)
+    check_outputs({"--out": out})
     from .export import write_field  # meshio only when exporting
 
     print(write_field(out, field, args.format))
@@ -519,13 +626,20 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_gate(args: argparse.Namespace) -> int:
-    for flag, path in (("--json", args.json_out), ("--junit", args.junit),
-                       ("--update-baseline", args.baseline if args.update_baseline else None)):
-        _check_output_file(flag, path)
+    if args.self_test or args.update_baseline:
+        mode = "--self-test" if args.self_test else "--update-baseline"
+        ignored = [flag for flag, given in (("--update-baseline", args.self_test and args.update_baseline),
+                                            ("--json", args.json_out), ("--junit", args.junit),
+                                            ("--format markdown", args.format == "markdown")) if given]
+        if ignored:
+            raise UsageError(f"{mode} does not take {ignored[0]} (it prints its own result)")
+    baseline_role = {"--baseline": args.baseline}
+    check_outputs({"--json": args.json_out, "--junit": args.junit, **(baseline_role if args.update_baseline else {})},
+                  {"--gates": args.gates, **({} if args.update_baseline else baseline_role)})
     gates = load_gates(args.gates)
     if args.update_baseline:
         baseline = make_baseline(gates, args.store)
-        args.baseline.write_text(json.dumps(baseline, indent=1) + "\n")
+        write_baseline(args.baseline, baseline)
         print(f"baseline written to {args.baseline} ({len(baseline['entries'])} entries)")
         return 0
     baseline = load_baseline(args.baseline)
@@ -560,22 +674,65 @@ COMMANDS = {"decompose": cmd_decompose, "manufacture": cmd_manufacture, "claims"
             "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
 
 
+_UNPRINTABLE = {"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"}
+
+
+def printable(text: str) -> str:
+    """``text`` as one line that cannot move the terminal: control and format characters (a newline,
+    an escape, a bidirectional override) and line separators as Python escapes."""
+    return "".join(c.encode("unicode_escape").decode("ascii") if unicodedata.category(c) in _UNPRINTABLE else c
+                   for c in str(text))
+
+
+def _say(kind: str, message: str) -> None:
+    """Print one ``sphfdm: KIND: message`` line on stderr, escaped (``printable``)."""
+    prefix = f"sphfdm: {kind}: "
+    message = str(message)
+    print(prefix + printable(message[len(prefix):] if message.startswith(prefix) else message), file=sys.stderr)
+
+
+def _quiet_stdout(stream) -> None:
+    """Point ``stream``'s file at /dev/null, so that the interpreter's last flush of what could
+    not be written neither fails nor prints "Exception ignored"."""
+    try:
+        fd = stream.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+CLOSED_PIPE = 141
+"""The exit status of a command whose stdout pipe was closed (128 + SIGPIPE, as a shell reports a
+tool ended by the signal): ``sphfdm cases | head -1`` ends quietly."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)
     try:
         for problem in registry.plugin_problems():
-            print(f"sphfdm: warning: {problem}", file=sys.stderr)
+            _say("warning", problem)
         args = _build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
-    except UsageError as err:
-        message = str(err)
-        print(message if message.startswith("sphfdm: error:") else f"sphfdm: error: {message}", file=sys.stderr)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()
+        return code
+    except StdoutClosed:
+        _quiet_stdout(stdout)
+        return CLOSED_PIPE
+    except StdoutError as err:
+        _quiet_stdout(stdout)
+        _say("error", err)
         return 2
-    except USAGE_ERRORS as err:
-        print(f"sphfdm: error: {err}", file=sys.stderr)
+    except (UsageError, *USAGE_ERRORS) as err:
+        _say("error", err)
         return 2
     except KeyboardInterrupt:
         print("sphfdm: interrupted", file=sys.stderr)
         return 130
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

@@ -3,13 +3,19 @@
 Point data: ``T``, ``T_exact`` and ``error`` = T - T_exact when the exact values were stored.
 Cells: 1D lines between consecutive nodes; in 2D quads when the nodes form a full tensor
 lattice (the particle methods and FVM cell centres), otherwise vertex cells.
+
+meshio writes only to a path, so the file is written in a private temporary folder and then
+copied to its place by ``core.files.atomic_write``, like every output.
 """
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import meshio
 import numpy as np
+
+from ..core.files import atomic_write
 
 
 def _cells(nodes: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -39,10 +45,11 @@ def write_field(path: str | Path, field: dict, fmt: str) -> Path:
         data["T_exact"] = np.asarray(field["exact"], dtype=float)
         data["error"] = data["T"] - data["T_exact"]
     mesh = meshio.Mesh(points, _cells(nodes), point_data=data)
-    if fmt == "vtu":
-        mesh.write(path, file_format="vtu")
-    elif fmt == "xdmf":
-        mesh.write(path, file_format="xdmf", data_format="XML")
-    else:
+    if fmt not in ("vtu", "xdmf"):
         raise ValueError(f"unknown export format {fmt!r} (vtu, xdmf)")
+    with tempfile.TemporaryDirectory(prefix="sphfdm-export-") as work:
+        tmp = Path(work) / f"field.{fmt}"
+        mesh.write(tmp, file_format=fmt, **({"data_format": "XML"} if fmt == "xdmf" else {}))
+        content = tmp.read_bytes()
+    atomic_write(path, lambda fh: fh.write(content))
     return path

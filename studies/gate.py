@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -22,6 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from ..core.files import atomic_write
+from ..core.inputs import InputError, load_toml_file, read_text_file
+from . import strict_json
 from .store import ResultStore, provenance
 from .tables import Family, families, family_key
 
@@ -90,15 +92,12 @@ def _options(value: Any, fail) -> dict[str, Any]:
     return dict(value)
 
 
-def _read_text(path: Path, what: str) -> str:
+def _read(read, path: Path, what: str):
+    """``read(path, what)`` of ``core.inputs`` (the bounded reader), its error a GateUsageError."""
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise GateUsageError(f"no {what} at {path}") from None
-    except UnicodeDecodeError as err:
-        raise GateUsageError(f"{path}: not a UTF-8 text file ({err.reason} at byte {err.start})") from None
-    except OSError as err:
-        raise GateUsageError(f"{path}: cannot read the {what}: {err.strerror or err}") from None
+        return read(path, what)
+    except InputError as err:
+        raise GateUsageError(str(err)) from None
 
 
 def _entry_label(word: str, i: int, entry: Any) -> str:
@@ -113,11 +112,7 @@ def load_gates(path: Path = DEFAULT_GATES) -> list[Gate]:
     """The ``[[gate]]`` entries of a gates TOML file; any bad entry is a GateUsageError naming the
     file, the entry (1-based, with its case/method when known) and the key."""
     path = Path(path)
-    text = _read_text(path, "gates file")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise GateUsageError(f"{path}: invalid TOML: {' '.join(str(err).split())}") from None
+    data = _read(load_toml_file, path, "gates file")
     unknown_top = sorted(set(data) - {"gate"})
     if unknown_top:
         raise GateUsageError(f"{path}: {unknown_top[0]}: unknown key (a gates file holds [[gate]] entries)")
@@ -242,7 +237,12 @@ def _target_checks(gate: Gate, fam: Family) -> list[Check]:
 
 
 def make_baseline(gates: list[Gate], store_dir: Path) -> dict:
-    """Finest-level errors of every gated family, with the provenance of the store's runs."""
+    """Finest-level errors of every gated family, with the provenance of the store's runs.
+
+    Only what ``load_baseline`` accepts is written: the entry's linf divides the error ratio, so a
+    family whose finest linf is 0 or not finite (``exact`` has no error) gets no entry, and a
+    GateUsageError if its gate has ``max_error_ratio`` (a ratio to 0 checks nothing); a non-finite
+    band_linf is written as null."""
     fams = _store_families(store_dir)
     entries = []
     for gate in gates:
@@ -250,8 +250,15 @@ def make_baseline(gates: list[Gate], store_dir: Path) -> dict:
         if fam is None:
             raise GateUsageError(f"cannot write a baseline: {gate.name} has no ok runs in {store_dir}")
         finest = int(np.argmax(fam.n))
+        linf = _finite(float(fam.linf[finest]))
+        if linf is None or linf <= 0:
+            if "max_error_ratio" in gate.bounds:
+                raise GateUsageError(f"cannot write a baseline: {gate.name} has linf {float(fam.linf[finest])!r} at "
+                                     f"n={int(fam.n[finest])}, and max_error_ratio needs a finite linf > 0 to divide "
+                                     "by: remove max_error_ratio from this gate")
+            continue
         entries.append({"case": gate.case, "method": gate.method, "options": gate.options, "n": int(fam.n[finest]),
-                        "linf": float(fam.linf[finest]), "band_linf": float(fam.band_linf[finest]),
+                        "linf": linf, "band_linf": _finite(float(fam.band_linf[finest])),
                         "key": fam.records[finest]["key"]})
     return {"created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "provenance": provenance(), "entries": entries}
@@ -266,7 +273,7 @@ def load_baseline(path: Path, required: bool = True) -> dict | None:
     path = Path(path)
     if not path.exists() and not required:
         return None
-    text = _read_text(path, "baseline file")
+    text = _read(read_text_file, path, "baseline file")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:
@@ -320,9 +327,18 @@ def format_checks(checks: list[Check]) -> str:
     return "\n".join(lines)
 
 
+def _write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
+def write_baseline(path: Path, baseline: dict) -> None:
+    """The baseline as JSON, atomically: the old file stays whole if the write fails."""
+    _write_text(path, strict_json.dumps(baseline, indent=1) + "\n")
+
+
 def write_json(path: Path, checks: list[Check]) -> None:
     data = [c.__dict__ for c in checks]
-    Path(path).write_text(json.dumps({"passed": all(c.passed for c in checks), "checks": data}, indent=1))
+    _write_text(path, strict_json.dumps({"passed": all(c.passed for c in checks), "checks": data}, indent=1))
 
 
 def write_junit(path: Path, checks: list[Check]) -> None:
@@ -333,7 +349,7 @@ def write_junit(path: Path, checks: list[Check]) -> None:
         if not c.passed:
             failure = ET.SubElement(case, "failure", message=f"expected {c.expected}, measured {c.measured}")
             failure.text = c.detail
-    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+    atomic_write(path, lambda fh: ET.ElementTree(suite).write(fh, encoding="utf-8", xml_declaration=True))
 
 
 def self_test(gates: list[Gate], baseline: dict | None, study, work_dir: Path, progress=None) -> list[tuple[str, int]]:

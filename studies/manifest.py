@@ -5,18 +5,46 @@ The report and the gate read a study's records through its manifest, never by re
 A study name becomes a file name, so it must be a plain name: letters, digits, ``.``, ``_`` and
 ``-``, not starting with a dot, at most 100 characters (``"../../x"``, ``"/tmp/x"`` or ``"a/b"``
 are a ``StudyError``); a manifest is never read or written outside ``DIR/studies``.
+
+A manifest is read whole or not at all: a regular file of at most ``MAX_MANIFEST_BYTES``, JSON
+nested no deeper than a manifest is, whose ``name`` and ``notes`` are text and whose every run
+names its case, method, options, level ``n`` and store key with values of those types (``_Manifest``).
+Anything else is a ``StudyError`` naming the file and the first field that is wrong.
 """
 from __future__ import annotations
 
 import json
 import re
 from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..core.files import atomic_write
+from ..core.inputs import InputError, read_text_file
+from .record_schema import MAX_DEPTH, depth
 from .store import ResultStore
 from .suites import RunSpec, Study, StudyError
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}", re.ASCII)
+MAX_MANIFEST_BYTES = 64 * 1024 * 1024
+"""The largest manifest read (the paper suite's is about 150 KB)."""
+
+
+class _Run(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow")
+    case: str
+    method: str
+    options: dict[str, Any]
+    n: int = Field(ge=1)
+    key: str
+
+
+class _Manifest(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow")
+    name: str | None = None
+    notes: list[str] = []
+    runs: list[_Run] = []
 
 
 def check_study_name(name: object) -> str:
@@ -43,21 +71,29 @@ def write_manifest(store: ResultStore, study: Study, keys: dict[RunSpec, str]) -
 
 
 def read_manifest(store: ResultStore, name: str) -> dict | None:
-    """The manifest of study ``name``, or None if there is none; an unreadable one (not a JSON
-    object whose "runs" is a list of objects) is a StudyError naming the file."""
+    """The manifest of study ``name``, or None if there is none; one that breaks its schema (module
+    doc) is a StudyError naming the file and the field."""
     path = manifest_path(store, name)
     if not path.exists():
         return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError) as err:
+        data = json.loads(read_text_file(path, "study manifest", MAX_MANIFEST_BYTES))
+    except InputError as err:
+        raise StudyError(str(err)) from None
+    except (ValueError, RecursionError) as err:
         raise StudyError(f"{path}: unreadable study manifest ({type(err).__name__})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("runs", []), list) \
-            or not all(isinstance(r, dict) for r in data.get("runs", [])):
-        raise StudyError(f"{path}: unreadable study manifest (expected an object with a list of runs)")
+    if depth(data) > MAX_DEPTH:
+        raise StudyError(f"{path}: unreadable study manifest (nested more than {MAX_DEPTH} levels deep)")
+    try:
+        _Manifest.model_validate(data)
+    except ValidationError as err:
+        first = err.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in first["loc"]) or "the manifest"
+        raise StudyError(f"{path}: unreadable study manifest ({where}: {first['msg'].removeprefix('Value error, ')})") from None
     return data
 
 
 def studies_in(store: ResultStore) -> list[str]:
-    """The names of the manifests in the store (files that are not plain names are skipped)."""
-    return sorted(p.stem for p in (store.path / "studies").glob("*.json") if _NAME_RE.fullmatch(p.stem))
+    """The names of the manifests in the store (entries that are not plain names or not files are
+    skipped)."""
+    return sorted(p.stem for p in (store.path / "studies").glob("*.json") if _NAME_RE.fullmatch(p.stem) and p.is_file())

@@ -48,7 +48,7 @@ def pairwise_orders(dx: np.ndarray, errors: np.ndarray) -> np.ndarray:
     """p_k = ln(e_{k-1}/e_k) / ln(dx_{k-1}/dx_k) for consecutive levels (length len(dx) - 1)."""
     dx = np.asarray(dx, dtype=float)
     errors = np.asarray(errors, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         return np.log(errors[:-1] / errors[1:]) / np.log(dx[:-1] / dx[1:])
 
 
@@ -64,6 +64,7 @@ class OrderFit:
     levels_used: tuple[int, ...]
     n_points: int
     note: str = ""
+    log_constant: float = np.nan   # ln(constant), finite where ``constant`` overflows (huge errors)
 
     def __str__(self) -> str:
         if np.isnan(self.half_width):
@@ -105,8 +106,9 @@ def fit_order(dx, errors, levels=None, confidence: float = 0.95) -> OrderFit:
         ssr = float(np.sum((y - intercept - slope * x) ** 2))
         se = np.sqrt(ssr / (n - 2) / sxx)
         half, note = float(stats.t.ppf(0.5 + confidence / 2, n - 2) * se), ""
-    return OrderFit(slope, slope - half, slope + half, half, float(np.exp(intercept)),
-                    tuple(int(i) for i in idx), n, note)
+    with np.errstate(over="ignore"):
+        constant = float(np.exp(intercept))
+    return OrderFit(slope, slope - half, slope + half, half, constant, tuple(int(i) for i in idx), n, note, intercept)
 
 
 @dataclass(frozen=True)
@@ -272,7 +274,7 @@ def fit_two_term(dx, errors, levels=None, confidence: float = 0.95) -> TwoTermFi
         return None
     h, x, y = dx[idx], np.log(dx[idx]), np.log(errors[idx])
     one = fit_order(dx, errors, idx)
-    ssr_one = float(np.sum((y - np.log(one.constant) - one.order * x) ** 2))
+    ssr_one = float(np.sum((y - one.log_constant - one.order * x) ** 2))
 
     def residual(theta):
         c, p, D = theta
@@ -280,7 +282,7 @@ def fit_two_term(dx, errors, levels=None, confidence: float = 0.95) -> TwoTermFi
 
     best = None
     for start in TWO_TERM_STARTS:
-        res = optimize.least_squares(residual, [np.log(one.constant), one.order, start / h.max()], method="lm")
+        res = optimize.least_squares(residual, [one.log_constant, one.order, start / h.max()], method="lm")
         if np.all(1.0 + res.x[2] * h > 0) and (best is None or res.cost < best.cost):
             best = res
     if best is None:
@@ -294,7 +296,9 @@ def fit_two_term(dx, errors, levels=None, confidence: float = 0.95) -> TwoTermFi
     half = float(stats.t.ppf(0.5 + confidence / 2, dof) * np.sqrt(max(cov[1, 1], 0.0)))
     c, p, D = (float(v) for v in best.x)
     f_stat = (ssr_one - ssr) / (ssr / dof) if ssr > 0 else float("inf")
-    return TwoTermFit(p, p - half, p + half, half, float(np.exp(c)), D, tuple(int(i) for i in idx),
+    with np.errstate(over="ignore"):
+        constant = float(np.exp(c))
+    return TwoTermFit(p, p - half, p + half, half, constant, D, tuple(int(i) for i in idx),
                       float(f_stat), float(stats.f.ppf(confidence, 1, dof)))
 
 

@@ -2,8 +2,17 @@
 
 Layout under ``DIR``::
 
+    sphfdm-store.json     the marker written when the store is created
     records/<key>.json    one run (identifiers, resolution, norms, status, provenance)
     fields/<key>.npz      optional per-node fields (nodes, values, exact, extras)
+    studies/<name>.json   which records belong to which study (``manifest``)
+
+Location (``store_location``): a store is opened only in a directory that is absent or empty (a
+new store is created there, marker first), or that holds a store (the marker, or a ``records/``
+folder: stores written before the marker). Anything else, ``/`` or a home directory, is a
+``StoreError``, so that a wrong ``--store`` never scatters folders into it; so is an empty path
+(``SPHFDM_STORE=`` does not mean the current directory), a part of the store that is a file, and
+a path the system refuses (too long, not permitted).
 
 Why one JSON file per record: a run is written once and read many times; a separate file per
 key makes every write an independent atomic ``os.replace`` (temp file in the same directory,
@@ -14,8 +23,13 @@ dependency and keeps nested options intact. The record keys are in docs/formats.
 run's record is built by ``records.run_record``.
 
 Key: the first 24 hex digits of SHA-256 over the canonical JSON (sorted keys, no spaces) of
-{case_text = Problem.describe(), method, options, n, version = sphfdm package version}.
+{case_text = Problem.describe(), method, options, n, version = sphfdm package version}, and,
+only for a run made with injected defects (``core.defects``), ``defects`` = their sorted names:
+such a run can never be taken for a clean one, and a clean run's key is what it always was.
 Options are hashed as given: ``kappa=1`` and ``kappa=1.0`` are different keys.
+
+Reading: a record counts only once it is validated whole (``record_schema``); a file that does
+not count is a ``StoreProblem`` that says what the file is and that it is ignored.
 
 Non-finite floats: the files are strict JSON; a nan/±inf anywhere in a record is written as
 null and its JSON-pointer path listed under ``"_nonfinite"`` ({"/linf": "nan"}), restored on
@@ -24,9 +38,11 @@ stored with status "non-finite".
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import math
+import os
 import platform
 import re
 import subprocess
@@ -42,16 +58,83 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..core.files import atomic_write
+from ..core import defects as defect_hooks
+from ..core.files import OutputError, atomic_write
+from ..core.inputs import read_text_file
 from .norms import NORM_KEYS
+from .record_schema import STATUSES, legacy_case_tags, record_problem
 
 KEY_LENGTH = 24
-STATUSES = ("ok", "failed", "non-finite")
 IDENTITY = ("key", "case", "case_text", "method", "n", "options")
 RESOLUTION = ("dx", "dt", "steps", "dofs", "wall_s")
 REQUIRED = IDENTITY + ("status", "sphfdm_version", "timestamp_utc")
 _KEY_RE = re.compile(r"^[0-9a-f]{%d}$" % KEY_LENGTH)
 _STALE_TEMP_S = 600.0
+MAX_RECORD_BYTES = 4 * 1024 * 1024
+"""The largest record file read (a record is a few KB)."""
+STORE_ENV = "SPHFDM_STORE"
+DEFAULT_STORE = "results/store"
+MARKER = "sphfdm-store.json"
+PARTS = ("records", "fields", "studies")
+
+
+class StoreError(OutputError):
+    """A store location that must not or cannot be used (one line naming the path)."""
+
+
+def default_store() -> str:
+    """The store a command uses without ``--store``: ``$SPHFDM_STORE``, else results/store (as
+    given: ``store_location`` checks it)."""
+    return os.environ.get(STORE_ENV, DEFAULT_STORE)
+
+
+def _shown(path: Path) -> str:
+    """``path`` for a message: control characters escaped, the middle of a very long one left out."""
+    text = _printable(str(path))
+    return text if len(text) <= 120 else text[:60] + "..." + text[-57:]
+
+
+def _refused(path: Path, err: OSError) -> StoreError:
+    reason = "the path is longer than the system allows" if err.errno == errno.ENAMETOOLONG \
+        else (err.strerror or str(err))
+    return StoreError(f"results store {_shown(path)}: {reason}")
+
+
+def store_location(path: str | os.PathLike) -> Path:
+    """``path`` as a store directory if a store may be opened there (module doc), else a
+    StoreError saying why."""
+    if str(path) == "":
+        raise StoreError(f"the results store path is empty (--store '' or {STORE_ENV} set but empty): "
+                         "give a directory")
+    path = Path(path)
+    try:
+        if not path.exists():
+            return path
+        if not path.is_dir():
+            raise StoreError(f"results store {_shown(path)} is not a directory")
+        with os.scandir(path) as entries:
+            names = {e.name for e in entries}
+        for part in PARTS:
+            if part in names and not (path / part).is_dir():
+                raise StoreError(f"results store {_shown(path)}: {part} is not a directory")
+        if names and MARKER not in names and "records" not in names:
+            raise StoreError(f"{_shown(path)} is not a results store (no {MARKER} and no records/ folder) and not empty: "
+                             "give a new or empty directory, or an existing store")
+    except OSError as err:
+        if isinstance(err, StoreError):
+            raise
+        raise _refused(path, err) from None
+    return path
+
+
+def defect_names(text: str | None) -> list[str]:
+    """The sorted, distinct defect names of a ``SPHFDM_DEFECTS``-style text (None: none)."""
+    return sorted({d.strip() for d in (text or "").split(",") if d.strip()})
+
+
+def active_defects() -> str | None:
+    """The defects injected into this process (``core.defects``), comma-separated, else None."""
+    return ",".join(sorted(defect_hooks.active_set())) or None
 
 
 def _version(dist: str) -> str | None:
@@ -99,21 +182,14 @@ def canonical_json(obj) -> str:
     return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def make_key(case_text: str, method: str, options: Mapping, n: int, version: str | None) -> str:
-    text = canonical_json({"case_text": case_text, "method": method, "options": dict(options),
-                           "n": int(n), "version": version})
+def make_key(case_text: str, method: str, options: Mapping, n: int, version: str | None,
+             defects: str | None = None) -> str:
+    """The store key (module doc); ``defects``: the injected defects, comma-separated, or None."""
+    identity = {"case_text": case_text, "method": method, "options": dict(options), "n": int(n), "version": version}
+    if defect_names(defects):
+        identity["defects"] = defect_names(defects)
+    text = canonical_json(identity)
     return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
-
-
-def legacy_case_tags(case_text: str) -> dict:
-    """The case tags of a record written before records carried ``case_tags`` (the only place
-    that reads a ``Problem.describe()`` text): the dimension from ``extent=[..]``, the interface
-    position from ``interface=Interface(x=..``; the other tags are unknown (None)."""
-    extent = re.search(r"(?:^|;)extent=\[([^\]]*)\]", case_text)
-    iface = re.search(r";interface=Interface\(x=([-+0-9.eE]+)", case_text)
-    return {"dim": len(extent.group(1).split(",")) if extent else None, "conditions": None,
-            "interface": iface is not None, "contact": None, "phase_change": ";phase_change=" in case_text,
-            "exact": None, "interface_x": float(iface.group(1)) if iface else None}
 
 
 def _ptr(path: str, key: str) -> str:
@@ -142,77 +218,73 @@ def _decode(record: dict) -> dict:
     return record
 
 
-_STRINGS = ("key", "case", "case_text", "method", "timestamp_utc")
-_OPTIONAL_STRINGS = ("sphfdm_version", "reason", "defects")
-_OPTIONAL_INTS = ("steps", "dofs")
-_OPTIONAL_NUMBERS = ("dx", "dt", "wall_s", "front_error", "energy_error", "interface_linf") + NORM_KEYS
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _brief(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _wrong_types(rec: dict) -> str | None:
-    """The first standard field of a decoded record with the wrong type, as "field: problem",
-    or None. Such a record does not count (it is reported and recomputed), so that readers
-    (tables, report, gate) can rely on the types."""
-    for k in _STRINGS:
-        if not isinstance(rec[k], str):
-            return f"{k}: must be a string, got {_brief(rec[k])}"
-    for k in _OPTIONAL_STRINGS:
-        if rec.get(k) is not None and not isinstance(rec[k], str):
-            return f"{k}: must be a string or null, got {_brief(rec[k])}"
-    if type(rec["n"]) is not int or rec["n"] < 1:
-        return f"n: must be a positive integer, got {_brief(rec['n'])}"
-    if not isinstance(rec["options"], dict):
-        return f"options: must be an object, got {_brief(rec['options'])}"
-    if not isinstance(rec["status"], str) or rec["status"] not in STATUSES:
-        return f"status: must be one of {', '.join(STATUSES)}, got {_brief(rec['status'])}"
-    for k in _OPTIONAL_INTS:
-        if rec.get(k) is not None and (type(rec[k]) is not int or rec[k] < 0):
-            return f"{k}: must be a non-negative integer or null, got {_brief(rec[k])}"
-    for k in _OPTIONAL_NUMBERS:
-        if rec.get(k) is not None and not _is_number(rec[k]):
-            return f"{k}: must be a number or null, got {_brief(rec[k])}"
-    tags = rec.get("case_tags")
-    if isinstance(tags, dict):
-        if tags.get("dim") is not None and tags["dim"] not in (1, 2) or isinstance(tags.get("dim"), bool):
-            return f"case_tags.dim: must be 1, 2 or null, got {_brief(tags.get('dim'))}"
-        if tags.get("interface_x") is not None and not _is_number(tags["interface_x"]):
-            return f"case_tags.interface_x: must be a number or null, got {_brief(tags['interface_x'])}"
-    elif tags is not None:
-        return f"case_tags: must be an object or null, got {_brief(tags)}"
-    return None
+_RECOMPUTED = "ignored; the next study that has its run recomputes it"
+_WHAT = {"bad-json": "is not a readable record", "missing-keys": "is a record that lacks keys",
+         "bad-value": "is a record with a bad value", "key-mismatch": "is a record that does not match its key",
+         "stale-temp": "is a temporary file left by an interrupted write",
+         "stray": "is not a record file (a record is named <24 hex digits>.json)"}
 
 
 @dataclass(frozen=True)
 class StoreProblem:
-    """A record file that does not count as stored (it will be recomputed)."""
+    """A file in ``records/`` that does not count: a corrupt record (recomputed by the next study
+    that has its run), an abandoned temporary file or a stray file (only ignored)."""
 
     path: str
-    kind: str      # "bad-json", "missing-keys", "key-mismatch", "bad-value", "stale-temp"
+    kind: str      # "bad-json", "missing-keys", "key-mismatch", "bad-value", "stale-temp", "stray"
     detail: str
+
+    @property
+    def recomputed(self) -> bool:
+        """Whether the file stands for a run that a study recomputes (a corrupt record)."""
+        return self.kind not in ("stale-temp", "stray")
+
+    def __str__(self) -> str:
+        """One line: the file, what it is, why, and what becomes of it."""
+        name = Path(self.path)
+        detail = f" ({_printable(self.detail)})" if self.detail else ""
+        fate = _RECOMPUTED if self.recomputed else "ignored" + ("; it may be deleted" if self.kind == "stale-temp" else "")
+        return f"{_printable(name.parent.name)}/{_printable(name.name)} {_WHAT[self.kind]}{detail}: {fate}"
+
+
+def _printable(text: str) -> str:
+    """``text`` with its control characters escaped (a file name may hold a newline or an escape)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class ResultStore:
-    """Records under ``path/records``, fields under ``path/fields`` (created on demand)."""
+    """Records under ``path/records``, fields under ``path/fields``; a new store is created in an
+    absent or empty directory, and any other location that holds no store is a StoreError
+    (``store_location``)."""
 
     def __init__(self, path):
-        self.path = Path(path)
+        self.path = store_location(path)
         self.records_dir = self.path / "records"
         self.fields_dir = self.path / "fields"
-        self.records_dir.mkdir(parents=True, exist_ok=True)
+        if not self.records_dir.is_dir():
+            self._create()
         self._provenance: dict | None = None
         self.version = _version("sphfdm")
 
+    def _create(self) -> None:
+        """The marker first, then records/: a directory with the marker is a store even if the
+        creation is interrupted."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            if not (self.path / MARKER).exists():
+                marker = {"sphfdm_store": 1, "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                          "sphfdm_version": _version("sphfdm")}
+                atomic_write(self.path / MARKER, lambda fh: fh.write(json.dumps(marker, indent=1).encode()))
+            self.records_dir.mkdir(exist_ok=True)
+        except StoreError:
+            raise
+        except OSError as err:
+            raise _refused(self.path, err) from None
+
     # keys -----------------------------------------------------------------------------------
     def key_for(self, problem_description: str, method: str, options: Mapping, n: int) -> str:
-        return make_key(problem_description, method, options, n, self.version)
+        """The key of a run made by this process (with the defects injected into it, if any)."""
+        return make_key(problem_description, method, options, n, self.version, active_defects())
 
     def _record_path(self, key: str) -> Path:
         if not isinstance(key, str) or not _KEY_RE.match(key):
@@ -225,7 +297,8 @@ class ResultStore:
 
         Required: case, case_text (Problem.describe()), method, n, options, status; for status
         "ok" also dx, dt, steps, dofs, wall_s and the norms (values may be None). ``key`` is
-        computed if absent and must match if given. Missing standard columns become None.
+        computed if absent (with the record's ``defects``) and must match if given. Missing
+        standard columns become None.
         """
         rec = _plain(dict(record))
         missing = [k for k in IDENTITY[1:] + ("status",) if k not in rec]
@@ -237,7 +310,7 @@ class ResultStore:
             raise ValueError(f"status must be one of {STATUSES}, got {rec['status']!r}")
         if not isinstance(rec["options"], dict):
             raise ValueError("options must be a mapping")
-        key = self.key_for(rec["case_text"], rec["method"], rec["options"], rec["n"])
+        key = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"], self.version, rec.get("defects"))
         if rec.get("key", key) != key:
             raise ValueError(f"record key {rec['key']} does not match its identifiers ({key})")
         bad = [k for k in NORM_KEYS if isinstance(rec.get(k), float) and not math.isfinite(rec[k])]
@@ -259,29 +332,31 @@ class ResultStore:
         return key
 
     def _load(self, path: Path) -> tuple[dict | None, StoreProblem | None]:
+        """The record in ``path`` if it counts (validated whole: ``record_schema``), else why not."""
         try:
-            rec = json.loads(path.read_text())
+            rec = json.loads(read_text_file(path, "record", MAX_RECORD_BYTES))
             if not isinstance(rec, dict):
                 raise ValueError("not a JSON object")
             rec = _decode(rec)
-        except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError) as err:
-            return None, StoreProblem(str(path), "bad-json", f"{type(err).__name__}: {err}")
+        except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, RecursionError) as err:
+            detail = " ".join(str(err).split())[:200] if isinstance(err, ValueError) else type(err).__name__
+            return None, StoreProblem(str(path), "bad-json", detail)
         missing = [k for k in REQUIRED if k not in rec]
         if missing:
             return None, StoreProblem(str(path), "missing-keys", ", ".join(missing))
-        wrong = _wrong_types(rec)
+        wrong = record_problem(rec)
         if wrong:
             return None, StoreProblem(str(path), "bad-value", wrong)
         try:
             own = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"],
-                           rec["sphfdm_version"])
+                           rec["sphfdm_version"], rec.get("defects"))
         except (TypeError, ValueError) as err:
             return None, StoreProblem(str(path), "bad-value", str(err))
         if not (rec["key"] == path.stem == own):
             return None, StoreProblem(str(path), "key-mismatch",
                                       f"file {path.stem}, record {rec['key']}, identifiers {own}")
-        if not isinstance(rec.get("case_tags"), dict):
-            rec["case_tags"] = legacy_case_tags(str(rec["case_text"]))
+        if rec.get("case_tags") is None:
+            rec["case_tags"] = legacy_case_tags(rec["case_text"])
         return rec, None
 
     def get(self, key: str) -> dict | None:
@@ -290,32 +365,46 @@ class ResultStore:
         return self._load(path)[0] if path.exists() else None
 
     def walk(self) -> tuple[list[dict], list[StoreProblem]]:
-        """(valid records, files that do not count) in one pass over the store."""
+        """(valid records, files that do not count) in one pass over ``records/``: every
+        ``<key>.json`` is read; a temporary file older than ``_STALE_TEMP_S`` (a younger one may be
+        a write in progress) and any other file are reported, and ignored."""
         good, bad = [], []
-        for path in sorted(self.records_dir.glob("*.json")):
-            rec, problem = self._load(path)
-            (good.append(rec) if rec is not None else bad.append(problem))
         now = time.time()
-        for tmp in sorted(self.records_dir.glob(".*.tmp")):
-            try:
-                age = now - tmp.stat().st_mtime
-            except FileNotFoundError:
-                continue
-            if age > _STALE_TEMP_S:
-                bad.append(StoreProblem(str(tmp), "stale-temp", f"abandoned write, {age:.0f} s old"))
+        try:
+            paths = sorted(self.records_dir.iterdir())
+        except OSError as err:
+            raise _refused(self.records_dir, err) from None
+        for path in paths:
+            if path.suffix == ".json" and _KEY_RE.match(path.stem):
+                rec, problem = self._load(path)
+                (good.append(rec) if rec is not None else bad.append(problem))
+            elif path.name.startswith(".") and path.name.endswith(".tmp"):
+                try:
+                    age = now - path.stat().st_mtime
+                except OSError:
+                    continue
+                if age > _STALE_TEMP_S:
+                    bad.append(StoreProblem(str(path), "stale-temp", f"{age:.0f} s old"))
+            else:
+                bad.append(StoreProblem(str(path), "stray", ""))
         return good, bad
 
     def scan(self) -> list[StoreProblem]:
-        """Every record file that does not count (corrupt, partial, mismatched), never raising."""
+        """Every file in ``records/`` that does not count (corrupt, partial, mismatched, stray)."""
         return self.walk()[1]
 
     def records(self) -> list[dict]:
         """All valid records, sorted by file name; warns once about files that do not count."""
         good, bad = self.walk()
-        if bad:
-            print(f"sphfdm: warning: {len(bad)} record file(s) in {self.records_dir} ignored: "
-                  + "; ".join(f"{Path(p.path).name}: {p.kind}" for p in bad[:5]), file=sys.stderr)
+        self.warn(bad)
         return good
+
+    def warn(self, problems: list[StoreProblem]) -> None:
+        """One warning line on stderr naming the files that do not count (the first three)."""
+        if problems:
+            print(f"sphfdm: warning: {len(problems)} file(s) in {_printable(str(self.records_dir))} ignored: "
+                  + "; ".join(str(p) for p in problems[:3])
+                  + (f"; and {len(problems) - 3} more" if len(problems) > 3 else ""), file=sys.stderr)
 
     # per-node fields ------------------------------------------------------------------------
     def save_field(self, key: str, nodes, values, exact=None, extra: Mapping | None = None) -> Path:
@@ -348,6 +437,8 @@ class ResultStore:
         if not path.exists():
             return None
         try:
+            if not zipfile.is_zipfile(path):
+                raise ValueError("not a field file: not an .npz archive")
             with np.load(path, allow_pickle=False) as data:
                 files = set(data.files)
                 missing = [k for k in ("nodes", "values") if k not in files]
@@ -360,8 +451,8 @@ class ResultStore:
             if problem:
                 raise ValueError(problem)
         except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile, zlib.error) as err:
-            detail = f"{type(err).__name__}: {' '.join(str(err).split())[:200]}"
-            print(f"sphfdm: warning: store: unusable field file {path} ignored ({detail})", file=sys.stderr)
+            detail = " ".join(str(err).split())[:200] if isinstance(err, ValueError) else type(err).__name__
+            print(f"sphfdm: warning: store: {_printable(str(path))} is unusable ({detail}): ignored", file=sys.stderr)
             return None
         return out
 

@@ -13,17 +13,20 @@ Study file format (TOML)::
     kappa = [1.2, 1.5]
     normalize = [true, false]
 
-An option is only given to the methods that take it (``kappa`` is not a FEM option).
+An option is only given to the methods that take it (``kappa`` is not a FEM option). The file is
+read by ``core.inputs`` (a regular UTF-8 file of at most 16 MiB), and a study of more than
+``MAX_RUNS`` runs (cases x methods x option combinations x levels) is refused before it is built.
 """
 from __future__ import annotations
 
 import itertools
-import tomllib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from ..core import registry
+from ..core.inputs import InputError, load_toml_file
 from ..core.problem import Dirichlet, Field, Material, Problem, ProblemError, lattice_spacing, level_for_dx
 
 
@@ -247,15 +250,32 @@ def _levels_from_dx(path: Path, data: dict) -> list[int]:
         raise StudyError(f"{path}: {err}") from None
 
 
-def load_study_file(path: str | Path) -> Study:
-    """A study TOML file (format in the module docstring); errors name the file and key."""
+MAX_RUNS = 10_000
+"""The largest study a study file may sweep by default (about ten times the paper suite's 1 038
+runs); ``load_study_file(..., max_runs=N)`` raises it."""
+
+
+def _check_size(path: Path, data: dict, grid: Mapping[str, list], l1, l2, max_runs: int) -> None:
+    """Refuse, before anything is built, a study whose product cases x methods x option
+    combinations x levels exceeds ``max_runs`` (the count is an upper bound of its runs: methods
+    that do not take an option or a case are dropped later)."""
+    combos = math.prod(len(values) for values in grid.values())
+    levels = max(len(l1 or []), len(l2 or []))
+    count = len(data["cases"]) * len(data["methods"]) * combos * levels
+    if count > max_runs:
+        raise StudyError(f"{path}: the study sweeps up to {count:,} runs ({len(data['cases'])} case(s) x "
+                         f"{len(data['methods'])} method(s) x {combos:,} option combination(s) x {levels} "
+                         f"level(s)), over the limit of {max_runs:,} runs (raise it with --max-runs N)")
+
+
+def load_study_file(path: str | Path, max_runs: int = MAX_RUNS) -> Study:
+    """A study TOML file (format in the module docstring); errors name the file and key. A study
+    of more than ``max_runs`` runs is refused before it is built (``_check_size``)."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise StudyError(f"{path}: no such study file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise StudyError(f"{path}: invalid TOML: {err}") from None
+        data = load_toml_file(path, "study file")
+    except InputError as err:
+        raise StudyError(str(err)) from None
     allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "dx", "options"}
     unknown = sorted(set(data) - allowed)
     if unknown:
@@ -274,6 +294,7 @@ def load_study_file(path: str | Path) -> Study:
     if not isinstance(options, dict):
         raise StudyError(f"{path}: options: must be a table")
     grid = {k: (v if isinstance(v, list) else [v]) for k, v in options.items()}
+    _check_size(path, data, grid, l1, l2, max_runs)
     _check_option_grid(path, data["methods"], grid)
     cases = [c if c in registry.cases() else str((path.parent / c).resolve()) for c in data["cases"]]
     problems = {}

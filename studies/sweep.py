@@ -7,30 +7,79 @@ Executors:
 Workers only compute (``run_one``); the coordinator alone writes the store, one atomic record
 per finished run, so an interrupted study loses at most the runs in flight. Runs whose valid
 record is already stored are skipped; a corrupt record is reported and recomputed.
+
+Each case is read once, at study start (``read_cases``), and the workers run what was read: a
+case file edited while its study runs changes nothing in it. An interrupt (SIGINT, SIGTERM)
+stops the workers at once (``_stop_workers``); the runs already written are kept.
 """
 from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, TextIO
+from dataclasses import field as dataclass_field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..core import defects, registry
+from ..core import registry
+from ..core.budget import check_budget, estimate_run
+from ..core.case_file import read_case_text, load_case_text
+from ..core.problem import Problem
 from ..core.registry import load_case
 from .gci_opinion import monitor_point
 from .norms import problem_norms, reference_values
 from .probes import probe, target_records
 from .records import failed_record, run_record
-from .store import ResultStore
-from .suites import RunSpec, Study
+from .store import ResultStore, active_defects
+from .suites import RunSpec, Study, StudyError
+
+
+@dataclass(frozen=True)
+class CaseInput:
+    """A study's case as read at study start: a builtin name, or a case file's path and its text.
+    A worker receives this and builds its Problem from the text, never from the file again;
+    ``problem`` is the coordinator's reading (for the keys and the budget)."""
+
+    case: str
+    text: str | None = None
+    problem: Problem | None = dataclass_field(default=None, compare=False, repr=False)
+
+    def __reduce__(self):
+        """Pickled (to a worker) without the Problem, which holds closures."""
+        return CaseInput, (self.case, self.text)
+
+    def load(self) -> Problem:
+        """A fresh Problem: the builtin case, or built from the text read at study start."""
+        return load_case(self.case) if self.text is None else load_case_text(self.text, Path(self.case))
+
+
+def read_case(case: str) -> CaseInput:
+    """Read ``case`` (a builtin name or a case-file path, as ``registry.load_case`` takes it) once."""
+    path = Path(case)
+    if case in registry.cases() or not (path.suffix == ".toml" or path.exists()):
+        return CaseInput(case, None, load_case(case))
+    text = read_case_text(path)
+    return CaseInput(case, text, load_case_text(text, path))
+
+
+def read_cases(study: Study) -> dict[str, CaseInput]:
+    """Every case of ``study``, read once (the budget check and the run use the same reading)."""
+    cases: dict[str, CaseInput] = {}
+    for spec in study.runs:
+        if spec.case not in cases:
+            cases[spec.case] = read_case(spec.case)
+    return cases
 
 
 @dataclass
@@ -41,25 +90,25 @@ class RunOutput:
     field: dict | None = None
 
 
-def run_one(spec: RunSpec) -> RunOutput:
-    """Solve one run with one BLAS thread (studies parallelise over runs: BLAS threads of two
-    workers on two cores only compete; measured 18 % faster on a 96-run study) and compute its
-    norms; any exception becomes a 'failed' record."""
+def run_one(spec: RunSpec, case: CaseInput) -> RunOutput:
+    """Solve one run of ``case`` (as read at study start) with one BLAS thread (studies
+    parallelise over runs: BLAS threads of two workers on two cores only compete; measured 18 %
+    faster on a 96-run study) and compute its norms; any exception becomes a 'failed' record."""
     with threadpool_limits(limits=1):
-        return _run_one(spec)
+        return _run_one(spec, case)
 
 
-def _run_one(spec: RunSpec) -> RunOutput:
+def _run_one(spec: RunSpec, case_input: CaseInput) -> RunOutput:
     case = spec.case  # its Problem once loaded
     try:
-        problem = case = load_case(spec.case)
+        problem = case = case_input.load()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
         reference, reference_info = _reference(problem)
         point = monitor_point(problem.extent)
         targets = target_records(problem, solution)
         record = {**run_record(problem, spec.method, spec.n, spec.options_dict, solution,
                                problem_norms(problem, solution, reference)),
-                  "defects": _active_defects(), **reference_info,
+                  "defects": active_defects(), **reference_info,
                   "monitor": {"point": list(point), "T": probe(problem, solution, [point])[0].T},
                   **({"targets": targets} if targets else {})}
         field = None
@@ -76,18 +125,13 @@ def _run_one(spec: RunSpec) -> RunOutput:
     except Exception as err:  # recorded, and the study goes on
         reason = f"{type(err).__name__}: {err}".splitlines()[0]
         return RunOutput({**failed_record(case, spec.method, spec.n, spec.options_dict, reason),
-                          "defects": _active_defects(), "traceback": traceback.format_exc(limit=8)})
+                          "defects": active_defects(), "traceback": traceback.format_exc(limit=8)})
 
 
 def failed_output(spec: RunSpec, problem, reason: str) -> RunOutput:
     """The failed record of a run that did not return (its worker died)."""
     return RunOutput({**failed_record(problem, spec.method, spec.n, spec.options_dict, reason),
-                      "defects": _active_defects()})
-
-
-def _active_defects() -> str | None:
-    """The defects the gate self-test injects into this process (``core.defects``), else None."""
-    return os.environ.get(defects.ENV) or None
+                      "defects": active_defects()})
 
 
 REFERENCE_FOR_ERROR = 1e-5
@@ -115,6 +159,32 @@ def _prepare_references(problems: Iterable) -> None:
         if problem.exact is None:
             print(f"sphfdm: computing the FEM P2 reference of {problem.name} (cached)", file=sys.stderr)
             _reference(problem)
+
+
+def _reference_level(problem: Problem, settings) -> int:
+    """The finest fem-p2 level the reference of ``problem`` may solve (references.reference: levels
+    n_0, 2 n_0 - 1, ... up to the cap)."""
+    n = settings.start(problem.dim)
+    while 2 * n - 1 <= settings.cap(problem.dim):
+        n = 2 * n - 1
+    return n
+
+
+def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, max_steps: float) -> None:
+    """Refuse the study up front if any of its runs, or the FEM P2 reference of a case without an
+    exact solution (budgeted at the finest level it may solve), is over a limit (``core.budget``)."""
+    for run in study.runs:
+        check_budget(estimate_run(registry.get_method(run.method), cases[run.case].problem, run.n, run.options_dict),
+                     max_memory, max_steps, f"study {study.name}: {run.label()}")
+    from ..references.reference import ReferenceSettings
+
+    settings = ReferenceSettings()
+    options = {"scheme": settings.scheme, "dt_factor": settings.dt_factor}
+    for case in cases.values():
+        if case.problem.exact is None:
+            n = _reference_level(case.problem, settings)
+            check_budget(estimate_run(registry.get_method("fem-p2"), case.problem, n, options), max_memory, max_steps,
+                         f"study {study.name}: the FEM P2 reference of {case.problem.name} (fem-p2 n={n})")
 
 
 def _store_key(store: ResultStore, spec: RunSpec, case_text: str) -> str:
@@ -145,21 +215,18 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s"
 
 
-def _pending(study: Study, store: ResultStore) -> tuple[list[RunSpec], dict[RunSpec, str], dict]:
-    """(runs to do, key of every run, Problem of every case to do)."""
+def _pending(study: Study, store: ResultStore, cases: dict[str, CaseInput]) -> tuple[list[RunSpec], dict[RunSpec, str]]:
+    """(runs to do, key of every run)."""
     keys: dict[RunSpec, str] = {}
-    problems: dict[str, object] = {}
     todo = []
     for spec in study.runs:
-        if spec.case not in problems:
-            problems[spec.case] = load_case(spec.case)
-        keys[spec] = _store_key(store, spec, problems[spec.case].describe())
+        keys[spec] = _store_key(store, spec, cases[spec.case].problem.describe())
         record = store.get(keys[spec])
         missing_field = spec.keep_field and record is not None and record["status"] == "ok" \
             and not store.has_field(keys[spec])
         if record is None or missing_field:
             todo.append(spec)
-    return todo, keys, {spec.case: problems[spec.case] for spec in todo}
+    return todo, keys
 
 
 def _write(store: ResultStore, key: str, out: RunOutput) -> None:
@@ -174,31 +241,60 @@ def _write(store: ResultStore, key: str, out: RunOutput) -> None:
 
 
 def run_study(study: Study, store: ResultStore, executor: str = "local", workers: int = 1,
-              scheduler: str | None = None, progress: Progress | None = None) -> dict[RunSpec, str]:
-    """Run every pending run of ``study`` into ``store``; returns the key of every run."""
+              scheduler: str | None = None, progress: Progress | None = None,
+              cases: dict[str, CaseInput] | None = None) -> dict[RunSpec, str]:
+    """Run every pending run of ``study`` into ``store``; returns the key of every run. ``cases``:
+    the study's cases as read once (``read_cases``), else read here. At most ``workers`` processes,
+    and no more than there are runs to do."""
+    if executor not in ("local", "dask"):
+        raise ValueError(f"unknown executor {executor!r} (local, dask)")
     for problem in store.scan():
-        print(f"sphfdm: store: {problem}; the run will be recomputed", file=sys.stderr)
-    todo, keys, todo_problems = _pending(study, store)
-    _prepare_references(todo_problems.values())
+        print(f"sphfdm: warning: store: {problem}", file=sys.stderr)
+    cases = cases if cases is not None else read_cases(study)
+    todo, keys = _pending(study, store, cases)
+    if not todo:
+        return keys
+    workers = max(1, min(workers, len(todo)))
     progress = progress or Progress(len(todo))
-    if executor == "local" and workers <= 1:
+    if executor == "dask":
+        with _dask_client(scheduler, workers) as client:  # connected first: a bad scheduler costs no work
+            _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
+            _run_dask(client, todo, keys, store, progress, cases)
+        return keys
+    _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
+    if workers == 1:
         for spec in todo:
-            out = run_one(spec)
+            out = run_one(spec, cases[spec.case])
             _write(store, keys[spec], out)
             progress.update(spec.label(), out.record["status"])
-    elif executor == "local":
-        _run_pool(todo, keys, store, progress, workers, todo_problems)
-    elif executor == "dask":
-        _run_dask(todo, keys, store, progress, workers, scheduler, todo_problems)
     else:
-        raise ValueError(f"unknown executor {executor!r} (local, dask)")
+        _run_pool(todo, keys, store, progress, workers, cases)
     return keys
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Pool-worker initializer: exit when the coordinator is gone (e.g. killed with SIGKILL),
-    instead of lingering as an orphan."""
-    import threading
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextmanager
+def _stop_signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held blocked in this thread while the pool forks its workers: a forked
+    worker inherits the mask, so a signal cannot reach it before ``_worker_init`` has set its
+    handling (it would raise in the worker, a traceback). A signal held here is delivered on exit."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def _worker_init(parent: int) -> None:
+    """Pool-worker initializer. SIGINT is ignored (Ctrl-C reaches the whole process group: the
+    coordinator alone decides, and stops the workers) and SIGTERM has its default action (the
+    coordinator's terminate ends a worker at once, with no traceback). The worker exits when the
+    coordinator is gone (e.g. killed with SIGKILL), instead of lingering as an orphan."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -208,21 +304,36 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the pool's workers now (SIGTERM) and cancel the runs not started: an interrupted study
+    does not wait for the runs in flight. (``ProcessPoolExecutor.terminate_workers`` from Python
+    3.14 on does this.)"""
+    for process in list(pool._processes.values()):
+        process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
 WORKER_ATTEMPTS = 2
 """A run whose worker process dies (killed, out of memory) is tried this many times in all."""
 
 
-def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, problems: dict) -> None:
+def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, cases: dict[str, CaseInput]) -> None:
     """Run ``todo`` on a process pool, at most ``workers`` runs in flight. When a worker dies the
     pool breaks and every run in flight is lost; each is then tried again alone, in a pool of one
     worker, so that a death is charged to the run that caused it. A run whose worker dies
-    ``WORKER_ATTEMPTS`` times is recorded as failed, and the study goes on."""
+    ``WORKER_ATTEMPTS`` times is recorded as failed, and the study goes on. On an interrupt the
+    workers are stopped at once and the interrupt goes on."""
     deaths: dict[RunSpec, int] = {}
     queue, alone = list(todo), []
     while queue or alone:
-        batch, width = ([alone.pop(0)], 1) if alone else (queue, workers)
-        with ProcessPoolExecutor(max_workers=width, initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
-            lost, rest = _drain_pool(pool, batch, keys, store, progress, width)
+        batch, width = ([alone.pop(0)], 1) if alone else (queue, min(workers, len(queue)))
+        pool = ProcessPoolExecutor(max_workers=width, initializer=_worker_init, initargs=(os.getpid(),))
+        try:
+            lost, rest = _drain_pool(pool, batch, keys, store, progress, width, cases)
+        except BaseException:
+            _stop_workers(pool)
+            raise
+        pool.shutdown(wait=True)
         if batch is queue:
             queue = rest
         for spec in lost:
@@ -230,7 +341,7 @@ def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, problems
             if deaths[spec] < WORKER_ATTEMPTS:
                 alone.append(spec)
                 continue
-            out = failed_output(spec, problems[spec.case],
+            out = failed_output(spec, cases[spec.case].problem,
                                 f"worker process died {deaths[spec]} times (killed or out of memory)")
             _write(store, keys[spec], out)
             progress.update(spec.label(), "failed")
@@ -251,64 +362,109 @@ def _results_or_lost(inflight: dict, keys, store, progress) -> list[RunSpec]:
 
 
 def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, progress,
-                window: int) -> tuple[list[RunSpec], list[RunSpec]]:
+                window: int, cases: dict[str, CaseInput]) -> tuple[list[RunSpec], list[RunSpec]]:
     """Run ``queue`` with at most ``window`` runs in flight. Returns ([], []) when all are done,
     or, when a worker died (the pool is then broken), (the runs in flight, the runs not yet
     submitted)."""
     pending = list(reversed(queue))
     inflight: dict = {}
-    try:
-        while pending or inflight:
-            while pending and len(inflight) < window:
-                try:
-                    future = pool.submit(run_one, pending[-1])
-                except BrokenProcessPool:  # a worker died before this run could be submitted
-                    return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
-                inflight[future] = pending.pop()
-            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-            broken = _results_or_lost({future: inflight.pop(future) for future in done}, keys, store, progress)
-            if broken:
-                return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
-    except BaseException:
-        for future in inflight:
-            future.cancel()
-        raise
+    while pending or inflight:
+        while pending and len(inflight) < window:
+            try:
+                with _stop_signals_held():
+                    future = pool.submit(run_one, pending[-1], cases[pending[-1].case])
+            except BrokenProcessPool:  # a worker died before this run could be submitted
+                return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
+            inflight[future] = pending.pop()
+        done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+        broken = _results_or_lost({future: inflight.pop(future) for future in done}, keys, store, progress)
+        if broken:
+            return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
     return [], []
 
 
-def _run_dask(todo, keys, store, progress, workers: int, scheduler: str | None, problems: dict) -> None:
-    """Run ``todo`` on Dask. A task whose worker is lost is rescheduled by the scheduler: a local
-    cluster allows ``WORKER_ATTEMPTS - 1`` such retries (``distributed.scheduler.allowed-failures``;
-    a remote scheduler keeps its own setting); a run that still does not return is recorded as
-    failed with the reason, and the study goes on."""
+SCHEDULER_TIMEOUT = 10.0
+"""Seconds a Dask scheduler (``--scheduler``) has to answer, connection and handshake, before the
+study is refused (one line): an unreachable or wrong address costs no more."""
+
+
+class SchedulerError(StudyError):
+    """The Dask scheduler cannot be used: a bad address, no answer within SCHEDULER_TIMEOUT, or
+    no Dask scheduler there; or the LocalCluster did not start."""
+
+
+def _connect(client_class, address, timeout: float):
+    """``client_class(address)`` within ``timeout`` seconds. Dask's own ``timeout`` bounds the
+    connection but not the handshake (a listener that never answers hangs it for good), so the
+    client connects in a thread that is left behind when late."""
+    result: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            result["client"] = client_class(address, timeout=timeout)
+        except Exception as err:  # noqa: BLE001 - reported by the caller as one line
+            result["error"] = err
+
+    thread = threading.Thread(target=connect, name="sphfdm-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    if "error" in result:
+        raise result["error"]
+    if "client" not in result:
+        raise TimeoutError(f"no answer within {timeout:g} s")
+    return result["client"]
+
+
+@contextmanager
+def _dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
+    """A Dask client of ``scheduler``, else of a LocalCluster on loopback with ``workers`` worker
+    processes of one thread each. A task whose worker is lost is rescheduled by the scheduler: a
+    local cluster allows ``WORKER_ATTEMPTS - 1`` such retries (``distributed.scheduler.allowed-
+    failures``; a remote scheduler keeps its own setting)."""
     import dask
     from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
 
     cluster = None
     with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_ATTEMPTS - 1}):
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None)
         try:
-            with Client(scheduler or cluster) as client:
-                futures = {client.submit(run_one, spec, pure=False): spec for spec in todo}
-                try:
-                    for future in dask_completed(futures):
-                        spec = futures[future]
-                        try:
-                            out = future.result()
-                        except Exception as err:  # a lost worker (KilledWorker) or a scheduler failure
-                            out = failed_output(spec, problems[spec.case], f"{type(err).__name__}: {err}".splitlines()[0])
-                        _write(store, keys[spec], out)
-                        progress.update(spec.label(), out.record["status"])
-                except BaseException:
-                    for future in futures:
-                        future.cancel()
-                    raise
+            if scheduler is None:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+            client = _connect(Client, scheduler or cluster, SCHEDULER_TIMEOUT)
+        except Exception as err:  # ValueError (address), OSError (timeout), or whatever answered
+            if cluster is not None:
+                cluster.close()
+            reason = f"{type(err).__name__}: {err}".splitlines()[0]
+            raise SchedulerError(f"--scheduler: cannot use the Dask scheduler {scheduler!r} (waited at most "
+                                 f"{SCHEDULER_TIMEOUT:g} s): {reason}" if scheduler else
+                                 f"cannot start a Dask LocalCluster: {reason}") from None
+        try:
+            with client:
+                yield client
         finally:
             if cluster is not None:
                 cluster.close()
+
+
+def _run_dask(client, todo, keys, store, progress, cases: dict[str, CaseInput]) -> None:
+    """Run ``todo`` on Dask; a run that does not return (its worker lost beyond the retries, or a
+    scheduler failure) is recorded as failed with the reason, and the study goes on."""
+    from dask.distributed import as_completed as dask_completed
+
+    futures = {client.submit(run_one, spec, cases[spec.case], pure=False): spec for spec in todo}
+    try:
+        for future in dask_completed(futures):
+            spec = futures[future]
+            try:
+                out = future.result()
+            except Exception as err:  # a lost worker (KilledWorker) or a scheduler failure
+                out = failed_output(spec, cases[spec.case].problem, f"{type(err).__name__}: {err}".splitlines()[0])
+            _write(store, keys[spec], out)
+            progress.update(spec.label(), out.record["status"])
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
 
 
 def study_records(study: Study, store: ResultStore, keys: dict[RunSpec, str]) -> list[dict[str, Any]]:

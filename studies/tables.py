@@ -61,15 +61,20 @@ def _floats(records, key) -> np.ndarray:
 
 
 def families(records: Iterable[dict]) -> list[Family]:
-    """Group ok records into families (failed runs are listed by ``failures``)."""
-    groups: dict[tuple, list[dict]] = {}
+    """Group ok records into families (failed runs are listed by ``failures``), one run per level:
+    a store may hold a level twice (runs of another package version, or of two case definitions
+    that share a name, have other keys), and a family holds the most recent of them, so that its
+    levels have distinct dx."""
+    groups: dict[tuple, dict[int, dict]] = {}
     for r in records:
         if r.get("status") != "ok":
             continue
-        groups.setdefault(family_key(r["case"], r["method"], r["options"]), []).append(r)
+        levels = groups.setdefault(family_key(r["case"], r["method"], r["options"]), {})
+        if r["n"] not in levels or (r.get("timestamp_utc") or "") > (levels[r["n"]].get("timestamp_utc") or ""):
+            levels[r["n"]] = r
     out = []
-    for (case, method, opts), rs in groups.items():
-        rs = sorted(rs, key=lambda r: r["n"])
+    for (case, method, opts), by_n in groups.items():
+        rs = [by_n[n] for n in sorted(by_n)]
         n = np.array([r["n"] for r in rs])
         dx = _floats(rs, "dx")
         linf, band = _floats(rs, "linf"), _floats(rs, "band_linf")

@@ -104,7 +104,7 @@ def test_bad_case_file_is_one_error_line_naming_file_and_key(which, tmp_path, ca
     path = tmp_path / f"{which}.toml"
     if text is None:
         path.write_bytes(b"dim = 1\nname = \"\xff\xfe\"\n")
-        key = "invalid TOML"
+        key = "not a UTF-8 text file"
     else:
         path.write_text(text)
     code, out, err = run(capsys, "run", "--case-file", path, "--n", "21")
@@ -298,7 +298,7 @@ def test_wrong_typed_record_is_recomputed_by_a_study(tmp_path, capsys):
     path.write_text(json.dumps(data))
     assert store.get(path.stem) is None
     code, _, err = run(capsys, "study", "--study-file", study, "--store", store_dir)
-    assert code == 0 and "recomputed" in err and "Traceback" not in err
+    assert code == 0 and "recomputes it" in err and "Traceback" not in err
     assert store.get(path.stem)["n"] == 11
 
 

@@ -113,3 +113,80 @@ def test_cases_lists_every_builtin(capsys):
     for name in ("dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d",
                  "dirichlet-2d", "neumann-2d", "robin-2d", "mixed-2d"):
         assert name in out
+
+
+def sphfdm(*args, env=None, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sphfdm", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=cwd)
+
+
+def test_run_json_has_no_nan_at_any_depth(tmp_path):
+    """A run that goes non-finite printed `NaN` inside `probes` and `targets` (only the top level
+    was made null): every nested non-finite value is null, and the output is strict JSON."""
+    from helpers import sine_slab_toml
+
+    case = tmp_path / "big.toml"
+    case.write_text(sine_slab_toml().replace('T = "sin(pi*x)"', 'T = "1e308*sin(pi*x)"')
+                    + '[[target]]\nx = 0.5\nt = 0.05\nT = 1.0\ntol = 0.1\nsource = "made up"\n')
+    proc = sphfdm("run", "--case-file", case, "--n", "11", "--probe", "0.5", "--json")
+    assert proc.returncode == 1 and "NaN" not in proc.stdout and "Infinity" not in proc.stdout
+    record = json.loads(proc.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
+    assert record["probes"][0]["T"] is None and record["targets"][0]["T"] is None
+
+
+def test_user_names_are_escaped_in_error_lines(tmp_path):
+    """A case name with a newline and a terminal escape was printed raw: two lines, and a colour
+    change on the user's terminal. main's one-line printer escapes every message."""
+    from helpers import sine_slab_toml
+
+    case = tmp_path / "evil.toml"
+    case.write_text(sine_slab_toml(r"evil\nsphfdm: fake line\u001b[31m"))
+    proc = sphfdm("run", "--case-file", case, "--n", "100001", "--max-steps", "10")
+    lines = proc.stderr.splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "\x1b" not in proc.stderr
+    assert r"evil\nsphfdm: fake line\x1b[31m" in lines[0]
+
+
+def test_printable_escapes_controls_only():
+    from sphfdm.studies.cli import printable
+
+    assert printable("a\tb\nc\x1bd\u202ee\u2028f") == r"a\tb\nc\x1bd\u202ee\u2028f"
+    assert printable("κ = 1.2 — L∞ ≥ 0, café") == "κ = 1.2 — L∞ ≥ 0, café"
+
+
+def test_a_run_with_defects_says_so(tmp_path):
+    """SPHFDM_DEFECTS=robin-sign gave an error 6 000x larger with no warning."""
+    import os
+
+    env = dict(os.environ, SPHFDM_DEFECTS="robin-sign")
+    proc = sphfdm("run", "robin-1d", "--n", "21", "--json", env=env)
+    assert proc.returncode == 0 and "injected defects" in proc.stderr and "robin-sign" in proc.stderr
+    assert json.loads(proc.stdout)["defects"] == "robin-sign"
+    clean = json.loads(sphfdm("run", "robin-1d", "--n", "21", "--json",
+                              env={k: v for k, v in os.environ.items() if k != "SPHFDM_DEFECTS"}).stdout)
+    assert clean["defects"] is None
+
+
+@pytest.mark.parametrize("command", [["study", "--suite", "quick"], ["paper", "--format", "html"]])
+def test_studies_refuse_defects_without_the_self_test_flag(tmp_path, command):
+    """A study with defects poisoned the store for good: refused unless --allow-defects."""
+    import os
+
+    env = dict(os.environ, SPHFDM_DEFECTS="robin-sign")
+    proc = sphfdm(*command, "--store", tmp_path / "s", env=env, cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "--allow-defects" in lines[0], proc.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_allow_defects_runs_the_study_and_the_gate_refuses_its_store(tmp_path):
+    import os
+
+    study = tmp_path / "study.toml"
+    study.write_text('cases = ["robin-1d"]\nmethods = ["sph-fdm"]\nlevels = [11, 21]\n')
+    env = dict(os.environ, SPHFDM_DEFECTS="robin-sign")
+    proc = sphfdm("study", "--study-file", study, "--store", tmp_path / "s", "--workers", "1", "--allow-defects",
+                  env=env)
+    assert proc.returncode == 0 and "injected defects" in proc.stderr, proc.stderr
+    gate = sphfdm("gate", "--store", tmp_path / "s")
+    assert gate.returncode == 2 and "injected defects" in gate.stderr

@@ -55,8 +55,9 @@ def test_output_paths_are_checked_before_the_solve(tmp_path, capsys):
     readme = tmp_path / "README.md"
     readme.write_text("a file")
     assert "not a directory" in one_line_error(capsys, ["study", "--suite", "quick", "--store", str(readme)])
-    assert "not a directory" in one_line_error(capsys, ["report", "--store", str(tmp_path), "--out", str(readme)])
-    line = one_line_error(capsys, ["gate", "--store", str(tmp_path), "--junit", str(tmp_path / "no" / "j.xml")])
+    store = tmp_path / "store"
+    assert "not a directory" in one_line_error(capsys, ["report", "--store", str(store), "--out", str(readme)])
+    line = one_line_error(capsys, ["gate", "--store", str(store), "--junit", str(tmp_path / "no" / "j.xml")])
     assert "--junit" in line
 
 

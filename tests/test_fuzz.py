@@ -230,3 +230,128 @@ def test_fuzz_study_files(sandbox):
         studies = sandbox / "S" / "studies"
         if studies.exists():
             assert all(p.parent == studies for p in studies.rglob("*")), text
+
+
+def _manifest(store: ResultStore) -> dict:
+    runs = [{"case": r["case"], "method": r["method"], "options": r["options"], "n": r["n"], "key": r["key"]}
+            for r in store.records()]
+    return {"name": "fuzz", "notes": ["a note"], "runs": runs}
+
+
+def test_fuzz_manifests(sandbox):
+    """60 mutants of a study manifest read by ``claims --study fuzz`` (the first also by
+    ``report``, which reads it the same way): a bad manifest is one line, exit 2."""
+    rng = random.Random(31)
+    store = _fake_store(sandbox / "S")
+    (store.path / "studies").mkdir()
+    path = store.path / "studies" / "fuzz.json"
+    for i in range(60):
+        text = mutate_json(_manifest(store), rng)
+        path.write_text(text)
+        call(["claims", "--store", store.path, "--study", "fuzz"], f"manifest {i} claims", text)
+        if i == 0:
+            call(["report", "--store", store.path, "--study", "fuzz", "--out", sandbox / f"R{i}", "--format", "html"],
+                 f"manifest {i} report", text)
+
+
+def test_fuzz_reference_cache(sandbox, monkeypatch):
+    """40 mutants of a cached FEM P2 reference entry (its metadata mutated, or its values file
+    truncated or replaced by text): every one is used only if valid, else solved again; the level
+    solution is always the clean one and nothing but a warning line is printed."""
+    import io
+    from contextlib import redirect_stderr
+
+    import numpy as np
+
+    from sphfdm.core.registry import get_case
+    from sphfdm.references import reference as ref
+
+    monkeypatch.setenv("SPHFDM_CACHE", str(sandbox / "cache"))
+    rng = random.Random(11)
+    problem, settings = get_case("robin-1d"), ref.ReferenceSettings(n_start=11)
+    clean = ref.level_solution(problem, 11, settings).values
+    key = ref.cache_key(problem, 11, settings)
+    meta, values = sandbox / "cache" / f"{key}.json", sandbox / "cache" / f"{key}.npz"
+    good_meta, good_values = json.loads(meta.read_text()), values.read_bytes()
+    for i in range(40):
+        meta.write_text(json.dumps(good_meta))
+        values.write_bytes(good_values)
+        if i % 4 == 3:
+            mutant = rng.choice(["text", "truncate"])
+            values.write_bytes(b"T,x\n1,2\n" if mutant == "text" else good_values[:rng.randrange(len(good_values))])
+        else:
+            mutant = mutate_json(good_meta, rng)
+            meta.write_text(mutant)
+        err = io.StringIO()
+        try:
+            with redirect_stderr(err):
+                got = ref.level_solution(problem, 11, settings)
+        except BaseException as exc:  # noqa: BLE001 - any escape is a test failure showing the input
+            pytest.fail(f"cache {i}: {type(exc).__name__}: {exc}\n--- mutant ---\n{str(mutant)[:2000]}")
+        np.testing.assert_array_equal(got.values, clean, err_msg=f"cache {i}: {str(mutant)[:2000]}")
+        lines = err.getvalue().strip().splitlines()
+        assert len(lines) <= 1 and all(line.startswith("sphfdm: warning: reference cache:") for line in lines), \
+            f"cache {i}: {err.getvalue()}\n--- mutant ---\n{str(mutant)[:2000]}"
+
+
+class _EntryPoint:
+    """An installed plugin's entry point, as ``importlib.metadata`` gives it (faked)."""
+
+    def __init__(self, name, load):
+        self.name, self.value, self._load = name, f"fuzz_plugin:{name}", load
+        self.dist = type("Dist", (), {"name": "fuzz-dist"})()
+
+    def load(self):
+        return self._load()
+
+
+OPTION_NAMES = ["json", "n", "dx", "store", "kappa", "scheme", "dt_factor", "normalize", "no_normalize", "help",
+                "command", "max_steps", "fuzz_a", "fuzz_b", "x" * 60, "_private", "case"]
+OPTION_VALUES = [1, 1.5, -1.0, True, False, "a", "", None, [1], float("nan"), 10 ** 40]
+
+
+def _plugin_method(rng: random.Random):
+    """A random plugin method: one to three options of random names, types, defaults, choices."""
+    from dataclasses import make_dataclass
+
+    from sphfdm.core.method import Method, option
+
+    fields = []
+    for _ in range(rng.randint(1, 3)):
+        kind = rng.choice([bool, int, float, str, list, "int | None"])
+        choices = rng.choice([None, None, ("a", "b"), (1, 2), ()])
+        meta = option(rng.choice(OPTION_VALUES), "fuzzed", **({"choices": choices} if choices is not None else {}))
+        fields.append((rng.choice(OPTION_NAMES), kind, meta))
+    names = [f[0] for f in fields]
+    if len(set(names)) < len(names):
+        fields = fields[:1]
+
+    def build():
+        options = make_dataclass("FuzzOptions", fields, frozen=True)
+        return Method(f"fuzz-{rng.randrange(10 ** 6)}", "a fuzzed plugin", options,
+                      fixed=lambda problem, n, o: (_ for _ in ()).throw(RuntimeError("not run")))
+    return build
+
+
+def test_fuzz_plugin_options(sandbox, monkeypatch):
+    """30 random plugins, each with one to three options of random names (core flags among them),
+    types, defaults and choices: ``sphfdm methods`` and ``sphfdm run`` work, and a plugin that
+    cannot be used costs one warning line."""
+    from sphfdm.core import registry
+
+    rng = random.Random(99)
+    try:
+        for i in range(30):
+            plugin = _plugin_method(rng)
+            monkeypatch.setattr(registry, "_entry_points", lambda group, p=plugin: [_EntryPoint("fuzz", p)]
+                                if group == registry.METHOD_GROUP else [])
+            registry.methods.cache_clear()
+            registry.cases.cache_clear()
+            registry._problems.clear()
+            call(["methods"], f"plugin {i} methods", repr(plugin.__closure__))
+            call(["run", "robin-1d", "--n", "11", "--json"], f"plugin {i} run", repr(plugin.__closure__))
+    finally:
+        monkeypatch.undo()
+        registry.methods.cache_clear()
+        registry.cases.cache_clear()
+        registry._problems.clear()

@@ -121,3 +121,39 @@ def test_markdown_summary_lists_failures_first(clean_store, baseline_file, tmp_p
     assert "1 of" in text and "checks failed" in text
     failed, passed = text.index("### Failed"), text.index("Passed checks")
     assert failed < text.index("| robin-1d/sph-fdm | error ratio") < passed
+
+
+@pytest.fixture(scope="module")
+def exact_store(tmp_path_factory):
+    """dirichlet-1d with `exact` (no error: linf 0.0) and sph-fdm at n = 11, 21, 41."""
+    from sphfdm.studies.suites import RunSpec
+
+    path = tmp_path_factory.mktemp("exact") / "store"
+    runs = tuple(RunSpec("dirichlet-1d", m, (), n) for m in ("exact", "sph-fdm") for n in (11, 21, 41))
+    run_study(Study("exact", runs), ResultStore(path), progress=Quiet())
+    return path
+
+
+def test_the_gate_accepts_every_baseline_it_writes(exact_store, tmp_path, capsys):
+    """A gate on `method = "exact"` stored linf 0.0, which load_baseline refuses (it divides the
+    error ratio): every later gate exited 2. Now that family gets no entry, and the gate reads
+    the baseline it wrote (exit 1 here only because exact has no order to fit)."""
+    gates = tmp_path / "gates.toml"
+    gates.write_text('[[gate]]\ncase = "dirichlet-1d"\nmethod = "exact"\nmax_order = 5\n'
+                     '[[gate]]\ncase = "dirichlet-1d"\nmethod = "sph-fdm"\nmin_order = 1.5\nmax_error_ratio = 1.1\n')
+    baseline = tmp_path / "baseline.json"
+    args = ["gate", "--store", str(exact_store), "--gates", str(gates), "--baseline", str(baseline)]
+    assert main([*args, "--update-baseline"]) == 0
+    assert [e["method"] for e in load_baseline(baseline)["entries"]] == ["sph-fdm"]
+    assert main(args) == 1
+    assert "error ratio" in capsys.readouterr().out
+
+
+def test_a_ratio_gate_on_a_family_without_error_is_refused_and_nothing_written(exact_store, tmp_path, capsys):
+    gates = tmp_path / "gates.toml"
+    gates.write_text('[[gate]]\ncase = "dirichlet-1d"\nmethod = "exact"\nmax_error_ratio = 1.1\n')
+    baseline = tmp_path / "baseline.json"
+    code = main(["gate", "--store", str(exact_store), "--gates", str(gates), "--baseline", str(baseline),
+                 "--update-baseline"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "remove max_error_ratio" in err[0] and not baseline.exists()

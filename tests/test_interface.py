@@ -263,6 +263,16 @@ def test_unsupported_combinations_are_clear_errors():
         registry.solve(near_wall, 21, "sph-fdm")
 
 
+@pytest.mark.parametrize("method, where", [("sph-fdm", "lattice node"), ("fem-p1", "mesh node")])
+def test_an_interface_off_the_nodes_is_named_as_given(method, where):
+    """x = 0.999999999 was reported as "x = 1 is not on a lattice node" (printed with %g, six
+    digits), which reads as a contradiction: the message prints the value given, and a/dx to 12
+    digits (dx = 1/(n - 1))."""
+    problem = dataclasses.replace(composite_1d(), extent=(2.0,), interface=Interface(0.999999999, Material(10.0, 1.0)))
+    with pytest.raises(ProblemError, match=rf"interface x = 0\.999999999 is not on a {where}: a/dx = 19\.99999998 "):
+        registry.solve(problem, 21, method)
+
+
 def test_composite_2d_runs_bounded_and_reaches_the_1d_steady_profile():
     problem = composite_2d()
     sol = registry.solve(problem, 17, "sph-fdm")

@@ -42,3 +42,31 @@ def test_manufacture_of_a_bad_file_is_one_line(tmp_path, capsys):
     assert cli.main(["manufacture", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("sphfdm: error:") and "sinn" in err[0]
+
+
+def test_manufacture_of_a_field_sympy_cannot_solve_is_one_line(tmp_path, capsys):
+    """``T = "min(x, 0.5, t)"`` printed sympy's two-line NotImplementedError."""
+    path = tmp_path / "kink.toml"
+    path.write_text(CASE.replace('T = "1 + exp(-2*t)*sin(2*x + 0.5) + 0.5*x**2*t"', 'T = "min(x, 0.5, t)"'))
+    assert cli.main(["manufacture", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sphfdm: error:") and "Dirac delta" in err[0], err
+
+
+def test_manufacture_toml_reloads_any_name_and_a_multi_line_field(tmp_path, capsys):
+    """``--toml`` wrote JSON escapes: an emoji became the surrogate pair \\ud83d\\ude00, which TOML
+    does not read; and a multi-line field broke its header comment. Now the name is written with
+    TOML escapes (\\U0001F600) and the comment on one line; the output reloads to the same name."""
+    name = 'h\u00e9at \U0001F600 "q" \\ \u0007 \u2028'
+    written = 'h\u00e9at \U0001F600 \\"q\\" \\\\ \\u0007 \u2028'  # the TOML of name, as a user types it
+    text = CASE.replace('name = "mms-cli"', f'name = "{written}"')
+    text = text.replace('T = "1 + exp(-2*t)', 'T = """1\n + exp(-2*t)').replace('x**2*t"', 'x**2*t"""')
+    path = tmp_path / "mms.toml"
+    path.write_text(text, encoding="utf-8")
+    assert cli.main(["manufacture", str(path), "--toml"]) == 0
+    out = capsys.readouterr().out
+    assert "\\U0001F600" in out and "\\ud83d" not in out.lower()
+    hand = tmp_path / "hand.toml"
+    hand.write_text(out, encoding="utf-8")
+    from sphfdm.core.case_file import load_case_file
+    assert load_case_file(hand).name == load_case_file(path).name == name

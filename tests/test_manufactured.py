@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -230,6 +231,69 @@ def test_field_keys_checked(tmp_path):
         left={"type": "neumann"}, right={"type": "dirichlet"})
     with pytest.raises(CaseFileError, match=r"manufactured.T: a 1D field must not depend on y"):
         load_case_file(write(tmp_path, one_d + '[manufactured]\nT = "x + y"\n', "one.toml"))
+
+
+def test_a_field_sympy_cannot_solve_for_is_one_line(tmp_path):
+    """``min(x, 0.5, t)``: sympy's NotImplementedError spans two lines; now the kink's Dirac delta
+    is reported in one line, as for abs."""
+    path = write(tmp_path, SQUARE + NEUMANN_ALL + '[manufactured]\nT = "min(x, 0.5, t)"\n')
+    with pytest.raises(CaseFileError) as err:
+        load_case_file(path)
+    assert "\n" not in str(err.value) and "Dirac delta" in str(err.value), str(err.value)
+
+
+ONE_D_DIRICHLET = 'dim = 1\nextent = [1.0]\nt_end = 0.1\n[material]\nk = 1.0\nrho_c = 1.0\n' + boundaries(
+    left={"type": "dirichlet"}, right={"type": "dirichlet"})
+
+
+def test_a_derivation_over_the_memory_limit_is_refused(tmp_path, monkeypatch):
+    """The issue's 37 characters: sympy evaluates 2**3**4**5 exactly at the right edge (3.5 GB in
+    60 s). The derivation runs within SPHFDM_MANUFACTURE_MEMORY MiB (here 300, for speed), and the
+    refusal names the limit and the variable that raises it."""
+    monkeypatch.setenv("SPHFDM_MANUFACTURE_MEMORY", "300")
+    path = write(tmp_path, ONE_D_DIRICHLET + '[manufactured]\nT = "sin(x*t)**(x+1)**(x+2)**(x+3)**(x+4)"\n')
+    start = time.monotonic()
+    with pytest.raises(CaseFileError, match=r"manufactured: the symbolic derivation .*300 MiB.*"
+                                            r"the memory limit .*SPHFDM_MANUFACTURE_MEMORY=N") as err:
+        load_case_file(path)
+    assert time.monotonic() - start < 30 and "\n" not in str(err.value)
+
+
+def test_a_derivation_over_the_time_limit_is_refused(tmp_path, monkeypatch):
+    """A 2 000-term sum ran past 60 s (it takes about 70 s in all); the derivation stops at
+    SPHFDM_MANUFACTURE_TIMEOUT seconds (here 2)."""
+    monkeypatch.setenv("SPHFDM_MANUFACTURE_TIMEOUT", "2")
+    terms = " + ".join(f"sin({i}*x)*t" for i in range(1, 2001))
+    path = write(tmp_path, ONE_D_DIRICHLET + f'[manufactured]\nT = "{terms}"\n')
+    start = time.monotonic()
+    with pytest.raises(CaseFileError, match=r"took longer than 2 s: the time limit .*SPHFDM_MANUFACTURE_TIMEOUT=N"):
+        load_case_file(path)
+    assert time.monotonic() - start < 10
+
+
+@pytest.mark.parametrize("env, value", [("SPHFDM_MANUFACTURE_TIMEOUT", "soon"), ("SPHFDM_MANUFACTURE_MEMORY", "-1"),
+                                        ("SPHFDM_MANUFACTURE_TIMEOUT", "nan")])
+def test_a_bad_limit_is_one_line(tmp_path, monkeypatch, env, value):
+    monkeypatch.setenv(env, value)
+    path = write(tmp_path, ONE_D_DIRICHLET + '[manufactured]\nT = "x*(1 - x)*exp(-t)"\n', f"{env}{value}.toml")
+    with pytest.raises(CaseFileError, match=rf"{env} must be a positive number of"):
+        load_case_file(path)
+
+
+def test_long_sums_convert_to_sympy_in_linear_time():
+    """A chain of + (or *) is one n-ary Add (Mul): adding the issue's 2 000 terms one at a time
+    took 20 to 28 s (each addition re-sorts the sum); as one Add, about 2 s (building the terms)."""
+    import sympy as sp
+
+    terms = " + ".join(f"sin({i}*x)*t" for i in range(1, 2001))
+    start = time.monotonic()
+    sym = to_sympy(parse_expression(terms))
+    assert time.monotonic() - start < 10
+    x, t = sp.symbols("x t", real=True)
+    assert sym == sp.Add(*(sp.sin(i * x) * t for i in range(1, 2001)))
+    assert to_sympy(parse_expression("x/2*y - 3*x/t + 1/3")) == sp.sympify("x/2*y - 3*x/t + 1/3",
+                                                                          {"x": x, "y": sp.Symbol("y", real=True),
+                                                                           "t": t})
 
 
 # --- interfaces ----------------------------------------------------------------------------

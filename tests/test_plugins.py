@@ -150,3 +150,47 @@ def test_registry_entries_are_consistent():
         assert method.specs is not None and method.kind in ("particle", "reference", "exact")
     for name, case in registry.cases().items():
         assert case.problem().name == name
+
+
+@pytest.mark.parametrize("name", ["json", "n", "dx", "store", "save_front", "command", "no_normalize"])
+def test_an_option_named_like_a_core_flag_is_left_out(fake_plugins, capsys, name):
+    """A plugin option called `json` (a second --json), `command` (the parser's own value) or
+    `no_normalize` (the negative flag of normalize) broke every command with
+    argparse.ArgumentError; now the plugin is left out with one line and the rest works."""
+    from dataclasses import make_dataclass
+
+    options = make_dataclass("Opts", [(name, float, option(1.0, "clashes"))], frozen=True)
+    fake_plugins(methods=[FakeEntryPoint("clash", Method("clash", "clashing option", options, _solver))])
+    assert cli.main(["run", "robin-1d", "--n", "21", "--json"]) == 0
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sphfdm: warning: plugin 'clash'") and repr(name) in lines[0]
+    assert "clash" not in registry.methods()
+
+
+def test_reserved_names_are_what_the_parser_declares():
+    """registry.RESERVED_OPTIONS is the one list of the command line's own names: it must hold
+    every flag and value of every command that is not a method option (add a new flag there)."""
+    import argparse
+
+    parser = cli._build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    method_options = set(registry.option_specs())
+    names = {sub.dest}
+    for command in sub.choices.values():
+        for action in command._actions:
+            if action.dest not in method_options:
+                names |= {action.dest} | {s.lstrip("-").replace("-", "_") for s in action.option_strings}
+    assert names == set(registry.RESERVED_OPTIONS)
+
+
+def test_an_option_whose_choices_are_not_of_its_type_is_left_out(fake_plugins, capsys):
+    """`scheme: str` with choices (1, 2) merged with the builtin scheme's choices into one flag,
+    and sorting them raised TypeError in every command (found by tests/test_fuzz.py)."""
+    from dataclasses import make_dataclass
+
+    options = make_dataclass("Opts", [("scheme", str, option("cn", "mixed", choices=(1, 2)))], frozen=True)
+    fake_plugins(methods=[FakeEntryPoint("mixed", Method("mixed", "mixed choices", options, _solver))])
+    assert cli.main(["methods"]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "choices (1, 2) are not" in lines[0]

@@ -108,3 +108,48 @@ def test_as_callable_is_a_norm_reference():
     # a P1 n = 9 error (9e-4) measured against the reference equals its exact error to the
     # reference's own error (nodal ~3e-7, estimate 1.3e-5): 2 % covers it
     assert error_norms(coarse, T)["linf"] == pytest.approx(error_norms(coarse, problem.exact)["linf"], rel=0.02)
+
+
+@pytest.mark.parametrize("damage", ["{}", '{"dt": "y"}', "[", "[" * 100000, "not json", "identity", "values-text",
+                                    "values-shape", "values-nan"])
+def test_a_damaged_cache_entry_is_reported_and_solved_again(damage, solves, cache, capsys):
+    """A cache entry is used only once validated whole, like a store record: a cached ``{}`` gave
+    KeyError 'dt' and was never recomputed; a text saved as .npz gave numpy's pickle message.
+    Each damage here is reported in one warning line, solved again, and the entry repaired."""
+    problem, settings = get_case("robin-1d"), ReferenceSettings(n_start=11)
+    first = ref.level_solution(problem, 11, settings)
+    key = ref.cache_key(problem, 11, settings)
+    meta, values = cache / f"{key}.json", cache / f"{key}.npz"
+    good = meta.read_text()
+    if damage == "identity":
+        meta.write_text(good.replace('"n": 11', '"n": 21'))
+    elif damage == "values-text":
+        values.write_text("a text saved as .npz\n")
+    elif damage.startswith("values-"):
+        np.savez(values, values=np.full(3 if damage == "values-shape" else first.values.size, np.nan))
+    else:
+        meta.write_text(damage)
+    assert len(solves) == 1
+    again = ref.level_solution(problem, 11, settings)
+    assert len(solves) == 2
+    np.testing.assert_array_equal(again.values, first.values)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sphfdm: warning: reference cache:") and "solved again" in err[0], err
+    assert "Traceback" not in err[0] and "pickle" not in err[0]
+    if damage == "values-text":
+        assert "not a field file" in err[0]
+    ref.level_solution(problem, 11, settings)  # repaired: read from the cache, no warning
+    assert len(solves) == 2 and capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("where", ["", "file"])
+def test_a_cache_location_that_is_empty_or_a_file_is_one_error(where, tmp_path, monkeypatch):
+    """``SPHFDM_CACHE=`` must not mean the current directory, and a cache path that is a file was
+    a FileExistsError traceback: both are one ReferenceCacheError (a ProblemError: exit 2)."""
+    if where == "file":
+        (tmp_path / "f").write_text("x")
+        monkeypatch.setenv("SPHFDM_CACHE", str(tmp_path / "f"))
+    else:
+        monkeypatch.setenv("SPHFDM_CACHE", "")
+    with pytest.raises(ref.ReferenceCacheError, match="empty" if where == "" else "not a directory"):
+        ref.level_solution(get_case("robin-1d"), 11, ReferenceSettings(n_start=11))

@@ -3,6 +3,7 @@ import json
 import math
 import multiprocessing
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,7 +93,7 @@ def test_corrupt_records_are_reported_and_not_counted(store, capsys):
     paths[0].write_text(text[: len(text) // 2])                      # truncated
     paths[1].write_bytes(b"\x00\xffgarbage{")                          # garbage
     rec = json.loads(paths[2].read_text())
-    rec["n"] = 999                                                     # identifiers changed
+    rec["method"] = "sph"                                              # identifiers changed
     paths[2].write_text(json.dumps(rec))
     rec = json.loads(paths[3].read_text())
     del rec["timestamp_utc"]                                           # partial record
@@ -105,7 +106,7 @@ def test_corrupt_records_are_reported_and_not_counted(store, capsys):
     assert kinds == ["bad-json", "bad-json", "key-mismatch", "key-mismatch", "missing-keys"]
     assert [r["key"] for r in store.records()] == [good]
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("sphfdm: warning: 5 record file")
+    assert len(err) == 1 and err[0].startswith("sphfdm: warning: 5 file(s)")
     store.put(record(21))  # recomputing repairs it
     assert store.get(keys[0]) is not None
 
@@ -172,3 +173,113 @@ def test_field_round_trip(store):
     assert store.load_field("0" * 24) is None
     with pytest.raises(ValueError):
         store.save_field("../evil", nodes, vals)
+
+
+def _cli(*argv) -> tuple[int, str]:
+    """cli.main on argv: (exit code, stderr), with no traceback allowed."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from sphfdm.studies import cli
+
+    err = io.StringIO()
+    with redirect_stderr(err), redirect_stdout(io.StringIO()):
+        code = cli.main([str(a) for a in argv])
+    assert "Traceback" not in err.getvalue(), err.getvalue()
+    return code, err.getvalue()
+
+
+ONE_RUN = 'name = "one"\ncases = ["dirichlet-1d"]\nmethods = ["sph-fdm"]\nlevels = [11]\n'
+
+
+@pytest.mark.parametrize("where", ["/", "/proc", "home", "records-file", "fields-file", "a-file", "too-long", "empty"])
+def test_a_store_location_that_holds_no_store_is_refused(where, tmp_path, monkeypatch):
+    """`study --store /` wrote records/, fields/ and studies/ into /. A store must be an absent or
+    empty directory, or hold a store (its marker, or records/ for stores older than the marker);
+    a part of it that is a file, a name over the OS limit and an empty path are one line, exit 2,
+    and nothing is written."""
+    (tmp_path / "s.toml").write_text(ONE_RUN)
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "notes.txt").write_text("mine")
+    for part in ("records", "fields"):
+        (tmp_path / f"{part}-file").mkdir()
+        (tmp_path / f"{part}-file" / part).write_text("x")
+    (tmp_path / "a-file").write_text("x")
+    store = {"/": "/", "/proc": "/proc", "home": home, "too-long": tmp_path / ("x" * 300),
+             "empty": ""}.get(where, tmp_path / where)
+    listing = Path(store) if where not in ("empty", "too-long") else tmp_path
+    before = sorted(os.listdir(listing)) if listing.is_dir() else None
+    code, err = _cli("study", "--study-file", tmp_path / "s.toml", "--store", store)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("sphfdm: error:"), err
+    assert (sorted(os.listdir(listing)) if listing.is_dir() else None) == before
+
+
+def test_an_empty_store_variable_is_not_the_current_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SPHFDM_STORE", "")
+    for argv in (["results"], ["study", "--study-file", "s.toml"]):
+        code, err = _cli(*argv)
+        assert code == 2 and "SPHFDM_STORE set but empty" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_new_store_gets_its_marker_and_old_stores_still_open(tmp_path):
+    new = ResultStore(tmp_path / "new")
+    assert (new.path / "sphfdm-store.json").is_file() and new.records_dir.is_dir()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    ResultStore(empty)
+    assert (empty / "sphfdm-store.json").is_file()
+    old = tmp_path / "old"
+    (old / "records").mkdir(parents=True)
+    (old / "README").write_text("a store written before the marker")
+    key = ResultStore(old).put(record())
+    assert ResultStore(old).get(key) is not None and not (old / "sphfdm-store.json").exists()
+
+
+def test_stray_files_are_named_and_ignored_not_recomputed(store, capsys):
+    """Files in records/ that are no record file were taken for corrupt records ("the run will be
+    recomputed") and printed as raw StoreProblem(...) objects."""
+    store.put(record())
+    (store.records_dir / "notes.txt").write_text("my notes")
+    (store.records_dir / "backup.json").write_text("{}")
+    problems = store.scan()
+    assert sorted(p.kind for p in problems) == ["stray", "stray"]
+    assert not any(p.recomputed for p in problems)
+    for p in problems:
+        assert "is not a record file" in str(p) and str(p).endswith(": ignored") and "StoreProblem" not in str(p)
+    assert len(store.records()) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "recomputes" not in err[0] and "records/notes.txt is not a record file" in err[0]
+
+
+def test_a_text_saved_as_a_field_is_not_a_field_file(store, capsys):
+    key = store.put(record())
+    store.fields_dir.mkdir(exist_ok=True)
+    (store.fields_dir / f"{key}.npz").write_text("x,T\n0,1\n")
+    assert store.load_field(key) is None
+    err = capsys.readouterr().err
+    assert "not a field file" in err and "pickle" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_defect_set_is_part_of_the_key_only_when_injected(store, monkeypatch):
+    """A run made with SPHFDM_DEFECTS could be taken for a clean run (the same key): a clean rerun
+    skipped it and the gate refused the store for good. The defects are now hashed into the key;
+    a clean run's key is what it always was."""
+    from sphfdm.studies.store import make_key
+
+    clean = store.key_for(CASE_TEXT, "sph-fdm", {}, 21)
+    assert clean == make_key(CASE_TEXT, "sph-fdm", {}, 21, store.version) == make_key(
+        CASE_TEXT, "sph-fdm", {}, 21, store.version, defects=None)
+    monkeypatch.setenv("SPHFDM_DEFECTS", "robin-sign,no-fdm-band")
+    poisoned = store.key_for(CASE_TEXT, "sph-fdm", {}, 21)
+    assert poisoned != clean
+    key = store.put(record(options={}, defects="no-fdm-band, robin-sign"))
+    assert key == poisoned and store.get(key) is not None
+    monkeypatch.delenv("SPHFDM_DEFECTS")
+    assert store.get(clean) is None  # a clean study does not find it, and runs its own
+    rec = json.loads((store.records_dir / f"{poisoned}.json").read_text())
+    rec["defects"] = None  # claiming to be clean does not make it so: its key says otherwise
+    (store.records_dir / f"{poisoned}.json").write_text(json.dumps(rec))
+    assert [p.kind for p in store.scan()] == ["key-mismatch"]

@@ -10,11 +10,13 @@ import meshio
 import numpy as np
 import pytest
 
+from sphfdm.core.problem import ProblemError
+from sphfdm.studies import sweep
 from sphfdm.studies.cli import main
 from sphfdm.studies.manifest import read_manifest
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import StudyError, build_study, load_study_file, quick_suite
-from sphfdm.studies.sweep import run_study, study_records
+from sphfdm.studies.sweep import SchedulerError, check_budgets, read_cases, run_study, study_records
 from helpers import QuietProgress, sine_slab_toml
 
 NORMS = ("linf", "l2", "l2_rel", "band_linf")
@@ -147,3 +149,144 @@ def test_quick_suite_is_defined_over_the_fixed_boundary_cases():
     study = quick_suite()
     cases = {r.case for r in study.runs}
     assert {"dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d", "robin-2d", "mixed-2d"} <= cases
+
+
+class _EditAfterFirstRun:
+    """A progress sink that rewrites the case file once the first run is stored, as a user
+    editing it while the study runs would."""
+
+    def __init__(self, path, text):
+        self.path, self.text, self.edited = path, text, False
+
+    def update(self, label, status):
+        if not self.edited:
+            self.path.write_text(self.text)
+            self.edited = True
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_case_file_edited_while_its_study_runs_changes_nothing(tmp_path, workers):
+    """The study runs the case as read at its start: every run is stored under the key of that
+    text (before, the runs after the edit read the new file and the study aborted with "record
+    key ... does not match its identifiers")."""
+    case = tmp_path / "slab.toml"
+    case.write_text(sine_slab_toml())
+    study = build_study("edited", [str(case)], ["sph-fdm"], [21, 41, 81], [])
+    store = ResultStore(tmp_path / "store")
+    edit = _EditAfterFirstRun(case, sine_slab_toml().replace("t_end = 0.05", "t_end = 0.07"))
+    keys = run_study(study, store, workers=workers, progress=edit)
+    assert edit.edited
+    records = study_records(study, store, keys)
+    assert len(records) == 3 and all(r["status"] == "ok" and "t=[0.0,0.05]" in r["case_text"] for r in records)
+    assert store.scan() == []
+
+
+def test_the_fem_reference_of_a_case_without_an_exact_solution_is_budgeted():
+    """composite-2d has no exact solution: its runs are measured against fem-p2 up to n = 129,
+    about 1 100 steps, while sph-fdm at n = 9 takes about 260."""
+    study = build_study("ref", ["composite-2d"], ["sph-fdm"], [], [9])
+    cases = read_cases(study)
+    check_budgets(study, cases, 1e12, 2000)
+    with pytest.raises(ProblemError, match=r"the FEM P2 reference of composite-2d \(fem-p2 n=129\).*--max-steps"):
+        check_budgets(study, cases, 1e12, 500)
+
+
+def test_a_bad_dask_scheduler_is_one_line_and_costs_no_work(tmp_path, capsys):
+    study = build_study("dask", ["robin-1d"], ["sph-fdm"], [21], [])
+    store = ResultStore(tmp_path / "store")
+    with pytest.raises(SchedulerError, match="cannot use the Dask scheduler 'garbage'.*ValueError"):
+        run_study(study, store, executor="dask", scheduler="garbage", progress=QuietProgress())
+    assert list(store.records()) == []
+    study_file = tmp_path / "s.toml"
+    study_file.write_text('cases = ["robin-1d"]\nmethods = ["sph-fdm"]\nlevels = [21]\n')
+    capsys.readouterr()
+    assert main(["study", "--study-file", str(study_file), "--store", str(tmp_path / "s2"), "--executor", "dask",
+                 "--scheduler", "garbage"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("sphfdm: error: --scheduler: cannot use the Dask scheduler 'garbage'")
+    assert not any("Traceback" in line for line in err)
+
+
+UNREACHABLE = """
+import socket, sys, threading, time
+from sphfdm.studies import sweep
+from sphfdm.studies.store import ResultStore
+from sphfdm.studies.suites import build_study
+sweep.SCHEDULER_TIMEOUT = 2.0
+listener = socket.create_server(("127.0.0.1", 0))
+port = listener.getsockname()[1]
+held = []  # the accepted connections, kept open and silent (dask alone would wait for good)
+if sys.argv[1] == "refused":
+    listener.close()
+else:
+    threading.Thread(target=lambda: held.extend(listener.accept() for _ in iter(int, 1)), daemon=True).start()
+start = time.monotonic()
+try:
+    sweep.run_study(build_study("dask", ["robin-1d"], ["sph-fdm"], [21], []), ResultStore(sys.argv[2]),
+                    executor="dask", scheduler=f"tcp://127.0.0.1:{port}")
+except sweep.SchedulerError as err:
+    print(f"{time.monotonic() - start:.3f} {port} {err}")
+    sys.exit(0)
+sys.exit(1)
+"""
+
+
+@pytest.mark.parametrize("answer", ["nothing", "refused"])
+def test_an_unreachable_dask_scheduler_is_refused_within_the_timeout(tmp_path, answer):
+    """A listener that never answers (a wrong service; dask's own timeout does not bound its
+    handshake) and a closed port: each refused within SCHEDULER_TIMEOUT (here 2 s). In a
+    subprocess: the connecting thread left behind must not share a process with later Dask tests
+    (it held up a LocalCluster's start in the same process)."""
+    proc = subprocess.run([sys.executable, "-c", UNREACHABLE, answer, str(tmp_path / "store")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    seconds, port, message = proc.stdout.strip().split(" ", 2)
+    assert f"tcp://127.0.0.1:{port}" in message and "waited at most 2 s" in message
+    assert float(seconds) < 8
+
+
+def test_no_more_workers_than_runs_to_do(tmp_path, monkeypatch):
+    """The pool and the Dask LocalCluster start at most ``workers`` processes, and no more than
+    there are pending runs (the CLI caps ``workers`` at the CPU count)."""
+    started = []
+    real_client = sweep._dask_client
+
+    def counting_client(scheduler, workers):
+        context = real_client(scheduler, workers)
+        client = context.__enter__()
+        started.append(len(client.scheduler_info()["workers"]))
+        return _Entered(context, client)
+
+    monkeypatch.setattr(sweep, "_dask_client", counting_client)
+    study = build_study("cap", ["robin-1d"], ["sph-fdm"], [21, 41], [])
+    run_study(study, ResultStore(tmp_path / "dask"), executor="dask", workers=8, progress=QuietProgress())
+    assert started == [2]
+    pools = []
+    real_pool = sweep.ProcessPoolExecutor
+    monkeypatch.setattr(sweep, "ProcessPoolExecutor", lambda max_workers, **kw: pools.append(max_workers) or
+                        real_pool(max_workers=max_workers, **kw))
+    run_study(study, ResultStore(tmp_path / "pool"), workers=8, progress=QuietProgress())
+    assert pools == [2]
+
+
+class _Entered:
+    """An entered context manager, handed back as one (for wrapping ``sweep._dask_client``)."""
+
+    def __init__(self, context, value):
+        self.context, self.value = context, value
+
+    def __enter__(self):
+        return self.value
+
+    def __exit__(self, *exc):
+        return self.context.__exit__(*exc)
+
+
+def test_pool_workers_record_the_defects_they_ran_with(tmp_path, monkeypatch):
+    """The record's ``defects`` is read in the worker process that ran it (core.defects reads the
+    same environment), so a study run with defects is marked in every record."""
+    monkeypatch.setenv("SPHFDM_DEFECTS", "robin-sign")
+    study = build_study("defects", ["robin-1d"], ["sph-fdm"], [21, 41], [])
+    store = ResultStore(tmp_path / "store")
+    records = study_records(study, store, run_study(study, store, workers=2, progress=QuietProgress()))
+    assert [r["defects"] for r in records] == ["robin-sign", "robin-sign"]

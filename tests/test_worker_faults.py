@@ -17,13 +17,13 @@ REAL_RUN_ONE = sweep.run_one
 
 
 def _dying_run_one(marker_dir):
-    def run_one(spec):
+    def run_one(spec, case):
         if spec.n == 41:
             marker = os.path.join(marker_dir, "died")
             if os.environ.get("SPHFDM_TEST_ALWAYS_DIE") or not os.path.exists(marker):
                 open(marker, "w").close()
                 os._exit(9)
-        return REAL_RUN_ONE(spec)
+        return REAL_RUN_ONE(spec, case)
     run_one.__module__, run_one.__qualname__ = sweep.__name__, "run_one"
     return run_one
 

@@ -7,12 +7,12 @@ CSS is inline, nothing is fetched).
 """
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
-from ...core.files import atomic_write
+from ...core.files import OutputError, atomic_write
 from ..claims import CLAIMS, ClaimSpec
+from .. import strict_json
 from ..claims_json import claim_objects
 from .cases import CasesSection
 from .collect import ReportError, StudyData, load_study
@@ -32,7 +32,8 @@ def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS) -> st
     return page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body))
 
 
-def _formats(formats) -> tuple[str, ...]:
+def report_formats(formats) -> tuple[str, ...]:
+    """The formats asked for ("html,pdf" or a sequence), checked: a ReportError on an unknown one."""
     if isinstance(formats, str):
         formats = [f for f in formats.split(",")]
     out = tuple(dict.fromkeys(f.strip().lower() for f in formats if f.strip()))
@@ -44,6 +45,13 @@ def _formats(formats) -> tuple[str, ...]:
 
 def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "study"
+
+
+def report_paths(out_dir: Path, study: str, formats: tuple[str, ...]) -> dict[str, Path]:
+    """The files the report of ``study`` writes into ``out_dir`` by kind: each format asked for,
+    then "claims.json"."""
+    stem = _safe_name(study)
+    return {kind: Path(out_dir) / f"{stem}.{kind}" for kind in (*(f for f in FORMATS if f in formats), "claims.json")}
 
 
 def _data_only_fetcher():
@@ -61,12 +69,21 @@ def _data_only_fetcher():
         return fetch
 
 
-def html_to_pdf(html_text: str) -> bytes:
+def check_renderer(formats: tuple[str, ...]):
+    """WeasyPrint when "pdf" is among ``formats`` (else None); a ReportError when it cannot load,
+    so that a long command can refuse before its work."""
+    if "pdf" not in formats:
+        return None
     try:
         import weasyprint
     except (ImportError, OSError) as err:
         raise ReportError("PDF output needs WeasyPrint (pip install weasyprint) and Debian's libpango-1.0-0 "
                           f"libpangoft2-1.0-0 libharfbuzz-subset0: {str(err).splitlines()[0]}") from None
+    return weasyprint
+
+
+def html_to_pdf(html_text: str) -> bytes:
+    weasyprint = check_renderer(("pdf",))
     return weasyprint.HTML(string=html_text, url_fetcher=_data_only_fetcher()).write_pdf()
 
 
@@ -80,25 +97,18 @@ def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("htm
     ReportError (one line) on a missing or empty store, an unknown study or format, or a PDF
     renderer that cannot load.
     """
-    fmts = _formats(formats)
+    fmts = report_formats(formats)
     data: StudyData = load_study(Path(store_dir), study)
     view = study_view(data, claims)
     html_text = render_html(view)
-    pdf = html_to_pdf(html_text) if "pdf" in fmts else None
+    contents = {"html": html_text.encode("utf-8"), "pdf": html_to_pdf(html_text) if "pdf" in fmts else None,
+                "claims.json": (strict_json.dumps(claim_objects(view.claims), indent=1) + "\n").encode("utf-8")}
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stem = _safe_name(data.name)
-    written = []
-    if "html" in fmts:
-        path = out_dir / f"{stem}.html"
-        atomic_write(path, lambda fh: fh.write(html_text.encode("utf-8")))
-        written.append(path)
-    if pdf is not None:
-        path = out_dir / f"{stem}.pdf"
-        atomic_write(path, lambda fh: fh.write(pdf))
-        written.append(path)
-    path = out_dir / f"{stem}.claims.json"
-    text = json.dumps(claim_objects(view.claims), indent=1, allow_nan=False) + "\n"
-    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
-    written.append(path)
-    return written
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out_dir}: cannot create the report directory: {err.strerror or err}") from None
+    paths = report_paths(out_dir, data.name, fmts)
+    for kind, path in paths.items():
+        atomic_write(path, lambda fh, kind=kind: fh.write(contents[kind]))
+    return list(paths.values())

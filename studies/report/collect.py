@@ -51,6 +51,7 @@ def load_study(store_dir: Path, study: str | None = None) -> StudyData:
         raise ReportError(f"no results store at {store_dir}")
     store = ResultStore(store_dir)
     records, problems = store.walk()
+    store.warn(problems)
     if not records:
         raise ReportError(f"results store {store_dir} has no valid records")
     name = _choose(store, study)

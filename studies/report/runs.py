@@ -144,8 +144,8 @@ class FailuresSection(Section):
             out.append("<h4>Runs of the study missing from the store</h4>")
             out.append(table(["case", "method", "n", "options", "key"], rows))
         if d.problems:
-            rows = [[f'<span class="mono">{escape(Path(p.path).name)}</span>', escape(p.kind), escape(p.detail)]
-                    for p in d.problems]
-            out.append("<h4>Record files that do not count (corrupt or partial)</h4>")
-            out.append(table(["file", "kind", "detail"], rows))
+            rows = [[f'<span class="mono">{escape(Path(p.path).name)}</span>', escape(p.kind), escape(p.detail),
+                     "recomputed by the next study" if p.recomputed else "ignored"] for p in d.problems]
+            out.append("<h4>Files in records/ that do not count (corrupt records, stray or temporary files)</h4>")
+            out.append(table(["file", "kind", "detail", "what becomes of it"], rows))
         return out
