@@ -52,3 +52,14 @@ def test_the_builtin_study_file_is_within_the_default():
     assert MAX_RUNS >= 10_000
     from sphfdm.studies.suites import disorder_suite
     assert len(disorder_suite().runs) == 1080
+
+
+def test_the_max_runs_flag_sets_the_limit(tmp_path, capsys):
+    """``study --max-runs N`` reaches ``load_study_file``: SMALL (4 runs) is refused at 3, in one
+    line, before any run or store is made."""
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    assert cli.main(["study", "--study-file", str(path), "--store", str(tmp_path / "S"), "--max-runs", "3"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "over the limit of 3 runs" in err
+    assert not (tmp_path / "S").exists()
