@@ -96,7 +96,6 @@ from skfem import LinearForm
 from ..core.band import band_mask as nodes_in_band
 from ..core.front import (
     ENTHALPY_DISCRETISATION,
-    EnthalpyLaw,  # noqa: F401  (re-exported: the law of this reference)
     check_front_problem,
     crossing,
     energy_error,

@@ -88,7 +88,6 @@ from scipy.linalg import solve_banded
 from ..core.band import band_mask as nodes_in_band
 from ..core.front import (
     ENTHALPY_DISCRETISATION,
-    EnthalpyLaw,  # noqa: F401  (re-exported: the law of this reference)
     check_front_problem,
     crossing,
     energy_error,

@@ -55,7 +55,8 @@ from skfem import ElementLineP1
 from sphfdm.references import fem_stefan
 from sphfdm.core.front import PicardError
 from sphfdm.references.fem_assembly import _at_quadrature, _diffusion, build_basis
-from sphfdm.references.fem_stefan import EnthalpyLaw, crossing, solve_fem_stefan, tridiagonal_stiffness
+from sphfdm.core.front import EnthalpyLaw
+from sphfdm.references.fem_stefan import crossing, solve_fem_stefan, tridiagonal_stiffness
 from sphfdm.references.options import EnthalpyReferenceOptions
 from sphfdm.core.problem import ProblemError
 from sphfdm.core.registry import solve

@@ -62,7 +62,8 @@ from fipy.solvers.scipy import LinearLUSolver
 from scipy.linalg import solve_banded
 
 from sphfdm.references import fvm, fvm_stefan
-from sphfdm.references.fvm_stefan import EnthalpyLaw, FiPyOperator, crossing, solve_fvm_stefan
+from sphfdm.core.front import EnthalpyLaw
+from sphfdm.references.fvm_stefan import FiPyOperator, crossing, solve_fvm_stefan
 from sphfdm.references.options import EnthalpyReferenceOptions
 from sphfdm.core.front import PicardError
 from sphfdm import registry
