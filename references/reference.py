@@ -94,6 +94,13 @@ class ReferenceSettings:
     def cap(self, dim: int) -> int:
         return self.n_max if self.n_max is not None else {1: 1281, 2: 129}[dim]
 
+    def levels(self, dim: int) -> list[int]:
+        """The levels a reference may solve: n_0, 2 n_0 - 1, ... (dx halved) up to the cap."""
+        out = [self.start(dim)]
+        while 2 * out[-1] - 1 <= self.cap(dim):
+            out.append(2 * out[-1] - 1)
+        return out
+
     @property
     def options(self) -> ReferenceOptions:
         """The fem-p2 options these settings solve with."""
@@ -253,15 +260,16 @@ def reference_solution(problem: Problem, finest_sph_error: float,
     if not (np.isfinite(finest_sph_error) and finest_sph_error > 0):
         raise ProblemError(f"finest_sph_error must be positive, got {finest_sph_error!r}")
     target = finest_sph_error / settings.safety
-    n, cap = settings.start(problem.dim), settings.cap(problem.dim)
+    levels, cap = settings.levels(problem.dim), settings.cap(problem.dim)
+    n = levels[0]
     coarse = level_solution(problem, n, settings)
     estimate = float("inf")
-    while 2 * n - 1 <= cap:
-        fine = level_solution(problem, 2 * n - 1, settings)
+    for finer in levels[1:]:
+        fine = level_solution(problem, finer, settings)
         estimate = richardson_estimate(coarse, fine)
         if estimate <= target:
             return ReferenceSolution(fine, n, estimate)
-        coarse, n = fine, 2 * n - 1
+        coarse, n = fine, finer
     if best_effort and np.isfinite(estimate):
         return ReferenceSolution(coarse, (n + 1) // 2, estimate)
     raise ReferenceAccuracyError(

@@ -161,15 +161,6 @@ def _prepare_references(problems: Iterable) -> None:
             _reference(problem)
 
 
-def _reference_level(problem: Problem, settings) -> int:
-    """The finest fem-p2 level the reference of ``problem`` may solve (references.reference: levels
-    n_0, 2 n_0 - 1, ... up to the cap)."""
-    n = settings.start(problem.dim)
-    while 2 * n - 1 <= settings.cap(problem.dim):
-        n = 2 * n - 1
-    return n
-
-
 def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, max_steps: float) -> None:
     """Refuse the study up front if any of its runs, or the FEM P2 reference of a case without an
     exact solution (budgeted at the finest level it may solve), is over a limit (``core.budget``)."""
@@ -182,7 +173,7 @@ def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, 
     options = {"scheme": settings.scheme, "dt_factor": settings.dt_factor}
     for case in cases.values():
         if case.problem.exact is None:
-            n = _reference_level(case.problem, settings)
+            n = settings.levels(case.problem.dim)[-1]
             check_budget(estimate_run(registry.get_method("fem-p2"), case.problem, n, options), max_memory, max_steps,
                          f"study {study.name}: the FEM P2 reference of {case.problem.name} (fem-p2 n={n})")
 
