@@ -19,16 +19,14 @@ from typing import Callable, Mapping, Union
 
 import numpy as np
 
+from .domain import Box, Domain
+from .errors import ProblemError
 from .expressions import Expression, parse_expression
 
 ArrayFn = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 
 EDGES_1D = ("left", "right")
 EDGES_2D = ("left", "right", "bottom", "top")
-
-
-class ProblemError(ValueError):
-    """An inconsistent or unsupported problem definition (one-line message)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,12 +217,20 @@ class Problem:
     exact_front: Callable[[float], float] | None = None
     exact_right: ArrayFn | None = None
     targets: tuple[Target, ...] = ()
+    domain: Domain | None = None
 
     def __post_init__(self) -> None:
         if len(self.extent) not in (1, 2):
             raise ProblemError(f"extent must have 1 or 2 entries, got {len(self.extent)}")
         if not all(math.isfinite(L) and L > 0 for L in self.extent):
             raise ProblemError(f"extent must be positive, got {list(self.extent)}")
+        if self.domain is None:
+            object.__setattr__(self, "domain", Box(self.extent))
+        elif not self.domain.fits_lattice:
+            if self.dim != self.domain.dim:
+                raise ProblemError(f"a {self.domain.shape} domain is {self.domain.dim}D, but dim is {self.dim}")
+            if self.interface is not None or self.phase_change is not None:
+                raise ProblemError(f"an interface or a phase change needs the box domain, not {self.domain.shape}")
         expected = set(self.edges)
         given = set(self.boundaries)
         if given != expected:
@@ -243,8 +249,8 @@ class Problem:
                 raise ProblemError(f"initial front {self.phase_change.front} is outside the domain")
         for target in self.targets:
             point = (target.x,) if self.dim == 1 else (target.x, target.y)
-            if (target.y is None) != (self.dim == 1) or not all(
-                    -1e-12 * L <= v <= L * (1 + 1e-12) for v, L in zip(point, self.extent)):
+            if (target.y is None) != (self.dim == 1) or not (
+                    self.domain.signed_distance(np.array([point]))[0] <= 1e-12 * max(self.extent)):
                 raise ProblemError(f"target at {point} is not a point of the {self.dim}D domain {list(self.extent)}")
             if abs(target.t - self.t_end) > 1e-9 * max(1.0, abs(self.t_end)):
                 raise ProblemError(f"target at t = {target.t:g}: targets are evaluated at t_end = {self.t_end:g} "
@@ -256,7 +262,8 @@ class Problem:
 
     @property
     def edges(self) -> tuple[str, ...]:
-        return EDGES_1D if self.dim == 1 else EDGES_2D
+        """The boundary segment names (``Domain.names``): the box's edges by default."""
+        return self.domain.names
 
     @property
     def has_exact(self) -> bool:
@@ -278,6 +285,8 @@ class Problem:
             parts.append(f"interface={self.interface!r}")
         if self.phase_change is not None:
             parts.append(f"phase_change={self.phase_change!r}")
+        if not self.domain.fits_lattice:
+            parts.append(f"domain={self.domain.describe()}")
         if self.targets:
             parts.append(f"targets={[(t.x, t.y, t.t, t.T, t.tol, t.rel_tol) for t in self.targets]!r}")
         return ";".join(parts)
@@ -295,10 +304,13 @@ class Problem:
 
 
 def lattice_spacing(problem: Problem, n: int) -> float:
-    """dx = 1/(n - 1) m, checked to divide every extent into a whole number of cells."""
+    """dx = 1/(n - 1) m, checked to divide every extent into a whole number of cells on a box
+    (whose walls are lattice lines; a clipped domain takes any dx)."""
     if not isinstance(n, (int, np.integer)) or n < 2:
         raise ProblemError(f"n must be an integer >= 2, got {n!r}")
     dx = 1.0 / (n - 1)
+    if not problem.domain.fits_lattice:
+        return dx
     for L in problem.extent:
         cells = L / dx
         if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
