@@ -14,7 +14,7 @@ from typing import Callable
 
 from .problem import Problem, ProblemError
 
-CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5", "C6")
+CLAIM_IDS = ("C1", "C2", "C3", "C4", "C5", "C6", "C7")
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,7 @@ class CaseTags:
     phase_change: bool
     exact: bool
     interface_x: float | None = None
+    shape: str = "box"
 
     @classmethod
     def of(cls, problem: Problem) -> "CaseTags":
@@ -36,7 +37,7 @@ class CaseTags:
                    conditions=frozenset(problem.boundaries[e].kind for e in problem.edges),
                    interface=iface is not None, contact=iface is not None and iface.h_c is not None,
                    phase_change=problem.phase_change is not None, exact=problem.exact is not None,
-                   interface_x=None if iface is None else float(iface.x))
+                   interface_x=None if iface is None else float(iface.x), shape=problem.domain.shape)
 
     @property
     def fixed_boundary(self) -> bool:
@@ -44,21 +45,26 @@ class CaseTags:
         return not (self.interface or self.phase_change)
 
     def as_record(self) -> dict:
-        """The tags as plain JSON values (stored with every run record)."""
-        return {"dim": self.dim, "conditions": sorted(self.conditions), "interface": self.interface,
+        """The tags as plain JSON values (stored with every run record; ``shape`` only when the
+        domain is not the box, so that the records of box cases keep their keys)."""
+        tags = {"dim": self.dim, "conditions": sorted(self.conditions), "interface": self.interface,
                 "contact": self.contact, "phase_change": self.phase_change, "exact": self.exact,
                 "interface_x": self.interface_x}
+        return tags if self.shape == "box" else {**tags, "shape": self.shape}
 
 
 @dataclass(frozen=True, eq=False)
 class Case:
     """A named case: ``build()`` returns its ``Problem`` (whose ``name`` must be ``name``);
-    ``claims`` are the claim ids it is evidence for; ``purpose`` says why it is there."""
+    ``claims`` are the claim ids it is evidence for; ``purpose`` says why it is there;
+    ``expected_order`` is the L-infinity order theory predicts when it is below 2 (a corner
+    singularity), which the claims then test against instead of 2 (None: second order)."""
 
     name: str
     build: Callable[[], Problem]
     claims: tuple[str, ...] = ()
     purpose: str = ""
+    expected_order: float | None = None
     origin: str = field(default="builtin", compare=False)
 
     def __post_init__(self) -> None:

@@ -83,6 +83,7 @@ class CaseTags(_Strict):
     phase_change: bool | None = None
     exact: bool | None = None
     interface_x: Finite | None = None
+    shape: Literal["disk", "annulus", "box-with-hole", "polygon"] | None = None
 
 
 class Monitor(_Strict):
