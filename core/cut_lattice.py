@@ -60,6 +60,11 @@ class CutLattice:
         return len(self.nodes)
 
     @property
+    def lattice_nodes(self) -> np.ndarray:
+        """The particles' lattice positions (``nodes``; the jitter of ``solver.disorder`` moves copies)."""
+        return self.nodes
+
+    @property
     def volume(self) -> float:
         """The SPH particle volume dx^2 (the sums' weight; ``volumes`` are the quadrature's)."""
         return self.dx ** 2

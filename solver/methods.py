@@ -13,6 +13,7 @@ from ..core.problem import Problem, ProblemError
 from ..core.solution import Solution
 from . import enthalpy, stefan
 from .options import DISCRETISATION, EnthalpyParticleOptions, ParticleOptions, RawParticleOptions
+from .curved import solve_curved
 from .sph import solve_particles
 from .variants import VARIANTS
 
@@ -24,12 +25,19 @@ def _fixed(name: str):
     def solve(problem: Problem, n: int, o: ParticleOptions) -> Solution:
         if getattr(o, "mushy", None) is not None:
             raise ProblemError("option 'mushy' applies to phase-change cases only")
+        if not problem.domain.fits_lattice:
+            return solve_curved(problem, n, variant, o)
         return solve_particles(problem, n, variant, o)
     return solve
 
 
 def _interface_check(name: str):
-    return VARIANTS[name].interface_reason
+    """Why the variant ``name`` cannot take a problem: its interface, then its domain."""
+    variant = VARIANTS[name]
+
+    def supports(problem: Problem) -> str | None:
+        return variant.interface_reason(problem) or variant.domain_reason(problem)
+    return supports
 
 
 def _lattice_only(o: ParticleOptions) -> None:

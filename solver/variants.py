@@ -93,6 +93,10 @@ class ParticleVariant:
                     "is not supported (use sph-fdm)")
         return None
 
+    def domain_reason(self, problem: Problem) -> str | None:
+        """Why this variant cannot solve on ``problem``'s domain, or None (``solver.curved``)."""
+        return None
+
     def boundary(self, problem: Problem, lattice: Lattice, h: float) -> tuple[dict[int, Affine], np.ndarray]:
         """(relations, points): the affine relations of the algebraic particles by node index, and
         the points the operator runs over (the particles, then any extra ones)."""
@@ -195,6 +199,13 @@ class SphGhost(ParticleVariant):
     def interface_reason(self, problem: Problem) -> str | None:
         if problem.interface is not None:
             return "mirror particles have no interface counterpart (use sph-fdm, sph or cspm)"
+        return None
+
+    def domain_reason(self, problem: Problem) -> str | None:
+        if not problem.domain.fits_lattice:
+            return (f"mirror particles need straight walls on lattice lines; across the curved or oblique walls "
+                    f"of a {problem.domain.shape} domain the images of neighbouring particles overlap and leave "
+                    f"gaps (use sph-fdm, sph or cspm)")
         return None
 
     def boundary(self, problem: Problem, lattice: Lattice, h: float) -> tuple[dict[int, Affine], np.ndarray]:
