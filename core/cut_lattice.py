@@ -109,11 +109,9 @@ def cut_volumes(lattice: CutLattice) -> np.ndarray:
     sd = domain.signed_distance(centres)
     whole = sd < -dx / np.sqrt(2)
     cut = ~whole & (sd < dx / np.sqrt(2))
-    boxes = shapely.box(centres[cut, 0] - dx / 2, centres[cut, 1] - dx / 2, centres[cut, 0] + dx / 2,
-                        centres[cut, 1] + dx / 2)
     areas = np.zeros(len(centres))
     areas[whole] = dx * dx
-    areas[cut] = shapely.area(shapely.intersection(boxes, region))
+    areas[cut] = _cut_areas(region, centres[cut], np.column_stack([i.ravel(), j.ravel()])[cut], dx)
     owner = -np.ones(len(centres), dtype=np.int64)
     ii, jj = i.ravel(), j.ravel()
     on = (ii >= 0) & (ii < nx) & (jj >= 0) & (jj < ny)
@@ -123,3 +121,24 @@ def cut_volumes(lattice: CutLattice) -> np.ndarray:
         owner[orphan] = cKDTree(lattice.nodes).query(centres[orphan])[1]
     take = owner >= 0
     return np.bincount(owner[take], areas[take], minlength=lattice.size)
+
+
+TILE = 8
+"""Cells per tile side in ``_cut_areas``."""
+
+
+def _cut_areas(region, centres: np.ndarray, cells: np.ndarray, dx: float) -> np.ndarray:
+    """Area of each dual cell (centre, side dx) inside ``region`` (a shapely polygon). The region
+    is first cut into tiles of TILE x TILE cells, so that each cell meets only its tile's piece
+    of the boundary polygon (a few hundred vertices instead of the whole ring)."""
+    import shapely
+
+    tiles, which = np.unique(np.floor_divide(cells, TILE), axis=0, return_inverse=True)
+    which = which.ravel()
+    lo = centres - (cells - tiles[which] * TILE) * dx - dx / 2
+    corner = np.zeros((len(tiles), 2))
+    corner[which] = lo
+    pieces = shapely.intersection(shapely.box(corner[:, 0], corner[:, 1], corner[:, 0] + TILE * dx,
+                                              corner[:, 1] + TILE * dx), region)
+    boxes = shapely.box(centres[:, 0] - dx / 2, centres[:, 1] - dx / 2, centres[:, 0] + dx / 2, centres[:, 1] + dx / 2)
+    return shapely.area(shapely.intersection(boxes, pieces[which]))
