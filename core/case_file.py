@@ -12,6 +12,12 @@ Materials: exactly one of ``[material]`` (one medium) or ``materials = [left, ri
 or ``[phase_change]`` (T_m, latent > 0, front inside the domain, solid and liquid tables), whose
 solid becomes the Problem's material (then neither [material] nor materials is allowed).
 
+Geometry: ``dim``, ``extent`` and the optional ``[domain]`` table (a disk, an annulus, a box with a
+hole or a polygon, 2D only) are read by ``core.domain_input``; without [domain] (or with shape =
+"box") the Problem is the box of ``extent``, as before. The boundary tables are those of the
+domain's segment names (``Domain.names``), and the sampling checks use points inside the domain
+and along its walls.
+
 Types are strict: a key that takes a scalar (``name``, ``dim``, a boundary ``type``, a number)
 given as a list or a table, a number given as a string, or ``dim = "2"`` is an error naming the
 key. Numbers must be finite and representable as floats.
@@ -40,12 +46,14 @@ from typing import Any
 
 import numpy as np
 
+from .domain_input import field_points, read_geometry, region, wall_points
 from .expressions import ExpressionError, parse_expression
 from .inputs import InputError, parse_toml, read_text_file
+from .domain import Domain
 from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
-            "exact", "materials", "interface", "phase_change", "manufactured", "target"}
+            "exact", "materials", "interface", "phase_change", "manufactured", "target", "domain"}
 TARGET_KEYS = {"x", "y", "t", "T", "tol", "source"}
 MATERIAL_KEYS = {"k", "rho_c"}
 INTERFACE_KEYS = {"x", "h_c"}
@@ -54,6 +62,7 @@ BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_
 ROBIN_OPTIONAL = {"allow_negative_h"}
 SAMPLES = 17
 MANUFACTURED_SAMPLES = 65  # per axis: the manufactured field is checked finite on a denser grid
+H_SAMPLES = 257  # along an edge: a manufactured Robin h is checked for zeros and sign changes
 DERIVED_KEYS = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}
 
 
@@ -121,14 +130,6 @@ def _as_float(value: int | float) -> float | None:
     return number if math.isfinite(number) else None
 
 
-def _sample_points(extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    axes = [np.linspace(0.0, L, SAMPLES) for L in extent]
-    if len(extent) == 1:
-        return axes[0], np.zeros(SAMPLES)
-    gx, gy = np.meshgrid(*axes)
-    return gx.ravel(), gy.ravel()
-
-
 def _check_finite(reader: _Reader, f: Field, where: str, x, y, times) -> None:
     for t in times:
         values = f(x, y, t)
@@ -152,15 +153,6 @@ def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, x, y, time
             point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
             raise reader.fail(f"{where}.h", f"Robin h must be > 0, got {values.flat[bad]:.4g} at {point}, "
                                             f"t={t:.4g} (set allow_negative_h = true in [{where}] to allow it)")
-
-
-def _edge_points(edge: str, extent: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    if len(extent) == 1:
-        return np.array([0.0 if edge == "left" else extent[0]]), np.zeros(1)
-    s = np.linspace(0.0, 1.0, SAMPLES)
-    Lx, Ly = extent
-    return {"left": (0 * s, s * Ly), "right": (0 * s + Lx, s * Ly),
-            "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
 
 
 def _material(reader: _Reader, spec: Any, where: str) -> Material:
@@ -357,19 +349,14 @@ def _read(path: Path | str, text: str) -> tuple[_Reader, dict, _Manufactured | N
     return reader, data, made
 
 
-def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], float, float]:
-    dim = data.get("dim")
-    if type(dim) is not int or dim not in (1, 2):
-        raise reader.fail("dim", f"must be the integer 1 or 2, got {_short(dim)}")
-    extent = data.get("extent")
-    if not isinstance(extent, list) or len(extent) != dim:
-        raise reader.fail("extent", f"must be a list of {dim} length(s), got {_short(extent)}")
-    extent_t = tuple(reader.number({"L": L}, "L", f"extent[{i}]", positive=True) for i, L in enumerate(extent))
+def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], Domain | None, float, float]:
+    """(dim, extent, domain, t_start, t_end); domain None for the box (``core.domain_input``)."""
+    dim, extent_t, domain = read_geometry(reader, data)
     t_end = reader.number(data, "t_end", "t_end")
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
     if t_end <= t_start:
         raise reader.fail("t_end", f"must be greater than t_start ({t_start})")
-    return dim, extent_t, t_start, t_end
+    return dim, extent_t, domain, t_start, t_end
 
 
 def _edge_spec(reader: _Reader, btable: dict, edge: str) -> tuple[dict, str]:
@@ -402,8 +389,11 @@ def _expression_of(reader: _Reader, value: Any, where: str):
     return number
 
 
-def _dense_points(extent: tuple[float, ...], low: float, high: float) -> tuple[np.ndarray, np.ndarray]:
-    """A dense sample of the part low <= x <= high of the domain."""
+def _dense_points(extent: tuple[float, ...], domain: Domain | None, low: float,
+                  high: float) -> tuple[np.ndarray, np.ndarray]:
+    """A dense sample of the part low <= x <= high of the domain (all of a domain that is not the box)."""
+    if domain is not None:
+        return field_points(extent, domain, MANUFACTURED_SAMPLES)
     xs = np.linspace(low, high, MANUFACTURED_SAMPLES)
     if len(extent) == 1:
         return xs, np.zeros_like(xs)
@@ -422,9 +412,9 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
     for key in ("initial", "source", "exact"):
         if key in data:
             raise reader.fail(key, f"conflicts with [manufactured], which derives [{key}] (give one of them)")
-    dim, extent, t_start, t_end = _geometry(reader, data)
+    dim, extent, domain, t_start, t_end = _geometry(reader, data)
     material, interface, _ = _materials(reader, data, extent)
-    edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
+    edges = region(extent, domain).names
     btable = reader.table(data, "boundary", set(edges))
     kinds: dict[str, tuple[str, Any]] = {}
     for edge in edges:
@@ -456,14 +446,15 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
                                                                 "T_right": (interface.x, extent[0])}
     for key, f in fields.items():
         if hasattr(f, "text"):
-            x, y = _dense_points(extent, *ranges[key])
+            x, y = _dense_points(extent, domain, *ranges[key])
             _check_finite(reader, Field.expression(f.text), f"manufactured.{key}", x, y, times)
     iface = None if interface is None else (interface.x, (interface.right.k, interface.right.rho_c), interface.h_c)
     edge_key = tuple((edge, kind, None if h is None else (h.text if hasattr(h, "text") else h))
                      for edge, (kind, h) in kinds.items())
+    normals = None if domain is None else tuple((edge, domain.normal_expression(edge)) for edge in edges)
     try:
         derived = _derived(tuple(sorted(texts.items())), dim, extent, t_start, (material.k, material.rho_c),
-                           edge_key, iface)
+                           edge_key, iface, normals)
     except manufactured.ManufactureError as err:
         raise reader.fail(err.key, err.message) from None
     out = {key: value for key, value in data.items() if key != "manufactured"}
@@ -482,22 +473,25 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
         keys.add("exact.T_right")
     for edge, (kind, h) in kinds.items():
         if kind == "robin":
-            _check_h_nonzero(reader, Field.coerce(out["boundary"][edge]["h"]), edge, extent, (t_start, t_end))
+            _check_h_nonzero(reader, Field.coerce(out["boundary"][edge]["h"]), edge, extent, domain,
+                             (t_start, t_end))
     return out, _Manufactured(texts, derived, t_start, keys)
 
 
 @lru_cache(maxsize=64)
-def _derived(texts: tuple, dim: int, extent: tuple, t_start: float, material: tuple, edges: tuple, iface):
+def _derived(texts: tuple, dim: int, extent: tuple, t_start: float, material: tuple, edges: tuple, iface,
+             normals: tuple | None = None):
     """``manufactured.derive_bounded`` (the derivation within its time and memory limits) of the
     (hashable) inputs; the user text is parsed again here by the whitelist parser (never given to
-    sympy as text)."""
+    sympy as text). ``normals``: (edge, (nx, ny) texts) of a domain that is not the box."""
     from . import manufactured
 
     fields = {key: parse_expression(text) if isinstance(text, str) and not _is_number(text) else float(text)
               for key, text in texts}
     edge_map = {edge: (kind, None if h is None else (parse_expression(h) if isinstance(h, str) else h))
                 for edge, kind, h in edges}
-    return manufactured.derive_bounded(fields, dim, extent, t_start, material, edge_map, iface)
+    normal_map = None if normals is None else {edge: tuple(parse_expression(c) for c in n) for edge, n in normals}
+    return manufactured.derive_bounded(fields, dim, extent, t_start, material, edge_map, iface, normal_map)
 
 
 def _is_number(text: str) -> bool:
@@ -508,16 +502,11 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _check_h_nonzero(reader: _Reader, h: Field, edge: str, extent: tuple[float, ...], times) -> None:
+def _check_h_nonzero(reader: _Reader, h: Field, edge: str, extent: tuple[float, ...], domain: Domain | None,
+                     times) -> None:
     """A Robin h that vanishes (a zero or a sign change on a dense sample of the edge) makes
     T_inf = T + (k/h) dT/dn singular."""
-    s = np.linspace(0.0, 1.0, 257)
-    if len(extent) == 1:
-        x, y = np.array([0.0 if edge == "left" else extent[0]]), np.zeros(1)
-    else:
-        Lx, Ly = extent
-        x, y = {"left": (0 * s, s * Ly), "right": (0 * s + Lx, s * Ly),
-                "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
+    x, y = wall_points(extent, domain, edge, H_SAMPLES)
     values = np.asarray(h(x, y, times[0]), dtype=float)
     bad = np.flatnonzero((values == 0) | ~np.isfinite(values))
     if bad.size == 0 and values.size > 1:
@@ -532,9 +521,9 @@ def _check_h_nonzero(reader: _Reader, h: Field, edge: str, extent: tuple[float, 
 def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Problem:
     """The Problem of (possibly derived) case data; every error names the file and the key."""
     path = reader.path
-    dim, extent_t, t_start, t_end = _geometry(reader, data)
+    dim, extent_t, domain, t_start, t_end = _geometry(reader, data)
     material, interface, phase_change = _materials(reader, data, extent_t)
-    edges = ("left", "right") if dim == 1 else ("left", "right", "bottom", "top")
+    edges = region(extent_t, domain).names
     btable = reader.table(data, "boundary", set(edges))
     times = (t_start, t_end)
     boundaries = {}
@@ -547,7 +536,7 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
             raise reader.fail(f"{where}.{extra[0]}", f"not a key of a {kind} boundary "
                                                       f"(expected {', '.join(sorted(BOUNDARY_KEYS[kind]))})")
         fields = {key: reader.field(spec, key, f"{where}.{key}") for key in sorted(BOUNDARY_KEYS[kind])}
-        ex, ey = _edge_points(edge, extent_t)
+        ex, ey = wall_points(extent_t, domain, edge, SAMPLES)
         for key, f in fields.items():
             _check_finite(reader, f, f"{where}.{key}", ex, ey, times)
         if kind == "robin":
@@ -558,7 +547,7 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
                                 "robin": lambda: Robin(fields["h"], fields["T_inf"])}[kind]()
         except ProblemError as err:
             raise reader.fail(where, str(err)) from None
-    x, y = _sample_points(extent_t)
+    x, y = field_points(extent_t, domain, SAMPLES)
     initial = reader.field(reader.table(data, "initial", {"T"}), "T", "initial.T")
     _check_finite(reader, initial, "initial.T", x, y, (t_start,))
     source = None
@@ -591,7 +580,7 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
                        description=(f"manufactured case from {origin}" if made is not None
                                     else f"user case from {origin}"),
                        interface=interface, phase_change=phase_change, exact_right=exact_right,
-                       targets=targets)
+                       targets=targets, domain=domain)
     except ProblemError as err:
         raise reader.fail("case", str(err)) from None
 

@@ -18,9 +18,12 @@ Grammar, lowest precedence first (the same precedence as Python)::
                 | "(" expression ")"
 
 NUMBER is an unsigned decimal literal such as ``3``, ``.5``, ``1e-3`` or ``2.5E+4``.
-FUNCTION is one of ``sin cos tan exp log sqrt sinh cosh tanh erf erfc abs`` (one
-argument), ``min max`` (two or more arguments, elementwise) or
-``where(condition, a, b)`` (``a`` where the condition is nonzero, else ``b``).
+FUNCTION is one of ``sin cos tan exp log sqrt sinh cosh tanh erf erfc abs`` and the Bessel
+functions of the first and second kind ``j0 j1 y0 y1`` (one argument), ``atan2(y, x)`` (the
+angle of the point (x, y) in (-pi, pi], as numpy's ``arctan2``) and ``hypot(a, b)``
+(sqrt(a**2 + b**2)), both of two arguments, ``min max`` (two or more arguments, elementwise) or
+``where(condition, a, b)`` (``a`` where the condition is nonzero, else ``b``). The polar ones
+let exact solutions be written in polar form: r = hypot(x, y), theta = atan2(y, x).
 Anything else is an :class:`ExpressionError`.
 
 Limits: an expression is at most ``MAX_LENGTH`` (100 000) characters, checked before it is
@@ -52,10 +55,13 @@ _ONE_ARGUMENT = {
     "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log,
     "sqrt": np.sqrt, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh,
     "erf": special.erf, "erfc": special.erfc, "abs": np.abs,
+    "j0": special.j0, "j1": special.j1, "y0": special.y0, "y1": special.y1,
 }
 # name -> (implementation, minimum argument count, maximum argument count or None)
 _FUNCTIONS: dict[str, tuple[Callable[..., Any], int, int | None]] = {
     **{name: (func, 1, 1) for name, func in _ONE_ARGUMENT.items()},
+    "atan2": (np.arctan2, 2, 2),
+    "hypot": (np.hypot, 2, 2),
     "min": (lambda *args: reduce(np.minimum, args), 2, None),
     "max": (lambda *args: reduce(np.maximum, args), 2, None),
     "where": (lambda cond, a, b: np.where(np.not_equal(cond, 0), a, b), 3, 3),

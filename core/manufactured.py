@@ -11,6 +11,11 @@ With the sign conventions of ``solver.problem`` (n the outward normal):
 * Neumann        flux  = k dT/dn                     (the heat flux into the body);
 * Robin          T_inf = T + (k/h) dT/dn             (from -k dT/dn = h (T - T_inf)).
 
+On the box, the edge data are T and dT/dn restricted to the edge line (x = 0, x = Lx, ...). On
+any other domain (``Domain.fits_lattice`` false) they stay fields of (x, y, t), which the methods
+evaluate at the wall's points, and dT/dn = n . grad T with the wall's outward normal: radial on an
+arc, the edge normal on a polygon edge (``normals``, from ``Domain.normal_expression``).
+
 Interface x = a (``T_left`` for x <= a, ``T_right`` for x > a): the conditions are checked
 symbolically at x = a for all y, t (perfect contact: T_left = T_right and k1 dT_left/dx =
 k2 dT_right/dx; contact conductance h_c: -k1 dT_left/dx = h_c (T_left - T_right) and k1 dT_left/dx =
@@ -91,6 +96,7 @@ def _truth(value: sp.Expr):
 
 _ONE = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log, "sqrt": sp.sqrt,
         "sinh": sp.sinh, "cosh": sp.cosh, "tanh": sp.tanh, "erf": sp.erf, "erfc": sp.erfc, "abs": sp.Abs}
+_BESSEL = {"j0": (sp.besselj, 0), "j1": (sp.besselj, 1), "y0": (sp.bessely, 0), "y1": (sp.bessely, 1)}
 _RELATION = {"<": sp.StrictLessThan, "<=": sp.LessThan, ">": sp.StrictGreaterThan, ">=": sp.GreaterThan}
 
 
@@ -128,6 +134,13 @@ def _node(node) -> sp.Expr:
         args = [_node(a) for a in node.args]
         if node.name in _ONE:
             return _ONE[node.name](args[0])
+        if node.name in _BESSEL:
+            kind, order = _BESSEL[node.name]
+            return kind(order, args[0])
+        if node.name == "atan2":
+            return sp.atan2(args[0], args[1])
+        if node.name == "hypot":
+            return sp.sqrt(args[0] ** 2 + args[1] ** 2)
         if node.name == "min":
             return sp.Min(*args)
         if node.name == "max":
@@ -272,6 +285,10 @@ def _text(expr) -> tuple[str, int]:
     if isinstance(expr, sp.DiracDelta):
         raise _Unprintable(f"its derivative has a Dirac delta at {sp.sstr(expr.args[0])} = 0 (a kink or a "
                            "jump where a derivative is needed; use a smooth field)")
+    if isinstance(expr, (sp.besselj, sp.bessely)):
+        return _bessel_text(expr)
+    if isinstance(expr, sp.atan2):
+        return f"atan2({_text(expr.args[0])[0]}, {_text(expr.args[1])[0]})", _ATOM
     for kind, name in _FUNCTION_TEXT.items():
         if isinstance(expr, kind):
             return f"{name}({_text(expr.args[0])[0]})", _ATOM
@@ -282,6 +299,19 @@ def _text(expr) -> tuple[str, int]:
         raise _Unprintable(f"sympy cannot differentiate {sp.sstr(expr.expr)}")
     name = getattr(getattr(expr, "func", None), "__name__", type(expr).__name__)
     raise _Unprintable(f"the derived expression needs the function {name!r}, which is not in the whitelist")
+
+
+def _bessel_text(expr) -> tuple[str, int]:
+    """J_n or Y_n as text: orders 0 and 1 are the whitelisted j0 j1 y0 y1; other integer orders
+    (the derivatives of j1 and y1 give J_2, Y_2, ...) are reduced to them by the recurrence
+    Z_{n+1}(u) = (2n/u) Z_n(u) - Z_{n-1}(u) (sympy's ``expand_func``)."""
+    order, argument = expr.args
+    prefix = "j" if isinstance(expr, sp.besselj) else "y"
+    if order in (0, 1):
+        return f"{prefix}{int(order)}({_text(argument)[0]})", _ATOM
+    if order.is_Integer:
+        return _text(sp.expand_func(expr))
+    raise _Unprintable(f"the Bessel function of order {order} is not in the whitelist (orders 0 and 1)")
 
 
 # --- the derivation --------------------------------------------------------------------------
@@ -374,15 +404,60 @@ def _residual(expr: sp.Expr) -> sp.Expr:
     return sp.simplify(expr)
 
 
+@dataclass(frozen=True)
+class _BoxWall:
+    """An edge of the box: the field restricted to the line var = at, the normal derivative
+    sign * d/dvar there (n = -e or +e of the axis)."""
+
+    var: sp.Symbol
+    at: sp.Expr
+    sign: int
+
+    @classmethod
+    def of(cls, edge: str, lengths: list) -> "_BoxWall":
+        axis, sign = EDGE_AXIS[edge]
+        return cls((X, Y)[axis], sp.Integer(0) if sign < 0 else lengths[axis], sign)
+
+    def restrict(self, expr: sp.Expr) -> sp.Expr:
+        return expr.subs(self.var, self.at)
+
+    def normal_derivative(self, T: sp.Expr, where: str) -> sp.Expr:
+        return (self.sign * _differentiate(T, self.var, where)).subs(self.var, self.at)
+
+
+@dataclass(frozen=True)
+class _NormalWall:
+    """A wall of any other domain (an arc, a polygon edge, a box edge of a box with a hole): the
+    data stay fields of (x, y, t), evaluated by the methods at the wall's points, and the normal
+    derivative is n . grad T with the outward normal (nx, ny) of ``Domain.normal_expression``
+    (radial on an arc)."""
+
+    normal: tuple[sp.Expr, sp.Expr]
+
+    @classmethod
+    def of(cls, normal: tuple[Expression | float, Expression | float]) -> "_NormalWall":
+        return cls((to_sympy(normal[0]), to_sympy(normal[1])))
+
+    def restrict(self, expr: sp.Expr) -> sp.Expr:
+        return expr
+
+    def normal_derivative(self, T: sp.Expr, where: str) -> sp.Expr:
+        nx, ny = self.normal
+        return nx * _differentiate(T, X, where) + ny * _differentiate(T, Y, where)
+
+
 def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_start: float,
            material: tuple[float, float], edges: Mapping[str, tuple[str, Expression | float | None]],
-           interface: tuple[float, tuple[float, float], float | None] | None = None) -> Derived:
+           interface: tuple[float, tuple[float, float], float | None] | None = None,
+           normals: Mapping[str, tuple[Expression | float, Expression | float]] | None = None) -> Derived:
     """The case data of a manufactured field.
 
     ``T``: ``{"T": expr}``, or with an interface ``{"T_left": expr, "T_right": expr}``;
     ``material`` (k, rho_c) of the single or the left medium; ``edges`` maps each edge to
     (type, h) with h the Robin film coefficient (None for other types); ``interface`` is
-    (a, (k2, rho_c2), h_c or None). Raises ``ManufactureError`` naming the key.
+    (a, (k2, rho_c2), h_c or None); ``normals`` (None on the box, whose edges are the lines of
+    ``EDGE_AXIS``) maps each boundary segment of another domain to its outward normal (nx, ny)
+    as expressions (``Domain.normal_expression``). Raises ``ManufactureError`` naming the key.
     """
     keys = ("T_left", "T_right") if interface is not None else ("T",)
     fields = {key: to_sympy(T[key]) for key in keys}
@@ -439,18 +514,16 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
     lengths = [number(v) for v in extent]
     boundaries: dict[str, dict[str, str]] = {}
     for edge, (kind, h) in edges.items():
-        axis, sign = EDGE_AXIS[edge]
-        var = (X, Y)[axis]
-        at = sp.Integer(0) if sign < 0 else lengths[axis]
+        wall = _BoxWall.of(edge, lengths) if normals is None else _NormalWall.of(normals[edge])
 
-        def edge_data(side: Side, where: str, kind=kind, h=h, var=var, at=at, sign=sign) -> str:
-            T_edge = side.T.subs(var, at)
+        def edge_data(side: Side, where: str, kind=kind, h=h, wall=wall) -> str:
+            T_edge = wall.restrict(side.T)
             if kind == "dirichlet":
                 return _printed(T_edge, where)
-            dTdn = (sign * _differentiate(side.T, var, where)).subs(var, at)
+            dTdn = wall.normal_derivative(side.T, where)
             if kind == "neumann":
                 return _printed(side.k * dTdn, where)
-            h_sym = to_sympy(h).subs(var, at)
+            h_sym = wall.restrict(to_sympy(h))
             if _residual(h_sym) == 0:
                 raise ManufactureError(f"boundary.{edge}.h", "Robin h is zero: T_inf = T + (k/h) dT/dn is "
                                                              "singular (use a Neumann edge)")

@@ -139,7 +139,7 @@ def cases() -> dict[str, Case]:
         except Exception as err:  # a plugin case that cannot build its problem is left out
             _problems.append(f"{origin}: case {case.name!r} does not build: {type(err).__name__}: {err}")
             continue
-        found[case.name] = Case(case.name, case.build, case.claims, case.purpose, origin=origin)
+        found[case.name] = Case(case.name, case.build, case.claims, case.purpose, case.expected_order, origin=origin)
     return found
 
 

@@ -17,8 +17,10 @@ def methods_of(*kinds: str, moving_front: bool | None = None) -> list[str]:
 
 def eigen_cases(dim: int | None = None) -> list[str]:
     """The separable eigenfunction cases (of ``dim``): the fixed-boundary builtin cases that are
-    evidence for claim C1, as the paper suite selects them."""
-    tags = {"fixed_boundary": True} if dim is None else {"fixed_boundary": True, "dim": dim}
+    evidence for claim C1 on the box, as the paper suite selects them."""
+    tags = {"fixed_boundary": True, "shape": "box"}
+    if dim is not None:
+        tags["dim"] = dim
     return [name for name in builtin_cases(**tags) if "C1" in registry.cases()[name].claims]
 
 

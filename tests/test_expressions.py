@@ -325,3 +325,29 @@ def test_check_finite_on_evaluated_expression() -> None:
     expr = parse_expression("log(x)")
     with pytest.raises(ExpressionError, match="non-finite value"):
         check_finite(expr(np.array([1.0, 0.0]), 0, 0), "temperature")
+
+
+# --- polar and Bessel functions -----------------------------------------------------------
+
+
+def test_polar_and_bessel_functions_match_numpy_and_scipy() -> None:
+    """atan2(y, x) is numpy's arctan2 (angle in (-pi, pi]), hypot(a, b) numpy's hypot, and
+    j0 j1 y0 y1 scipy.special's Bessel functions, bit for bit."""
+    x, y = np.meshgrid(X, X[::-1])
+    pairs = [("atan2(y, x)", np.arctan2(y, x)), ("hypot(x, y - 1)", np.hypot(x, y - 1)),
+             ("j0(x) + j1(2*y)", special.j0(x) + special.j1(2 * y)),
+             ("y0(hypot(x, y) + 1) - y1(3 + x)", special.y0(np.hypot(x, y) + 1) - special.y1(3 + x))]
+    for text, expected in pairs:
+        np.testing.assert_array_equal(parse_expression(text)(x, y, 0.0), expected)
+    assert value("atan2(0, -1)") == np.pi and value("hypot(3, 4)") == 5.0
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("atan2(x)", "function 'atan2' takes 2 arguments, got 1"),
+    ("hypot(x, y, t)", "function 'hypot' takes 2 arguments, got 3"),
+    ("j0(x, y)", "function 'j0' takes 1 argument, got 2"),
+    ("j2(x)", "unknown name 'j2'"),
+])
+def test_polar_and_bessel_argument_counts(text: str, fragment: str) -> None:
+    with pytest.raises(ExpressionError, match=fragment.replace("(", r"\(")):
+        parse_expression(text)

@@ -472,3 +472,22 @@ def test_exact_gradient_matches_finite_differences():
                                        atol=1e-7)
         else:
             assert np.all(gy == 0)
+
+
+def test_polar_and_bessel_functions_derive_and_print_in_the_whitelist():
+    """atan2, hypot and j0 j1 y0 y1 convert to sympy (hypot as sqrt(a**2 + b**2)) and their
+    first and second derivatives print back as whitelisted text that evaluates like sympy (J_2,
+    Y_2, ... of the derivatives of j1, y1 are reduced to orders 0 and 1 by the recurrence)."""
+    import sympy as sp
+
+    symbols = sp.symbols("x y t", real=True)
+    for text in ("atan2(y - 0.5, x + 1)", "hypot(x + 1, y)**(2/3)", "j0(2*x + y)*exp(-t)", "j1(3*hypot(x, y + 1))",
+                 "y0(x + 1) + y1(1 + x*y)"):
+        sym = to_sympy(parse_expression(text))
+        for derivative in (sym, sp.diff(sym, symbols[0]), sp.diff(sym, symbols[0], 2) + sp.diff(sym, symbols[1], 2)):
+            printed = parse_expression(to_text(derivative))
+            f = sp.lambdify(symbols, derivative, ["scipy", "numpy"])  # test side only
+            x, y = RNG.uniform(0.05, 0.95, 50), RNG.uniform(0.05, 0.95, 50)
+            np.testing.assert_allclose(printed(x, y, 0.3), np.broadcast_to(f(x, y, 0.3), x.shape), rtol=1e-11,
+                                       atol=1e-12)
+    assert to_text(to_sympy(parse_expression("hypot(x, y)"))) == "sqrt(x**2 + y**2)"

@@ -8,16 +8,19 @@ Each family module holds its exact solution, its ``Problem`` builders and its ``
 * ``stefan``: solidification with a moving front (Neumann's similarity solution);
 * ``manufactured``: manufactured solutions given as case-file text (``MMS_TOML``, also importable
   from this package, where docs/manufactured.md points);
-* ``nafems``: the published benchmark NAFEMS T3 with its target value.
+* ``nafems``: the published benchmark NAFEMS T3 with its target value;
+* ``curved``: disks, an annulus, a box with a hole and the L-shape (walls that are not lattice
+  lines; the L-shape with its declared order below 2).
 
 ``common`` holds what the families share (docs/cases.md lists every case).
 """
 from __future__ import annotations
 
 from ...core.case import Case
-from . import interface, manufactured, nafems, separable, stefan
+from . import curved, interface, manufactured, nafems, separable, stefan
 from .manufactured import MMS_TOML
 
-CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *nafems.CASES)
+CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *nafems.CASES,
+                          *curved.CASES)
 
 __all__ = ["CASES", "MMS_TOML"]

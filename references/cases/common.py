@@ -92,14 +92,16 @@ def initial_from_exact(sol: ExactSolution, name: str) -> Field:
     return Field.function(lambda x, y, t: sol(x, y, 0.0), f"exact:{name}@t=0", time_dependent=False)
 
 
-def declare(cases: list[Case], name: str, claims: tuple[str, ...], purpose: str):
+def declare(cases: list[Case], name: str, claims: tuple[str, ...], purpose: str,
+            expected_order: float | None = None):
     """Decorator: ``builder(name) -> Problem`` becomes the argument-free builder of the ``Case``
-    ``name`` (claims, purpose), which is appended to ``cases``; so the name is written once."""
+    ``name`` (claims, purpose, and the L-infinity order theory predicts when it is below 2,
+    ``Case.expected_order``), which is appended to ``cases``; so the name is written once."""
     def register(builder: Callable[[str], Problem]) -> Callable[[], Problem]:
         def build() -> Problem:
             return builder(name)
         build.__name__, build.__qualname__, build.__doc__ = builder.__name__, builder.__qualname__, builder.__doc__
         build.__module__ = builder.__module__
-        cases.append(Case(name, build, claims, purpose))
+        cases.append(Case(name, build, claims, purpose, expected_order=expected_order))
         return build
     return register
