@@ -87,7 +87,10 @@ class Solution:
     Typed parts: ``interface`` (interface cases), ``front`` and ``energy`` (moving fronts),
     ``interpolant`` (and ``interpolant_right``, the right limit at an interface) where the
     method evaluates its own solution between nodes. ``diagnostics`` holds method-specific
-    information for people (iteration counts, the rule used); no study reads it.
+    information for people (iteration counts, the rule used); no study reads it. ``cells`` are
+    the mesh cells over ``nodes`` where the method has an unstructured mesh (the FEM triangles of
+    a curved domain: (K, 3) node indices, or (K, 6) for P2 in VTK's order, corners then the
+    midpoints of edges 01, 12, 20), so that exports can draw the field on them; None otherwise.
     """
 
     method: str
@@ -111,6 +114,7 @@ class Solution:
     interpolant_right: Interpolant | None = None
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
     method_options: Any = None
+    cells: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if dataclasses.is_dataclass(self.options) and not isinstance(self.options, type):

@@ -1,4 +1,6 @@
-"""The ``exact`` method: the case's exact solution sampled on the particle lattice at t_end."""
+"""The ``exact`` method: the case's exact solution sampled on the particle lattice at t_end (on a
+curved or polygonal domain, the particles of ``core.cut_lattice.CutLattice``, with its cut-cell
+volumes and band)."""
 from __future__ import annotations
 
 import time
@@ -6,8 +8,9 @@ import time
 import numpy as np
 
 from ..core.band import DEFAULT_KAPPA, near_line
+from ..core.cut_lattice import CutLattice
 from ..core.lattice import Lattice
-from ..core.problem import Problem, ProblemError
+from ..core.problem import Problem, ProblemError, lattice_spacing
 from ..core.solution import InterfaceFields, Solution
 from ..solver.variants import band_mask
 
@@ -17,6 +20,8 @@ def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solut
     if problem.exact is None:
         raise ProblemError(f"case {problem.name!r} has no exact solution")
     start = time.perf_counter()
+    if not problem.domain.fits_lattice:
+        return _solve_cut(problem, n, kappa, start)
     lattice = Lattice.for_problem(problem, n)
     y = lattice.nodes[:, 1] if lattice.dim == 2 else np.zeros(lattice.size)
     values = np.asarray(problem.exact(lattice.nodes[:, 0], y, problem.t_end), dtype=float)
@@ -29,3 +34,13 @@ def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solut
                     t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options={"kappa": kappa},
                     band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, interface=interface)
+
+
+def _solve_cut(problem: Problem, n: int, kappa: float, start: float) -> Solution:
+    """``problem.exact`` at the particles of the lattice clipped to a curved or polygonal domain."""
+    lattice = CutLattice.for_domain(problem.domain, lattice_spacing(problem, n))
+    values = np.asarray(problem.exact(lattice.nodes[:, 0], lattice.nodes[:, 1], problem.t_end), dtype=float)
+    return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
+                    t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
+                    wall_s=time.perf_counter() - start, options={"kappa": kappa},
+                    band=lattice.band(kappa), volumes=lattice.volumes)

@@ -41,6 +41,12 @@ L2 quadrature error of that rerun), constant in n:
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
 summing to the domain size; ``Solution.interpolant`` is a ``FemField`` evaluating T_h anywhere.
 
+Curved and polygonal domains (``fem_assembly`` module doc): triangles P1 / curved P2, the dt
+rule's L the longest side of the domain's bounding box, ``band`` the nodes within 2h of the wall
+(``references.mesh.wall_band``). On P2 triangles the lumped vertex weights are ~0 (exactly 0 on
+straight triangles, +-1e-6 on the curved ones at n = 17): the volumes are then the edge-midpoint
+rule, exact for quadratics, and still sum to the area (to the arcs' O(dx^4)).
+
 Interfaces (``fem_assembly`` module doc for the discretisation). ``Solution.nodes`` are the dof
 locations, each once: with a contact conductance the interface dofs exist twice (left and right
 copies); ``values`` holds the left copy there and ``Solution.interface.T_right`` the right-side value at
@@ -60,13 +66,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
 from typing import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from skfem import Basis, CellBasis, Functional, LinearForm
+from skfem import Basis, CellBasis, Functional, LinearForm, MeshTri1, MeshTri2
 
 from ..core.band import band_mask as nodes_in_band
 from ..core.band import near_line
@@ -74,6 +80,7 @@ from ..core.problem import Problem, ProblemError, initial_values, lattice_spacin
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
 from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
+from .mesh import domain_length, wall_band
 from .options import FEM_DISCRETISATION, ReferenceOptions
 
 
@@ -127,7 +134,8 @@ class FemField:
         """T_h at ``points`` (m, d) inside the mesh -> (m,) (the left value on a contact
         interface; ``_probes_tensor``)."""
         pts = np.asarray(points, dtype=float).reshape(-1, self.basis.mesh.dim())
-        return _probes_tensor(self.basis, pts.T) @ self.values
+        probes = _probes_triangles if isinstance(self.basis.mesh, MeshTri1) else _probes_tensor
+        return probes(self.basis, pts.T) @ self.values
 
     def l2_distance(self, reference: Callable, t: float) -> float:
         """sqrt(∫ (T_h - T_ref(x, y, t))^2) by Gauss quadrature of order 2 maxdeg + 4 (exact
@@ -139,6 +147,59 @@ class FemField:
             return (w.u - reference(*split_xy(w.x), t)) ** 2
 
         return float(np.sqrt(squared.assemble(quad, u=quad.interpolate(self.values))))
+
+
+def _probes_at(basis: CellBasis, x: np.ndarray, cells: np.ndarray, X: np.ndarray) -> sp.coo_matrix:
+    """The (points x dofs) matrix of the basis functions of element ``cells[i]`` at its reference
+    point ``X[:, i]`` (scikit-fem's ``probes`` from the located cells on)."""
+    phis = np.array([basis.elem.gbasis(basis.mapping, X[:, :, None], k, tind=cells)[0]
+                     for k in range(basis.Nbfun)]).flatten()
+    rows = np.tile(np.arange(x.shape[1], dtype=np.int32), basis.Nbfun)
+    cols = basis.element_dofs[:, cells].flatten()
+    return sp.coo_matrix((phis, (rows, cols)), shape=(x.shape[1], basis.N))
+
+
+CANDIDATES = 12
+"""Triangles (nearest centroids) tried for each point by ``_probes_triangles``."""
+
+
+def _probes_triangles(basis: CellBasis, x: np.ndarray) -> sp.coo_matrix:
+    """``basis.probes`` on the triangle mesh of a curved domain (scikit-fem has no element finder
+    for the quadratic ``MeshTri2``). Of the ``CANDIDATES`` triangles with the nearest centroids, a
+    point takes the one whose straight triangle holds it best (the largest smallest barycentric
+    coordinate, so a point just outside, e.g. between a chord and its arc, takes its neighbour);
+    its reference point is the barycentric guess, refined by Newton's method on the element's
+    own map (exact at once for P1, converging quadratically on the curved P2 elements), without
+    clipping to the reference triangle, so that a point between the wall and a coarse curved
+    edge is evaluated by the nearest element's polynomial."""
+    from scipy.spatial import cKDTree
+
+    mesh = basis.mesh
+    corners = mesh.p[:, mesh.t]  # (2, 3, elements)
+    k = min(CANDIDATES, mesh.nelements)
+    _, near = cKDTree(corners.mean(axis=1).T).query(x.T, k=k)
+    near = near.reshape(x.shape[1], k)
+    a, b, c = (corners[:, i][:, near] for i in range(3))  # (2, points, k)
+    det = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    rel = x[:, :, None] - a
+    l1 = (rel[0] * (c[1] - a[1]) - rel[1] * (c[0] - a[0])) / det
+    l2 = ((b[0] - a[0]) * rel[1] - (b[1] - a[1]) * rel[0]) / det
+    best = np.argmax(np.minimum(np.minimum(l1, l2), 1.0 - l1 - l2), axis=1)
+    pick = np.arange(x.shape[1])
+    cells = near[pick, best]
+    X = np.array([l1[pick, best], l2[pick, best]])
+    if isinstance(mesh, MeshTri2):
+        for _ in range(NEWTON_ITERATIONS):
+            step = np.einsum("ijk,jk->ik", basis.mapping.invDF(X[:, :, None], tind=cells)[..., 0],
+                             x - basis.mapping.F(X[:, :, None], tind=cells)[..., 0])
+            X = X + step
+            if np.max(np.abs(step)) < 1e-13:
+                break
+    return _probes_at(basis, x, cells, X)
+
+
+NEWTON_ITERATIONS = 20
+"""At most this many Newton steps for the reference point in a curved P2 element."""
 
 
 def _probes_tensor(basis: CellBasis, x: np.ndarray) -> sp.coo_matrix:
@@ -160,12 +221,7 @@ def _probes_tensor(basis: CellBasis, x: np.ndarray) -> sp.coo_matrix:
         raise ValueError("Point is outside of the mesh.")
     idx = np.clip(np.ceil(x / h - 1e-9).astype(np.int64) - 1, 0, (shape - 1)[:, None])
     cells = table[tuple(idx)]
-    pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
-    phis = np.array([basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]
-                     for k in range(basis.Nbfun)]).flatten()
-    rows = np.tile(np.arange(x.shape[1], dtype=np.int32), basis.Nbfun)
-    cols = basis.element_dofs[:, cells].flatten()
-    return sp.coo_matrix((phis, (rows, cols)), shape=(x.shape[1], basis.N))
+    return _probes_at(basis, x, cells, basis.mapping.invF(x[:, :, np.newaxis], tind=cells)[..., 0])
 
 
 def l2_error_quadrature(solution: Solution, exact: Callable) -> float:
@@ -182,13 +238,19 @@ def node_layout(basis: CellBasis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if twins is not None:
         owner_dof[twins.right] = twins.left
     primary = np.flatnonzero(owner_dof == np.arange(basis.N))
-    node_of = np.full(basis.N, -1, dtype=np.int64)
-    node_of[primary] = np.arange(len(primary))
+    node_of = node_of_dof(primary, basis.N)
     owner = node_of[owner_dof]
     right = primary.copy()
     if twins is not None:
         right[node_of[twins.left]] = twins.right
     return primary, right, owner
+
+
+def node_of_dof(primary: np.ndarray, dofs: int) -> np.ndarray:
+    """The Solution node of every dof (-1 for the right copies of an interface)."""
+    node_of = np.full(dofs, -1, dtype=np.int64)
+    node_of[primary] = np.arange(len(primary))
+    return node_of
 
 
 def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
@@ -218,11 +280,14 @@ def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values
     lines = () if problem.interface is None else (problem.interface.x,)
     interface = None if problem.interface is None else InterfaceFields(
         T_right=values[right].copy(), band=near_line(nodes, problem.interface.x, dx))
+    band = nodes_in_band(nodes, problem.extent, dx, lines=lines) if problem.domain.fits_lattice else \
+        wall_band(problem.domain, nodes, dx)
     return Solution(method=f"fem-p{order}", case=problem.name, n=n,
                     nodes=nodes, values=values[primary].copy(), t=problem.t_end, dx=dx, dt=dt,
                     steps=steps, dofs=int(basis.N), wall_s=wall_s, options=options,
-                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines), volumes=volumes,
-                    interface=interface, interpolant=FemField(basis, values))
+                    band=band, volumes=volumes,
+                    interface=interface, interpolant=FemField(basis, values),
+                    cells=None if problem.domain.fits_lattice else node_of_dof(primary, basis.N)[basis.element_dofs.T])
 
 
 def solve_fem(problem: Problem, n: int, order: int,
@@ -241,8 +306,9 @@ def solve_fem(problem: Problem, n: int, order: int,
     basis = build_basis(problem, n, order)
     disc = assemble(problem, basis)
     dx = lattice_spacing(problem, n)
+    length = max(problem.extent) if problem.domain.fits_lattice else domain_length(problem.domain)
     step = scheme.step(discretisation, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
-                       length=max(problem.extent), alpha_max=disc.alpha_max)
+                       length=length, alpha_max=disc.alpha_max)
     T0 = initial_dofs(problem, basis, dx)
     advance = richardson_steps if scheme.rule(discretisation).extrapolated else theta_steps
     T = advance(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta)

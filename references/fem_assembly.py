@@ -16,6 +16,16 @@ spacing dx = 1/(n - 1), so the vertices are the SPH lattice; elements ``ElementL
 ``ElementQuad1/Quad2`` (9-node biquadratic). All dofs are nodal (Lagrange), so a dof vector is
 the field's values at ``basis.doflocs``.
 
+Curved and polygonal domains (``not problem.domain.fits_lattice``): the body-fitted triangle mesh
+of ``references.mesh`` (mesh size ~ dx), ``ElementTriP1`` on ``MeshTri1``, and ``ElementTriP2``
+on the quadratic-geometry ``MeshTri2`` (isoparametric: each triangle is the image of the
+reference triangle under its own P2 map), whose boundary mid-edge nodes are moved onto the wall
+(the nearest point of the edge's segment). The curved edges then follow an arc to O(h^3), which
+P2 needs to stay third order in L2 on arcs (straight edges cost O(h^2) of the domain's area next
+to the wall: order 2). The weak form, its boundary integrals (``FacetBasis`` on the curved
+facets) and the Dirichlet dofs are those of the box; boundary facets are named by the segment of
+the mesh edge they are.
+
 Interface x = a (``Problem.interface``; a vertical mesh line in 2D): a must be a whole number of
 dx (``interface_column``, a ProblemError otherwise), so no element straddles it and k, rho_c are
 element-wise constants (``element_materials``: the left material for elements whose centroid is
@@ -37,9 +47,10 @@ basis, so u⁻ - u⁺ on Γ is the FE function with nodal values J u).
 """
 from __future__ import annotations
 
+import dataclasses
+from typing import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -51,16 +62,23 @@ from skfem import (
     ElementLineP2,
     ElementQuad1,
     ElementQuad2,
+    ElementTriP1,
+    ElementTriP2,
     FacetBasis,
     MeshLine,
     MeshQuad,
+    MeshTri1,
+    MeshTri2,
 )
 from skfem.helpers import dot, grad
 
 from ..core.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
+from .mesh import project_to_wall, triangulate
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2}
 """(dimension, polynomial order) -> scikit-fem element class."""
+TRIANGLES = {1: ElementTriP1, 2: ElementTriP2}
+"""Polynomial order -> scikit-fem element class on the triangle mesh of a curved domain."""
 
 QuadData = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 """data(x, y, t) evaluated at quadrature points (arrays of shape (elements, points))."""
@@ -135,10 +153,34 @@ def build_mesh(problem: Problem, n: int):
     return mesh.with_boundaries(named)
 
 
+def build_curved_mesh(problem: Problem, n: int, order: int):
+    """The triangle mesh of a curved domain (module doc) at mesh size dx = 1/(n - 1), linear
+    (``MeshTri1``) for order 1, quadratic with the boundary nodes on the wall (``MeshTri2``) for
+    order 2, its boundary facets named by the segments of ``problem.domain``."""
+    domain = problem.domain
+    tri = triangulate(domain, lattice_spacing(problem, n))
+    mesh = MeshTri1(np.ascontiguousarray(tri.vertices.T), np.ascontiguousarray(tri.triangles.T))
+    boundary = mesh.boundary_facets()
+    ids = {tuple(e): s for e, s in zip(np.sort(tri.edges, axis=1), tri.edge_segments)}
+    segment = np.array([ids[tuple(f)] for f in np.sort(mesh.facets[:, boundary].T, axis=1)])
+    named = {name: boundary[segment == k] for k, name in enumerate(domain.names)}
+    if order == 2:
+        mesh = MeshTri2.from_mesh(mesh)
+        doflocs = mesh.doflocs.copy()
+        for k, name in enumerate(domain.names):
+            dofs = mesh.dofs.get_facet_dofs(named[name]).flatten()
+            doflocs[:, dofs] = project_to_wall(domain, doflocs[:, dofs].T, np.full(len(dofs), k)).T
+        mesh = dataclasses.replace(mesh, doflocs=doflocs)
+    return mesh.with_boundaries(named)
+
+
 def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
-    """The order-p Lagrange basis on ``build_mesh(problem, n)``."""
+    """The order-p Lagrange basis on ``build_mesh(problem, n)`` (on the triangle mesh of
+    ``build_curved_mesh`` off the box)."""
     if order not in (1, 2):
         raise ProblemError(f"FEM order must be 1 or 2, got {order!r}")
+    if not problem.domain.fits_lattice:
+        return Basis(build_curved_mesh(problem, n, order), TRIANGLES[order]())
     return Basis(build_mesh(problem, n), ELEMENTS[problem.dim, order]())
 
 

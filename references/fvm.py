@@ -132,6 +132,7 @@ from ..core.lattice import Lattice, interface_column
 from ..core.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
+from .mesh import domain_length, triangulate, wall_band
 from .options import FVM_DISCRETISATION, ReferenceOptions
 
 LU_TOLERANCE = 1e-10
@@ -145,14 +146,45 @@ class FVMSolveError(RuntimeError):
 
 
 def make_mesh(problem: Problem, n: int):
-    """(mesh, dx): square cells of size dx = 1/(n - 1), built from arrays of spacings."""
+    """(mesh, dx): square cells of size dx = 1/(n - 1), built from arrays of spacings (the
+    triangle mesh of ``curved_mesh`` off the box)."""
     dx = lattice_spacing(problem, n)
+    if not problem.domain.fits_lattice:
+        return curved_mesh(problem.domain, dx), dx
     cells = [int(round(L / dx)) for L in problem.extent]
     if min(cells) < 2:
         raise ProblemError(f"fvm needs at least 2 cells per axis, got {cells} at n = {n}")
     if problem.dim == 1:
         return Grid1D(dx=np.full(cells[0], dx)), dx
     return Grid2D(dx=np.full(cells[0], dx), dy=np.full(cells[1], dx)), dx
+
+
+def curved_mesh(domain, dx: float):
+    """FiPy's ``Mesh2D`` of the triangle mesh of ``references.mesh`` (faces = the triangles' edges,
+    each once), with ``wall_faces`` (segment name -> exterior face mask) attached."""
+    from fipy.meshes.mesh2D import Mesh2D
+
+    tri = triangulate(domain, dx)
+    ends = np.sort(np.concatenate([tri.triangles[:, [0, 1]], tri.triangles[:, [1, 2]], tri.triangles[:, [2, 0]]]),
+                   axis=1)
+    faces, cell_faces = np.unique(ends, axis=0, return_inverse=True)
+    mesh = Mesh2D(tri.vertices.T.copy(), faces.T.copy(), cell_faces.ravel().reshape(3, -1))
+    index = {tuple(f): i for i, f in enumerate(faces)}
+    segment = -np.ones(len(faces), dtype=np.int64)
+    for edge, k in zip(np.sort(tri.edges, axis=1), tri.edge_segments):
+        segment[index[tuple(edge)]] = k
+    mesh.wall_faces = {name: segment == k for k, name in enumerate(domain.names)}
+    return mesh
+
+
+def wall_faces(problem: Problem, mesh) -> dict[str, np.ndarray]:
+    """Boundary segment name -> mask of its exterior faces."""
+    if not problem.domain.fits_lattice:
+        return mesh.wall_faces
+    faces = {"left": mesh.facesLeft.value, "right": mesh.facesRight.value}
+    if problem.dim == 2:
+        faces.update(bottom=mesh.facesBottom.value, top=mesh.facesTop.value)
+    return faces
 
 
 def _xy(points: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -169,9 +201,7 @@ class BoundaryData:
 
     def __init__(self, problem: Problem, mesh, k_face: np.ndarray, t: float):
         self.problem = problem
-        self.faces = {"left": mesh.facesLeft.value, "right": mesh.facesRight.value}
-        if problem.dim == 2:
-            self.faces.update(bottom=mesh.facesBottom.value, top=mesh.facesTop.value)
+        self.faces = wall_faces(problem, mesh)
         self.x, self.y = _xy(mesh.faceCenters.value, problem.dim)
         self.k_face = k_face
         self.normals = np.asarray(mesh.faceNormals)
@@ -556,8 +586,10 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     k = CellVariable(mesh=mesh, value=k_cells)
     rho_c = CellVariable(mesh=mesh, value=rc_cells)
     eq, update = build_equation(problem, mesh, T, k, rho_c, theta, face_conductivity(mesh, k, iface))
+    box = problem.domain.fits_lattice
     time_step = scheme.step(FVM_DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
-                            length=max(problem.extent), alpha_max=float(np.max(k_cells / rc_cells)))
+                            length=max(problem.extent) if box else domain_length(problem.domain),
+                            alpha_max=float(np.max(k_cells / rc_cells)))
     dt, steps = time_step.dt, time_step.steps
     solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
     shape = tuple(int(round(L / dx)) for L in problem.extent)
@@ -567,7 +599,7 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
         update(t, t + dt)
         T.updateOld()
         if cached is None:
-            cached = CachedLU(eq, T, dt, solver, shape, update.varies)
+            cached = CachedLU(eq, T, dt, solver, shape, update.varies or not box)
         cached.step(step)
     values = np.array(T.value, dtype=float)
     lines = () if iface is None else (iface.a,)
@@ -582,7 +614,8 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
                     wall_s=time.perf_counter() - start,
                     options=dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor),
-                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines),
+                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines) if box else
+                    wall_band(problem.domain, nodes, dx),
                     volumes=np.array(mesh.cellVolumes, dtype=float), interface=interface,
-                    interpolant=make_interpolator(problem, values, k_cells, dx, iface),
+                    interpolant=make_interpolator(problem, values, k_cells, dx, iface) if box else None,
                     interpolant_right=right, diagnostics=diagnostics)

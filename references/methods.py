@@ -6,6 +6,11 @@ fronts: the enthalpy references ``references.fem_stefan`` (fem-p1) and ``referen
 (backward Euler, the only scheme their time-step rule has). Each strategy receives its options
 instance (``references.options``) and resolves the scheme from the registry (``core.schemes``).
 FiPy is imported only when ``fvm`` runs.
+
+Curved and polygonal domains: ``fem-p1`` and ``fem-p2`` solve them on the body-fitted triangle
+mesh of ``references.mesh`` (P2 with curved, isoparametric wall elements) and ``exact`` samples
+the clipped lattice; ``fvm`` refuses them (``_fvm_domain``: FiPy's cell-centred fluxes do not
+converge on that mesh, measured in ``tests/test_fvm_curved.py``).
 """
 from __future__ import annotations
 
@@ -48,6 +53,13 @@ def _fvm(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
     return solve_fvm(problem, n, o)
 
 
+def _fvm_domain(problem: Problem) -> str | None:
+    if problem.domain.fits_lattice:
+        return None
+    return ("FiPy's two-point fluxes between triangle centroids have no non-orthogonality correction, so on the "
+            f"triangle mesh of a {problem.domain.shape} domain fvm does not converge (measured orders < 1)")
+
+
 def _fvm_front(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
     from .fvm_stefan import solve_fvm_stefan
     return solve_fvm_stefan(problem, n, o)
@@ -71,7 +83,7 @@ METHODS = (
            style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
            discretisation=FEM_DISCRETISATION[2]),
     Method("fvm", "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts",
-           EnthalpyReferenceOptions, _fvm, _fvm_front, kind="reference",
+           EnthalpyReferenceOptions, _fvm, _fvm_front, _fvm_domain, kind="reference",
            style={"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
            discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION),
     Method("exact", "the exact solution sampled on the lattice (no time stepping)",

@@ -8,7 +8,10 @@ error,
 
     E = max_i |T_fine(x_i) - T_coarse(x_i)| / (2^p - 1),   p = 3,
 
-over the common point set x_i = the 4 Gauss points per axis of every fine element, is at most
+over the common point set x_i = the 4 Gauss points per axis of every fine element (on the
+triangles of a curved domain, the points of scikit-fem's order-7 rule; the coarse field there by
+``fem._probes_triangles``, which evaluates a point just outside a coarse curved edge by its
+nearest element), is at most
 ``finest_sph_error / safety`` (safety 50). E estimates the L∞ error (K) of the fine field at
 generic points. The nodes are not used: P2/Q2 values are superconvergent at vertices and
 midpoints, and the coarse field's quarter-point error there inflates E by 10-400x (measured);

@@ -120,6 +120,8 @@ def _run_one(spec: RunSpec, case_input: CaseInput) -> RunOutput:
                 extra["T_right"] = np.asarray(solution.interface.T_right)
             if solution.front is not None:
                 extra["front_t"], extra["front_s"] = solution.front.times, solution.front.positions
+            if solution.cells is not None:
+                extra["triangles"] = np.asarray(solution.cells)
             field = {"nodes": solution.nodes, "values": solution.values, "exact": exact, "extra": extra}
         return RunOutput(record, field)
     except Exception as err:  # recorded, and the study goes on
