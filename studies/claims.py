@@ -10,8 +10,9 @@ asymptotic range with a 95 % confidence interval and a status (asymptotic, pre-a
 floor, diverging, insufficient) from ``studies.orders.asymptotic_fit``. A rule turns those into
 a verdict per family, and the families of a claim into the claim's verdict:
 
-* **Second order** (``SecondOrder``, C2–C5; threshold ``SECOND_ORDER`` = 1.8, i.e. second
-  order within 0.2). For each family two metrics are fitted: the L∞ error and the boundary-band L∞ error (C5: the
+* **Second order** (``SecondOrder``, C2–C5, C7; threshold ``SECOND_ORDER`` = 1.8, i.e. second
+  order within 0.2; on a case that declares a lower ``Case.expected_order`` p_e, a corner
+  singularity, the threshold is p_e − 0.2, the same margin below the order theory predicts). For each family two metrics are fitted: the L∞ error and the boundary-band L∞ error (C5: the
   temperature L∞ and the front-position error |s − s_exact|).
 
   - *fails* if either metric is at an error floor or diverging, or either CI upper bound is
@@ -73,6 +74,8 @@ from .tables import Family
 
 SECOND_ORDER = 1.8
 LOW_ORDER = 1.5
+SECOND = 2.0
+"""The order a threshold of the second-order rule falls short of by its margin (SECOND − SECOND_ORDER)."""
 REFERENCE_MARGIN = 50.0
 STALLED = ("floor", "diverging")
 
@@ -174,13 +177,16 @@ def _two_term(dx: tuple, errors: tuple, levels: tuple) -> TwoTermFit | None:
 
 @dataclass(frozen=True)
 class Evidence:
-    """One family's numbers and its verdict under the claim's rule."""
+    """One family's numbers and its verdict under the claim's rule; ``threshold`` the order it
+    was judged against and ``expected_order`` its case's declared order (None: the rule's own)."""
 
     family: Family
     primary: Metric
     secondary: Metric
     verdict: str
     why: str
+    threshold: float | None = None
+    expected_order: float | None = None
 
     @property
     def case(self) -> str:
@@ -369,16 +375,29 @@ class FamilyRule(Rule):
     split_normalize = False
     spatial = False
 
-    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
-        """(verdict, why) from one family's two metrics."""
+    def decide(self, primary: Metric, secondary: Metric, threshold: float | None = None) -> tuple[str, str]:
+        """(verdict, why) from one family's two metrics, against ``threshold`` (default the rule's)."""
         raise NotImplementedError
 
+    def expected_order(self, family: Family) -> float | None:
+        """The order the rule holds ``family`` to instead of its own, or None (the rule's own)."""
+        return None
+
+    def threshold_for(self, family: Family) -> float:
+        return self.threshold
+
     def judge(self, family: Family) -> Evidence:
-        """One family's metrics and verdict (a FEM reference too coarse turns 'holds' inconclusive)."""
-        primary = metric(family, "linf", self.threshold)
-        secondary = metric(family, self.secondary, self.threshold)
-        verdict, why = _check_reference(family, *self.decide(primary, secondary))
-        return Evidence(family, primary, secondary, verdict, why)
+        """One family's metrics and verdict (a FEM reference too coarse turns 'holds' inconclusive);
+        against a declared order, the reason says so first."""
+        threshold, expected = self.threshold_for(family), self.expected_order(family)
+        primary = metric(family, "linf", threshold)
+        secondary = metric(family, self.secondary, threshold)
+        verdict, why = _check_reference(family, *self.decide(primary, secondary, threshold))
+        if expected is not None:
+            measured = ", ".join(f"{m.name} {m.text()}" for m in (primary, secondary))
+            why = (f"expected {expected:.2f} (declared by the case: corner singularity), threshold {threshold:.2f}; "
+                   f"measured {measured}: {why}")
+        return Evidence(family, primary, secondary, verdict, why, threshold, expected)
 
     def _groups(self, mine: list[Family]) -> list[tuple[str, bool, list[Family]]]:
         if not self.split_normalize:
@@ -414,23 +433,43 @@ class FamilyRule(Rule):
         return _result(spec, variants, run)
 
 
+def declared_order(case: str) -> float | None:
+    """The L∞ order the registered case ``case`` declares (``Case.expected_order``: below 2 at a
+    corner singularity), or None (second order, or a case not registered)."""
+    found = registry.cases().get(case)
+    return None if found is None else found.expected_order
+
+
 @dataclass(frozen=True)
 class SecondOrder(FamilyRule):
-    """Second order in the L∞ and the ``secondary`` metric (C2–C5): both CI lower bounds ≥ 1.8."""
+    """Second order in the L∞ and the ``secondary`` metric (C2–C5, C7): both CI lower bounds ≥ 1.8;
+    on a case that declares a lower expected order p_e (a corner singularity), ≥ p_e − 0.2."""
 
     secondary: str = "band_linf"
     threshold: float = SECOND_ORDER
     split_normalize = True
     spatial = True
 
-    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
-        threshold = self.threshold
+    def expected_order(self, family: Family) -> float | None:
+        return declared_order(family.case)
+
+    def threshold_for(self, family: Family) -> float:
+        """The rule's threshold, or the case's declared order less the same margin (2 − 1.8)."""
+        expected = self.expected_order(family)
+        return self.threshold if expected is None else expected - (SECOND - self.threshold)
+
+    def _declared(self, spec: ClaimSpec) -> dict[str, float]:
+        """The cases of ``spec`` that declare an expected order, with it."""
+        return {c: p for c in spec.cases if (p := declared_order(c)) is not None}
+
+    def decide(self, primary: Metric, secondary: Metric, threshold: float | None = None) -> tuple[str, str]:
+        threshold = self.threshold if threshold is None else threshold
         metrics = (primary, secondary)
         fails = [_stall_text(m) for m in metrics if m.status in STALLED]
         for m in metrics:
             lo, hi, model = m.interval(threshold)
             if m.status not in STALLED and np.isfinite(hi) and hi < threshold:
-                fails.append(f"{m.name} {_label(model)}CI upper bound {hi:.3f} < {threshold:g}")
+                fails.append(f"{m.name} {_label(model)}CI upper bound {hi:.3f} < {threshold:.3g}")
         if fails:
             return "fails", "; ".join(fails)
         unsure = []
@@ -441,15 +480,18 @@ class SecondOrder(FamilyRule):
             elif not np.isfinite(lo):
                 unsure.append(f"{m.name} CI undefined ({m.fit.fit.n_points} levels){_two_term_note(m)}")
             elif lo < threshold:
-                unsure.append(f"{m.name} {_label(model)}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}"
+                unsure.append(f"{m.name} {_label(model)}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:.3g}"
                               + ("" if model == "two-term" else _two_term_note(m)))
         if unsure:
             return "inconclusive", "; ".join(unsure)
-        return "holds", "; ".join(f"{m.name} {_label(model)}CI lower bound {lo:.3f} ≥ {threshold:g}"
+        return "holds", "; ".join(f"{m.name} {_label(model)}CI lower bound {lo:.3f} ≥ {threshold:.3g}"
                                   for m in metrics for lo, _, model in [m.interval(threshold)])
 
     def short(self, spec: ClaimSpec) -> str:
-        return (f"every {spec.method} family: CI lower ≥ {self.threshold:g} for the L∞ and the "
+        declared = self._declared(spec)
+        lower = "" if not declared else " (declared order − " + f"{SECOND - self.threshold:g} on " + \
+            ", ".join(f"{c}: {p - SECOND + self.threshold:.2f}" for c, p in declared.items()) + ")"
+        return (f"every {spec.method} family: CI lower ≥ {self.threshold:g}{lower} for the L∞ and the "
                 f"{METRIC_NAMES[self.secondary]} orders")
 
     def text(self, spec: ClaimSpec) -> str:
@@ -462,7 +504,17 @@ class SecondOrder(FamilyRule):
                 f"metric is at an error floor or diverging, or either CI upper bound is < {self.threshold:g}; "
                 "otherwise inconclusive (CI straddles the threshold or is undefined with two levels, or no "
                 "errors stored). The claim fails if any family fails, is inconclusive if any family is "
-                f"or none was run, else holds.{split}")
+                f"or none was run, else holds.{split}{self._declared_text(spec)}")
+
+    def _declared_text(self, spec: ClaimSpec) -> str:
+        declared = self._declared(spec)
+        if not declared:
+            return ""
+        margin = SECOND - self.threshold
+        cases = ", ".join(f"{c} (expected {p:.2f}, threshold {p - margin:.2f})" for c, p in declared.items())
+        return (f" A case whose solution theory limits to a lower L∞ order (a corner singularity) declares it, and "
+                f"its families are judged by the same rule against that order less the same margin {margin:g} "
+                f"instead of {self.threshold:g}: {cases}. Reaching it holds; falling below it fails.")
 
 
 @dataclass(frozen=True)
@@ -473,8 +525,8 @@ class LosesAccuracy(FamilyRule):
     threshold: float = LOW_ORDER
     secondary = "band_linf"
 
-    def decide(self, primary: Metric, secondary: Metric) -> tuple[str, str]:
-        threshold = self.threshold
+    def decide(self, primary: Metric, secondary: Metric, threshold: float | None = None) -> tuple[str, str]:
+        threshold = self.threshold if threshold is None else threshold
         if primary.status in STALLED:
             return "holds", _stall_text(primary)
         if primary.fit.fit is None:
@@ -482,12 +534,12 @@ class LosesAccuracy(FamilyRule):
         lo, hi, model = primary.interval(threshold)
         name = f"{primary.name} {_label(model)}"
         if np.isfinite(hi) and hi < threshold:
-            return "holds", f"{name}CI upper bound {hi:.3f} < {threshold:g}"
+            return "holds", f"{name}CI upper bound {hi:.3f} < {threshold:.3g}"
         if np.isfinite(lo) and lo >= threshold:
-            return "fails", f"{name}CI lower bound {lo:.3f} ≥ {threshold:g}: accuracy not lost"
+            return "fails", f"{name}CI lower bound {lo:.3f} ≥ {threshold:.3g}: accuracy not lost"
         if not np.isfinite(lo):
             return "inconclusive", f"{name}CI undefined ({primary.fit.fit.n_points} levels){_two_term_note(primary)}"
-        return "inconclusive", f"{name}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:g}" + \
+        return "inconclusive", f"{name}CI [{lo:.3f}, {hi:.3f}] straddles {threshold:.3g}" + \
             ("" if model == "two-term" else _two_term_note(primary))
 
     def short(self, spec: ClaimSpec) -> str:
@@ -570,6 +622,8 @@ CLAIMS: tuple[ClaimSpec, ...] = (
               "(second order in temperature and front position).", "sph-fdm", SecondOrder("front_error")),
     ClaimSpec("C6", "The interior Laplacian of Eq. 5 is less sensitive to particle disorder than the kernel's "
               "second derivative (Eq. 4), the paper's reason for using it.", "sph-fdm", MoreRobust()),
+    ClaimSpec("C7", "The SPH-FDM boundary keeps second order on curved walls, with Dirichlet, Neumann and Robin "
+              "conditions.", "sph-fdm", SecondOrder()),
 )
 
 

@@ -10,7 +10,10 @@ and the second metric as ``secondary`` {``metric``, ``fitted_order``, ``ci_low``
 ``status``}. Each metric object also has ``decided_by`` ("power": the one-power fit above, or
 "two-term": the two-term fit e = C dx^p (1 + D dx), see docs/claims.md) and ``two_term``
 (null, or {``order``, ``ci_low``, ``ci_high``, ``D``, ``f_statistic``, ``f_critical``,
-``warranted``}); the evidence object repeats the L∞ ones as ``decided_by`` and ``two_term``.
+``warranted``}); the evidence object repeats the L∞ ones as ``decided_by`` and ``two_term``, and
+has ``threshold`` (the order the family was judged against: 1.8 for second order, the case's
+declared order less 0.2 on a case with a corner singularity, 1.5 for C1; null for C6) and
+``expected_order`` (the case's declared order, or null).
 """
 from __future__ import annotations
 
@@ -52,7 +55,8 @@ def claim_objects(results: list[ClaimResult]) -> list[dict]:
                                  "ci_high": primary["ci_high"], "status": primary["status"],
                                  "used": variant.deciding, "variant": variant.label, "verdict": e.verdict,
                                  "decided_by": primary["decided_by"], "two_term": primary["two_term"],
-                                 "why": e.why, "secondary": _metric(e.secondary)})
+                                 "why": e.why, "secondary": _metric(e.secondary),
+                                 "threshold": _number(e.threshold), "expected_order": _number(e.expected_order)})
         out.append({"claim": result.spec.id, "statement": result.spec.statement, "verdict": result.verdict,
                     "rule": result.rule, "reason": result.reason,
                     "cases_run": list(result.cases_run), "cases_missing": list(result.cases_missing),

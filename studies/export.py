@@ -1,14 +1,18 @@
 """Export a stored per-node field for ParaView with meshio (VTU or XDMF in XML data format).
 
 Point data: ``T``, ``T_exact`` and ``error`` = T - T_exact when the exact values were stored.
-Cells: 1D lines between consecutive nodes; in 2D quads when the nodes form a full tensor
-lattice (the particle methods and FVM cell centres), otherwise vertex cells.
+Cells: the field's own triangles when it stores them (``extra__triangles``: (K, 3) node indices
+of P1 triangles, or (K, 6) of P2 ones in VTK's order: the corners, then the midpoints of the edges
+0-1, 1-2, 2-0); else 1D lines between consecutive nodes; in 2D quads when the nodes form a full
+tensor lattice (the particle methods and FVM cell centres on a box), otherwise vertex cells: the
+particles of a curved domain, and the nodes of a field stored without its mesh, as a point cloud.
 
 meshio writes only to a path, so the file is written in a private temporary folder and then
 copied to its place by ``core.files.atomic_write``, like every output.
 """
 from __future__ import annotations
 
+import sys
 import tempfile
 from pathlib import Path
 
@@ -17,8 +21,19 @@ import numpy as np
 
 from ..core.files import atomic_write
 
+TRIANGLES = {3: "triangle", 6: "triangle6"}
+"""meshio's cell type of a stored triangle array by its number of nodes per triangle."""
 
-def _cells(nodes: np.ndarray) -> list[tuple[str, np.ndarray]]:
+
+def _cells(nodes: np.ndarray, extra: dict | None = None) -> list[tuple[str, np.ndarray]]:
+    triangles = (extra or {}).get("triangles")
+    if triangles is not None:
+        triangles = np.asarray(triangles)
+        if (triangles.ndim == 2 and triangles.shape[1] in TRIANGLES and triangles.dtype.kind in "iu"
+                and triangles.size and triangles.min() >= 0 and triangles.max() < len(nodes)):
+            return [(TRIANGLES[triangles.shape[1]], triangles.astype(np.int64))]
+        print(f"sphfdm: warning: the stored triangles (shape {triangles.shape}) do not index the {len(nodes)} "
+              "nodes: the field is written without them", file=sys.stderr)
     if nodes.shape[1] == 1:
         order = np.argsort(nodes[:, 0])
         return [("line", np.column_stack([order[:-1], order[1:]]))]
@@ -44,7 +59,7 @@ def write_field(path: str | Path, field: dict, fmt: str) -> Path:
     if field.get("exact") is not None:
         data["T_exact"] = np.asarray(field["exact"], dtype=float)
         data["error"] = data["T"] - data["T_exact"]
-    mesh = meshio.Mesh(points, _cells(nodes), point_data=data)
+    mesh = meshio.Mesh(points, _cells(nodes, field.get("extra")), point_data=data)
     if fmt not in ("vtu", "xdmf"):
         raise ValueError(f"unknown export format {fmt!r} (vtu, xdmf)")
     with tempfile.TemporaryDirectory(prefix="sphfdm-export-") as work:

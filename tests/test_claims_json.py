@@ -5,6 +5,7 @@ import pytest
 
 from helpers import QuietProgress
 from sphfdm.studies import cli
+from sphfdm.studies.claims import CLAIMS
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import build_study
@@ -28,7 +29,7 @@ def claims_json(capsys, store) -> dict:
 def test_claims_json_keys_and_verdict(store_dir, capsys):
     """C2 holds on dirichlet-1d (measured L∞ order 2.07, CI [1.93, 2.20] over n = 21..161)."""
     claims = claims_json(capsys, store_dir)
-    assert set(claims) == {"C1", "C2", "C3", "C4", "C5", "C6"}
+    assert set(claims) == {c.id for c in CLAIMS}
     c2 = claims["C2"]
     assert c2["verdict"] == "holds" and c2["rule"]
     (ev,) = [e for e in c2["evidence"] if e["used"]]

@@ -19,6 +19,8 @@ from sphfdm.studies.sweep import run_study
 from sphfdm.studies.tables import families
 from helpers import QuietProgress, sine_slab_toml
 
+ALL_CLAIMS = f"Claims {CLAIMS[0].id}–{CLAIMS[-1].id}"
+
 EVIL = "<script>alert(1)</script>"
 NOTE = "note with <b>markup</b> & an ampersand"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
@@ -82,7 +84,7 @@ def tiny(tmp_path_factory):
     write_manifest(store, study, keys)
     paths = build_report(store.path, root / "out")
     html_path, pdf_path, claims_path = paths
-    assert [c["claim"] for c in json.loads(claims_path.read_text())] == ["C1", "C2", "C3", "C4", "C5", "C6"]
+    assert [c["claim"] for c in json.loads(claims_path.read_text())] == [c.id for c in CLAIMS]
     return {"root": root, "store": store, "keys": keys, "study": study, "html": html_path.read_text("utf-8"),
             "html_path": html_path, "pdf_path": pdf_path}
 
@@ -94,7 +96,7 @@ def test_writes_html_and_pdf_named_after_the_study(tiny):
 
 def test_claims_table_has_verdicts_from_the_stored_numbers(tiny):
     v = verdicts(tiny["html"])
-    assert {c for c, _ in v} == {"C1", "C2", "C3", "C4", "C5", "C6"}
+    assert {c for c, _ in v} == {c.id for c in CLAIMS}
     assert set(v.values()) <= {"holds", "fails", "inconclusive"}
     assert v[("C2", True)] == "holds"          # normalised sph-fdm on dirichlet-1d: second order
     assert v[("C2", False)] == "fails"         # raw Morris at kappa = 1.2: error floor, shown beside it
@@ -137,7 +139,7 @@ def test_html_parses_and_references_nothing_outside(tiny):
             assert attrs["src"].startswith("data:image/png;base64,"), attrs["src"][:40]
         if "href" in attrs:
             assert attrs["href"].startswith("#"), attrs["href"]
-    for section in ("What was run", "Claims C1–C6", "Cases", "Studies across options", "Failures",
+    for section in ("What was run", ALL_CLAIMS, "Cases", "Studies across options", "Failures",
                     "reconstructed", "Provenance"):
         assert section in html_text
     assert "n too small" in html_text  # the failed run and its reason
@@ -166,7 +168,7 @@ def test_pdf_has_pages_sections_page_numbers_and_images(tiny):
     pages = len(reader.pages)
     assert pages >= 6
     titles = _outline_titles(reader.outline)
-    for wanted in ("What was run", "Claims C1–C6: evidence and verdicts", "Cases", "dirichlet-1d", "robin-2d",
+    for wanted in ("What was run", f"{ALL_CLAIMS}: evidence and verdicts", "Cases", "dirichlet-1d", "robin-2d",
                    EVIL, "Studies across options", "Failures"):
         assert wanted in titles, (wanted, titles)
     first = reader.pages[0].extract_text()
@@ -286,7 +288,7 @@ def test_the_report_shows_the_claims_it_is_given(tiny, tmp_path):
     html_path, claims_path = build_report(tiny["store"].path, tmp_path / "out", "html", claims=given)
     html_text = html_path.read_text("utf-8")
     assert {c for c, _ in verdicts(html_text)} == {"C2", "C3"}
-    assert '<a href="#claims">Claims C2–C3</a>' in html_text and "Claims C1–C6" not in html_text
+    assert '<a href="#claims">Claims C2–C3</a>' in html_text and ALL_CLAIMS not in html_text
     assert [c["claim"] for c in json.loads(claims_path.read_text())] == ["C2", "C3"]
 
 

@@ -16,6 +16,7 @@ from .. import strict_json
 from ..claims_json import claim_objects
 from .cases import CasesSection
 from .collect import ReportError, StudyData, load_study
+from .domains import DomainsSection
 from .options import OptionsSection
 from .runs import FailuresSection, RunSection, title_block
 from .sections import Section, StudyView, study_view, toc
@@ -23,12 +24,13 @@ from .template import page
 from .verdicts import ClaimsSection
 
 FORMATS = ("html", "pdf")
-SECTIONS: tuple[Section, ...] = (RunSection(), ClaimsSection(), CasesSection(), OptionsSection(), FailuresSection())
+SECTIONS: tuple[Section, ...] = (RunSection(), ClaimsSection(), CasesSection(), DomainsSection(), OptionsSection(),
+                                 FailuresSection())
 
 
 def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS) -> str:
     """The whole report as one HTML string: the title block, the table of contents, the sections."""
-    body = [title_block(view), toc(sections, view), *(s.html(view) for s in sections)]
+    body = [title_block(view), toc(sections, view), *(s.html(view) for s in sections if s.shown(view))]
     return page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body))
 
 

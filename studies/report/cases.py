@@ -18,6 +18,7 @@ from ..gci_opinion import GCIOpinion, gci_opinion
 from ..orders import TwoTermFit, pairwise_orders
 from ..tables import Family
 from .collect import builtin_problem
+from .domains import anchor, curved, curved_cases
 from .figures import (
     StyleBook,
     convergence_figure,
@@ -54,6 +55,7 @@ class CaseData:
     widths: list[float]                        # 2D: the band width h of each map (m)
     bands: list[tuple[float, float]]           # x intervals of the band of the first drawn family
     exact_front: Callable[[float], float] | None
+    domain_anchor: str | None = None           # a curved domain: its figures in the Curved domains section
 
 
 class CasesSection(Section):
@@ -102,8 +104,9 @@ def _collect_case(idx: int, case: str, fams: list[Family], bad: list[dict], view
             maps = profiles + [(f, fd) for f in omitted if (fd := store.load_field(f.records[-1]["key"])) is not None]
             widths = [band_radius(float(f.dx[-1]), float(f.option("kappa", DEFAULT_KAPPA))) for f, _ in maps]
     exact_front = getattr(builtin, "exact_front", None) if builtin is not None else None
+    domain = anchor(curved_cases(view.records).index(case) + 1) if curved(first) else None
     return CaseData(idx, case, case_text, what, d, len(bad), fams, stefan, opinions, profiles, omitted, maps,
-                    widths, bands, exact_front)
+                    widths, bands, exact_front, domain)
 
 
 def _render_case(c: CaseData, book: StyleBook) -> str:
@@ -139,6 +142,10 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
     else:
         out.append(figure(profile_figure_2d(c.profiles, book, c.bands), f"midline profile on {c.name}",
                           escape("Midline profile at t_end and the pointwise error along it; hatched: band." + note)))
+    if c.domain_anchor is not None:
+        out.append(f'<p class="note">The particles, band, wall points, FEM mesh and error maps of this domain: '
+                   f'<a href="#{c.domain_anchor}">Curved domains</a>.</p>')
+    elif c.dim != 1:
         n_maps = sum(fd.get("exact") is not None for _, fd in c.maps)
         out.append(figure(error_maps_2d(c.maps, c.widths, interface_x=_interface_x(fams[0].records[0])),
                           f"error maps on {c.name}",

@@ -55,6 +55,11 @@ class Section:
         """The table-of-contents entry."""
         return self.name
 
+    def shown(self, view: StudyView) -> bool:
+        """Whether the section is in this report (a section about what the study may lack, such as
+        curved domains, leaves the page and its contents when there is nothing to show)."""
+        return True
+
     def heading(self, view: StudyView) -> str:
         return self.title(view)
 
@@ -74,7 +79,7 @@ class Section:
 
 def toc(sections: Iterable[Section], view: StudyView) -> str:
     return '<nav class="toc"><ol>' + "".join(f'<li><a href="#{s.anchor}">{escape(s.title(view))}</a></li>'
-                                             for s in sections) + "</ol></nav>"
+                                             for s in sections if s.shown(view)) + "</ol></nav>"
 
 
 def opts(options: dict) -> str:
