@@ -183,12 +183,14 @@ def wall_relations(problem: Problem, positions: np.ndarray, wall: WallPoints, dx
     return relations
 
 
-def _check_width(cut: CutLattice, kappa: float) -> None:
-    need = max(2 * SUPPORT * kappa, 2 * PROBE + 2) + 1
+def _check_width(cut: CutLattice) -> None:
+    """The narrowest part of the domain must hold a closure's probes (at d and 2d along the
+    normal) with a spacing to spare before the opposite wall."""
+    need = 2 * PROBE + 2
     width = cut.domain.min_width() / cut.dx
     if width < need:
-        raise ProblemError(f"n too small for the kernel support: the domain's narrowest part is {width:.3g} dx, "
-                           f"but the kernel support and the closures need at least {need:.3g} dx at kappa = {kappa}")
+        raise ProblemError(f"n too small for the domain: its narrowest part is {width:.3g} dx, but the wall closures "
+                           f"need at least {need:.3g} dx (probes at {PROBE:g} and {2 * PROBE:g} dx along the normal)")
 
 
 def _positions(cut: CutLattice, options: ParticleOptions, fixed_reach: float) -> np.ndarray:
@@ -252,7 +254,7 @@ def solve_curved(problem: Problem, n: int, variant: ParticleVariant, options: Pa
     start = time.perf_counter()
     scheme = scheme_for(options.scheme, DISCRETISATION)
     cut = CutLattice.for_domain(problem.domain, lattice_spacing(problem, n))
-    _check_width(cut, options.kappa)
+    _check_width(cut)
     system, positions, _ = assemble_curved(problem, cut, variant, options)
     step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=cut.dx,
                        length=max(problem.extent), alpha_max=problem.material.alpha,

@@ -141,10 +141,18 @@ def disorder_suite() -> Study:
     return load_study_file(Path(__file__).parent / "disorder.toml")
 
 
+def curved_smooth_cases() -> list[str]:
+    """The builtin cases of claim C7 with a smooth solution (no declared lower order)."""
+    return [name for name, case in registry.cases().items()
+            if case.origin == "builtin" and "C7" in case.claims and case.expected_order is None]
+
+
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
     the interface and moving-front cases with sph-fdm and fem-p1, nafems-t3, jittered robin-2d,
-    and sph-fdm with Crank-Nicolson on robin-1d (what catches a broken theta-scheme)."""
+    sph-fdm with Crank-Nicolson on robin-1d (what catches a broken theta-scheme), and sph-fdm on
+    the smooth curved cases (one per condition type: a Dirichlet disk, a Robin annulus, a Neumann
+    hole)."""
     main = build_study("quick", ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"],
                        ["sph-fdm", "sph", "fem-p1", "fvm"], [21, 41, 81, 161], [])
     raw = build_study("quick", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [],
@@ -156,7 +164,8 @@ def quick_suite() -> Study:
     jittered = build_study("quick", ["robin-2d"], ["sph-fdm"], [], [17, 33, 65],
                            {"jitter": [0.1], "laplacian": ["fatehi"]})
     crank_nicolson = build_study("quick", ["robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [], {"scheme": ["cn"]})
-    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered, crank_nicolson],
+    curved = build_study("quick", curved_smooth_cases(), ["sph-fdm"], [], [17, 33, 65])
+    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered, crank_nicolson, curved],
                   ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
                    "(BE with the enthalpy Picard iteration on moving fronts)"])
 
@@ -179,7 +188,7 @@ def paper_suite() -> Study:
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257])
     neumann_cn = build_study("paper", ["neumann-2d"], ["sph-fdm"], [], levels_2d + [257, 513], {"scheme": ["cn"]})
-    eigen_2d = [c for c in builtin_cases(dim=2, fixed_boundary=True) if "C1" in registry.cases()[c].claims]
+    eigen_2d = [c for c in builtin_cases(dim=2, fixed_boundary=True, shape="box") if "C1" in registry.cases()[c].claims]
     fine_2d = build_study("paper", eigen_2d, ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
     kappa = build_study("paper", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], levels_1d, [],

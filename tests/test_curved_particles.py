@@ -131,8 +131,8 @@ def test_sph_ghost_refuses_curved_walls():
     assert get_method("sph-fdm").supports(problem) is None
 
 
-def test_a_domain_too_narrow_for_the_support_is_one_line():
+def test_a_domain_too_narrow_for_the_closures_is_one_line():
     problem = problem_on(SHAPES["box-with-hole"], quadratic, lambda x, y, t: quadratic_grad(x, y), ["dirichlet"])
-    with pytest.raises(ProblemError, match="n too small for the kernel support") as err:
+    with pytest.raises(ProblemError, match="n too small for the domain") as err:
         get_method("sph-fdm").solve(problem, 9)
     assert "\n" not in str(err.value)
