@@ -201,7 +201,9 @@ def paper_suite() -> Study:
     disorder = build_study("paper", builtin_cases(dim=2, fixed_boundary=True, exact=True), ["sph-fdm"], [],
                            [17, 33, 65], DISORDER_GRID)
     disorder = Study("paper", tuple(r for r in disorder.runs if "C6" in registry.cases()[r.case].claims))
-    return _merge("paper", [comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+    curved_cn = build_study("paper", [c for c in builtin_cases() if "C7" in registry.cases()[c].claims], ["sph-fdm"],
+                            [], levels_2d + [257], {"scheme": ["cn"]})
+    return _merge("paper", [curved_cn, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
                             benchmark, benchmark_fine, disorder], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
@@ -214,6 +216,9 @@ def paper_suite() -> Study:
         "the enthalpy SPH baseline on the Stefan cases also at kappa = 2 (its raw operator stalls at 1.2)",
         "composite-2d has no exact solution: errors against a FEM P2 reference whose Richardson error "
         "estimate is stored with every run",
+        "curved domains (claim C7): every applicable method on the curved cases at n = 17..129 (fvm refuses "
+        "them: FiPy's two-point fluxes are inconsistent on triangles), and sph-fdm with Crank-Nicolson to "
+        "n = 257, the time-accurate family that decides C7",
         "particle disorder (claim C6): sph-fdm on robin-2d and mixed-2d with interior particles jittered by "
         "0.05..0.3 dx, kappa 1.2 and 2.0, Laplacians eq5/eq4/fatehi, 3 seeds, n = 17..65 (the full grid to "
         "n = 129: sphfdm study --suite disorder)",

@@ -24,6 +24,13 @@ def eigen_cases(dim: int | None = None) -> list[str]:
     return [name for name in builtin_cases(**tags) if "C1" in registry.cases()[name].claims]
 
 
+def curved_cases(smooth: bool) -> list[str]:
+    """The builtin cases of claim C7 (curved walls): with a smooth solution, or with a declared
+    lower order (a corner singularity)."""
+    return [name for name, case in registry.cases().items()
+            if case.origin == "builtin" and "C7" in case.claims and (case.expected_order is None) == smooth]
+
+
 def phase_change_cases() -> dict:
     """The builtin moving-front (Stefan) cases: name -> a builder of a fresh Problem."""
     return {name: registry.cases()[name].problem for name in builtin_cases(phase_change=True)}

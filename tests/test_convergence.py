@@ -19,7 +19,7 @@ from sphfdm.core import registry
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.orders import pairwise_orders
 
-from registries import eigen_cases
+from registries import curved_cases, eigen_cases
 
 LEVELS_1D = (21, 41, 81, 161)
 LEVELS_2D = (17, 33, 65)
@@ -159,6 +159,33 @@ class TestSphFdmNeumann2dCrankNicolson(SecondOrder):
     cases = ("neumann-2d",)
     options = ({"kappa": 1.2, "scheme": "cn"}, {"kappa": 1.5, "scheme": "cn"})
     levels = (129, 257)
+
+
+class TestSphFdmCurvedWalls(SecondOrder):
+    """C7: sph-fdm on the smooth curved cases (a Dirichlet disk, a Robin annulus, a Neumann hole in
+    a box with Dirichlet and Robin walls), Crank-Nicolson: measured finest-pair L-inf orders 2.00,
+    1.97, 1.94 over n = 65 -> 129 (band 2.94, 1.97, 1.94)."""
+
+    method = "sph-fdm"
+    cases = tuple(curved_cases(smooth=True))
+    options = ({"scheme": "cn"},)
+    levels = (65, 129)
+    rate_band = 2.0
+    reason = "claim C7: second order on curved walls means a finest-pair order of at least 1.8"
+
+
+class TestSphFdmReentrantCorner(ConvergenceTest):
+    """C7 on a case with a corner singularity (lshape-2d, r^(2/3)): the L-inf order is the one the
+    case declares, 2/3 (docs/cases.md derives it), neither 2 nor a defect's order; measured
+    0.66 over n = 65 -> 129."""
+
+    method = "sph-fdm"
+    cases = tuple(curved_cases(smooth=False))
+    options = ({"scheme": "cn"},)
+    levels = (65, 129)
+    rate_linf = 2 / 3
+    tolerance = (0.15, 0.15)
+    reason = "the declared corner order 2/3 within 0.15 (measured 0.66; first order would be a defect)"
 
 
 RAW_MORRIS_CASES = ("dirichlet-1d", "robin-1d", "robin-dirichlet-1d")
