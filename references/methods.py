@@ -10,7 +10,8 @@ FiPy is imported only when ``fvm`` runs.
 Curved and polygonal domains: ``fem-p1`` and ``fem-p2`` solve them on the body-fitted triangle
 mesh of ``references.mesh`` (P2 with curved, isoparametric wall elements) and ``exact`` samples
 the clipped lattice; ``fvm`` refuses them (``_fvm_domain``: FiPy's cell-centred fluxes do not
-converge on that mesh, measured in ``tests/test_fvm_curved.py``).
+converge on that mesh, measured in ``tests/test_fvm_curved.py``, nor on Cartesian cut cells,
+measured in docs/method.md).
 """
 from __future__ import annotations
 
@@ -56,8 +57,8 @@ def _fvm(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
 def _fvm_domain(problem: Problem) -> str | None:
     if problem.domain.fits_lattice:
         return None
-    return ("FiPy's two-point fluxes between triangle centroids have no non-orthogonality correction, so on the "
-            f"triangle mesh of a {problem.domain.shape} domain fvm does not converge (measured orders < 1)")
+    return ("FiPy's two-point fluxes have no non-orthogonality correction, so on the triangle mesh or Cartesian "
+            f"cut cells of a {problem.domain.shape} domain fvm does not converge (measured orders < 1)")
 
 
 def _fvm_front(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:

@@ -203,7 +203,10 @@ def paper_suite() -> Study:
     disorder = Study("paper", tuple(r for r in disorder.runs if "C6" in registry.cases()[r.case].claims))
     curved_cn = build_study("paper", [c for c in builtin_cases() if "C7" in registry.cases()[c].claims], ["sph-fdm"],
                             [], levels_2d + [257], {"scheme": ["cn"]})
-    return _merge("paper", [curved_cn, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+    flux_walls = [c for c in curved_smooth_cases() if "C1" in registry.cases()[c].claims
+                  and registry.cases()[c].tags.conditions & {"neumann", "robin"}]
+    curved_sph = build_study("paper", flux_walls, ["sph"], [], [257])
+    return _merge("paper", [curved_cn, curved_sph, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
                             benchmark, benchmark_fine, disorder], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
@@ -218,7 +221,8 @@ def paper_suite() -> Study:
         "estimate is stored with every run",
         "curved domains (claim C7): every applicable method on the curved cases at n = 17..129 (fvm refuses "
         "them: FiPy's two-point fluxes are inconsistent on triangles), and sph-fdm with Crank-Nicolson to "
-        "n = 257, the time-accurate family that decides C7",
+        "n = 257, the time-accurate family that decides C7; sph on the curved cases with Neumann or Robin walls "
+        "also at n = 257 (claim C1: its errors wander over n = 17..129 there, so those levels do not decide it)",
         "particle disorder (claim C6): sph-fdm on robin-2d and mixed-2d with interior particles jittered by "
         "0.05..0.3 dx, kappa 1.2 and 2.0, Laplacians eq5/eq4/fatehi, 3 seeds, n = 17..65 (the full grid to "
         "n = 129: sphfdm study --suite disorder)",
