@@ -31,10 +31,11 @@ def inside(distance: np.ndarray, radius: float, dx: float) -> np.ndarray:
 
 
 def wall_distance(points: np.ndarray, extent: tuple[float, ...]) -> np.ndarray:
-    """Distance (m) from each point (m, d) to the nearest edge of the box [0, L_x] (x [0, L_y])."""
+    """Distance (m) from each point (m, d) to the nearest wall of the box [0, L_x] (x [0, L_y]
+    (x [0, L_z]))."""
     dist = np.minimum(points[:, 0], extent[0] - points[:, 0])
-    if len(extent) == 2:
-        dist = np.minimum(dist, np.minimum(points[:, 1], extent[1] - points[:, 1]))
+    for axis in range(1, len(extent)):
+        dist = np.minimum(dist, np.minimum(points[:, axis], extent[axis] - points[:, axis]))
     return dist
 
 

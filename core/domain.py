@@ -249,6 +249,11 @@ class Domain:
         raise NotImplementedError
 
 
+BOX_FACES = {1: ("left", "right"), 2: ("left", "right", "bottom", "top"),
+             3: ("left", "right", "bottom", "top", "front", "back")}
+"""The box's boundary names by dimension: x = 0, Lx (left, right), y (bottom, top), z (front, back)."""
+
+
 def _box_lines(Lx: float, Ly: float) -> tuple[Line, ...]:
     return (Line("left", (0.0, Ly), (0.0, 0.0)), Line("right", (Lx, 0.0), (Lx, Ly)),
             Line("bottom", (0.0, 0.0), (Lx, 0.0)), Line("top", (Lx, Ly), (0.0, Ly)))
@@ -269,7 +274,8 @@ def _circle_ring(circle: Circle, index: int, spacing: float) -> Ring:
 
 
 class Box(Domain):
-    """[0, Lx] (x [0, Ly]): the default domain, ``extent`` from the origin."""
+    """[0, Lx] (x [0, Ly] (x [0, Lz])): the default domain, ``extent`` from the origin. Its faces
+    in 3D are left/right (x), bottom/top (y), front/back (z)."""
 
     shape = "box"
     fits_lattice = True
@@ -282,15 +288,13 @@ class Box(Domain):
 
     @property
     def names(self) -> tuple[str, ...]:
-        return ("left", "right") if self.dim == 1 else ("left", "right", "bottom", "top")
+        return BOX_FACES[self.dim]
 
     def signed_distance(self, points) -> np.ndarray:
         points = _pts(points)
-        if self.dim == 1:
-            return np.maximum(-points[:, 0], points[:, 0] - self.extent[0])
         q = np.abs(points - np.array(self.extent) / 2) - np.array(self.extent) / 2
-        outside = np.hypot(np.maximum(q[:, 0], 0), np.maximum(q[:, 1], 0))
-        return outside + np.minimum(np.maximum(q[:, 0], q[:, 1]), 0.0)
+        outside = np.sqrt(np.sum(np.maximum(q, 0.0) ** 2, axis=1))
+        return outside + np.minimum(np.max(q, axis=1), 0.0)
 
     def _inside(self, points):
         return self.signed_distance(points) < 0

@@ -13,7 +13,7 @@ Grammar, lowest precedence first (the same precedence as Python)::
     product    := unary (("*" | "/") unary)*            # left-associative
     unary      := ("+" | "-") unary | power
     power      := primary ["**" unary]                  # right-associative; -2**2 == -4
-    primary    := NUMBER | "x" | "y" | "t" | "pi" | "e"
+    primary    := NUMBER | "x" | "y" | "z" | "t" | "pi" | "e"
                 | FUNCTION "(" [expression ("," expression)*] ")"
                 | "(" expression ")"
 
@@ -45,7 +45,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
-VARIABLES = ("x", "y", "t")
+VARIABLES = ("x", "y", "t", "z")
+"""The variables an expression may use: coordinates (m) and time t (s); z only in 3D cases
+(``core.case_file`` refuses it in fewer dimensions)."""
 _CONSTANTS = {"pi": np.pi, "e": np.e}
 MAX_LENGTH = 100_000  # characters, checked before tokenising (tests use ~22 000-character chains)
 MAX_NESTING = 50  # keeps parser and evaluator recursion far below Python's limit
@@ -310,16 +312,17 @@ class _Parser:
 
 @dataclass(frozen=True)
 class Expression:
-    """A parsed expression in ``x``, ``y`` and ``t``; call it to evaluate."""
+    """A parsed expression in ``x``, ``y``, ``t`` (and ``z`` in 3D); call it to evaluate."""
 
     text: str  # the source text, unchanged
-    names: frozenset[str]  # variables used, a subset of {"x", "y", "t"}
+    names: frozenset[str]  # variables used, a subset of VARIABLES
     _tree: _Node = field(repr=False, compare=False)
 
-    def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+    def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike, z: ArrayLike | None = None) -> NDArray[np.float64]:
         """Evaluate elementwise; returns a new float64 array of the broadcast shape of
-        ``(x, y, t)``.  Domain errors give nan/inf silently (see :func:`check_finite`)."""
-        env = {name: np.asarray(v, dtype=np.float64) for name, v in zip(VARIABLES, (x, y, t))}
+        ``(x, y, t[, z])`` (z = 0 when not given).  Domain errors give nan/inf silently (see
+        :func:`check_finite`)."""
+        env = {name: np.asarray(v, dtype=np.float64) for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))}
         shape = np.broadcast_shapes(*(v.shape for v in env.values()))
         with np.errstate(all="ignore"):
             values = self._tree.evaluate(env)

@@ -1,4 +1,4 @@
-"""The uniform particle lattice: x_i = i dx (1D) or the tensor lattice (2D), x index fastest."""
+"""The uniform particle lattice: x_i = i dx (1D) or the tensor lattice (2D, 3D), x index fastest."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -11,9 +11,9 @@ from .problem import Problem, ProblemError, lattice_spacing
 
 @dataclass(frozen=True, eq=False)
 class Lattice:
-    """Nodes of spacing dx on [0, Lx] (x [0, Ly]); boundary particles sit on the boundary.
+    """Nodes of spacing dx on [0, Lx] (x [0, Ly] (x [0, Lz])); boundary particles sit on the boundary.
 
-    Flat index of node (i, j) is i + nx * j. ``volumes`` are trapezoid weights (dx^d, halved on
+    Flat index of node (i, j, k) is i + nx * j + nx * ny * k. ``volumes`` are trapezoid weights (dx^d, halved on
     edges, quartered at corners) so that they sum to the domain size.
 
     A disordered set (``solver.disorder``) keeps the lattice positions in ``grid`` and the moved
@@ -35,9 +35,12 @@ class Lattice:
         axes = [np.arange(m) * dx for m in shape]
         if len(shape) == 1:
             nodes = axes[0][:, None]
-        else:
+        elif len(shape) == 2:
             gx, gy = np.meshgrid(axes[0], axes[1], indexing="xy")
             nodes = np.column_stack([gx.ravel(), gy.ravel()])
+        else:
+            gz, gy, gx = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+            nodes = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
         return cls(dx, shape, tuple(problem.extent), nodes)
 
     @property
@@ -65,11 +68,18 @@ class Lattice:
         """Particle volume V = dx^d."""
         return self.dx ** self.dim
 
-    def index(self, i: int, j: int = 0) -> int:
-        return i + self.shape[0] * j
+    def index(self, i, j=0, k=0):
+        """The flat index of node (i, j, k) (ints or integer arrays)."""
+        ny = self.shape[1] if self.dim >= 2 else 1
+        return i + self.shape[0] * (j + ny * k)
 
     def ij(self, flat: int) -> tuple[int, int]:
         return flat % self.shape[0], flat // self.shape[0]
+
+    def ijk(self, flat):
+        """(i, j, k) of the flat index (ints or integer arrays; 3D)."""
+        nx, ny = self.shape[0], self.shape[1]
+        return flat % nx, (flat // nx) % ny, flat // (nx * ny)
 
     def wall_distance(self, points: np.ndarray | None = None) -> np.ndarray:
         """Distance (m) from each point to the nearest edge of the box."""
@@ -95,10 +105,15 @@ class Lattice:
         return weights
 
     def edge_nodes(self, edge: str) -> np.ndarray:
-        """Flat indices of the nodes on ``edge`` (corners included), ordered along the edge."""
+        """Flat indices of the nodes on ``edge`` (corners included), ordered along the edge; in
+        3D the nodes of the face, edges and corners included, in flat order."""
         nx = self.shape[0]
         if self.dim == 1:
             return np.array([0 if edge == "left" else nx - 1])
+        if self.dim == 3:
+            axis, sign = INWARD[edge]
+            ijk = np.array(self.ijk(np.arange(self.size)))
+            return np.flatnonzero(ijk[axis] == (0 if sign > 0 else self.shape[axis] - 1))
         ny = self.shape[1]
         i = np.arange(nx)
         j = np.arange(ny)
@@ -116,8 +131,8 @@ def check_resolution(lattice: Lattice, kappa: float) -> None:
                                f"needs at least {int(np.ceil(4 * kappa)) + 1} at kappa = {kappa}")
 
 
-INWARD = {"left": (0, +1), "right": (0, -1), "bottom": (1, +1), "top": (1, -1)}
-"""Edge -> (axis, sign of the inward direction along that axis)."""
+INWARD = {"left": (0, +1), "right": (0, -1), "bottom": (1, +1), "top": (1, -1), "front": (2, +1), "back": (2, -1)}
+"""Edge or face -> (axis, sign of the inward direction along that axis)."""
 
 
 def interface_column(problem: Problem, lattice: Lattice, min_cells: int) -> int:

@@ -23,15 +23,18 @@ from .domain import Box, Domain
 from .errors import ProblemError
 from .expressions import Expression, parse_expression
 
-ArrayFn = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+ArrayFn = Callable[..., np.ndarray]
+"""f(x, y, t) -> values, vectorised; in 3D called as f(x, y, t, z=z)."""
 
 EDGES_1D = ("left", "right")
 EDGES_2D = ("left", "right", "bottom", "top")
+FACES_3D = EDGES_2D + ("front", "back")
+"""The faces of a 3D box: x = 0, Lx (left, right), y = 0, Ly (bottom, top), z = 0, Lz (front, back)."""
 
 
 @dataclass(frozen=True, eq=False)
 class Field:
-    """A scalar field f(x, y, t), vectorised over x and y.
+    """A scalar field f(x, y, t) (f(x, y, t, z) in 3D), vectorised over the coordinates.
 
     ``source`` is a stable text description (used to hash a case definition); ``time_dependent``
     lets solvers evaluate constant-in-time data once.
@@ -41,18 +44,30 @@ class Field:
     source: str
     time_dependent: bool = True
 
-    def __call__(self, x, y, t) -> np.ndarray:
-        """f at the points (x, y) and time t; t may be an array that broadcasts with x and y
-        (a field whose function takes scalar t only then raises TypeError or ValueError)."""
+    def __call__(self, x, y, t, z=None) -> np.ndarray:
+        """f at the points (x, y[, z]) and time t; t may be an array that broadcasts with the
+        coordinates (a field whose function takes scalar t only then raises TypeError or
+        ValueError). ``z`` is given in 3D only, and passed on as a keyword."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
-        shape = np.broadcast_shapes(x.shape, y.shape, np.shape(t))
-        return np.broadcast_to(np.asarray(self.fn(x, y, t), dtype=float), shape).copy()
+        if z is None:
+            shape = np.broadcast_shapes(x.shape, y.shape, np.shape(t))
+            return np.broadcast_to(np.asarray(self.fn(x, y, t), dtype=float), shape).copy()
+        z = np.asarray(z, dtype=float)
+        shape = np.broadcast_shapes(x.shape, y.shape, z.shape, np.shape(t))
+        return np.broadcast_to(np.asarray(self.fn(x, y, t, z=z), dtype=float), shape).copy()
+
+    def at(self, points: np.ndarray, t) -> np.ndarray:
+        """f at ``points`` (m, d) for d = 1, 2 or 3 (y = 0 in 1D)."""
+        points = np.asarray(points, dtype=float)
+        d = points.shape[1]
+        y = points[:, 1] if d >= 2 else np.zeros(len(points))
+        return self(points[:, 0], y, t, points[:, 2] if d == 3 else None)
 
     @classmethod
     def constant(cls, value: float) -> "Field":
         value = float(value)
-        return cls(lambda x, y, t: np.full(np.broadcast_shapes(np.shape(x), np.shape(y)), value),
+        return cls(lambda x, y, t, z=None: np.full(np.broadcast_shapes(np.shape(x), np.shape(y), np.shape(z)), value),
                    repr(value), time_dependent=False)
 
     @classmethod
@@ -220,8 +235,8 @@ class Problem:
     domain: Domain | None = None
 
     def __post_init__(self) -> None:
-        if len(self.extent) not in (1, 2):
-            raise ProblemError(f"extent must have 1 or 2 entries, got {len(self.extent)}")
+        if len(self.extent) not in (1, 2, 3):
+            raise ProblemError(f"extent must have 1, 2 or 3 entries, got {len(self.extent)}")
         if not all(math.isfinite(L) and L > 0 for L in self.extent):
             raise ProblemError(f"extent must be positive, got {list(self.extent)}")
         if self.domain is None:
@@ -231,6 +246,8 @@ class Problem:
                 raise ProblemError(f"a {self.domain.shape} domain is {self.domain.dim}D, but dim is {self.dim}")
             if self.interface is not None or self.phase_change is not None:
                 raise ProblemError(f"an interface or a phase change needs the box domain, not {self.domain.shape}")
+        if self.dim == 3 and self.interface is not None:
+            raise ProblemError("an interface is not supported in 3D")
         expected = set(self.edges)
         given = set(self.boundaries)
         if given != expected:
@@ -247,6 +264,8 @@ class Problem:
                 raise ProblemError("phase change is supported in 1D only")
             if not 0 < self.phase_change.front < self.extent[0]:
                 raise ProblemError(f"initial front {self.phase_change.front} is outside the domain")
+        if self.targets and self.dim == 3:
+            raise ProblemError("published targets are not supported in 3D")
         for target in self.targets:
             point = (target.x,) if self.dim == 1 else (target.x, target.y)
             if (target.y is None) != (self.dim == 1) or not (
@@ -336,8 +355,7 @@ def level_for_dx(problem: Problem, dx: float, where: str = "dx") -> int:
 
 def initial_values(problem: Problem, points: np.ndarray) -> np.ndarray:
     """The initial field at ``points`` (m, d) and t_start; non-finite values are an error."""
-    y = points[:, 1] if points.shape[1] == 2 else np.zeros(len(points))
-    T0 = problem.initial(points[:, 0], y, problem.t_start)
+    T0 = problem.initial.at(points, problem.t_start)
     if not np.all(np.isfinite(T0)):
         raise ProblemError("the initial field gives a non-finite value")
     return T0

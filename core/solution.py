@@ -131,4 +131,9 @@ class Solution:
 
     @property
     def y(self) -> np.ndarray:
-        return self.nodes[:, 1] if self.dim == 2 else np.zeros(len(self.nodes))
+        return self.nodes[:, 1] if self.dim >= 2 else np.zeros(len(self.nodes))
+
+    @property
+    def z(self) -> np.ndarray | None:
+        """The z coordinates in 3D, else None (the fields' z argument)."""
+        return self.nodes[:, 2] if self.dim == 3 else None

@@ -22,20 +22,29 @@ import scipy.sparse as sp
 from ..core.problem import Field
 
 
+Point = tuple[float, ...]
+"""A data point (x, y) or, in 3D, (x, y, z), in m (y = 0 in 1D)."""
+
+
 @dataclass
 class Affine:
-    """sum(coeffs[j] * T_j) + sum(w * f(x, y, t) for w, f, x, y in data)."""
+    """sum(coeffs[j] * T_j) + sum(w * f(point, t) for w, f, point in data)."""
 
     coeffs: dict[int, float] = field(default_factory=dict)
-    data: list[tuple[float, Field, float, float]] = field(default_factory=list)
+    data: list[tuple[float, Field, Point]] = field(default_factory=list)
 
     @classmethod
     def node(cls, j: int) -> "Affine":
         return cls({j: 1.0})
 
     @classmethod
-    def datum(cls, f: Field, x: float, y: float, weight: float = 1.0) -> "Affine":
-        return cls({}, [(weight, f, x, y)])
+    def datum(cls, f: Field, x: float, y: float, weight: float = 1.0, z: float | None = None) -> "Affine":
+        return cls({}, [(weight, f, (x, y) if z is None else (x, y, z))])
+
+    def value(self, T: np.ndarray, t: float) -> float:
+        """The relation evaluated with node values ``T`` at time t (for checks and tests)."""
+        nodes = sum(c * T[j] for j, c in self.coeffs.items())
+        return float(nodes + sum(w * f.at(np.array([point]), t)[0] for w, f, point in self.data))
 
     def __add__(self, other: "Affine") -> "Affine":
         coeffs = dict(self.coeffs)
@@ -48,7 +57,7 @@ class Affine:
 
     def __rmul__(self, s: float) -> "Affine":
         return Affine({j: s * c for j, c in self.coeffs.items()},
-                      [(s * w, f, x, y) for w, f, x, y in self.data])
+                      [(s * w, f, point) for w, f, point in self.data])
 
 
 class DataVector:
@@ -57,22 +66,23 @@ class DataVector:
     Terms of fields constant in time are summed once at construction.
     """
 
-    def __init__(self, size: int, terms: list[tuple[int, float, Field, float, float]]):
+    def __init__(self, size: int, terms: list[tuple[int, float, Field, Point]]):
         self.size = size
         groups: dict[int, list] = defaultdict(list)
         fields: dict[int, Field] = {}
-        for row, w, f, x, y in terms:
-            groups[id(f)].append((row, w, x, y))
+        for row, w, f, point in terms:
+            groups[id(f)].append((row, w, point))
             fields[id(f)] = f
         self._static = np.zeros(size)
         self._dynamic = []
         for key, rows in groups.items():
-            r, w, x, y = (np.array(c) for c in zip(*rows))
+            r, w, points = zip(*rows)
+            r, w, points = np.array(r, dtype=int), np.array(w), np.array(points, dtype=float)
             f = fields[key]
             if f.time_dependent:
-                self._dynamic.append((f, r.astype(int), w, x, y))
+                self._dynamic.append((f, r, w, points))
             else:
-                self._static += np.bincount(r.astype(int), w * f(x, y, 0.0), minlength=size)
+                self._static += np.bincount(r, w * f.at(points, 0.0), minlength=size)
 
     @property
     def time_dependent(self) -> bool:
@@ -80,16 +90,17 @@ class DataVector:
 
     def __call__(self, t: float) -> np.ndarray:
         out = self._static.copy()
-        for f, r, w, x, y in self._dynamic:
-            out += np.bincount(r, w * f(x, y, t), minlength=self.size)
+        for f, r, w, points in self._dynamic:
+            out += np.bincount(r, w * f.at(points, t), minlength=self.size)
         return out
 
     def block(self, times: np.ndarray) -> np.ndarray:
         """d(t) for every time of ``times`` at once: (len(times), size); each field is evaluated
         once on (points x times). TypeError/ValueError if a field takes scalar t only."""
         out = np.tile(self._static, (len(times), 1))
-        for f, r, w, x, y in self._dynamic:
-            values = w[:, None] * f(x[:, None], y[:, None], times[None, :])
+        for f, r, w, points in self._dynamic:
+            z = points[:, 2, None] if points.shape[1] == 3 else None
+            values = w[:, None] * f(points[:, 0, None], points[:, 1, None], times[None, :], z)
             for k in range(len(times)):
                 out[k] += np.bincount(r, values[:, k], minlength=self.size)
         return out
@@ -157,7 +168,7 @@ def reduce_system(n_ext: int, free: np.ndarray, relations: dict[int, Affine],
                 rows_f.append(r); cols_f.append(pos_f[j]); vals_f.append(c)
             else:
                 rows_b.append(r); cols_b.append(pos_b[j]); vals_b.append(c)
-        terms += [(r, w, f, x, y) for w, f, x, y in rel.data]
+        terms += [(r, w, f, point) for w, f, point in rel.data]
     P_bf = sp.csr_matrix((vals_f, (rows_f, cols_f)), shape=(nb, nf))
     P_bb = sp.csr_matrix((vals_b, (rows_b, cols_b)), shape=(nb, nb))
     H = _neumann_series(P_bb)

@@ -100,11 +100,10 @@ def test_ghost_values_reflect_linear_fields_exactly():
     T = linear(lat.nodes[:, 0], lat.nodes[:, 1])
     for p in pts:
         rel = values.value(p)
-        got = sum(c * T[j] for j, c in rel.coeffs.items()) + sum(w * f(x, y, 0.0) for w, f, x, y in rel.data)
-        assert got == pytest.approx(linear(*p), abs=1e-12)
+        assert rel.value(T, 0.0) == pytest.approx(linear(*p), abs=1e-12)
     # two layers of 11 per edge, and per corner the 3 points within 2.4 dx of it ((-2,-2) is not)
     assert len(pts) == 4 * 2 * 11 + 4 * 3
 
 
 def test_inward_table_points_into_the_domain():
-    assert INWARD == {"left": (0, 1), "right": (0, -1), "bottom": (1, 1), "top": (1, -1)}
+    assert INWARD == {"left": (0, 1), "right": (0, -1), "bottom": (1, 1), "top": (1, -1), "front": (2, 1), "back": (2, -1)}

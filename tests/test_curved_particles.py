@@ -60,11 +60,6 @@ def conditions(domain, T, grad, kinds):
     return out
 
 
-def evaluate(relation, T_nodes, t=0.0):
-    value = sum(c * T_nodes[j] for j, c in relation.coeffs.items())
-    return value + sum(w * float(f(np.array([x]), np.array([y]), t)[0]) for w, f, x, y in relation.data)
-
-
 def problem_on(domain, T, grad, kinds, t_end=0.1, exact=None, initial=None):
     x0, y0, x1, y1 = domain.bounds
     return Problem("curved-test", (x1 - x0, y1 - y0), Material(K, 1.0), conditions(domain, T, grad, kinds),
@@ -81,7 +76,7 @@ def test_wall_points_and_band_rows_exact_on_quadratics(shape, kind):
     arms = shortley_weller_arms(cut)
     relations = wall_relations(problem, cut.nodes, arms.points, cut.dx, cut.size, "quadratic")
     T_nodes = quadratic(*cut.nodes.T)
-    got = np.array([evaluate(relations[cut.size + k], T_nodes) for k in range(len(arms.points))])
+    got = np.array([relations[cut.size + k].value(T_nodes, 0.0) for k in range(len(arms.points))])
     np.testing.assert_allclose(got, quadratic(*arms.points.points.T), atol=1e-8)
     rows, cols, vals = shortley_weller_rows(arms, np.arange(cut.size), 1.0)
     T_ext = np.concatenate([T_nodes, quadratic(*arms.points.points.T)])
