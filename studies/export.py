@@ -37,16 +37,23 @@ def _cells(nodes: np.ndarray, extra: dict | None = None) -> list[tuple[str, np.n
     if nodes.shape[1] == 1:
         order = np.argsort(nodes[:, 0])
         return [("line", np.column_stack([order[:-1], order[1:]]))]
-    xs, ys = np.unique(nodes[:, 0]), np.unique(nodes[:, 1])
-    if len(xs) * len(ys) == len(nodes):
-        ix = np.searchsorted(xs, nodes[:, 0])
-        iy = np.searchsorted(ys, nodes[:, 1])
-        grid = -np.ones((len(ys), len(xs)), dtype=int)
-        grid[iy, ix] = np.arange(len(nodes))
-        quads = np.column_stack([grid[:-1, :-1].ravel(), grid[:-1, 1:].ravel(),
-                                 grid[1:, 1:].ravel(), grid[1:, :-1].ravel()])
-        return [("quad", quads)]
+    axes = [np.unique(nodes[:, a]) for a in range(nodes.shape[1])]
+    if np.prod([len(a) for a in axes]) == len(nodes):
+        grid = -np.ones(tuple(len(a) for a in reversed(axes)), dtype=int)  # (y, x) or (z, y, x)
+        grid[tuple(np.searchsorted(a, nodes[:, i]) for i, a in reversed(list(enumerate(axes))))] = np.arange(len(nodes))
+        return [_lattice_cells(grid)]
     return [("vertex", np.arange(len(nodes))[:, None])]
+
+
+def _lattice_cells(grid: np.ndarray) -> tuple[str, np.ndarray]:
+    """The lattice's cells as VTK quads (2D grid (y, x)) or hexahedra (3D grid (z, y, x)), in VTK's
+    vertex order (counter-clockwise around the bottom face, then the top face)."""
+    quad = [(slice(None, -1), slice(None, -1)), (slice(None, -1), slice(1, None)),
+            (slice(1, None), slice(1, None)), (slice(1, None), slice(None, -1))]
+    if grid.ndim == 2:
+        return "quad", np.column_stack([grid[j, i].ravel() for j, i in quad])
+    layers = (slice(None, -1), slice(1, None))
+    return "hexahedron", np.column_stack([grid[k, j, i].ravel() for k in layers for j, i in quad])
 
 
 def write_field(path: str | Path, field: dict, fmt: str) -> Path:

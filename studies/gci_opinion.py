@@ -12,14 +12,26 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .gci import GCIError, GCIResult, gci
 from .tables import Family
 
 TOLERANCE = 0.2
 
 
-def monitor_point(extent: tuple[float, ...]) -> tuple[float, ...]:
-    return (extent[0] / 4,) if len(extent) == 1 else (extent[0] / 4, extent[1] / 2)
+def monitor_point(problem) -> tuple[float, ...]:
+    """Where a run's monitor value is read: (Lx/4[, Ly/2[, Lz/2]]) on the box; on another domain
+    the point of a 17 x 17 grid over its bounds farthest inside (the centre of a disk, mid-radius
+    on an annulus), so that it is never on or beyond a wall."""
+    extent = problem.extent
+    if problem.domain.fits_lattice:
+        return (extent[0] / 4,) + tuple(L / 2 for L in extent[1:])
+    xmin, ymin, xmax, ymax = problem.domain.bounds
+    gx, gy = np.meshgrid(np.linspace(xmin, xmax, 17), np.linspace(ymin, ymax, 17))
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    best = grid[int(np.argmin(problem.domain.signed_distance(grid)))]
+    return float(best[0]), float(best[1])
 
 
 @dataclass(frozen=True)

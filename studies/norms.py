@@ -10,7 +10,9 @@
                 both sides of a contact jump: |T - T_ref| and |T_right - T_ref,right|
 * ``corner_linf``, ``edge_linf``, ``interior_linf`` (2D) the L∞ error over three regions that
                 split the nodes: within 2h of two edges (the four corner squares), within 2h of
-                exactly one edge, and the rest (an interface band counts as interior). 2h = 2 κ dx
+                exactly one edge, and the rest (an interface band counts as interior). In 3D
+                also ``face_linf``: corner within 2h of three faces, edge of two, face of one.
+                None of these on a curved domain. 2h = 2 κ dx
                 with the run's κ (its method's default if not resolved; the band's 1.2 for the
                 methods without a kernel), the band's width.
 """
@@ -28,7 +30,9 @@ NORM_KEYS = ("linf", "l2", "l2_rel", "band_linf")
 
 
 def reference_values(solution: Solution, reference: Callable) -> np.ndarray:
-    return np.asarray(reference(solution.x, solution.y, solution.t), dtype=float)
+    """The reference at the solution's nodes and time (z passed as a keyword in 3D)."""
+    z = {} if solution.z is None else {"z": solution.z}
+    return np.asarray(reference(solution.x, solution.y, solution.t, **z), dtype=float)
 
 
 def error_norms(solution: Solution, reference: Callable | None, reference_right: Callable | None = None,
@@ -45,16 +49,20 @@ def error_norms(solution: Solution, reference: Callable | None, reference_right:
         return _norms(solution, reference, reference_right, regions or {})
 
 
+REGIONS = {2: ("interior", "edge", "corner"), 3: ("interior", "face", "edge", "corner")}
+"""The box's regions by the number of walls a node is within 2h of (0, 1, 2[, 3])."""
+
+
 def region_masks(problem, solution: Solution) -> dict[str, np.ndarray]:
-    """2D: masks of the corner, edge and interior regions of [0, Lx] x [0, Ly] (module doc);
-    {} in 1D."""
-    if solution.dim != 2:
+    """The box in 2D and 3D: masks of the regions of ``REGIONS`` (module doc); {} in 1D and on
+    curved domains (their walls have no edges or corners of the box's kind)."""
+    if solution.dim == 1 or not problem.domain.fits_lattice:
         return {}
     kappa = float(option_value(solution.method, solution.options, "kappa", DEFAULT_KAPPA))
     radius, dx, nodes = band_radius(solution.dx, kappa), solution.dx, solution.nodes
-    near = [inside(np.minimum(nodes[:, a], L - nodes[:, a]), radius, dx) for a, L in enumerate(problem.extent)]
-    corner = near[0] & near[1]
-    return {"corner": corner, "edge": (near[0] | near[1]) & ~corner, "interior": ~(near[0] | near[1])}
+    near = sum(inside(np.minimum(nodes[:, a], L - nodes[:, a]), radius, dx).astype(int)
+               for a, L in enumerate(problem.extent))
+    return {name: near == walls for walls, name in reversed(list(enumerate(REGIONS[solution.dim])))}
 
 
 def masked_max(values: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, float | None]:

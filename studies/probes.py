@@ -28,29 +28,37 @@ class Probe:
     y: float | None
     T: float
     T_exact: float | None
+    z: float | None = None
 
     def as_json(self) -> dict:
         out = {"x": self.x, "T": self.T, "T_exact": self.T_exact}
         if self.y is not None:
             out["y"] = self.y
+        if self.z is not None:
+            out["z"] = self.z
         return out
 
 
+FORMS = {1: "X", 2: "X,Y", 3: "X,Y,Z"}
+"""The text of a probe point by dimension (m)."""
+
+
 def parse_probe(text: str, dim: int) -> tuple[float, ...]:
-    """'X' (1D) or 'X,Y' (2D) in m."""
+    """'X' (1D), 'X,Y' (2D) or 'X,Y,Z' (3D) in m."""
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise ProblemError(f"--probe {text!r}: expected X (1D) or X,Y (2D) in m") from None
+        raise ProblemError(f"--probe {text!r}: expected X (1D), X,Y (2D) or X,Y,Z (3D) in m") from None
     if len(values) != dim or not all(np.isfinite(values)):
-        raise ProblemError(f"--probe {text!r}: a {dim}D case takes {'X' if dim == 1 else 'X,Y'} (finite numbers, m)")
+        raise ProblemError(f"--probe {text!r}: a {dim}D case takes {FORMS[dim]} (finite numbers, m)")
     return values
 
 
 def check_inside(problem: Problem, point: tuple[float, ...]) -> None:
-    for value, length, axis in zip(point, problem.extent, "xy"):
-        if not (-1e-12 * length <= value <= length * (1 + 1e-12)):
-            raise ProblemError(f"probe {axis} = {value:g} is outside the domain [0, {length:g}]")
+    """The point must lie in the closed domain (``Domain.signed_distance``, rounding allowed)."""
+    if problem.domain.signed_distance(np.array([point], dtype=float))[0] > 1e-12 * max(problem.extent):
+        where = ", ".join(f"{axis} = {value:g}" for axis, value in zip("xyz", point))
+        raise ProblemError(f"probe {where} is outside the domain ({problem.domain.describe()})")
 
 
 def _node_interpolant(solution: Solution, values: np.ndarray):
@@ -58,11 +66,11 @@ def _node_interpolant(solution: Solution, values: np.ndarray):
     if solution.dim == 1:
         order = np.argsort(nodes[:, 0])
         return lambda pts: np.interp(pts[:, 0], nodes[order, 0], values[order])
-    xs, ys = np.unique(nodes[:, 0]), np.unique(nodes[:, 1])
-    if len(xs) * len(ys) == len(nodes):
-        grid = np.full((len(xs), len(ys)), np.nan)
-        grid[np.searchsorted(xs, nodes[:, 0]), np.searchsorted(ys, nodes[:, 1])] = values
-        interp = RegularGridInterpolator((xs, ys), grid)
+    axes = [np.unique(nodes[:, a]) for a in range(solution.dim)]
+    if np.prod([len(a) for a in axes]) == len(nodes):
+        grid = np.full(tuple(len(a) for a in axes), np.nan)
+        grid[tuple(np.searchsorted(a, nodes[:, i]) for i, a in enumerate(axes))] = values
+        interp = RegularGridInterpolator(tuple(axes), grid)
         return lambda pts: interp(pts)
     interp = LinearNDInterpolator(nodes, values)
     return lambda pts: interp(pts)
@@ -83,10 +91,12 @@ def probe(problem: Problem, solution: Solution, points: list[tuple[float, ...]])
             T[beyond] = np.asarray(right(pts[beyond]), dtype=float).reshape(-1)
     exact = None
     if problem.exact is not None:
-        y = pts[:, 1] if problem.dim == 2 else np.zeros(len(pts))
-        exact = np.asarray(problem.exact(pts[:, 0], y, solution.t), dtype=float).reshape(-1)
-    return [Probe(float(p[0]), float(p[1]) if problem.dim == 2 else None, float(T[i]),
-                  None if exact is None else float(exact[i])) for i, p in enumerate(pts)]
+        y = pts[:, 1] if problem.dim >= 2 else np.zeros(len(pts))
+        z = {"z": pts[:, 2]} if problem.dim == 3 else {}
+        exact = np.asarray(problem.exact(pts[:, 0], y, solution.t, **z), dtype=float).reshape(-1)
+    return [Probe(float(p[0]), float(p[1]) if problem.dim >= 2 else None, float(T[i]),
+                  None if exact is None else float(exact[i]), float(p[2]) if problem.dim == 3 else None)
+            for i, p in enumerate(pts)]
 
 
 def target_records(problem: Problem, solution: Solution) -> list[dict]:

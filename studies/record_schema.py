@@ -76,7 +76,7 @@ class _Strict(BaseModel):
 
 
 class CaseTags(_Strict):
-    dim: Literal[1, 2] | None = None
+    dim: Literal[1, 2, 3] | None = None
     conditions: list[str] | None = None
     interface: bool | None = None
     contact: bool | None = None
@@ -137,6 +137,7 @@ class Record(_Strict):
     interface_linf: Size | None = None
     corner_linf: Size | None = None
     edge_linf: Size | None = None
+    face_linf: Size | None = None
     interior_linf: Size | None = None
     front_error: Size | None = None
     energy_error: Size | None = None

@@ -104,7 +104,7 @@ def _run_one(spec: RunSpec, case_input: CaseInput) -> RunOutput:
         problem = case = case_input.load()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
         reference, reference_info = _reference(problem)
-        point = monitor_point(problem.extent)
+        point = monitor_point(problem)
         targets = target_records(problem, solution)
         record = {**run_record(problem, spec.method, spec.n, spec.options_dict, solution,
                                problem_norms(problem, solution, reference)),

@@ -15,6 +15,7 @@ from ...core.band import DEFAULT_KAPPA, band_radius
 from ..claims import metric, metric_fit
 from ..disorder import is_lattice_eq5
 from ..gci_opinion import GCIOpinion, gci_opinion
+from ..norms import REGIONS
 from ..orders import TwoTermFit, pairwise_orders
 from ..tables import Family
 from .collect import builtin_problem
@@ -139,12 +140,27 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
                           escape("Top: T(x) at t_end at each family's finest level, with the exact solution. Bottom: "
                                  "pointwise |T − T_exact| (log scale); hatched: the band within 2h of a boundary or "
                                  "interface (h = κ dx of the first family)." + note)))
+    elif c.dim == 3:
+        sliced = [(f, mid_plane(fd, 2)) for f, fd in c.profiles]
+        out.append(figure(profile_figure_2d(sliced, book, c.bands), f"midline profile on {c.name}",
+                          escape("Midline profile (y and z at mid-plane) at t_end and the pointwise error along it; "
+                                 "hatched: band." + note)))
     else:
         out.append(figure(profile_figure_2d(c.profiles, book, c.bands), f"midline profile on {c.name}",
                           escape("Midline profile at t_end and the pointwise error along it; hatched: band." + note)))
     if c.domain_anchor is not None:
         out.append(f'<p class="note">The particles, band, wall points, FEM mesh and error maps of this domain: '
                    f'<a href="#{c.domain_anchor}">Curved domains</a>.</p>')
+    elif c.dim == 3:
+        n_maps = sum(fd.get("exact") is not None for _, fd in c.maps)
+        for axis, plane in ((2, "z"), (1, "y"), (0, "x")):
+            shown = [(f, mid_plane(fd, axis)) for f, fd in c.maps]
+            out.append(figure(error_maps_2d(shown, c.widths), f"error maps on {c.name}, {plane} mid-plane",
+                              escape(f"|T − T_exact| at t_end on the mid-plane of {plane} (the node plane nearest "
+                                     f"the middle; axes: the other two coordinates), one log colour scale for all "
+                                     f"panels; dashed white: the inner edge of the 2h band of the walls; red ×: the "
+                                     f"largest error on the plane."),
+                              100 if n_maps > 1 else 55, "no exact solution stored, so no pointwise error"))
     elif c.dim != 1:
         n_maps = sum(fd.get("exact") is not None for _, fd in c.maps)
         out.append(figure(error_maps_2d(c.maps, c.widths, interface_x=_interface_x(fams[0].records[0])),
@@ -158,6 +174,20 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
         fig = front_figure(c.profiles, book, np.vectorize(c.exact_front) if c.exact_front else None)
         out.append(figure(fig, f"front on {c.name}", "Front position s(t) and its error against the exact front."))
     return "\n".join(out)
+
+
+def mid_plane(field: dict, axis: int) -> dict:
+    """A 3D field's nodes on the node plane of ``axis`` nearest the middle, as a 2D field over the
+    other two coordinates (values, exact kept; extras dropped)."""
+    nodes = np.asarray(field["nodes"], float)
+    coords = nodes[:, axis]
+    planes = np.unique(coords)
+    middle = planes[np.argmin(np.abs(planes - 0.5 * (planes[0] + planes[-1])))]
+    keep = np.abs(coords - middle) <= 1e-9 * max(1.0, abs(planes[-1] - planes[0]))
+    others = [a for a in range(3) if a != axis]
+    exact = field.get("exact")
+    return {"nodes": nodes[keep][:, others], "values": np.asarray(field["values"])[keep],
+            "exact": None if exact is None else np.asarray(exact)[keep], "extra": {}}
 
 
 def _interface_x(record: dict) -> float | None:
@@ -175,10 +205,12 @@ def _family_table(f: Family) -> str:
     frontv = np.array([np.nan if v is None else float(v) for v in front])
     pf = pairwise_orders(f.dx, frontv)
     d = dim(f.records[0])
-    where = d == 2 and any(r.get("linf_at") for r in f.records)
-    regions = d == 2 and any(r.get("corner_linf") is not None for r in f.records)
-    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (["largest error at (x, y)"] if where else []) + (
-            ["L∞ corner / edge / interior (K)"] if regions else []) + [
+    where = d in (2, 3) and any(r.get("linf_at") for r in f.records)
+    regions = d in (2, 3) and any(r.get("corner_linf") is not None for r in f.records)
+    names = REGIONS[d][::-1] if regions else ()
+    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (
+            [f"largest error at ({', '.join('xyz'[:d])})"] if where else []) + (
+            [f"L∞ {' / '.join(names)} (K)"] if regions else []) + [
             "L2 (K·√m)" if d == 1 else "L2 (K·m)", "band L∞ (K)", "p band"] + (
             ["front (m)", "p front"] if has_front else []) + ["wall (s)"]
     rows = []
@@ -188,9 +220,10 @@ def _family_table(f: Family) -> str:
                order_cell(p[k - 1]) if k else ""]
         if where:
             at = rec.get("linf_at")
-            row.append(escape(f"({at[0]:.4g}, {at[1]:.4g})") if isinstance(at, list) and len(at) == 2 else "")
+            row.append(escape("(" + ", ".join(f"{v:.4g}" for v in at) + ")") if isinstance(at, list) and len(at) == d
+                       else "")
         if regions:
-            row.append(" / ".join(sci(rec.get(k)) for k in ("corner_linf", "edge_linf", "interior_linf")))
+            row.append(" / ".join(sci(rec.get(f"{k}_linf")) for k in names))
         row += [sci(f.l2[k]), sci(f.band_linf[k]), order_cell(pb[k - 1]) if k else ""]
         if has_front:
             row += [sci(frontv[k]), order_cell(pf[k - 1]) if k else ""]
