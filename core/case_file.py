@@ -12,11 +12,13 @@ Materials: exactly one of ``[material]`` (one medium) or ``materials = [left, ri
 or ``[phase_change]`` (T_m, latent > 0, front inside the domain, solid and liquid tables), whose
 solid becomes the Problem's material (then neither [material] nor materials is allowed).
 
-Geometry: ``dim``, ``extent`` and the optional ``[domain]`` table (a disk, an annulus, a box with a
-hole or a polygon, 2D only) are read by ``core.domain_input``; without [domain] (or with shape =
-"box") the Problem is the box of ``extent``, as before. The boundary tables are those of the
-domain's segment names (``Domain.names``), and the sampling checks use points inside the domain
-and along its walls.
+Geometry: ``dim`` (1, 2 or 3), ``extent`` and the optional ``[domain]`` table (a disk, an annulus,
+a box with a hole or a polygon, 2D only) are read by ``core.domain_input``; without [domain] (or
+with shape = "box") the Problem is the box of ``extent``, as before. The boundary tables are those
+of the domain's segment names (``Domain.names``; the six faces left, right, bottom, top, front,
+back of a 3D box), and the sampling checks use points inside the domain and along its walls (in 3D
+a grid over the box and a grid on each face). Expressions take x, y, z, t; ``z`` is refused in a
+1D or 2D case (one line naming the key), and a 3D case has no interface and no targets.
 
 Types are strict: a key that takes a scalar (``name``, ``dim``, a boundary ``type``, a number)
 given as a list or a table, a number given as a string, or ``dim = "2"`` is an error naming the
@@ -47,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from .domain_input import field_points, read_geometry, region, wall_points
-from .expressions import ExpressionError, parse_expression
+from .expressions import Expression, ExpressionError, parse_expression
 from .inputs import InputError, parse_toml, read_text_file
 from .domain import Domain
 from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
@@ -62,7 +64,8 @@ BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_
 ROBIN_OPTIONAL = {"allow_negative_h"}
 SAMPLES = 17
 MANUFACTURED_SAMPLES = 65  # per axis: the manufactured field is checked finite on a denser grid
-H_SAMPLES = 257  # along an edge: a manufactured Robin h is checked for zeros and sign changes
+H_SAMPLES = 257  # along an edge (per axis of a 3D face): a manufactured Robin h is checked for zeros
+# and sign changes
 DERIVED_KEYS = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}
 
 
@@ -74,6 +77,14 @@ class _Reader:
     def __init__(self, path: Path | str):
         self.path = path
         self.derived: set[str] = set()  # keys derived from [manufactured]
+        self.dim: int | None = None  # set once the geometry is read: z is refused below 3D
+
+    def coordinates(self, expression: Expression, where: str) -> Expression:
+        """``expression`` if its variables exist in this case's dimension (z only in 3D)."""
+        if self.dim is not None and self.dim < 3 and "z" in expression.names:
+            raise self.fail(where, f"unknown name 'z' in a {self.dim}D case (z is the third coordinate: "
+                                   "only a dim = 3 case has it)")
+        return expression
 
     def fail(self, key: str, problem: str) -> CaseFileError:
         if key in self.derived:
@@ -110,9 +121,12 @@ class _Reader:
                 raise self.fail(where, f"non-finite value {_short(value)}")
             value = number
         try:
-            return Field.coerce(value)
+            f = Field.coerce(value)
         except ExpressionError as err:
             raise self.fail(where, str(err)) from None
+        if isinstance(f.fn, Expression):
+            self.coordinates(f.fn, where)
+        return f
 
 
 def _short(value: Any, limit: int = 60) -> str:
@@ -130,16 +144,24 @@ def _as_float(value: int | float) -> float | None:
     return number if math.isfinite(number) else None
 
 
-def _check_finite(reader: _Reader, f: Field, where: str, x, y, times) -> None:
+def _point(points: tuple[np.ndarray, ...], i: int, with_y: bool) -> str:
+    """The sample point ``i`` as text: x, y if ``with_y``, and z in 3D."""
+    x, y, *z = points
+    text = f"x={x[i]:.4g}" + (f", y={y[i]:.4g}" if with_y or z else "")
+    return text + (f", z={z[0][i]:.4g}" if z else "")
+
+
+def _check_finite(reader: _Reader, f: Field, where: str, points: tuple[np.ndarray, ...], times) -> None:
+    """f finite at ``points`` ((x, y) or (x, y, z)) at each of ``times``."""
     for t in times:
-        values = f(x, y, t)
+        values = f(points[0], points[1], t, *points[2:])
         if not np.all(np.isfinite(values)):
             bad = int(np.flatnonzero(~np.isfinite(values))[0])
-            point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
-            raise reader.fail(where, f"non-finite value at {point}, t={t:.4g}")
+            raise reader.fail(where, f"non-finite value at {_point(points, bad, np.any(points[1]))}, t={t:.4g}")
 
 
-def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, x, y, times) -> None:
+def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, points: tuple[np.ndarray, ...],
+                   times) -> None:
     """h > 0 on the sampled edge unless the boundary says ``allow_negative_h = true``."""
     allow = spec.get("allow_negative_h", False)
     if not isinstance(allow, bool):
@@ -147,10 +169,10 @@ def _check_robin_h(reader: _Reader, spec: dict, h: Field, where: str, x, y, time
     if allow:
         return
     for t in times:
-        values = np.asarray(h(x, y, t), dtype=float)
+        values = np.asarray(h(points[0], points[1], t, *points[2:]), dtype=float)
         if np.any(values <= 0):
             bad = int(np.flatnonzero(values <= 0)[0])
-            point = f"x={x[bad]:.4g}" + (f", y={y[bad]:.4g}" if np.any(y) else "")
+            point = _point(points, bad, np.any(points[1]))
             raise reader.fail(f"{where}.h", f"Robin h must be > 0, got {values.flat[bad]:.4g} at {point}, "
                                             f"t={t:.4g} (set allow_negative_h = true in [{where}] to allow it)")
 
@@ -196,6 +218,8 @@ def _materials(reader: _Reader, data: dict, extent: tuple[float, ...]
             raise reader.fail("material", "missing: give exactly one of [material] or materials "
                                           "(with [interface])")
         return _material(reader, data["material"], "material"), None, None
+    if len(extent) == 3:
+        raise reader.fail("materials", "an interface is not supported in 3D (give one [material])")
     mats = data["materials"]
     if not isinstance(mats, list) or len(mats) != 2:
         raise reader.fail("materials", f"must be a list of two tables [ {{k, rho_c}}, {{k, rho_c}} ] "
@@ -218,6 +242,8 @@ def _targets(reader: _Reader, data: dict, dim: int, t_end: float) -> tuple[Targe
     entries = data.get("target", [])
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
         raise reader.fail("target", "must be an array of tables [[target]]")
+    if entries and dim == 3:
+        raise reader.fail("target", "published targets are not supported in 3D")
     out = []
     for i, entry in enumerate(entries):
         where = f"target[{i}]"
@@ -282,7 +308,8 @@ def manufacture_report(path: str | Path) -> str:
     lines += [f"  {key} = {text}" for key, text in made.fields.items()]
     for what, residual in made.derived.checks:
         lines.append(f"  interface check {what}: residual {residual} (holds)")
-    lines.append(f"initial T(x, y, t_start = {made.t_start!r}) = {data['initial']['T']}")
+    coordinates = "x, y, z" if data.get("dim") == 3 else "x, y"
+    lines.append(f"initial T({coordinates}, t_start = {made.t_start!r}) = {data['initial']['T']}")
     lines.append(f"source  q = rho_c dT/dt - k lap(T) = {data['source']['q']}")
     lines.append(f"exact   T = {data['exact']['T']}")
     if "T_right" in data["exact"]:
@@ -352,6 +379,7 @@ def _read(path: Path | str, text: str) -> tuple[_Reader, dict, _Manufactured | N
 def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], Domain | None, float, float]:
     """(dim, extent, domain, t_start, t_end); domain None for the box (``core.domain_input``)."""
     dim, extent_t, domain = read_geometry(reader, data)
+    reader.dim = dim
     t_end = reader.number(data, "t_end", "t_end")
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
     if t_end <= t_start:
@@ -380,9 +408,10 @@ def _expression_of(reader: _Reader, value: Any, where: str):
                           else f"must be a number or an expression string, got {_short(value)}")
     if isinstance(value, str):
         try:
-            return parse_expression(value)
+            expression = parse_expression(value)
         except ExpressionError as err:
             raise reader.fail(where, str(err)) from None
+        return reader.coordinates(expression, where)
     number = _as_float(value)
     if number is None:
         raise reader.fail(where, f"non-finite value {_short(value)}")
@@ -390,15 +419,16 @@ def _expression_of(reader: _Reader, value: Any, where: str):
 
 
 def _dense_points(extent: tuple[float, ...], domain: Domain | None, low: float,
-                  high: float) -> tuple[np.ndarray, np.ndarray]:
-    """A dense sample of the part low <= x <= high of the domain (all of a domain that is not the box)."""
+                  high: float) -> tuple[np.ndarray, ...]:
+    """A dense sample of the part low <= x <= high of the domain (all of a domain that is not the
+    box), (x, y) or (x, y, z)."""
     if domain is not None:
         return field_points(extent, domain, MANUFACTURED_SAMPLES)
     xs = np.linspace(low, high, MANUFACTURED_SAMPLES)
     if len(extent) == 1:
         return xs, np.zeros_like(xs)
-    gx, gy = np.meshgrid(xs, np.linspace(0.0, extent[1], MANUFACTURED_SAMPLES))
-    return gx.ravel(), gy.ravel()
+    others = (np.linspace(0.0, L, MANUFACTURED_SAMPLES) for L in extent[1:])
+    return tuple(g.ravel() for g in np.meshgrid(xs, *others))
 
 
 def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
@@ -446,8 +476,8 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
                                                                 "T_right": (interface.x, extent[0])}
     for key, f in fields.items():
         if hasattr(f, "text"):
-            x, y = _dense_points(extent, domain, *ranges[key])
-            _check_finite(reader, Field.expression(f.text), f"manufactured.{key}", x, y, times)
+            points = _dense_points(extent, domain, *ranges[key])
+            _check_finite(reader, Field.expression(f.text), f"manufactured.{key}", points, times)
     iface = None if interface is None else (interface.x, (interface.right.k, interface.right.rho_c), interface.h_c)
     edge_key = tuple((edge, kind, None if h is None else (h.text if hasattr(h, "text") else h))
                      for edge, (kind, h) in kinds.items())
@@ -504,17 +534,18 @@ def _is_number(text: str) -> bool:
 
 def _check_h_nonzero(reader: _Reader, h: Field, edge: str, extent: tuple[float, ...], domain: Domain | None,
                      times) -> None:
-    """A Robin h that vanishes (a zero or a sign change on a dense sample of the edge) makes
-    T_inf = T + (k/h) dT/dn singular."""
-    x, y = wall_points(extent, domain, edge, H_SAMPLES)
-    values = np.asarray(h(x, y, times[0]), dtype=float)
+    """A Robin h that vanishes (a zero or a sign change on a dense sample of the edge, or of a 3D
+    face: a continuous h of both signs on a connected face vanishes on it, whatever the order of
+    the samples) makes T_inf = T + (k/h) dT/dn singular."""
+    points = wall_points(extent, domain, edge, H_SAMPLES)
+    values = np.asarray(h(points[0], points[1], times[0], *points[2:]), dtype=float)
     bad = np.flatnonzero((values == 0) | ~np.isfinite(values))
     if bad.size == 0 and values.size > 1:
         bad = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))
     if bad.size:
-        i = int(bad[0])
-        point = f"x={x[i]:.4g}" + (f", y={y[i]:.4g}" if len(extent) == 2 else "")
-        raise reader.fail(f"boundary.{edge}.h", f"Robin h vanishes on the edge (near {point}): "
+        point = _point(points, int(bad[0]), len(extent) == 2)
+        wall = "face" if len(extent) == 3 else "edge"
+        raise reader.fail(f"boundary.{edge}.h", f"Robin h vanishes on the {wall} (near {point}): "
                                                 f"T_inf = T + (k/h) dT/dn is singular there")
 
 
@@ -536,35 +567,35 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
             raise reader.fail(f"{where}.{extra[0]}", f"not a key of a {kind} boundary "
                                                       f"(expected {', '.join(sorted(BOUNDARY_KEYS[kind]))})")
         fields = {key: reader.field(spec, key, f"{where}.{key}") for key in sorted(BOUNDARY_KEYS[kind])}
-        ex, ey = wall_points(extent_t, domain, edge, SAMPLES)
+        wall = wall_points(extent_t, domain, edge, SAMPLES)
         for key, f in fields.items():
-            _check_finite(reader, f, f"{where}.{key}", ex, ey, times)
+            _check_finite(reader, f, f"{where}.{key}", wall, times)
         if kind == "robin":
-            _check_robin_h(reader, spec, fields["h"], where, ex, ey, times)
+            _check_robin_h(reader, spec, fields["h"], where, wall, times)
         try:
             boundaries[edge] = {"dirichlet": lambda: Dirichlet(fields["value"]),
                                 "neumann": lambda: Neumann(fields["flux"]),
                                 "robin": lambda: Robin(fields["h"], fields["T_inf"])}[kind]()
         except ProblemError as err:
             raise reader.fail(where, str(err)) from None
-    x, y = field_points(extent_t, domain, SAMPLES)
+    inside = field_points(extent_t, domain, SAMPLES)
     initial = reader.field(reader.table(data, "initial", {"T"}), "T", "initial.T")
-    _check_finite(reader, initial, "initial.T", x, y, (t_start,))
+    _check_finite(reader, initial, "initial.T", inside, (t_start,))
     source = None
     if "source" in data:
         source = reader.field(reader.table(data, "source", {"q"}), "q", "source.q")
-        _check_finite(reader, source, "source.q", x, y, times)
+        _check_finite(reader, source, "source.q", inside, times)
     exact = exact_right = None
     if "exact" in data:
         table = reader.table(data, "exact", {"T", "T_right"})
         exact = reader.field(table, "T", "exact.T")
-        _check_finite(reader, exact, "exact.T", x, y, times)
+        _check_finite(reader, exact, "exact.T", inside, times)
         if "T_right" in table:
             if interface is None or interface.h_c is None:
                 raise reader.fail("exact.T_right", "only for an interface with contact conductance h_c "
                                                    "(the right-side limit of the temperature jump)")
             right = reader.field(table, "T_right", "exact.T_right")
-            _check_finite(reader, right, "exact.T_right", x, y, times)
+            _check_finite(reader, right, "exact.T_right", inside, times)
             exact_right = _right_limit(exact, right, interface.x)
     if made is not None and exact is not None:
         exact = GradientField(exact.fn, exact.source, exact.time_dependent,
@@ -589,13 +620,17 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
 class GradientField(Field):
     """The exact field of a manufactured case with its symbolic gradient ``grad(x, y, t)``
     -> (dT/dx, dT/dy), as the analytic solutions of the builtin cases (``references.cases``) have
-    (the left-side gradient on an interface column)."""
+    (the left-side gradient on an interface column); in 3D ``grad(x, y, t, z=z)`` -> (dT/dx,
+    dT/dy, dT/dz) (without z: the first two on the plane z = 0, as an expression takes z = 0)."""
 
     grad_x: Field | None = None
     grad_y: Field | None = None
+    grad_z: Field | None = None
 
-    def grad(self, x, y, t: float) -> tuple[np.ndarray, np.ndarray]:
-        return self.grad_x(x, y, t), self.grad_y(x, y, t)
+    def grad(self, x, y, t: float, z=None) -> tuple[np.ndarray, ...]:
+        if z is None:
+            return self.grad_x(x, y, t), self.grad_y(x, y, t)
+        return self.grad_x(x, y, t, z), self.grad_y(x, y, t, z), self.grad_z(x, y, t, z)
 
 
 RIGHT_LIMIT_TOLERANCE = 1e-9  # m: the nodes of the interface column, however x = m dx rounds

@@ -3,13 +3,17 @@ and the points where the case's fields are sampled by the reader's checks.
 
 ``[domain]`` (docs/formats.md) gives ``shape`` and that shape's keys (``SHAPE_KEYS``); when it is
 absent, or ``shape = "box"``, the domain is the box of ``extent`` exactly as before (no Domain is
-passed to the Problem, so its definition and its store key are unchanged). A curved or polygonal
-domain is 2D only. ``extent`` is the box of a box-with-hole; for a disk, an annulus or a polygon it
-may be omitted and is then the size of the domain's bounding box (xmax - xmin, ymax - ymin), only
-informational (the Problem's ``extent``); if given it must be that size.
+passed to the Problem, so its definition and its store key are unchanged). ``dim`` is 1, 2 or 3
+(the 3D box of ``extent = [Lx, Ly, Lz]``, faces left/right, bottom/top, front/back); a curved or
+polygonal domain is 2D only (with dim = 3 it is refused in one line, until it is supported).
+``extent`` is the box of a box-with-hole; for a disk, an annulus or a polygon it may be omitted
+and is then the size of the domain's bounding box (xmax - xmin, ymax - ymin), only informational
+(the Problem's ``extent``); if given it must be that size.
 
-Sample points: on the box, a grid of ``samples`` points per axis including the edges, and each
-edge sampled at ``samples`` points (as the checks always did); on any other domain, the grid over
+Sample points (a tuple of coordinate arrays: (x, y) in 1D and 2D, y = 0 in 1D; (x, y, z) in 3D):
+on the box, a grid of ``samples`` points per axis including the edges, and each edge sampled at
+``samples`` points (as the checks always did), each face of a 3D box on a ``samples`` x
+``samples`` grid of its plane, its edges and corners included; on any other domain, the grid over
 the bounding box filtered by ``Domain.inside`` together with every wall's samples
 (``Domain.sample``), and each wall sampled at ``samples`` points along it.
 
@@ -24,6 +28,7 @@ import numpy as np
 
 from .domain import SHAPES, Annulus, Box, BoxWithHole, Disk, Domain, Polygon
 from .errors import ProblemError
+from .lattice import INWARD
 
 SHAPE_KEYS: dict[str, tuple[str, ...]] = {
     "box": (),
@@ -66,8 +71,8 @@ def read_geometry(reader, data: dict) -> tuple[int, tuple[float, ...], Domain | 
     if shape != "box" and type(dim) is int and dim != 2:
         raise reader.fail("dim", f"dim = {dim} with a {shape} [domain] is not supported: curved and polygonal "
                                  "domains are 2D (dim = 2)")
-    if type(dim) is not int or dim not in (1, 2):
-        raise reader.fail("dim", f"must be the integer 1 or 2, got {_text(dim)}")
+    if type(dim) is not int or dim not in (1, 2, 3):
+        raise reader.fail("dim", f"must be the integer 1, 2 or 3, got {_text(dim)}")
     if shape == "box" and "domain" in data:
         _keys(reader, data["domain"], shape)
     if shape in EXTENT_IS_BOX - {"box"} and "extent" not in data:
@@ -136,14 +141,13 @@ def _text(value: Any, limit: int = 60) -> str:
 
 # --- sample points ----------------------------------------------------------------------------
 
-def field_points(extent: tuple[float, ...], domain: Domain | None, samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """(x, y) where a field of the case is checked (module doc)."""
+def field_points(extent: tuple[float, ...], domain: Domain | None, samples: int) -> tuple[np.ndarray, ...]:
+    """The points where a field of the case is checked, (x, y) or (x, y, z) (module doc)."""
     if domain is None:
         axes = [np.linspace(0.0, L, samples) for L in extent]
         if len(extent) == 1:
             return axes[0], np.zeros(samples)
-        gx, gy = np.meshgrid(*axes)
-        return gx.ravel(), gy.ravel()
+        return tuple(g.ravel() for g in np.meshgrid(*axes))
     xmin, ymin, xmax, ymax = domain.bounds
     gx, gy = np.meshgrid(np.linspace(xmin, xmax, samples), np.linspace(ymin, ymax, samples))
     grid = np.column_stack([gx.ravel(), gy.ravel()])
@@ -152,17 +156,28 @@ def field_points(extent: tuple[float, ...], domain: Domain | None, samples: int)
 
 
 def wall_points(extent: tuple[float, ...], domain: Domain | None, edge: str,
-                samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """(x, y) of ``samples`` points along the wall ``edge`` (one point for an end of a 1D slab)."""
+                samples: int) -> tuple[np.ndarray, ...]:
+    """(x, y) of ``samples`` points along the wall ``edge`` (one point for an end of a 1D slab);
+    (x, y, z) of a ``samples`` x ``samples`` grid on a face of the 3D box."""
     if domain is None:
         if len(extent) == 1:
             return np.array([0.0 if edge == "left" else extent[0]]), np.zeros(1)
+        if len(extent) == 3:
+            return _face_points(extent, edge, samples)
         s = np.linspace(0.0, 1.0, samples)
         Lx, Ly = extent
         return {"left": (0 * s, s * Ly), "right": (0 * s + Lx, s * Ly),
                 "bottom": (s * Lx, 0 * s), "top": (s * Lx, 0 * s + Ly)}[edge]
     points = _along(domain, edge, samples)
     return points[:, 0], points[:, 1]
+
+
+def _face_points(extent: tuple[float, ...], face: str, samples: int) -> tuple[np.ndarray, ...]:
+    """(x, y, z) of a grid over the face ``face`` of the 3D box (its plane x, y or z = 0 or L)."""
+    axis, inward = INWARD[face]
+    axes = [np.linspace(0.0, L, samples) for L in extent]
+    axes[axis] = np.array([0.0 if inward > 0 else extent[axis]])
+    return tuple(g.ravel() for g in np.meshgrid(*axes))
 
 
 def _along(domain: Domain, name: str, samples: int) -> np.ndarray:

@@ -5,13 +5,14 @@ instead of ``[initial]``, ``[source]``, ``[exact]`` and the boundary data; ``sol
 reads the file and calls :func:`derive` here, which returns the derived data as expression text.
 With the sign conventions of ``solver.problem`` (n the outward normal):
 
-* initial field  T(x, y, t_start); exact solution T(x, y, t);
+* initial field  T(x, y, t_start); exact solution T(x, y, t) (x, y, z in 3D throughout);
 * source         q = rho_c dT/dt - k lap(T)          (per material);
 * Dirichlet      value = T;
 * Neumann        flux  = k dT/dn                     (the heat flux into the body);
 * Robin          T_inf = T + (k/h) dT/dn             (from -k dT/dn = h (T - T_inf)).
 
-On the box, the edge data are T and dT/dn restricted to the edge line (x = 0, x = Lx, ...). On
+On the box, the edge data are T and dT/dn restricted to the edge line (x = 0, x = Lx, ...; in 3D
+the face planes, front z = 0 and back z = Lz with the normals -z and +z). On
 any other domain (``Domain.fits_lattice`` false) they stay fields of (x, y, t), which the methods
 evaluate at the wall's points, and dT/dn = n . grad T with the wall's outward normal: radial on an
 arc, the edge normal on a polygon edge (``normals``, from ``Domain.normal_expression``).
@@ -43,14 +44,17 @@ import sympy as sp
 
 from .bounded import LimitExceeded, run_bounded
 from .expressions import Call, Expression, Negate, Number, Operation, Variable
+from .lattice import INWARD
 
-X, Y, TT = sp.symbols("x y t", real=True)
-SYMBOLS = {"x": X, "y": Y, "t": TT}
+X, Y, Z, TT = sp.symbols("x y z t", real=True)
+SYMBOLS = {"x": X, "y": Y, "z": Z, "t": TT}
+AXES = (X, Y, Z)
 LIMITS = {"time": ("SPHFDM_MANUFACTURE_TIMEOUT", 30.0, "seconds"),
           "memory": ("SPHFDM_MANUFACTURE_MEMORY", 1024.0, "MiB")}
 """The bounds of one derivation (``derive_bounded``): limit -> (environment variable, default, unit)."""
 INTERFACE_TOLERANCE = "1e-12"  # m: the interface column stays on the left (see the module doc)
-EDGE_AXIS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1)}
+EDGE_AXIS = {edge: (axis, -inward) for edge, (axis, inward) in INWARD.items()}
+"""An edge or face of the box: (axis, sign of its outward normal along the axis)."""
 
 
 class ManufactureError(ValueError):
@@ -224,7 +228,7 @@ def _text(expr) -> tuple[str, int]:
     if expr.is_Number:
         return _number_text(expr)
     if expr.is_Symbol:
-        if expr not in (X, Y, TT):
+        if expr not in (X, Y, Z, TT):
             raise _Unprintable(f"unknown symbol {expr}")
         return str(expr), _ATOM
     if expr.is_Add:
@@ -331,7 +335,9 @@ class Derived:
 
     ``boundaries`` maps an edge to its derived keys (``value``, ``flux`` or ``T_inf``);
     ``exact_right`` is the right-side field at an interface with contact (else None);
-    ``checks`` are the interface conditions checked, as (condition, residual text) pairs.
+    ``checks`` are the interface conditions checked, as (condition, residual text) pairs;
+    ``gradient`` is (dT/dx, dT/dy) of the exact field ("0" for dT/dy in 1D), and (dT/dx, dT/dy,
+    dT/dz) in 3D.
     """
 
     initial: str
@@ -340,10 +346,12 @@ class Derived:
     boundaries: dict[str, dict[str, str]]
     exact_right: str | None = None
     checks: list[tuple[str, str]] = field(default_factory=list)
-    gradient: tuple[str, str] = ("0", "0")
+    gradient: tuple[str, ...] = ("0", "0")
 
 
 def _laplacian(T: sp.Expr, dim: int, key: str) -> sp.Expr:
+    if dim == 3:
+        return sp.Add(*(_differentiate(T, v, key, 2) for v in AXES))
     return _differentiate(T, X, key, 2) + (_differentiate(T, Y, key, 2) if dim == 2 else 0)
 
 
@@ -416,7 +424,7 @@ class _BoxWall:
     @classmethod
     def of(cls, edge: str, lengths: list) -> "_BoxWall":
         axis, sign = EDGE_AXIS[edge]
-        return cls((X, Y)[axis], sp.Integer(0) if sign < 0 else lengths[axis], sign)
+        return cls(AXES[axis], sp.Integer(0) if sign < 0 else lengths[axis], sign)
 
     def restrict(self, expr: sp.Expr) -> sp.Expr:
         return expr.subs(self.var, self.at)
@@ -453,7 +461,8 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
     """The case data of a manufactured field.
 
     ``T``: ``{"T": expr}``, or with an interface ``{"T_left": expr, "T_right": expr}``;
-    ``material`` (k, rho_c) of the single or the left medium; ``edges`` maps each edge to
+    ``dim`` 1, 2 or 3 (z only in 3D); ``material`` (k, rho_c) of the single or the left medium;
+    ``edges`` maps each edge (each face of a 3D box) to
     (type, h) with h the Robin film coefficient (None for other types); ``interface`` is
     (a, (k2, rho_c2), h_c or None); ``normals`` (None on the box, whose edges are the lines of
     ``EDGE_AXIS``) maps each boundary segment of another domain to its outward normal (nx, ny)
@@ -464,6 +473,9 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
     for key, expr in fields.items():
         if dim == 1 and expr.has(Y):
             raise ManufactureError(f"manufactured.{key}", "a 1D field must not depend on y")
+        if dim < 3 and expr.has(Z):
+            raise ManufactureError(f"manufactured.{key}", f"unknown name 'z' in a {dim}D case (z is the third "
+                                                          "coordinate of a dim = 3 case)")
     k1, rc1 = (number(v) for v in material)
     sides = {"left": Side(fields[keys[0]], k1, rc1)}
     if interface is not None:
@@ -507,7 +519,7 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
                    f"manufactured.{lk} (initial)", f"manufactured.{rk} (initial)")
     gradient = tuple(both(lambda s, w, v=v: _printed(_differentiate(s.T, v, w), w),
                           f"manufactured.{lk} (gradient)", f"manufactured.{rk} (gradient)")
-                     if dim == 2 or v is X else "0" for v in (X, Y))
+                     if dim >= 2 or v is X else "0" for v in AXES[:max(dim, 2)])
     exact_right = None
     if interface is not None and h_c is not None:
         exact_right = _printed(R.T, f"manufactured.{rk}")

@@ -351,3 +351,19 @@ def test_polar_and_bessel_functions_match_numpy_and_scipy() -> None:
 def test_polar_and_bessel_argument_counts(text: str, fragment: str) -> None:
     with pytest.raises(ExpressionError, match=fragment.replace("(", r"\(")):
         parse_expression(text)
+
+
+# --- z, the third coordinate ----------------------------------------------------------------
+
+
+def test_z_is_a_variable_everywhere() -> None:
+    """The parser accepts z in any expression (a case file refuses it below 3D, tests/test_case_file_3d.py);
+    given, it is the third coordinate, broadcast with the others; not given, it is 0."""
+    expr = parse_expression("x*y + sin(z)*exp(-t)")
+    assert expr.names == frozenset({"x", "y", "z", "t"})
+    z = np.linspace(0.0, 1.0, 5)[:, None]
+    result = expr(X, 3.0, 0.7, z)
+    assert result.shape == (5, X.size)
+    np.testing.assert_allclose(result, X * 3.0 + np.sin(z) * np.exp(-0.7), rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(expr(X, 3.0, 0.7), X * 3.0)
+    assert "z" not in parse_expression("x + y").names

@@ -8,6 +8,7 @@ docs/manufactured.md).
 """
 from __future__ import annotations
 
+import json
 import math
 import textwrap
 import time
@@ -20,6 +21,7 @@ from sphfdm.references.cases.separable import robin_eigenvalue
 from sphfdm.core.case_file import CaseFileError, load_case_file, manufacture_report, manufactured_toml
 from sphfdm.core.expressions import parse_expression
 from sphfdm.core.manufactured import to_sympy, to_text
+from sphfdm.core.problem import Field
 
 RNG = np.random.default_rng(20240521)
 TIMES = (0.0, 0.013, 0.031, 0.05)
@@ -491,3 +493,92 @@ def test_polar_and_bessel_functions_derive_and_print_in_the_whitelist():
             np.testing.assert_allclose(printed(x, y, 0.3), np.broadcast_to(f(x, y, 0.3), x.shape), rtol=1e-11,
                                        atol=1e-12)
     assert to_text(to_sympy(parse_expression("hypot(x, y)"))) == "sqrt(x**2 + y**2)"
+
+
+# --- 3D, and the 1D/2D texts unchanged --------------------------------------------------------
+
+CUBE = """
+dim = 3
+extent = [1.0, 1.0, 0.8]
+t_end = 0.05
+[material]
+k = 2.5
+rho_c = 0.7
+"""
+FACE_NORMALS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1), "front": (2, -1), "back": (2, 1)}
+"""Face -> (axis, sign of its outward normal)."""
+
+
+def test_derived_1d_and_2d_texts_are_unchanged(tmp_path):
+    """The report, the --toml text and the gradient of every builtin 1D and 2D manufactured case
+    are, character for character, those derived before the derivation learnt z (stored in
+    tests/data/manufactured_texts_1d_2d.json, written by the code of commit 7cc78f0)."""
+    from pathlib import Path
+
+    from sphfdm.references.cases import MMS_TOML
+    from sphfdm.references.cases.curved import HOLE_TOML
+
+    stored = json.loads((Path(__file__).parent / "data" / "manufactured_texts_1d_2d.json").read_text())
+    texts = {name: text for name, text in MMS_TOML.items() if name != "mms-3d"}
+    texts["hole-neumann-2d"] = 'name = "hole-neumann-2d"\n' + HOLE_TOML
+    assert sorted(stored) == sorted(texts)
+    for name, text in texts.items():
+        path = tmp_path / "case.toml"
+        path.write_text(text)
+        exact = load_case_file(path).exact
+        now = {"gradient": [exact.grad_x.source, exact.grad_y.source],
+               "report": manufacture_report(path).replace(str(path), "CASE"), "toml": manufactured_toml(path)}
+        assert now == stored[name], name
+
+
+@pytest.mark.parametrize("kind", ["neumann", "robin"])
+def test_signs_of_every_face_against_finite_differences_3d(tmp_path, kind):
+    """On each of the six faces (normals -x, +x, -y, +y, -z, +z) the derived Neumann flux is
+    +k dT/dn and the Robin T_inf is T + (k/h) dT/dn; the source is rho_c T_t - k lap T with the
+    z term (central differences of step 1e-4: tolerance 1e-6 for first, 1e-4 for second
+    derivatives)."""
+    field = "1 + sin(x + 2*y - z)*exp(-t) + x*y*z*t"
+    spec = {"type": kind, "h": "1 + 0.5*x + 0.25*z"} if kind == "robin" else {"type": kind}
+    made = load_case_file(write(tmp_path, CUBE + boundaries(**dict.fromkeys(FACE_NORMALS, spec))
+                                + f'[manufactured]\nT = "{field}"\n'))
+    field_at, k, rc, t, d = Field.expression(field).at, 2.5, 0.7, 0.02, 1e-4
+    L = np.array([1.0, 1.0, 0.8])
+    steps = np.eye(3) * d
+    for face, (axis, sign) in FACE_NORMALS.items():
+        p = RNG.uniform(0.0, 1.0, (30, 3)) * L
+        p[:, axis] = 0.0 if sign < 0 else L[axis]
+        dTdn = sign * (field_at(p + steps[axis], t) - field_at(p - steps[axis], t)) / (2 * d)
+        cond = made.boundaries[face]
+        if kind == "neumann":
+            np.testing.assert_allclose(cond.flux_in.at(p, t), k * dTdn, atol=1e-6, err_msg=face)
+        else:
+            np.testing.assert_allclose(cond.T_inf.at(p, t), field_at(p, t) + k / cond.h.at(p, t) * dTdn,
+                                       atol=1e-6, err_msg=face)
+    p = RNG.uniform(0.05, 0.95, (30, 3)) * L
+    lap = sum(field_at(p + e, t) - 2 * field_at(p, t) + field_at(p - e, t) for e in steps) / d ** 2
+    T_t = (field_at(p, t + d) - field_at(p, t - d)) / (2 * d)
+    np.testing.assert_allclose(made.source.at(p, t), rc * T_t - k * lap, atol=1e-4)
+    grads = made.exact.grad(p[:, 0], p[:, 1], t, z=p[:, 2])
+    for g, e in zip(grads, steps):
+        np.testing.assert_allclose(g, (field_at(p + e, t) - field_at(p - e, t)) / (2 * d), atol=1e-6)
+
+
+def test_manufactured_3d_report_and_round_trip(tmp_path):
+    """``sphfdm manufacture`` in 3D: the report names x, y, z and every face; the --toml text
+    loads to the same data (compared bit for bit at 3D points)."""
+    from sphfdm.references.cases import MMS_TOML
+
+    source = write(tmp_path, MMS_TOML["mms-3d"], "made.toml")
+    report = manufacture_report(source)
+    assert "initial T(x, y, z, t_start = 0.0) = " in report
+    for face in FACE_NORMALS:
+        assert f"boundary.{face:<6} " in report, face
+    hand = write(tmp_path, manufactured_toml(source), "hand.toml")
+    a, b = load_case_file(source), load_case_file(hand)
+    assert a.describe() == b.describe() and a.dim == b.dim == 3
+    fa, fb = fields_of(a), fields_of(b)
+    assert fa.keys() == fb.keys()
+    p = RNG.uniform(0.0, 1.0, (60, 3))
+    for name in fa:
+        for t in TIMES:
+            assert np.array_equal(fa[name].at(p, t), fb[name].at(p, t)), name

@@ -8,7 +8,8 @@ latent heat per unit volume in J/m^3.
 Every exact solution is a callable ``T(x, y, t) -> ndarray``: x and y are arrays or scalars that
 broadcast together (y is accepted and ignored by the 1D cases), t is a float. Every solution
 also has an analytic ``grad(x, y, t) -> (dT/dx, dT/dy)`` so that boundary fluxes can be
-computed exactly (see ``flux_into_body``).
+computed exactly (see ``flux_into_body``). A 3D solution also takes the keyword ``z``:
+``T(x, y, t, z=z)`` and ``grad(x, y, t, z=z) -> (dT/dx, dT/dy, dT/dz)``.
 
 Sign conventions (docs/method.md, boundary closures), with n the outward normal of the body:
   * Neumann: ``-k dT/dn = -q``, q the heat flux INTO the body, i.e. ``q = k dT/dn``.
@@ -46,11 +47,12 @@ _OUTWARD_NORMALS: dict[str, tuple[float, float]] = {
 
 
 class ExactSolution(Protocol):
-    """What every exact solution offers: its value and its analytic gradient."""
+    """What every exact solution offers: its value and its analytic gradient (a 3D solution also
+    takes ``z=``)."""
 
     def __call__(self, x: ArrayLike, y: ArrayLike, t: float) -> Array: ...
 
-    def grad(self, x: ArrayLike, y: ArrayLike, t: float) -> tuple[Array, Array]: ...
+    def grad(self, x: ArrayLike, y: ArrayLike, t: float) -> tuple[Array, ...]: ...
 
 
 def xy(x: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
@@ -76,7 +78,8 @@ def flux_into_body(solution: ExactSolution, edge: Edge,
     """q_in(x, y, t) = k grad(T) . n_out on the named edge, from the analytic gradient.
 
     Edges: "left" (n = -x), "right" (+x), "bottom" (-y), "top" (+y); 1D uses left/right. This
-    is the Neumann datum q (-k dT/dn = -q, q the heat flux into the body), W/m^2.
+    is the Neumann datum q (-k dT/dn = -q, q the heat flux into the body), W/m^2. (1D and 2D:
+    no 3D case takes a face flux from here.)
     """
     nx, ny = _OUTWARD_NORMALS[edge]
 
@@ -88,8 +91,12 @@ def flux_into_body(solution: ExactSolution, edge: Edge,
 
 
 def initial_from_exact(sol: ExactSolution, name: str) -> Field:
-    """The initial field T(x, y, 0) sampled from the exact solution of case ``name``."""
-    return Field.function(lambda x, y, t: sol(x, y, 0.0), f"exact:{name}@t=0", time_dependent=False)
+    """The initial field T(x, y, 0) (T(x, y, z, 0) in 3D) sampled from the exact solution of case
+    ``name``."""
+    def initial(x: ArrayLike, y: ArrayLike, t: float, z: ArrayLike | None = None) -> Array:
+        return sol(x, y, 0.0) if z is None else sol(x, y, 0.0, z=z)
+
+    return Field.function(initial, f"exact:{name}@t=0", time_dependent=False)
 
 
 def declare(cases: list[Case], name: str, claims: tuple[str, ...], purpose: str,

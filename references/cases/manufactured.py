@@ -110,3 +110,30 @@ type = "dirichlet"
 T_left = "1 + cos(y)*exp(-t) + 4*(sin(2*(x - 0.5))*(1 + 0.5*y)*exp(-t) + (x - 0.5)*y*t)"
 T_right = "1 + cos(y)*exp(-t) + 1*(sin(2*(x - 0.5))*(1 + 0.5*y)*exp(-t) + (x - 0.5)*y*t)"
 ''')
+
+_manufactured("mms-3d", ("C3",),
+              "manufactured in 3D: a non-separable field on the unit cube with all three face types (a Robin "
+              "face with h varying along it, fluxes and T_inf varying along each face and in time), k = rho_c = 2, "
+              "a source", '''dim = 3
+extent = [1.0, 1.0, 1.0]
+t_end = 0.05
+[material]
+k = 2.0
+rho_c = 2.0
+[boundary.left]
+type = "dirichlet"
+[boundary.right]
+type = "robin"
+h = 2.0
+[boundary.bottom]
+type = "neumann"
+[boundary.top]
+type = "neumann"
+[boundary.front]
+type = "robin"
+h = "1 + 0.5*x"
+[boundary.back]
+type = "dirichlet"
+[manufactured]
+T = "0.5 + exp(-t)*cos(1.2*x + 0.8*y + 0.6*z) + 0.3*x*x*y*z*(1 + t)"
+''')

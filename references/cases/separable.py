@@ -1,8 +1,9 @@
 """The fixed-domain cases with a separable eigenfunction solution: the boundary closures alone.
 
-dirichlet-1d, neumann-1d, robin-1d, robin-dirichlet-1d on [0, 1] and dirichlet-2d, neumann-2d,
-robin-2d, mixed-2d on the unit square, k = rho_c = 1. Each exact solution is a harmonic linear
-part plus one decaying product of sines and cosines (``SeparableSolution``); the Robin
+dirichlet-1d, neumann-1d, robin-1d, robin-dirichlet-1d on [0, 1], dirichlet-2d, neumann-2d,
+robin-2d, mixed-2d on the unit square and dirichlet-3d, robin-3d, mixed-3d on the unit cube,
+k = rho_c = 1. Each exact solution is a harmonic linear part plus one decaying product of sines
+and cosines, one factor per axis (``SeparableSolution``); the Robin
 eigenvalues are roots of their transcendental equations (``robin_eigenvalue``,
 ``robin_dirichlet_eigenvalue``). Units and sign conventions: ``common``.
 """
@@ -17,7 +18,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from ...core.case import Case
-from ...core.problem import Condition, Dirichlet, Field, Neumann, Problem, Robin
+from ...core.problem import FACES_3D, Condition, Dirichlet, Field, Neumann, Problem, Robin
 from .common import UNIT, XTOL, Array, ExactSolution, declare, flux_into_body, initial_from_exact, require_positive, xy
 
 Trig = Literal["sin", "cos"]
@@ -61,11 +62,14 @@ def _trig(kind: Trig, w: float, s: Array) -> tuple[Array, Array]:
 
 @dataclass(frozen=True)
 class SeparableSolution:
-    """T = offset + slope_x x + slope_y y + X(x) Y(y) exp(-alpha (wx^2 + wy^2) t).
+    """T = offset + slope_x x + slope_y y + X(x) Y(y) Z(z) exp(-alpha (wx^2 + wy^2 + wz^2) t).
 
-    X(x) = sin or cos(wx x), Y(y) = sin or cos(wy y); a 1D case has y_kind = "cos", wy = 0
-    (Y = 1). The linear part is harmonic and each trigonometric factor satisfies X'' = -wx^2 X,
-    so rho_c T_t = k laplace(T) holds exactly with alpha = k/rho_c.
+    X(x) = sin or cos(wx x), Y(y) = sin or cos(wy y), Z(z) = sin or cos(wz z); a 1D case has
+    y_kind = "cos", wy = 0 (Y = 1), a 1D or 2D case wz = 0 (Z = 1, and z is not used). The linear
+    part is harmonic and each trigonometric factor satisfies X'' = -wx^2 X, so
+    rho_c T_t = k laplace(T) holds exactly with alpha = k/rho_c. A 3D solution is called with
+    ``z=`` (without it, on the plane z = 0, as an expression takes z = 0); ``grad`` then gives
+    (dT/dx, dT/dy, dT/dz).
     """
 
     offset: float
@@ -77,26 +81,37 @@ class SeparableSolution:
     wy: float = 0.0
     k: float = 1.0
     rho_c: float = 1.0
+    z_kind: Trig = "cos"
+    wz: float = 0.0
 
     @property
     def decay_rate(self) -> float:
-        """alpha (wx^2 + wy^2), 1/s."""
-        return self.k / self.rho_c * (self.wx ** 2 + self.wy ** 2)
+        """alpha (wx^2 + wy^2 + wz^2), 1/s."""
+        return self.k / self.rho_c * (self.wx ** 2 + self.wy ** 2 + self.wz ** 2)
 
-    def __call__(self, x: ArrayLike, y: ArrayLike, t: float) -> Array:
+    def _z_factor(self, z: ArrayLike | None) -> tuple[Array | float, Array | float]:
+        """(Z, Z'): (1, 0) when wz = 0 (multiplying by 1.0 leaves 1D and 2D values bit for bit)."""
+        if self.wz == 0.0:
+            return 1.0, 0.0
+        return _trig(self.z_kind, self.wz, np.asarray(0.0 if z is None else z, dtype=float))
+
+    def __call__(self, x: ArrayLike, y: ArrayLike, t: float, z: ArrayLike | None = None) -> Array:
         x, y = xy(x, y)
         fx, _ = _trig(self.x_kind, self.wx, x)
         fy, _ = _trig(self.y_kind, self.wy, y)
+        fz, _ = self._z_factor(z)
         return np.asarray(self.offset + self.slope_x * x + self.slope_y * y
-                          + fx * fy * math.exp(-self.decay_rate * t))
+                          + fx * fy * fz * math.exp(-self.decay_rate * t))
 
-    def grad(self, x: ArrayLike, y: ArrayLike, t: float) -> tuple[Array, Array]:
+    def grad(self, x: ArrayLike, y: ArrayLike, t: float, z: ArrayLike | None = None) -> tuple[Array, ...]:
         x, y = xy(x, y)
         fx, dfx = _trig(self.x_kind, self.wx, x)
         fy, dfy = _trig(self.y_kind, self.wy, y)
+        fz, dfz = self._z_factor(z)
         decay = math.exp(-self.decay_rate * t)
-        return (np.asarray(self.slope_x + dfx * fy * decay),
-                np.asarray(self.slope_y + fx * dfy * decay))
+        planar = (np.asarray(self.slope_x + dfx * fy * fz * decay),
+                  np.asarray(self.slope_y + fx * dfy * fz * decay))
+        return planar if z is None else planar + (np.asarray(fx * fy * dfz * decay),)
 
 
 def _problem(name: str, sol: ExactSolution, extent, boundaries: dict[str, Condition], t_end: float,
@@ -201,3 +216,51 @@ def mixed_2d(name: str) -> Problem:
     return _problem(name, sol, [1.0, 1.0], {"left": Dirichlet(Field.constant(0)), "bottom": Neumann(Field.constant(0)),
                                             "right": robin, "top": robin},
                     0.05, "T=0 at x=0; Robin (Bi=1, T_inf=0) at x=1, y=1; insulated y=0")
+
+
+@declare(CASES, "dirichlet-3d", ("C1", "C2"), f"first-type faces, edges and corners in 3D: {FIXED}")
+def dirichlet_3d(name: str) -> Problem:
+    """T = sin(pi x) sin(pi y) sin(pi z) exp(-3 pi^2 t) on the unit cube; T = 0 on all six faces."""
+    sol = SeparableSolution(0.0, 0.0, 0.0, "sin", math.pi, "sin", math.pi, z_kind="sin", wz=math.pi)
+    zero = Dirichlet(Field.constant(0))
+    return _problem(name, sol, [1.0, 1.0, 1.0], dict.fromkeys(FACES_3D, zero),
+                    0.05, "T=0 on all faces; exact sin(pi x) sin(pi y) sin(pi z) e^{-3 pi^2 t}")
+
+
+@declare(CASES, "robin-3d", ("C1", "C3"), f"insulated and third-type faces meeting at edges and corners in 3D: {FIXED}")
+def robin_3d(name: str) -> Problem:
+    """T = T_inf + cos(lam x) cos(lam y) cos(lam z) exp(-3 lam^2 t), lam tan(lam) = Bi, T_inf = 0.5.
+
+    Insulated x = 0, y = 0, z = 0 (left, bottom, front); Robin at x = 1, y = 1, z = 1 (right, top,
+    back) with h = Bi k and T_inf: each factor is the robin-1d mode of its axis.
+    """
+    t_inf = 0.5
+    lam = robin_eigenvalue(BIOT)
+    sol = SeparableSolution(t_inf, 0.0, 0.0, "cos", lam, "cos", lam, z_kind="cos", wz=lam)
+    robin = Robin(Field.constant(BIOT), Field.constant(t_inf))
+    insulated = Neumann(Field.constant(0))
+    return _problem(name, sol, [1.0, 1.0, 1.0],
+                    {"left": insulated, "bottom": insulated, "front": insulated,
+                     "right": robin, "top": robin, "back": robin},
+                    0.05, "insulated x=0, y=0, z=0; Robin x=1, y=1, z=1 (Bi=1, T_inf=0.5)")
+
+
+@declare(CASES, "mixed-3d", ("C1", "C3"),
+         f"all three face types on one cube, meeting at edges and corners of every kind in 3D: {FIXED}")
+def mixed_3d(name: str) -> Problem:
+    """T = sin(beta x) cos(lam y) sin(pi z / 2) exp(-(beta^2 + lam^2 + pi^2/4) t), beta cot(beta) = -Bi,
+    lam tan(lam) = Bi.
+
+    x: T = 0 at x = 0 (left), Robin at x = 1 (right); y: insulated y = 0 (bottom), Robin y = 1 (top);
+    z: T = 0 at z = 0 (front), insulated z = 1 (back). Robin h = Bi k, T_inf = 0. Its edges join
+    every pair of kinds (D-D, D-N, D-R, N-N, N-R, R-R) and two corners join all three
+    (left-top-back D-R-N, right-bottom-front R-N-D).
+    """
+    sol = SeparableSolution(0.0, 0.0, 0.0, "sin", robin_dirichlet_eigenvalue(BIOT), "cos", robin_eigenvalue(BIOT),
+                            z_kind="sin", wz=0.5 * math.pi)
+    robin = Robin(Field.constant(BIOT), Field.constant(0.0))
+    held, insulated = Dirichlet(Field.constant(0)), Neumann(Field.constant(0))
+    return _problem(name, sol, [1.0, 1.0, 1.0],
+                    {"left": held, "right": robin, "bottom": insulated, "top": robin,
+                     "front": held, "back": insulated},
+                    0.05, "T=0 at x=0, z=0; Robin (Bi=1, T_inf=0) at x=1, y=1; insulated y=0, z=1")
