@@ -7,8 +7,8 @@ one of these is an error (``DefectError``); ``active_set()`` is the validated se
 * ``robin-sign``:          the Robin closure with the sign of h flipped
 * ``no-fdm-band``:         sph-fdm without its FDM boundary band (SPH everywhere)
 * ``no-normalize``:        the moment normalisation of the Morris weights skipped
-* ``corner-copy``:         a 2D corner particle copies its diagonal inward neighbour instead of the corner
-                           rule (first order at the corners). The issue's example, one edge's closure only,
+* ``corner-copy``:         a 2D corner particle (in 3D an edge or corner particle) copies its diagonal inward
+                           neighbour instead of the corner rule (first order at the corners). The issue's example, one edge's closure only,
                            is no regression: the corner values feed no other row and either edge's closure is
                            second order (measured: mixed-2d n = 65 errors identical to all digits)
 * ``interface-mean-k``:    the interface closure with the arithmetic-mean conductivity on both sides

@@ -6,7 +6,8 @@ With R = r/h::
             = a_d * (2 - R)**3 / 6          1 <= R < 2
             = 0                             R >= 2
 
-a_d = 1/h in 1D and 15/(7 pi h**2) in 2D, so that W integrates to 1. The support radius is 2h.
+a_d = 1/h in 1D, 15/(7 pi h**2) in 2D and 3/(2 pi h**3) in 3D, so that W integrates to 1. The
+support radius is 2h.
 Units: W in 1/m**d, dW/dr in 1/m**(d+1), d2W/dr2 and the kernel Laplacian in 1/m**(d+2).
 
 The second radial derivative (continuous: both branches give a_d/h^2 at R = 1 and it vanishes at
@@ -27,10 +28,12 @@ from ._jit import jit
 
 @jit
 def normalisation(h: float, dim: int) -> float:
-    """a_d of Eq. 6: 1/h (1D) or 15/(7 pi h^2) (2D)."""
+    """a_d of Eq. 6: 1/h (1D), 15/(7 pi h^2) (2D) or 3/(2 pi h^3) (3D)."""
     if dim == 1:
         return 1.0 / h
-    return 15.0 / (7.0 * math.pi * h * h)
+    if dim == 2:
+        return 15.0 / (7.0 * math.pi * h * h)
+    return 3.0 / (2.0 * math.pi * h * h * h)
 
 
 @jit
@@ -68,7 +71,7 @@ def cubic_d2w(r: float, h: float, dim: int) -> float:
 
 @jit
 def cubic_laplacian(r: float, h: float, dim: int) -> float:
-    """The Laplacian of W(|x|, h) at distance r: d2W/dr2 + (dim - 1)/r dW/dr (r > 0 in 2D)."""
+    """The Laplacian of W(|x|, h) at distance r: d2W/dr2 + (dim - 1)/r dW/dr (r > 0 in 2D, 3D)."""
     if dim == 1:
         return cubic_d2w(r, h, dim)
     return cubic_d2w(r, h, dim) + (dim - 1) * cubic_dw(r, h, dim) / r

@@ -32,7 +32,7 @@ L_i = sum_j c_ij (T_j - T_i), so a constant field never changes:
   (on the 2D lattice at kappa = 1.2 it is O(1/h^2)), so the literal form would not even keep a
   constant field constant. ``normalize`` divides by the operator's own second moment
   M_i = sum_j c_ij r_ij^2 / (2d) (the same rule as for eq5, so L(x^2) = 2 on a lattice) and
-  ``corrected`` removes its first moment the same way. Note lap W < 0 for R < 8/9 in 2D, so at
+  ``corrected`` removes its first moment the same way. Note lap W < 0 for R < 8/9 in 2D (R < 1 in 3D), so at
   kappa = 1.2 the nearest lattice neighbours (R = 0.83) get negative weights: the operator is
   not an M-matrix and may have growing modes (the explicit step then refuses to run).
 * ``fatehi`` -- the consistent second derivative of Fatehi and Manzari, "Error estimation in
@@ -247,11 +247,12 @@ def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, a
 
 
 def fdm_rows(lattice: Lattice, rows: np.ndarray, alpha: np.ndarray) -> Triplets:
-    """alpha * FDM Laplacian rows: (T_{i-1} - 2T_i + T_{i+1})/dx^2 per axis (3- or 5-point)."""
+    """alpha * FDM Laplacian rows: (T_{i-1} - 2T_i + T_{i+1})/dx^2 per axis (3-, 5- or 7-point);
+    the neighbours along axis a are the flat indices -+ the stride of a (1, nx, nx ny)."""
     rows = np.asarray(rows, dtype=np.int64)
     c = alpha[rows] / lattice.dx ** 2
     r_parts, c_parts, v_parts = [rows], [rows], [-2.0 * lattice.dim * c]
-    stride = (1, lattice.shape[0])
+    stride = np.cumprod((1,) + tuple(lattice.shape[:-1]))
     for axis in range(lattice.dim):
         for sign in (-1, 1):
             r_parts.append(rows)

@@ -90,14 +90,15 @@ def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndar
     if problem.source is None:
         return None
     x = lattice.nodes[free, 0]
-    y = lattice.nodes[free, 1] if lattice.dim == 2 else np.zeros(len(free))
+    y = lattice.nodes[free, 1] if lattice.dim >= 2 else np.zeros(len(free))
+    z = lattice.nodes[free, 2] if lattice.dim == 3 else None
     q, rc = problem.source, rho_c[free]
 
     def source(t: float) -> np.ndarray:
-        return q(x, y, t) / rc
+        return q(x, y, t, z) / rc
 
     def block(times: np.ndarray) -> np.ndarray:
-        return (q(x[:, None], y[:, None], times[None, :]) / rc[:, None]).T
+        return (q(x[:, None], y[:, None], times[None, :], None if z is None else z[:, None]) / rc[:, None]).T
 
     source.time_dependent = q.time_dependent
     source.block = block
