@@ -1,6 +1,7 @@
 """The ``exact`` method: the case's exact solution sampled on the particle lattice at t_end (on a
 curved or polygonal domain, the particles of ``core.cut_lattice.CutLattice``, with its cut-cell
-volumes and band)."""
+volumes and band). In 3D the exact solution is called with ``z=`` (``core.problem.Field``), on
+the 3D lattice with its trapezoid volumes and band (an interface is refused in 3D by ``Problem``)."""
 from __future__ import annotations
 
 import time
@@ -23,8 +24,12 @@ def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solut
     if not problem.domain.fits_lattice:
         return _solve_cut(problem, n, kappa, start)
     lattice = Lattice.for_problem(problem, n)
-    y = lattice.nodes[:, 1] if lattice.dim == 2 else np.zeros(lattice.size)
-    values = np.asarray(problem.exact(lattice.nodes[:, 0], y, problem.t_end), dtype=float)
+    if lattice.dim == 3:
+        x, y, z = lattice.nodes.T
+        values = np.asarray(problem.exact(x, y, problem.t_end, z=z), dtype=float)
+    else:
+        y = lattice.nodes[:, 1] if lattice.dim == 2 else np.zeros(lattice.size)
+        values = np.asarray(problem.exact(lattice.nodes[:, 0], y, problem.t_end), dtype=float)
     interface = None
     if problem.interface is not None:
         right = problem.exact_right or problem.exact

@@ -38,6 +38,11 @@ L2 quadrature error of that rerun), constant in n:
   C = 0.25 gives up to 5.2 (dirichlet-2d, n = 9); a single CN run at r = 3/2 gives 0.32. Steps of
   dt (the work is 3x that in CN solves): 23 at n = 65 and 38 at n = 129 (2D), 90 at n = 161 (1D).
 
+3D boxes (hexahedra, ``fem_assembly``): the same scheme, dt rule and Richardson step. The free-dof
+block of a CN run at n = 33 with Q1 (29791 free dofs, 27 nonzeros per row) factorises in 8.8-10 s
+with ``MMD_AT_PLUS_A`` (fill 36x, 327 MB of factors), against 22.7 s and 76x (692 MB) with SuperLU's
+default COLAMD; a step's solve then takes 0.03 s. A whole run: 8.6 s and 0.79 GB peak (measured).
+
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
 summing to the domain size; ``Solution.interpolant`` is a ``FemField`` evaluating T_h anywhere.
 
@@ -79,7 +84,7 @@ from ..core.band import near_line
 from ..core.problem import Problem, ProblemError, initial_values, lattice_spacing
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
-from .fem_assembly import Discretisation, InterfaceDofs, assemble, build_basis, split_xy
+from .fem_assembly import HEX_INTORDER, Discretisation, InterfaceDofs, assemble, build_basis, evaluate
 from .mesh import domain_length, wall_band
 from .options import FEM_DISCRETISATION, ReferenceOptions
 
@@ -138,13 +143,15 @@ class FemField:
         return probes(self.basis, pts.T) @ self.values
 
     def l2_distance(self, reference: Callable, t: float) -> float:
-        """sqrt(∫ (T_h - T_ref(x, y, t))^2) by Gauss quadrature of order 2 maxdeg + 4 (exact
-        for the polynomial part of the integrand, so the quadrature error is negligible)."""
-        quad = Basis(self.basis.mesh, self.basis.elem, intorder=2 * self.basis.elem.maxdeg + 4)
+        """sqrt(∫ (T_h - T_ref(x, y, t))^2) by Gauss quadrature of order 2 maxdeg + 4 (on
+        hexahedra ``HEX_INTORDER`` + 4, the 2D rule's points per axis), exact for the polynomial
+        part of the integrand, so the quadrature error is negligible."""
+        elem = self.basis.elem
+        quad = Basis(self.basis.mesh, elem, intorder=HEX_INTORDER.get(type(elem), 2 * elem.maxdeg) + 4)
 
         @Functional
         def squared(w):
-            return (w.u - reference(*split_xy(w.x), t)) ** 2
+            return (w.u - evaluate(reference, w.x, t)) ** 2
 
         return float(np.sqrt(squared.assemble(quad, u=quad.interpolate(self.values))))
 

@@ -11,10 +11,13 @@ the boundary integral is ∫_Γ k dT/dn v with n outward, and the Problem's conv
 k dT/dn = q_in on a Neumann edge (q_in the flux *into* the body, W/m^2) and
 k dT/dn = -h (T - T_inf) on a Robin edge (h in W/(m^2 K)).
 
-Meshes: ``MeshLine`` (1D) or the tensor ``MeshQuad`` (2D) on [0, Lx] (x [0, Ly]) with vertex
-spacing dx = 1/(n - 1), so the vertices are the SPH lattice; elements ``ElementLineP1/P2`` and
-``ElementQuad1/Quad2`` (9-node biquadratic). All dofs are nodal (Lagrange), so a dof vector is
-the field's values at ``basis.doflocs``.
+Meshes: ``MeshLine`` (1D), the tensor ``MeshQuad`` (2D) or ``MeshHex`` (3D) on [0, Lx]
+(x [0, Ly] (x [0, Lz])) with vertex spacing dx = 1/(n - 1), so the vertices are the SPH lattice;
+elements ``ElementLineP1/P2``, ``ElementQuad1/Quad2`` (9-node biquadratic) and
+``ElementHex1/Hex2`` (8-node trilinear, 27-node triquadratic). All dofs are nodal (Lagrange), so
+a dof vector is the field's values at ``basis.doflocs``. In 3D the data are called with z
+(``evaluate``), the faces are named left/right, bottom/top, front/back (``core.problem.FACES_3D``),
+and the weak form, Dirichlet dofs and facet integrals are those of 2D.
 
 Curved and polygonal domains (``not problem.domain.fits_lattice``): the body-fitted triangle mesh
 of ``references.mesh`` (mesh size ~ dx), ``ElementTriP1`` on ``MeshTri1``, and ``ElementTriP2``
@@ -58,6 +61,8 @@ from skfem import (
     Basis,
     BilinearForm,
     CellBasis,
+    ElementHex1,
+    ElementHex2,
     ElementLineP1,
     ElementLineP2,
     ElementQuad1,
@@ -65,6 +70,7 @@ from skfem import (
     ElementTriP1,
     ElementTriP2,
     FacetBasis,
+    MeshHex,
     MeshLine,
     MeshQuad,
     MeshTri1,
@@ -72,21 +78,45 @@ from skfem import (
 )
 from skfem.helpers import dot, grad
 
+from ..core.lattice import INWARD
 from ..core.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
 from .mesh import project_to_wall, triangulate
 
-ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2}
+ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2,
+            (3, 1): ElementHex1, (3, 2): ElementHex2}
 """(dimension, polynomial order) -> scikit-fem element class."""
+HEX_INTORDER = {ElementHex1: 4, ElementHex2: 8}
+"""Quadrature order on hexahedra: that of the 2D element of the same degree (scikit-fem's default
+2 maxdeg of ``ElementQuad1``/``ElementQuad2``), so the same Gauss points per axis as in 2D (3 for
+Q1, 5 for Q2). scikit-fem's default 2 maxdeg (6, 12 on hexahedra) would take 4 and 7 per axis,
+64 and 343 points per element (measured on the shared machine: 29 s of basis and assembly for
+P2 at n = 17, 12 s with these)."""
 TRIANGLES = {1: ElementTriP1, 2: ElementTriP2}
 """Polynomial order -> scikit-fem element class on the triangle mesh of a curved domain."""
 
-QuadData = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
-"""data(x, y, t) evaluated at quadrature points (arrays of shape (elements, points))."""
+QuadData = Callable[..., np.ndarray]
+"""data(x, y, t) (data(x, y, t, z=z) in 3D) evaluated at quadrature points (arrays of shape
+(elements, points))."""
 
 
 def split_xy(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Split scikit-fem coordinates (dim, ...) into x and y (zeros in 1D)."""
     return x[0], (x[1] if len(x) == 2 else np.zeros_like(x[0]))
+
+
+def quadrature(elem) -> dict:
+    """The ``intorder`` keyword of every basis on ``elem``: none (scikit-fem's default) except on
+    hexahedra (``HEX_INTORDER``)."""
+    order = HEX_INTORDER.get(type(elem))
+    return {} if order is None else {"intorder": order}
+
+
+def evaluate(f: Callable, x: np.ndarray, t) -> np.ndarray:
+    """f at scikit-fem coordinates x (dim, ...) and time t: f(x, y, t) in 1D and 2D (y = 0 in
+    1D), f(x, y, t, z=z) in 3D (the fields' calling convention, ``core.problem.Field``)."""
+    if len(x) == 3:
+        return f(x[0], x[1], t, z=x[2])
+    return f(*split_xy(x), t)
 
 
 def interface_column(problem: Problem, dx: float) -> int | None:
@@ -126,23 +156,23 @@ def is_cracked(mesh) -> bool:
 
 def build_mesh(problem: Problem, n: int):
     """Tensor mesh of the problem's box with vertex spacing dx = 1/(n - 1) and the named
-    boundaries left/right (and bottom/top in 2D); with a contact conductance, the interface
+    boundaries left/right (and bottom/top in 2D, front/back in 3D); with a contact conductance, the interface
     vertices are duplicated and the boundaries "interface-left"/"interface-right" name the two
     copies of the interface facets (module doc). ``with_boundaries`` is used because
     ``MeshLine.with_defaults()`` fails on scikit-fem 12 (no attribute 'params')."""
     dx = lattice_spacing(problem, n)
     interface_column(problem, dx)
     axes = [np.linspace(0.0, L, int(round(L / dx)) + 1) for L in problem.extent]
-    mesh = MeshLine(axes[0]) if problem.dim == 1 else MeshQuad.init_tensor(*axes)
+    mesh = MeshLine(axes[0]) if problem.dim == 1 else {2: MeshQuad, 3: MeshHex}[problem.dim].init_tensor(*axes)
     tol = 1e-9 * dx
     contact = problem.interface is not None and problem.interface.h_c is not None
     if contact:
         mesh = _crack(mesh, problem.interface.x, tol)
-    ends = {"left": (0, 0.0), "right": (0, problem.extent[0])}
-    if problem.dim == 2:
-        ends.update(bottom=(1, 0.0), top=(1, problem.extent[1]))
-    named: dict = {edge: (lambda x, a=axis, v=value: np.abs(x[a] - v) < tol)
-                   for edge, (axis, value) in ends.items()}
+    named: dict = {}
+    for edge in problem.edges:
+        axis, sign = INWARD[edge]
+        value = 0.0 if sign > 0 else problem.extent[axis]
+        named[edge] = lambda x, a=axis, v=value: np.abs(x[a] - v) < tol
     if contact:
         a = problem.interface.x
         boundary = mesh.boundary_facets()
@@ -181,7 +211,8 @@ def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
         raise ProblemError(f"FEM order must be 1 or 2, got {order!r}")
     if not problem.domain.fits_lattice:
         return Basis(build_curved_mesh(problem, n, order), TRIANGLES[order]())
-    return Basis(build_mesh(problem, n), ELEMENTS[problem.dim, order]())
+    elem = ELEMENTS[problem.dim, order]()
+    return Basis(build_mesh(problem, n), elem, **quadrature(elem))
 
 
 def element_materials(problem: Problem, basis: CellBasis) -> tuple[np.ndarray, np.ndarray]:
@@ -250,7 +281,7 @@ def _diffusion(u, v, w):
 
 def _facet_mass(basis: FacetBasis, h: Field, t: float) -> sp.csr_matrix:
     """∫_Γ h u v on the facets of ``basis`` (h evaluated at time t; it is time-independent)."""
-    return BilinearForm(lambda u, v, w: h(*split_xy(w.x), t) * u * v).assemble(basis)
+    return BilinearForm(lambda u, v, w: evaluate(h, w.x, t) * u * v).assemble(basis)
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,11 +298,12 @@ class LoadTerm:
     time_dependent: bool
 
     def assemble(self, t: float) -> np.ndarray:
-        return self.operator @ np.ravel(self.data(*self.points, t))
+        return self.operator @ np.ravel(evaluate(self.data, self.points, t))
 
     @cached_property
-    def points(self) -> tuple[np.ndarray, np.ndarray]:
-        return split_xy(np.asarray(self.basis.global_coordinates()))
+    def points(self) -> np.ndarray:
+        """The quadrature points' coordinates (dim, elements, points)."""
+        return np.asarray(self.basis.global_coordinates())
 
     @cached_property
     def operator(self) -> sp.csr_matrix:
@@ -319,7 +351,7 @@ class Discretisation:
     def dirichlet_values(self, t: float) -> np.ndarray:
         """g(t) at ``dirichlet_dofs`` (same order)."""
         xy = self.basis.doflocs
-        parts = [field(*split_xy(xy[:, dofs]), t) for dofs, field in self.dirichlet_data]
+        parts = [evaluate(field, xy[:, dofs], t) for dofs, field in self.dirichlet_data]
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def load(self, t: float) -> np.ndarray:
@@ -332,7 +364,7 @@ class Discretisation:
 
 
 def _robin_load(cond: Robin, t_start: float) -> QuadData:
-    return lambda x, y, t: cond.h(x, y, t_start) * cond.T_inf(x, y, t)
+    return lambda x, y, t, z=None: cond.h(x, y, t_start, z) * cond.T_inf(x, y, t, z)
 
 
 def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
@@ -356,7 +388,7 @@ def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
             dirichlet.append((dofs, cond.value))
             taken = np.concatenate([taken, dofs])
             continue
-        fb = FacetBasis(mesh, elem, facets=facets)
+        fb = FacetBasis(mesh, elem, facets=facets, **quadrature(elem))
         if isinstance(cond, Neumann):
             terms.append(LoadTerm(fb, cond.flux_in, cond.flux_in.time_dependent))
         elif isinstance(cond, Robin):

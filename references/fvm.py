@@ -1,6 +1,6 @@
 """The ``fvm`` reference: cell-centred finite volumes with FiPy.
 
-Grid. ``Grid1D`` / ``Grid2D`` with square cells of size dx = ``lattice_spacing(problem, n)``
+Grid. ``Grid1D`` / ``Grid2D`` / ``Grid3D`` with square (cubic) cells of size dx = ``lattice_spacing(problem, n)``
 = 1/(n - 1), i.e. n - 1 cells per unit length (L/dx cells along an axis of length L); the
 cell centres sit at (i + 1/2) dx, halfway between the SPH lattice nodes x_i = i dx. The grid
 is built from arrays of spacings so FiPy uses its non-uniform grid classes: the uniform ones
@@ -49,7 +49,7 @@ T^m (FiPy's explicit diffusion takes T's cell values, equal to T.old = T^m when 
 starts, and T.old's face constraints): b = R T^m + c. R (FiPy's transient, explicit-diffusion and explicit Robin-sink parts) is
 read from FiPy by probing: T.old set to the indicator of each class of a distance-2 colouring
 of the grid (3 classes in 1D, 5 in 2D: (i + 2 j) mod 5), so each probe gives the columns of
-its class, restricted to the sparsity pattern of L; c is b at T.old = 0. The probed R + c is
+its class, restricted to the sparsity pattern of L (7 classes in 3D: (i + 2 j + 3 k) mod 7); c is b at T.old = 0. The probed R + c is
 checked against FiPy's b for a random T.old (1e-12 relative, else FiPy assembles b each step).
 With time-dependent boundary data or source FiPy assembles b every step (the data enter b
 only), still with the one factorisation. Measured against the per-step FiPy solve: max
@@ -66,7 +66,11 @@ data, or for Neumann / Robin the quadratic T(s) through the two nearest cell cen
 beta = 0, gamma = q_in (Neumann); beta = h, gamma = h T_inf (Robin). In 2D the x-edges are
 closed first, then the y-edge closures are applied to the extended columns, which closes the
 corners; a corner with a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value.
-The field is (bi)linear on the tensor grid of cell centres and boundary lines: second order.
+In 3D the z-faces are closed last, from the x- and y-closed values, and a point on several faces
+(an edge or a corner) takes the value of the last closure (z over y over x) unless that face is
+not Dirichlet and an earlier one there is: then the datum of the last such Dirichlet face (the 2D
+rule, generalised). The field is (bi/tri)linear on the tensor grid of cell centres and boundary
+planes: second order. In 3D the data are called with z (``core.problem.Field``).
 
 Interfaces (``Problem.interface``, a straight line x = a). Cells take the material of their
 centre (left material for x_c < a). As in the particle methods a must be a whole number of dx
@@ -119,6 +123,7 @@ from fipy import (
     FaceVariable,
     Grid1D,
     Grid2D,
+    Grid3D,
     ImplicitSourceTerm,
     TransientTerm,
 )
@@ -156,6 +161,8 @@ def make_mesh(problem: Problem, n: int):
         raise ProblemError(f"fvm needs at least 2 cells per axis, got {cells} at n = {n}")
     if problem.dim == 1:
         return Grid1D(dx=np.full(cells[0], dx)), dx
+    if problem.dim == 3:
+        return Grid3D(dx=np.full(cells[0], dx), dy=np.full(cells[1], dx), dz=np.full(cells[2], dx)), dx
     return Grid2D(dx=np.full(cells[0], dx), dy=np.full(cells[1], dx)), dx
 
 
@@ -182,14 +189,21 @@ def wall_faces(problem: Problem, mesh) -> dict[str, np.ndarray]:
     if not problem.domain.fits_lattice:
         return mesh.wall_faces
     faces = {"left": mesh.facesLeft.value, "right": mesh.facesRight.value}
-    if problem.dim == 2:
+    if problem.dim >= 2:
         faces.update(bottom=mesh.facesBottom.value, top=mesh.facesTop.value)
+    if problem.dim == 3:  # FiPy's front is z = 0, its back z = Lz, as FACES_3D
+        faces.update(front=mesh.facesFront.value, back=mesh.facesBack.value)
     return faces
 
 
 def _xy(points: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
     """x, y rows of a (d, m) coordinate array (y = 0 in 1D)."""
-    return points[0], points[1] if dim == 2 else np.zeros_like(points[0])
+    return points[0], points[1] if dim >= 2 else np.zeros_like(points[0])
+
+
+def _z(points: np.ndarray, dim: int) -> np.ndarray | None:
+    """The z row of a (d, m) coordinate array in 3D (the fields' z argument), else None."""
+    return points[2] if dim == 3 else None
 
 
 class BoundaryData:
@@ -203,6 +217,7 @@ class BoundaryData:
         self.problem = problem
         self.faces = wall_faces(problem, mesh)
         self.x, self.y = _xy(mesh.faceCenters.value, problem.dim)
+        self.z = _z(mesh.faceCenters.value, problem.dim)
         self.k_face = k_face
         self.normals = np.asarray(mesh.faceNormals)
         self.value = FaceVariable(mesh=mesh, value=0.0)
@@ -226,7 +241,7 @@ class BoundaryData:
         for edge, cond in self.problem.boundaries.items():
             if isinstance(cond, kind):
                 f = self.faces[edge]
-                out[f] = getattr(cond, name)(self.x[f], self.y[f], t)
+                out[f] = getattr(cond, name)(self.x[f], self.y[f], t, None if self.z is None else self.z[f])
         return out
 
     def update(self, t: float) -> None:
@@ -284,7 +299,8 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
             explicit.append(-(1.0 - theta) * sink * T.old)
     q = problem.source
     x, y = _xy(mesh.cellCenters.value, problem.dim)
-    source = CellVariable(mesh=mesh, value=0.0 if q is None else q(x, y, t0))
+    z = _z(mesh.cellCenters.value, problem.dim)
+    source = CellVariable(mesh=mesh, value=0.0 if q is None else q(x, y, t0, z))
     if q is not None:
         explicit.append(source)
     if explicit:
@@ -295,19 +311,19 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
         if old is not None:
             old.update(t)
         if q is not None and q.time_dependent:
-            source.setValue(theta * q(x, y, t_new) + (1.0 - theta) * q(x, y, t))
+            source.setValue(theta * q(x, y, t_new, z) + (1.0 - theta) * q(x, y, t, z))
 
     update.varies = bool(new.varies or (q is not None and q.time_dependent))
     return TransientTerm(coeff=rho_c) == rhs, update
 
 
 def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
-    """Distance-2 colouring of the cells of a (nx,) or (nx, ny) grid (FiPy order, x fastest):
-    no two cells of one colour share a neighbour of the 3- / 5-point stencil."""
-    if len(shape) == 1:
-        return np.arange(shape[0]) % 3
-    i, j = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="xy")
-    return ((i + 2 * j) % 5).ravel()
+    """Distance-2 colouring of the cells of a (nx,), (nx, ny) or (nx, ny, nz) grid (FiPy order,
+    x fastest): (i + 2 j + 3 k) mod (2 d + 1), so that no two cells of one colour share a
+    neighbour of the 3- / 5- / 7-point stencil (the offsets within one stencil, +-e_a, +-2 e_a,
+    +-e_a +- e_b, give i + 2 j + 3 k in +-{1, ..., 6}, never 0 mod 2 d + 1)."""
+    index = np.unravel_index(np.arange(int(np.prod(shape))), shape, order="F")
+    return sum((axis + 1) * i for axis, i in enumerate(index)) % (2 * len(shape) + 1)
 
 
 class CachedLU:
@@ -379,50 +395,92 @@ class CachedLU:
 
 
 def boundary_value(cond, T1: np.ndarray, T2: np.ndarray, k: np.ndarray, x, y, t: float,
-                   dx: float) -> np.ndarray:
-    """Boundary value from the closure of the module doc (T1, T2 at dx/2, 3 dx/2 inward)."""
+                   dx: float, z=None) -> np.ndarray:
+    """Boundary value from the closure of the module doc (T1, T2 at dx/2, 3 dx/2 inward; z in 3D)."""
     if isinstance(cond, Dirichlet):
-        return cond.value(x, y, t)
+        return cond.value(x, y, t, z)
     if isinstance(cond, Neumann):
-        beta, gamma = 0.0, cond.flux_in(x, y, t)
+        beta, gamma = 0.0, cond.flux_in(x, y, t, z)
     else:
-        beta = cond.h(x, y, t)
-        gamma = beta * cond.T_inf(x, y, t)
+        beta = cond.h(x, y, t, z)
+        gamma = beta * cond.T_inf(x, y, t, z)
     return (k * (9.0 * T1 - T2) + 3.0 * dx * gamma) / (8.0 * k + 3.0 * dx * beta)
 
 
-def _close_axis(problem: Problem, E: np.ndarray, K: np.ndarray, axis: int, other: np.ndarray,
-                dx: float, t: float, edges: tuple[bool, bool] = (True, True)) -> np.ndarray:
-    """E (ny, nx) with boundary values appended at the ends of ``axis`` (1: x, 0: y).
+FACE_PAIRS = (("left", "right"), ("bottom", "top"), ("front", "back"))
+"""The walls at the low and the high end of each axis (x, y, z)."""
 
-    ``other``: coordinates along the remaining axis; K: the conductivity at the entries of E;
-    ``edges``: which of the two ends (low, high) are walls (an interface side is closed by
-    ``InterfaceCells.values`` instead).
+
+def _close_axis(problem: Problem, E: np.ndarray, K: np.ndarray, axis: int, coords: list[np.ndarray],
+                dx: float, t: float, edges: tuple[bool, bool] = (True, True)) -> np.ndarray:
+    """E with boundary values appended at the two ends of the physical ``axis`` (0: x, 1: y, 2: z).
+
+    E's array axes are the physical axes reversed ((nz,) ny, nx; a 1D field is (1, nx), its y
+    coordinate 0); ``coords[b]``: E's coordinates along physical axis b (that of ``axis``
+    unused); K: the conductivity at the entries of E; ``edges``: which of the two ends (low,
+    high) are walls (an interface side is closed by ``InterfaceCells.values`` instead).
     """
-    lo_edge, hi_edge = ("left", "right") if axis == 1 else ("bottom", "top")
-    Em, Km = np.moveaxis(E, axis, 0), np.moveaxis(K, axis, 0)
+    lo_edge, hi_edge = FACE_PAIRS[axis]
+    Em, Km = np.moveaxis(E, E.ndim - 1 - axis, 0), np.moveaxis(K, E.ndim - 1 - axis, 0)
+    rest = [b for b in reversed(range(E.ndim)) if b != axis]  # the physical axes of Em[0], in order
 
     def close(edge: str, s: float, first: int, second: int) -> np.ndarray:
-        x, y = (s, other) if axis == 1 else (other, s)
-        return boundary_value(problem.boundaries[edge], Em[first], Em[second], Km[first], x, y, t, dx)
+        xyz = [s if b == axis else np.reshape(coords[b], [-1 if c == b else 1 for c in rest])
+               for b in range(E.ndim)]
+        return boundary_value(problem.boundaries[edge], Em[first], Em[second], Km[first], xyz[0], xyz[1], t, dx,
+                              xyz[2] if problem.dim == 3 else None)
 
     parts = [Em]
     if edges[0]:
         parts.insert(0, close(lo_edge, 0.0, 0, 1)[None])
     if edges[1]:
-        parts.append(close(hi_edge, problem.extent[1 - axis], -1, -2)[None])
-    return np.moveaxis(np.concatenate(parts), 0, axis)
+        parts.append(close(hi_edge, problem.extent[axis], -1, -2)[None])
+    return np.moveaxis(np.concatenate(parts), 0, E.ndim - 1 - axis)
 
 
-def _dirichlet_corners(problem: Problem, E: np.ndarray, axes: list[np.ndarray], t: float,
-                       x_edges: tuple[str, ...] = ("left", "right")) -> None:
-    """A corner of a Dirichlet x-edge and a non-Dirichlet y-edge takes the x-edge value."""
-    for x_edge in x_edges:
-        i = 0 if x_edge == "left" else -1
-        cond = problem.boundaries[x_edge]
-        for y_edge, j in (("bottom", 0), ("top", -1)):
-            if isinstance(cond, Dirichlet) and not isinstance(problem.boundaries[y_edge], Dirichlet):
-                E[j, i] = cond.value(axes[0][i], axes[1][j], t)
+def _dirichlet_corners(problem: Problem, E: np.ndarray, coords: list[np.ndarray], t: float,
+                       x_edges: tuple[bool, bool] = (True, True)) -> None:
+    """Where walls meet (edges, corners) the last closure (z over y over x) set the value; when
+    its wall is not Dirichlet but an earlier wall there is, the point takes the datum of the
+    last such Dirichlet wall (in 2D: a corner of a Dirichlet x-edge and a non-Dirichlet y-edge
+    takes the x-edge value). ``coords``: E's coordinates per physical axis, walls included;
+    ``x_edges``: which x ends are walls."""
+    walls = []  # (axis, edge, mask of the entries of E on that wall)
+    for axis in range(problem.dim):
+        a = E.ndim - 1 - axis
+        position = np.arange(E.shape[a]).reshape([-1 if b == a else 1 for b in range(E.ndim)])
+        for edge, end, wall in zip(FACE_PAIRS[axis], (0, E.shape[a] - 1), x_edges if axis == 0 else (True, True)):
+            if wall:
+                walls.append((axis, edge, np.broadcast_to(position == end, E.shape)))
+    last_axis = np.full(E.shape, -1)
+    last_dirichlet = np.zeros(E.shape, dtype=bool)
+    for axis, edge, on in walls:
+        last_axis[on] = axis
+        last_dirichlet[on] = isinstance(problem.boundaries[edge], Dirichlet)
+    for axis, edge, on in walls:
+        cond = problem.boundaries[edge]
+        fix = np.nonzero(on & (last_axis > axis) & ~last_dirichlet)
+        if isinstance(cond, Dirichlet) and len(fix[0]):
+            xyz = [coords[b][fix[E.ndim - 1 - b]] for b in range(E.ndim)]
+            E[fix] = cond.value(xyz[0], xyz[1], t, xyz[2] if problem.dim == 3 else None)
+
+
+def _close_walls(problem: Problem, E: np.ndarray, K: np.ndarray, coords: list[np.ndarray], dx: float,
+                 t: float, x_edges: tuple[bool, bool] = (True, True)) -> tuple[np.ndarray, list[np.ndarray]]:
+    """E (array axes as ``_close_axis``) closed along x at the walls ``x_edges``, then along y,
+    then z, each closure applied to the values appended before it (edges and corners are closed
+    from closed values), then the Dirichlet rule of ``_dirichlet_corners``. ``coords``: the cell
+    centres per physical axis; returns E and its coordinates, walls included."""
+    coords = list(coords)
+    for axis in range(problem.dim):
+        edges = x_edges if axis == 0 else (True, True)
+        E = _close_axis(problem, E, K, axis, coords, dx, t, edges)
+        pad = [(0, 0)] * E.ndim
+        pad[E.ndim - 1 - axis] = (int(edges[0]), int(edges[1]))
+        K = np.pad(K, pad, mode="edge")
+        coords[axis] = np.concatenate([[0.0]] * edges[0] + [coords[axis]] + [[problem.extent[axis]]] * edges[1])
+    _dirichlet_corners(problem, E, coords, t, x_edges)
+    return E, coords
 
 
 @dataclass(frozen=True)
@@ -485,17 +543,6 @@ def face_conductivity(mesh, k: CellVariable, iface: InterfaceCells | None):
     return FaceVariable(mesh=mesh, value=values)
 
 
-def _close_y(problem: Problem, E: np.ndarray, K: np.ndarray, xs: np.ndarray, y_axis: np.ndarray,
-             dx: float, t: float, x_edges: tuple[str, ...]) -> np.ndarray:
-    """E (ny, m), closed along x at the walls ``x_edges``, K its conductivities (same shape):
-    the y-closures applied to every column (2D; 1D unchanged), then the Dirichlet corners."""
-    if problem.dim == 1:
-        return E
-    E = _close_axis(problem, E, K, 0, xs, dx, t)
-    _dirichlet_corners(problem, E, [xs, y_axis], t, x_edges)
-    return E
-
-
 def _interface_edge_rows(problem: Problem, iface: "InterfaceCells", minus: np.ndarray, plus: np.ndarray,
                          t: float) -> None:
     """2D edge rule at (a, y_edge): a Dirichlet y-edge with perfect contact gives its datum;
@@ -518,31 +565,25 @@ def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray,
     cells = [int(round(L / dx)) for L in problem.extent]
     axes = [np.concatenate([[0.0], (np.arange(m) + 0.5) * dx, [L]])
             for m, L in zip(cells, problem.extent)]  # cell centres and the two walls
-    E = values.reshape(cells[::-1] if problem.dim == 2 else [1, cells[0]])  # (ny, nx), ny = 1 in 1D
+    E = values.reshape(cells[::-1] if problem.dim >= 2 else [1, cells[0]])  # ((nz,) ny, nx), (1, nx) in 1D
     K = k_cells.reshape(E.shape)
-    y_cells = axes[1][1:-1] if problem.dim == 2 else np.zeros(1)
-    y_axis = axes[1] if problem.dim == 2 else None
+    centres = [axis[1:-1] for axis in axes] + ([np.zeros(1)] if problem.dim == 1 else [])
     upper = np.asarray(problem.extent)
     if iface is None:
-        E = _close_y(problem, _close_axis(problem, E, K, 1, y_cells, dx, t),
-                     np.pad(K, ((0, 0), (1, 1)), mode="edge"), axes[0], y_axis, dx, t, ("left", "right"))
-        grid = RegularGridInterpolator(tuple(axes), E.T if problem.dim == 2 else E[0])
+        E, _ = _close_walls(problem, E, K, centres, dx, t)
+        grid = RegularGridInterpolator(tuple(axes), E.T if problem.dim >= 2 else E[0])
         pick = None
-    else:
+    else:  # 1D and 2D (an interface is refused in 3D)
         m = iface.column
-        xl = np.concatenate([axes[0][: m + 1], [iface.a]])
-        xr = np.concatenate([[iface.a], axes[0][m + 1:]])
-        El = _close_axis(problem, E[:, :m], K[:, :m], 1, y_cells, dx, t, (True, False))
-        Er = _close_axis(problem, E[:, m:], K[:, m:], 1, y_cells, dx, t, (False, True))
-        El = _close_y(problem, El, np.pad(K[:, :m], ((0, 0), (1, 0)), mode="edge"), xl[:-1], y_axis,
-                      dx, t, ("left",))
-        Er = _close_y(problem, Er, np.pad(K[:, m:], ((0, 0), (0, 1)), mode="edge"), xr[1:], y_axis,
-                      dx, t, ("right",))
+        El, (xl, *_) = _close_walls(problem, E[:, :m], K[:, :m], [centres[0][:m]] + centres[1:], dx, t, (True, False))
+        Er, (xr, *_) = _close_walls(problem, E[:, m:], K[:, m:], [centres[0][m:]] + centres[1:], dx, t, (False, True))
+        xl = np.concatenate([xl, [iface.a]])
+        xr = np.concatenate([[iface.a], xr])
         minus, plus = iface.values(El[:, -1], Er[:, 0])
         _interface_edge_rows(problem, iface, minus, plus, t)
         El = np.concatenate([El, minus[:, None]], axis=1)
         Er = np.concatenate([plus[:, None], Er], axis=1)
-        grids = [RegularGridInterpolator((xs,) if problem.dim == 1 else (xs, y_axis),
+        grids = [RegularGridInterpolator((xs,) if problem.dim == 1 else (xs, axes[1]),
                                          Ei[0] if problem.dim == 1 else Ei.T) for xs, Ei in ((xl, El), (xr, Er))]
         left, right_grid = grids
         tol = 1e-9 * dx

@@ -12,6 +12,10 @@ mesh of ``references.mesh`` (P2 with curved, isoparametric wall elements) and ``
 the clipped lattice; ``fvm`` refuses them (``_fvm_domain``: FiPy's cell-centred fluxes do not
 converge on that mesh, measured in ``tests/test_fvm_curved.py``, nor on Cartesian cut cells,
 measured in docs/method.md).
+
+3D boxes: ``fem-p1``/``fem-p2`` on hexahedra (trilinear Q1, triquadratic Q2; ``references.fem_assembly``),
+``fvm`` on FiPy's ``Grid3D`` and ``exact`` on the 3D lattice, each with the 2D box's rules
+(conditions by face name, sources, schemes and dt rules, band and volumes).
 """
 from __future__ import annotations
 
@@ -75,11 +79,11 @@ def _exact(problem: Problem, n: int, o: ExactOptions) -> Solution:
 
 
 METHODS = (
-    Method("fem-p1", "FEM reference: P1 (1D) / Q1 (2D) Lagrange elements, theta-scheme (scikit-fem)",
+    Method("fem-p1", "FEM reference: P1 (1D) / Q1 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
            EnthalpyReferenceOptions, _fem(1), solve_fem_stefan, kind="reference",
            style={"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
            discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION),
-    Method("fem-p2", "FEM reference: P2 (1D) / Q2 (2D) Lagrange elements, theta-scheme (scikit-fem)",
+    Method("fem-p2", "FEM reference: P2 (1D) / Q2 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
            ReferenceOptions, _fem(2), None, kind="reference",
            style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
            discretisation=FEM_DISCRETISATION[2]),

@@ -42,7 +42,7 @@ from sphfdm.studies.orders import pairwise_orders
 from registries import eigen_cases
 
 LEVELS = {1: (21, 41, 81), 2: (17, 33, 65)}
-CASES = tuple(eigen_cases())
+CASES = tuple(eigen_cases(dim=1) + eigen_cases(dim=2))  # 3D: tests/test_fvm_3d.py
 
 
 def manufactured_1d() -> Problem:

@@ -64,7 +64,8 @@ def fvm_per_step(problem, n, scheme):
 CASES = [("robin-1d", 41, "cn"), ("neumann-1d", 41, "be"), ("robin-dirichlet-1d", 41, "cn"),
          ("mixed-2d", 17, "cn"), ("robin-2d", 17, "be"), ("neumann-2d", 17, "cn"),
          ("composite-1d", 21, "cn"), ("contact-1d", 41, "cn"), ("composite-2d", 17, "cn"),
-         ("manufactured-1d", 21, "cn"), ("manufactured-2d", 9, "cn"), ("manufactured-2d", 9, "be")]
+         ("manufactured-1d", 21, "cn"), ("manufactured-2d", 9, "cn"), ("manufactured-2d", 9, "be"),
+         ("dirichlet-3d", 5, "cn"), ("mixed-3d", 5, "cn"), ("mms-3d", 5, "be")]
 MANUFACTURED = {"manufactured-1d": manufactured_1d, "manufactured-2d": manufactured_2d}
 
 
@@ -88,7 +89,8 @@ def test_fvm_static_data_use_the_probed_rhs(monkeypatch):
     monkeypatch.setattr(fvm.CachedLU, "__init__", spy)
     fvm.solve_fvm(get_case("mixed-2d"), 9)
     fvm.solve_fvm(manufactured_1d(), 11)
-    assert seen == [True, False]
+    fvm.solve_fvm(get_case("dirichlet-3d"), 5)
+    assert seen == [True, False, True]
 
 
 def test_fem_p2_richardson_keeps_the_temporal_error_below_the_spatial():
