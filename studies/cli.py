@@ -151,7 +151,7 @@ def _build_parser() -> argparse.ArgumentParser:
     resolution.add_argument("--n", type=_count(2), help="particles per unit length: dx = 1/(n-1) m")
     resolution.add_argument("--dx", type=_positive, help="lattice spacing in m instead of --n (1/dx a whole number that "
                                                      "divides every extent)")
-    run.add_argument("--probe", action="append", default=[], metavar="X[,Y]",
+    run.add_argument("--probe", action="append", default=[], metavar="X[,Y[,Z]]",
                      help="print T at this point (m) from the method's own interpolant, and the exact T; repeatable")
     _add_method_options(run)
     run.add_argument("--save", type=Path, help="write one CSV row per node")
@@ -444,7 +444,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if probes:
             print(f"{'probe':<24} {'T':>14} {'T_exact':>14} {'error':>11}")
             for p in probes:
-                where = f"x={p.x:g}" + ("" if p.y is None else f" y={p.y:g}")
+                where = f"x={p.x:g}" + ("" if p.y is None else f" y={p.y:g}") + ("" if p.z is None else f" z={p.z:g}")
                 error = "" if p.T_exact is None else f"{p.T - p.T_exact:11.3e}"
                 print(f"{where:<24} {p.T:14.8g} {_fmt(p.T_exact) if p.T_exact is None else f'{p.T_exact:14.8g}':>14} {error}")
     if record["status"] != "ok":

@@ -465,8 +465,8 @@ def _field_shape_problem(field: dict) -> str | None:
     for name, arr in arrays.items():
         if arr.dtype.kind not in "biuf":
             return f"{name}: not a numeric array (dtype {arr.dtype})"
-    if nodes.ndim != 2 or nodes.shape[1] not in (1, 2) or nodes.shape[0] == 0:
-        return f"nodes: shape {nodes.shape}, expected (N, 1) or (N, 2) with N > 0"
+    if nodes.ndim != 2 or nodes.shape[1] not in (1, 2, 3) or nodes.shape[0] == 0:
+        return f"nodes: shape {nodes.shape}, expected (N, d) with d in 1, 2, 3 and N > 0"
     for name, arr in (("values", values), ("exact", exact)):
         if arr is not None and arr.shape != (nodes.shape[0],):
             return f"{name}: shape {arr.shape}, expected ({nodes.shape[0]},)"

@@ -8,7 +8,7 @@ Study file format (TOML)::
     name = "my-study"
     cases = ["robin-1d", "cases/slab.toml"]   # builtin names, or case files relative to this file
     methods = ["sph-fdm", "fem-p1"]
-    levels = [21, 41, 81]                     # or levels_1d = [...] and levels_2d = [...]
+    levels = [21, 41, 81]                     # or levels_1d, levels_2d, levels_3d = [...]
     [options]                                 # scalar or list; lists are swept as a product
     kappa = [1.2, 1.5]
     normalize = [true, false]
@@ -93,15 +93,16 @@ def _same(a: Any, b: Any) -> bool:
 
 def build_study(name: str, cases: Iterable[str], methods: Iterable[str], levels_1d, levels_2d,
                 option_grid: Mapping[str, list] | None = None, notes: Iterable[str] = (),
-                problems: Mapping[str, Problem] | None = None) -> Study:
-    """All (case, method, options, n) combinations; the finest level of each family keeps fields."""
+                problems: Mapping[str, Problem] | None = None, levels_3d=()) -> Study:
+    """All (case, method, options, n) combinations, with the levels of each case's dimension
+    (a 3D case without ``levels_3d`` is left out); the finest level of each family keeps fields."""
     runs: list[RunSpec] = []
     grid = option_grid or {}
     combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] or [{}]
     seen: set = set()
     for case in cases:
         problem = (problems or {}).get(case) or registry.load_case(case)
-        levels = list(levels_1d if problem.dim == 1 else levels_2d)
+        levels = list({1: levels_1d, 2: levels_2d, 3: levels_3d}[problem.dim])
         for method in methods:
             registry.get_method(method)
             if not applicable(method, problem):
@@ -254,7 +255,7 @@ def _check_option_grid(path: Path, methods: list[str], grid: Mapping[str, list])
 
 def _levels_from_dx(path: Path, data: dict) -> list[int]:
     """``dx = [...]`` (m) as levels n = 1/dx + 1 (``solver.problem.level_for_dx``)."""
-    if any(k in data for k in ("levels", "levels_1d", "levels_2d")):
+    if any(k in data for k in ("levels", "levels_1d", "levels_2d", "levels_3d")):
         raise StudyError(f"{path}: dx: give either dx or levels, not both")
     values = data["dx"]
     if not isinstance(values, list) or not values:
@@ -273,12 +274,12 @@ MAX_RUNS = 10_000
 runs); ``load_study_file(..., max_runs=N)`` raises it."""
 
 
-def _check_size(path: Path, data: dict, grid: Mapping[str, list], l1, l2, max_runs: int) -> None:
+def _check_size(path: Path, data: dict, grid: Mapping[str, list], l1, l2, l3, max_runs: int) -> None:
     """Refuse, before anything is built, a study whose product cases x methods x option
     combinations x levels exceeds ``max_runs`` (the count is an upper bound of its runs: methods
     that do not take an option or a case are dropped later)."""
     combos = math.prod(len(values) for values in grid.values())
-    levels = max(len(l1 or []), len(l2 or []))
+    levels = max(len(l1 or []), len(l2 or []), len(l3 or []))
     count = len(data["cases"]) * len(data["methods"]) * combos * levels
     if count > max_runs:
         raise StudyError(f"{path}: the study sweeps up to {count:,} runs ({len(data['cases'])} case(s) x "
@@ -294,7 +295,7 @@ def load_study_file(path: str | Path, max_runs: int = MAX_RUNS) -> Study:
         data = load_toml_file(path, "study file")
     except InputError as err:
         raise StudyError(str(err)) from None
-    allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "dx", "options"}
+    allowed = {"name", "cases", "methods", "levels", "levels_1d", "levels_2d", "levels_3d", "dx", "options"}
     unknown = sorted(set(data) - allowed)
     if unknown:
         raise StudyError(f"{path}: {unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -304,27 +305,28 @@ def load_study_file(path: str | Path, max_runs: int = MAX_RUNS) -> Study:
     levels = data.get("levels")
     if "dx" in data:
         levels = _levels_from_dx(path, data)
-    l1, l2 = data.get("levels_1d", levels), data.get("levels_2d", levels)
-    for key, value in (("levels_1d", l1), ("levels_2d", l2)):
+    by_dim = {d: data.get(f"levels_{d}d", levels) for d in (1, 2, 3)}
+    l1, l2, l3 = by_dim[1], by_dim[2], by_dim[3]
+    for key, value in (("levels_1d", l1), ("levels_2d", l2), ("levels_3d", l3)):
         if value is not None and (not isinstance(value, list) or not all(isinstance(n, int) and n >= 2 for n in value)):
             raise StudyError(f"{path}: {key}: must be a list of integers >= 2")
     options = data.get("options", {})
     if not isinstance(options, dict):
         raise StudyError(f"{path}: options: must be a table")
     grid = {k: (v if isinstance(v, list) else [v]) for k, v in options.items()}
-    _check_size(path, data, grid, l1, l2, max_runs)
+    _check_size(path, data, grid, l1, l2, l3, max_runs)
     _check_option_grid(path, data["methods"], grid)
     cases = [c if c in registry.cases() else str((path.parent / c).resolve()) for c in data["cases"]]
     problems = {}
     for case in cases:
         problem = registry.load_case(case)
-        if (l1 if problem.dim == 1 else l2) is None:
+        if by_dim[problem.dim] is None:
             raise StudyError(f"{path}: levels: no levels given for the {problem.dim}D case {case!r}")
-        for n in (l1 if problem.dim == 1 else l2):
+        for n in by_dim[problem.dim]:
             try:
                 lattice_spacing(problem, n)
             except ProblemError as err:
                 raise StudyError(f"{path}: {'dx' if 'dx' in data else 'levels'}: case {case!r}: {err}") from None
         problems[case] = problem
     return build_study(str(data.get("name", path.stem)), cases, data["methods"], l1 or [], l2 or [], grid,
-                       problems=problems)
+                       problems=problems, levels_3d=l3 or [])
