@@ -129,7 +129,7 @@ def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options:
                        length=max(problem.extent), alpha_max=alpha_max, stable=lambda: stepping.stable_dt(system.A))
     T0 = initial_values(problem, lattice.nodes)[system.free]
     T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
-                           problem.t_start, step.dt, step.steps, scheme)
+                           problem.t_start, step.dt, step.steps, scheme, krylov=lattice.dim == 3)
     full = system.full_field(T, problem.t_end, built.size)
     values = full[: lattice.size]
     interface = None

@@ -408,3 +408,29 @@ def test_each_axis_must_hold_the_kernel_support():
     prob = Problem("thin", (1.0, 1.0, 0.25), Material(1.0, 1.0), cold_faces(), Field.constant(0.0), 0.01)
     with pytest.raises(ProblemError, match="an axis has 5 particles"):
         get_method("sph-fdm").solve(prob, 17)
+
+
+@pytest.mark.parametrize("case", ["dirichlet-3d", "mixed-3d", "mms-3d"])
+def test_the_krylov_step_matches_the_direct_solve(case):
+    """3D theta-scheme steps are solved by BiCGSTAB (``solver.stepping``, relative residual
+    1e-10 per step); at n = 17 with CN its result equals the LU's to within 1 % of the
+    discretisation error (measured: 4e-9, 1.4e-7 and 2.1e-6 of it on the three cases)."""
+    from particle_helpers import build_system
+    from sphfdm.core.problem import initial_values
+    from sphfdm.core.registry import load_case
+    from sphfdm.core.schemes import scheme_for
+    from sphfdm.solver.stepping import integrate
+    from sphfdm.solver.variants import VARIANTS
+
+    problem = load_case(case)
+    lattice = Lattice.for_problem(problem, 17)
+    system = build_system(problem, lattice, VARIANTS["sph-fdm"], 1.2, True)
+    scheme = scheme_for("cn", "particle")
+    T0 = initial_values(problem, lattice.nodes)[system.free]
+    steps = 16
+    dt = (problem.t_end - problem.t_start) / steps
+    runs = {krylov: integrate(system.A, system.forcing, system.forcing_time_dependent, T0, problem.t_start, dt,
+                              steps, scheme, krylov=krylov) for krylov in (False, True)}
+    exact = problem.exact(*lattice.nodes[system.free].T[:2], problem.t_end, z=lattice.nodes[system.free, 2])
+    discretisation = np.max(np.abs(runs[False] - exact))
+    assert np.max(np.abs(runs[True] - runs[False])) <= 0.01 * discretisation
