@@ -47,6 +47,7 @@ from .boundary import ClosureOrder, closure
 from .interpolation import quadratic_weights
 from .operators import morris_rows
 from .options import DISCRETISATION, ParticleOptions
+from .sph import particle_source
 from .variants import ParticleVariant
 
 PROBE = 1.0
@@ -236,16 +237,7 @@ def assemble_curved(problem: Problem, cut: CutLattice, variant: ParticleVariant,
     rows, cols, vals = (np.concatenate(p) for p in zip(*parts))
     L = sp.csr_matrix((vals, (rows, cols)), shape=(n, n + len(wall)))
     free = np.arange(n)
-    source = None
-    if problem.source is not None:
-        q, rho_c = problem.source, problem.material.rho_c
-        x, y = positions[:, 0], positions[:, 1]
-
-        def source(t: float) -> np.ndarray:
-            return q(x, y, t) / rho_c
-
-        source.time_dependent = q.time_dependent
-        source.block = lambda times: (q(x[:, None], y[:, None], times[None, :]) / rho_c).T
+    source = particle_source(problem, positions, np.full(n, problem.material.rho_c))
     return reduce_system(n + len(wall), free, relations, L, source), positions, wall
 
 

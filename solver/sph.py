@@ -80,25 +80,25 @@ def assemble(problem: Problem, lattice: Lattice, variant: ParticleVariant, kappa
     pos = -np.ones(n_ext, dtype=np.int64)
     pos[free] = np.arange(len(free))
     L = sp.csr_matrix((vals, (pos[rows], cols)), shape=(len(free), n_ext))
-    system = reduce_system(n_ext, free, relations, L, _source(problem, lattice, free, rc_nodes))
+    system = reduce_system(n_ext, free, relations, L, particle_source(problem, lattice.nodes[free], rc_nodes[free]))
     return Assembly(system, n_ext, layout)
 
 
-def _source(problem: Problem, lattice: Lattice, free: np.ndarray, rho_c: np.ndarray):
-    """q/rho_c at the free particles (rho_c of each particle's material) as a callable of t
-    (None without a source)."""
+def particle_source(problem: Problem, points: np.ndarray, rho_c: np.ndarray):
+    """q/rho_c at the particles ``points`` (m, d; rho_c per particle, J/(m^3 K)) as a callable of
+    t with a ``block`` of many times (None without a source)."""
     if problem.source is None:
         return None
-    x = lattice.nodes[free, 0]
-    y = lattice.nodes[free, 1] if lattice.dim >= 2 else np.zeros(len(free))
-    z = lattice.nodes[free, 2] if lattice.dim == 3 else None
-    q, rc = problem.source, rho_c[free]
+    x = points[:, 0]
+    y = points[:, 1] if points.shape[1] >= 2 else np.zeros(len(points))
+    z = points[:, 2] if points.shape[1] == 3 else None
+    q = problem.source
 
     def source(t: float) -> np.ndarray:
-        return q(x, y, t, z) / rc
+        return q(x, y, t, z) / rho_c
 
     def block(times: np.ndarray) -> np.ndarray:
-        return (q(x[:, None], y[:, None], times[None, :], None if z is None else z[:, None]) / rc[:, None]).T
+        return (q(x[:, None], y[:, None], times[None, :], None if z is None else z[:, None]) / rho_c[:, None]).T
 
     source.time_dependent = q.time_dependent
     source.block = block
