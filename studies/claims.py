@@ -209,6 +209,16 @@ class VariantResult:
 
 
 @dataclass(frozen=True)
+class DimensionVerdict:
+    """The claim's rule applied to its deciding families of one dimension only."""
+
+    dim: int
+    verdict: str
+    reason: str
+    families: int
+
+
+@dataclass(frozen=True)
 class ClaimResult:
     spec: ClaimSpec
     rule: str
@@ -221,6 +231,31 @@ class ClaimResult:
     @property
     def evidence(self) -> tuple[Evidence, ...]:
         return tuple(e for v in self.variants for e in v.evidence)
+
+    @property
+    def by_dimension(self) -> tuple[DimensionVerdict, ...]:
+        """The deciding variant's verdict per dimension of its families (1D, 2D, 3D), by the same
+        combination as the claim's (``combine``): where they differ, the dimension changes the
+        verdict, a finding the report states."""
+        head = self.variants[0] if self.variants else None
+        if head is None or not head.deciding or not isinstance(self.spec.rule, FamilyRule):
+            return ()  # C6 compares families at equal jitter: not a per-family verdict
+        dims = sorted({e.family.dim for e in head.evidence})
+        out = []
+        for d in dims:
+            ev = tuple(e for e in head.evidence if e.family.dim == d)
+            verdict, reason = combine(ev, f"{d}D {self.spec.method} families", self.spec.rule.spatial)
+            out.append(DimensionVerdict(d, verdict, reason, len(ev)))
+        return tuple(out)
+
+    @property
+    def dimension_finding(self) -> str | None:
+        """One sentence when the verdict differs between dimensions, else None."""
+        per = self.by_dimension
+        if len({v.verdict for v in per}) < 2:
+            return None
+        return (f"{self.spec.id} {', '.join(f'{v.verdict} in {v.dim}D' for v in per)}: the dimension changes "
+                "the verdict")
 
 
 def _stall_text(m: Metric) -> str:
@@ -265,8 +300,7 @@ def next_level_cost(family: Family) -> tuple[int, float] | None:
     n, wall = family.n, family.wall_s
     if len(n) == 0 or not np.isfinite(wall[-1]) or wall[-1] <= 0:
         return None
-    dim = int((family.records[-1].get("case_tags") or {}).get("dim") or 1)
-    growth = 2.0 ** dim
+    growth = 2.0 ** family.dim
     if len(n) > 1:
         steps = [family.records[-2].get("steps"), family.records[-1].get("steps")]
         if all(isinstance(s, int) and s > 0 for s in steps):

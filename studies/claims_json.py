@@ -60,6 +60,8 @@ def claim_objects(results: list[ClaimResult]) -> list[dict]:
         out.append({"claim": result.spec.id, "statement": result.spec.statement, "verdict": result.verdict,
                     "rule": result.rule, "reason": result.reason,
                     "cases_run": list(result.cases_run), "cases_missing": list(result.cases_missing),
+                    "by_dimension": [{"dim": v.dim, "verdict": v.verdict, "reason": v.reason, "families": v.families}
+                                     for v in result.by_dimension],
                     "evidence": evidence})
     return out
 

@@ -560,6 +560,9 @@ def cmd_claims(args: argparse.Namespace) -> int:
         print(f"{c['claim']}  {c['verdict']:<12}  {len(used)} deciding families on {', '.join(c['cases_run']) or 'no case'}"
               + (f"; not run: {', '.join(c['cases_missing'])}" if c["cases_missing"] else ""))
         print(f"    {c['reason']}")
+        if len(c["by_dimension"]) > 1:
+            print("    by dimension: " + "; ".join(f"{v['dim']}D {v['verdict']} ({v['families']} families)"
+                                                  for v in c["by_dimension"]))
     return 0
 
 

@@ -46,6 +46,11 @@ class Family:
         return fallback
 
     @property
+    def dim(self) -> int:
+        """The case's dimension (1, 2 or 3) as its runs stored it (1 for records without tags)."""
+        return int((self.records[-1].get("case_tags") or {}).get("dim") or 1)
+
+    @property
     def label(self) -> str:
         opts = ", ".join(f"{k}={v}" for k, v in sorted(self.options.items()))
         return f"{self.method}" + (f" ({opts})" if opts else "")

@@ -30,3 +30,20 @@ T = "sin(pi*x)"
 [exact]
 T = "exp(-pi**2*t)*sin(pi*x)"
 '''
+
+
+def synthetic_family(case: str, method: str, order: float, levels, band_order: float | None = None,
+                     dim: int = 2, shape: str = "box") -> list[dict]:
+    """Stored records of one synthetic family: errors 0.5 dx^order (band: dx^band_order) with a
+    ±1 % wobble at the given levels, so every fit is asymptotic with a narrow CI."""
+    band_order = order if band_order is None else band_order
+    out = []
+    for k, n in enumerate(levels):
+        dx = 1.0 / (n - 1)
+        wobble = 1.0 + 0.01 * (-1) ** k
+        out.append({"case": case, "case_text": f"name={case};synthetic", "method": method, "options": {},
+                    "resolved_options": {"kappa": 1.2, "normalize": method == "sph-fdm"}, "n": n, "dx": dx,
+                    "dt": dx * dx, "linf": 0.5 * dx ** order * wobble, "l2": 0.1 * dx ** order,
+                    "band_linf": 0.5 * dx ** band_order * wobble, "wall_s": 0.1 * 4 ** k, "status": "ok",
+                    "case_tags": {"dim": dim, "shape": shape}})
+    return out

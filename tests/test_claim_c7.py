@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import synthetic_family
 from sphfdm.core import registry
 from sphfdm.core.case import Case
 from sphfdm.core.domain import Disk, Polygon
@@ -45,18 +46,8 @@ def curved_cases(monkeypatch):
 
 
 def records(case, method, order, band_order=None, shape="disk"):
-    """One synthetic family: errors 0.5 dx^order (band: dx^band_order) with a ±1 % wobble."""
-    band_order = order if band_order is None else band_order
-    out = []
-    for k, n in enumerate(LEVELS):
-        dx = 1.0 / (n - 1)
-        wobble = 1.0 + 0.01 * (-1) ** k
-        out.append({"case": case, "case_text": f"name={case};synthetic", "method": method, "options": {},
-                    "resolved_options": {"kappa": 1.2, "normalize": method == "sph-fdm"}, "n": n, "dx": dx,
-                    "dt": dx * dx, "linf": 0.5 * dx ** order * wobble, "l2": 0.1 * dx ** order,
-                    "band_linf": 0.5 * dx ** band_order * wobble, "wall_s": 0.1 * 4 ** k, "status": "ok",
-                    "case_tags": {"dim": 2, "shape": shape}})
-    return out
+    """One synthetic 2D family on LEVELS (``helpers.synthetic_family``)."""
+    return synthetic_family(case, method, order, LEVELS, band_order, dim=2, shape=shape)
 
 
 def verdict(spec, recs):

@@ -75,8 +75,9 @@ class ClaimsSection(Section):
                              escape(v.label),
                              verdict_badge(v.verdict, c.spec.id, lead)
                              + ("" if lead else '<br><span class="note">shown, not deciding</span>'),
-                             escape(c.reason if lead else v.reason)])
+                             escape(c.reason if lead else v.reason) + (_dimensions_line(c) if lead else "")])
         out.append(table(["claim", "statement", "rule (in full below)", "families", "verdict", "decided by"], rows))
+        out.append(_dimension_findings(d.results))
         out.append(_findings(d.pairs))
         for c in d.results:
             out += _claim(c)
@@ -89,6 +90,10 @@ def _claim(c: ClaimResult) -> list[str]:
            f"<p>{escape(c.spec.statement)}</p><p><b>Rule.</b> {escape(c.rule)}</p>"]
     if c.cases_missing:
         out.append(f'<p class="note">Not run in this study: {escape(", ".join(c.cases_missing))}.</p>')
+    if len(c.by_dimension) > 1:
+        out.append("<p><b>By dimension</b> (the same rule on the deciding families of one dimension):</p><ul>"
+                   + "".join(f"<li>{v.dim}D: {verdict_badge(v.verdict)} — {escape(v.reason)}</li>"
+                             for v in c.by_dimension) + "</ul>")
     for v in c.variants:
         if not v.evidence:
             out.append(f"<p>{escape(v.label)}: {verdict_badge(v.verdict)} — {escape(v.reason)}</p>")
@@ -101,6 +106,25 @@ def _claim(c: ClaimResult) -> list[str]:
         out.append(table(["case", "method", "options", "levels n", "fitted L∞ order [95 % CI] status",
                           f"fitted {second} order [95 % CI] status", "verdict", "why"], rows))
     return out
+
+
+def _dimensions_line(c: ClaimResult) -> str:
+    """'<br>by dimension: 1D holds · 3D inconclusive' when the claim's families span dimensions."""
+    if len(c.by_dimension) < 2:
+        return ""
+    return ('<br><span class="note">by dimension: '
+            + " · ".join(f"{v.dim}D {escape(v.verdict)}" for v in c.by_dimension) + "</span>")
+
+
+def _dimension_findings(results: list[ClaimResult]) -> str:
+    """The claims whose verdict differs between dimensions, one sentence each (empty if none)."""
+    found = [c for c in results if c.dimension_finding]
+    if not found:
+        return ""
+    return ("<h4>Finding: the dimension changes a verdict</h4><ul>"
+            + "".join(f'<li><a href="#claim-{escape(c.spec.id)}">{escape(c.dimension_finding)}</a>: '
+                      + escape("; ".join(f"{v.dim}D: {v.reason}" for v in c.by_dimension))
+                      + "</li>" for c in found) + "</ul>")
 
 
 def _findings(pairs: list[tuple[str, object, object, Family, Family]]) -> str:
