@@ -148,12 +148,28 @@ def curved_smooth_cases() -> list[str]:
             if case.origin == "builtin" and "C7" in case.claims and case.expected_order is None]
 
 
+QUICK_LEVELS_3D = [9, 17, 33]
+"""The quick suite's 3D levels (mms-3d, explicit sph-fdm: about 2 s in all; fitted order 2.06 there,
+where mixed-3d is still pre-asymptotic at 1.42)."""
+
+LEVELS_3D = [9, 17, 33]
+"""The paper suite's 3D levels for every method (fem-p2: ``LEVELS_3D_P2``)."""
+
+LEVELS_3D_P2 = [5, 9, 17]
+"""fem-p2 in 3D: Q2 at n has the dofs of Q1 at 2n - 1 and a 5^3-point quadrature per cell."""
+
+LEVELS_3D_CN = [17, 25, 33, 49, 65]
+"""The 3D families that decide C2 and C3: sph-fdm with Crank-Nicolson to 65^3 (274 625 particles;
+five levels, since three give a CI about ±0.2 wide). n = 129 (2.1e6 particles) would take about
+16x the n = 65 run (~40 s): past the 60 s a run may take in the paper suite."""
+
+
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
     the interface and moving-front cases with sph-fdm and fem-p1, nafems-t3, jittered robin-2d,
     sph-fdm with Crank-Nicolson on robin-1d (what catches a broken theta-scheme), and sph-fdm on
     the smooth curved cases (one per condition type: a Dirichlet disk, a Robin annulus, a Neumann
-    hole)."""
+    hole), and sph-fdm on mms-3d (Dirichlet, Neumann and Robin faces, time-dependent data) at n = 9, 17, 33."""
     main = build_study("quick", ["dirichlet-1d", "neumann-1d", "robin-1d", "robin-dirichlet-1d"],
                        ["sph-fdm", "sph", "fem-p1", "fvm"], [21, 41, 81, 161], [])
     raw = build_study("quick", ["dirichlet-1d", "robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [],
@@ -166,7 +182,8 @@ def quick_suite() -> Study:
                            {"jitter": [0.1], "laplacian": ["fatehi"]})
     crank_nicolson = build_study("quick", ["robin-1d"], ["sph-fdm"], [21, 41, 81, 161], [], {"scheme": ["cn"]})
     curved = build_study("quick", curved_smooth_cases(), ["sph-fdm"], [], [17, 33, 65])
-    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered, crank_nicolson, curved],
+    three_d = build_study("quick", ["mms-3d"], ["sph-fdm"], [], [], levels_3d=QUICK_LEVELS_3D)
+    return _merge("quick", [main, raw, two_d, physics, benchmark, jittered, crank_nicolson, curved, three_d],
                   ["explicit Euler at 0.5 x the stable step for the particle methods; CN for FEM/FVM "
                    "(BE with the enthalpy Picard iteration on moving fronts)"])
 
@@ -207,8 +224,12 @@ def paper_suite() -> Study:
     flux_walls = [c for c in curved_smooth_cases() if "C1" in registry.cases()[c].claims
                   and registry.cases()[c].tags.conditions & {"neumann", "robin"}]
     curved_sph = build_study("paper", flux_walls, ["sph"], [], [257])
-    return _merge("paper", [curved_cn, curved_sph, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
-                            benchmark, benchmark_fine, disorder], [
+    cases_3d = builtin_cases(dim=3)
+    three_d = build_study("paper", cases_3d, [m for m in methods if m != "fem-p2"], [], [], levels_3d=LEVELS_3D)
+    three_d_p2 = build_study("paper", cases_3d, ["fem-p2"], [], [], levels_3d=LEVELS_3D_P2)
+    three_d_cn = build_study("paper", cases_3d, ["sph-fdm"], [], [], {"scheme": ["cn"]}, levels_3d=LEVELS_3D_CN)
+    return _merge("paper", [three_d_cn, curved_cn, curved_sph, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+                            benchmark, benchmark_fine, disorder, three_d, three_d_p2], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
         "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 257) "
@@ -224,6 +245,10 @@ def paper_suite() -> Study:
         "them: FiPy's two-point fluxes are inconsistent on triangles), and sph-fdm with Crank-Nicolson to "
         "n = 257, the time-accurate family that decides C7; sph on the curved cases with Neumann or Robin walls "
         "also at n = 257 (claim C1: its errors wander over n = 17..129 there, so those levels do not decide it)",
+        "3D boxes (claims C1-C3 in 3D): every applicable method on the 3D cases at n = 9, 17, 33 (fem-p2: 5, 9, "
+        "17), and sph-fdm with Crank-Nicolson at n = 17, 25, 33, 49, 65 (274 625 particles), the time-accurate "
+        "families that decide C2 and C3 in 3D; n = 129 (2.1e6 particles) is left out: about 16x the time of "
+        "n = 65, past the 60 s per run of the paper's budget",
         "particle disorder (claim C6): sph-fdm on robin-2d and mixed-2d with interior particles jittered by "
         "0.05..0.3 dx, kappa 1.2 and 2.0, Laplacians eq5/eq4/fatehi, 3 seeds, n = 17..65 (the full grid to "
         "n = 129: sphfdm study --suite disorder)",

@@ -15,7 +15,8 @@ from sphfdm.studies import cli
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.report import build_report
 from sphfdm.studies.store import ResultStore
-from sphfdm.studies.suites import build_study, load_study_file
+from sphfdm.core import registry
+from sphfdm.studies.suites import build_study, load_study_file, paper_suite, quick_suite
 from sphfdm.studies.sweep import run_study
 
 
@@ -76,3 +77,21 @@ def test_a_2d_probe_on_a_3d_case_is_one_line(capsys):
     assert cli.main(["run", "dirichlet-3d", "--method", "exact", "--n", "9", "--probe", "0.5,0.5"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("sphfdm: error:") and "X,Y,Z" in err and "\n" not in err
+
+
+@pytest.mark.parametrize("case", [name for name, c in registry.cases().items()
+                                  if c.origin == "builtin" and c.tags.dim == 3])
+def test_the_paper_suite_decides_each_3d_case_at_65_or_finer(case):
+    """Issue 22: every builtin 3D case is in the paper suite, with a Crank-Nicolson sph-fdm family
+    to n >= 65 for C2/C3 and an sph family for C1, and the quick suite keeps one 3D family."""
+    runs = [r for r in paper_suite().runs if r.case == case]
+    claims = registry.cases()[case].claims
+    cn = [r.n for r in runs if r.method == "sph-fdm" and dict(r.options).get("scheme") == "cn"]
+    if {"C2", "C3"} & set(claims):
+        assert max(cn) >= 65 and len(cn) >= 4
+    if "C1" in claims:
+        assert any(r.method == "sph" for r in runs)
+
+
+def test_the_quick_suite_keeps_a_3d_family():
+    assert any(registry.cases()[r.case].tags.dim == 3 for r in quick_suite().runs)
