@@ -9,6 +9,12 @@ The estimate needs only the problem, the level and the method's options:
   (``tests/benchmarks/test_bench_scaling.py``): explicit sph-fdm peaks at 1.97 GB for 1e6 particles
   (about 1.8 KiB per unknown above the interpreter's 0.2 GB), sph-fdm CN at 9.2 GB for 1e6 unknowns
   (the LU factors of its 21-entry rows), fem-p1 CN at 1.06 GB for 2.6e5;
+* in 3D, ``BYTES_PER_UNKNOWN_3D`` and ``BYTES_PER_UNKNOWN_IMPLICIT_3D`` from the 3D rows of the same
+  benchmark (docs/performance.md). Explicit sph-fdm at kappa = 1.2 (57-entry rows) peaks in its
+  assembly at 4.2 KiB per unknown above the interpreter (3.85 GB at 97^3, 6.1 GB at 113^3; the
+  neighbour pairs, their moments and the reduced system are all held at once), so 6 KiB;
+  implicit runs add their solver's memory: at 65^3 with the Krylov solvers sph-fdm CN peaks at
+  4.0 KiB per unknown, fvm at 6.6 and fem-p1 at 11.3 (3.2 GB), so 24 KiB, twice the largest;
 * steps: the run's time scheme estimates them from its dt rule for the method's discretisation
   (``TimeScheme.estimate_steps``): stability-limited rules with the limit dx^2 / (2 d alpha_max) of
   the 2d+1 point stencil, the others exactly as the solver will take them.
@@ -29,6 +35,8 @@ from .schemes import DEFAULT_DISCRETISATION, SCHEMES, TimeScheme, default_scheme
 
 BYTES_PER_UNKNOWN = 4096
 BYTES_PER_UNKNOWN_IMPLICIT = 10240
+BYTES_PER_UNKNOWN_3D = 6144
+BYTES_PER_UNKNOWN_IMPLICIT_3D = 24576
 MAX_STEPS = 1e8
 GIB = 2.0 ** 30
 
@@ -60,6 +68,14 @@ def default_max_memory() -> float:
     return 0.5 * available_memory()
 
 
+def bytes_per_unknown(dim: int, implicit: bool) -> int:
+    """The memory per unknown of a run in ``dim`` dimensions with an explicit or implicit scheme
+    (module doc): the 1D/2D constants below 3D, the measured 3D ones in 3D."""
+    if dim == 3:
+        return BYTES_PER_UNKNOWN_IMPLICIT_3D if implicit else BYTES_PER_UNKNOWN_3D
+    return BYTES_PER_UNKNOWN_IMPLICIT if implicit else BYTES_PER_UNKNOWN
+
+
 def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | None,
              discretisation: str = DEFAULT_DISCRETISATION) -> Estimate:
     """The cost of solving ``problem`` at level n with ``scheme`` (module doc)."""
@@ -78,7 +94,7 @@ def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | No
     alpha = max(alphas)
     steps = scheme.estimate_steps(discretisation, dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                                   length=max(problem.extent), alpha_max=alpha, dim=problem.dim)
-    per_unknown = BYTES_PER_UNKNOWN_IMPLICIT if scheme.implicit else BYTES_PER_UNKNOWN
+    per_unknown = bytes_per_unknown(problem.dim, scheme.implicit)
     return Estimate(unknowns, unknowns * per_unknown, steps)
 
 
