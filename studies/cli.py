@@ -30,6 +30,7 @@ from ..core.method import Method
 from ..core.problem import Problem, ProblemError, lattice_spacing, level_for_dx
 from ..core.registry import UnknownCase, load_case
 from ..core.solution import Solution
+from .code_identity import family_code, package_identity, run_code
 from .decomposition import TINY_DT_FACTOR, check_decomposable, decompose, format_table, tiny_step_options
 from .gate import (
     DEFAULT_BASELINE,
@@ -46,7 +47,8 @@ from .gate import (
     write_junit,
 )
 from .gate_markdown import format_markdown
-from .manifest import check_study_name, write_manifest
+from .history import HistoryError
+from .manifest import check_study_name, read_manifest, studies_in, write_manifest
 from .norms import problem_norms, reference_values
 from .probes import check_inside, parse_probe, probe, target_records
 from .records import run_record
@@ -58,7 +60,7 @@ from .sweep import check_budgets, read_cases, run_study, study_records
 from .tables import family_key, format_study
 
 USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError,
-                OutputError)
+                OutputError, HistoryError)
 DEFAULT_STORE = "results/store"
 
 
@@ -229,7 +231,53 @@ def _build_parser() -> argparse.ArgumentParser:
     gate.add_argument("--self-test", action="store_true",
                       help="inject each known defect, run the gated particle runs of the quick suite, "
                            "and check that the gate fails for every defect and passes without")
+    gate.add_argument("--history", type=Path, metavar="H",
+                      help="also check each gated family against its last entry in this history directory")
+    _add_history(sub)
     return parser
+
+
+def _rtol(text: str) -> float:
+    value = _positive(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be a relative tolerance in (0, 1), got {text!r}")
+    return value
+
+
+def _add_history(sub) -> None:
+    """``sphfdm history record|show|bisect``."""
+    from .history_check import ERROR_RTOL
+
+    history = sub.add_parser("history", help="results across commits: record a store's families, show their trends "
+                                             "and steps, bisect a step")
+    actions = history.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    record = actions.add_parser("record", help="append one summary per run family of the store to the history "
+                                               "(one JSON Lines file per commit; the same commit again replaces it)")
+    _add_store(record)
+    record.add_argument("--history", type=Path, required=True, metavar="H", help="history directory")
+    record.add_argument("--label", help="file the entry under this name instead of the commit")
+    record.add_argument("--study", help="manifest name (default: paper, else the only/most recent; 'all' = every record)")
+    show = actions.add_parser("show", help="the history per family over commits, with the steps flagged")
+    show.add_argument("--history", type=Path, required=True, metavar="H", help="history directory")
+    show.add_argument("--case")
+    show.add_argument("--method")
+    show.add_argument("--format", choices=("table", "csv", "json", "html", "markdown"), default="table",
+                      help="markdown: the steps at the last commit, for a CI job summary")
+    show.add_argument("--out", type=Path, help="write to this file instead of stdout")
+    show.add_argument("--rtol", type=_rtol, default=ERROR_RTOL, help=f"finest-error step tolerance (default {ERROR_RTOL})")
+    bisect = actions.add_parser("bisect", help="print (or --run) a git bisect run that finds the first commit where "
+                                               "the family's order or finest error stepped")
+    bisect.add_argument("--good", required=True, metavar="C1")
+    bisect.add_argument("--bad", required=True, metavar="C2")
+    bisect.add_argument("--case", required=True)
+    bisect.add_argument("--method", required=True)
+    bisect.add_argument("--level", type=_count(2), action="append", metavar="N",
+                        help="a level n, repeatable (default: the family's levels at --good in --history)")
+    bisect.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="a method option of the family")
+    bisect.add_argument("--history", type=Path, metavar="H", help="history directory (for the default levels)")
+    bisect.add_argument("--rtol", type=_rtol, default=ERROR_RTOL, help=f"finest-error step tolerance (default {ERROR_RTOL})")
+    bisect.add_argument("--repo", type=Path, default=Path("."), help="the git repository (default: the current folder)")
+    bisect.add_argument("--run", action="store_true", help="run the bisect instead of printing its commands")
 
 
 def _add_method_options(p: argparse.ArgumentParser) -> None:
@@ -419,6 +467,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if problem.targets:
         record["targets"] = target_records(problem, solution)
     record["defects"] = injected
+    record.update(run_code(method.name, problem.exact is not None).as_record(), code_id=package_identity())
     if args.save is not None:
         _save_csv(args.save, problem, solution)
     if args.save_front is not None:
@@ -486,9 +535,13 @@ def _run_study(study: Study, args: argparse.Namespace) -> int:
     check_budgets(study, cases, _max_memory(args), args.max_steps)
     store = ResultStore(args.store)
     print(f"study {study.name}: {len(study.runs)} runs, store {args.store}", file=sys.stderr)
+    from .calibration import calibrate
+
+    before = calibrate()
     keys = run_study(study, store, args.executor, workers, args.scheduler, cases=cases)
     records = study_records(study, store, keys)
-    write_manifest(store, study, keys)
+    after = calibrate()  # the least disturbed of the two
+    write_manifest(store, study, keys, min(before, after, key=lambda c: c["seconds"]))
     print(format_study(records))
     failed = sum(r["status"] != "ok" for r in records)
     if failed:
@@ -579,7 +632,8 @@ def _store_or_fail(path: Path) -> ResultStore:
 
 
 RESULT_COLUMNS = ("case", "method", "n", "options", "dx", "dt", "steps", "dofs", "linf", "l2", "l2_rel",
-                  "band_linf", "front_error", "energy_error", "wall_s", "status", "reason", "key")
+                  "band_linf", "front_error", "energy_error", "wall_s", "status", "reason", "key",
+                  "code_id", "code_deps", "git_commit", "git_dirty")
 
 
 def cmd_results(args: argparse.Namespace) -> int:
@@ -594,7 +648,20 @@ def cmd_results(args: argparse.Namespace) -> int:
         writer.writerows({**r, "options": json.dumps(r["options"], sort_keys=True)} for r in rows)
     else:
         print(format_study(records))
+        print(_code_table(records))
     return 0
+
+
+def _code_table(records: list[dict]) -> str:
+    """The code identity and git commit of every run family (``code_identity.family_code``)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        groups.setdefault(family_key(r["case"], r["method"], r["options"]), []).append(r)
+    lines = ["code identity per run family (code: the whole package; deps: what the runs' keys hold):"]
+    for (case, method, options), recs in sorted(groups.items()):
+        label = f"{case}/{method}" + ("" if options == "{}" else f" {options}")
+        lines.append(f"  {label:<48} {family_code(recs)['text']}")
+    return "\n".join(lines)
 
 
 def _parse_option(text: str) -> tuple[str, object]:
@@ -633,7 +700,8 @@ def cmd_gate(args: argparse.Namespace) -> int:
         mode = "--self-test" if args.self_test else "--update-baseline"
         ignored = [flag for flag, given in (("--update-baseline", args.self_test and args.update_baseline),
                                             ("--json", args.json_out), ("--junit", args.junit),
-                                            ("--format markdown", args.format == "markdown")) if given]
+                                            ("--format markdown", args.format == "markdown"),
+                                            ("--history", args.history)) if given]
         if ignored:
             raise UsageError(f"{mode} does not take {ignored[0]} (it prints its own result)")
     baseline_role = {"--baseline": args.baseline}
@@ -665,6 +733,12 @@ def cmd_gate(args: argparse.Namespace) -> int:
         print("self-test " + ("passed: the gate catches every injected defect" if ok else "FAILED"))
         return 0 if ok else 1
     checks = check_gates(gates, args.store, baseline)
+    if args.history is not None:
+        from .gate import history_checks
+        from .history import read_history
+
+        checks = sorted(checks + history_checks(gates, args.store, read_history(args.history), baseline,
+                                                _store_calibration(ResultStore(args.store))), key=lambda c: c.passed)
     print(format_markdown(checks) if args.format == "markdown" else format_checks(checks))
     if args.json_out:
         write_json(args.json_out, checks)
@@ -673,8 +747,80 @@ def cmd_gate(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
+def _store_calibration(store: ResultStore, study: str | None = None) -> dict:
+    """The calibration kernel time of the store's study ``study`` (else of its most recent manifest
+    that has one), else measured now."""
+    from .calibration import calibrate
+
+    names = [study] if study not in (None, "all") else studies_in(store)
+    found = [m for m in (read_manifest(store, n) for n in names) if m and m.get("calibration")]
+    if found:
+        return found[-1]["calibration"]
+    return calibrate()
+
+
+def cmd_history(args: argparse.Namespace) -> int:
+    from . import history, history_show
+
+    if args.action == "record":
+        from .report import load_study
+
+        store = _store_or_fail(args.store)
+        data = load_study(args.store, args.study)
+        path = history.record(data.records, args.history, args.label, _store_calibration(store, data.name))
+        print(path)
+        return 0
+    if args.action == "show":
+        if args.out is not None:
+            check_outputs({"--out": args.out})
+        fams = history.by_family(history.read_history(args.history), args.case, args.method)
+        if not fams:
+            raise UsageError(f"history {args.history}: no entries" + (f" for {args.case or ''}/{args.method or ''}"
+                                                                      if args.case or args.method else ""))
+        text = history_show.FORMATS[args.format](fams, args.rtol)
+        if args.out is None:
+            sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        else:
+            atomic_write(args.out, lambda fh: fh.write(text.encode("utf-8")))
+            print(args.out)
+        return 0
+    return _bisect(args)
+
+
+def _bisect(args: argparse.Namespace) -> int:
+    from . import history, history_bisect
+
+    repo = history_bisect.repository(args.repo)
+    options = dict(_parse_option(o) for o in args.option)
+    levels = args.level
+    if not levels:
+        if args.history is None:
+            raise UsageError("history bisect: give the levels (--level N, repeatable) or --history H")
+        good = history_bisect.resolve(repo, args.good, "--good")
+        entries = [e for e in history.by_family(history.read_history(args.history), args.case, args.method)
+                   .get(family_key(args.case, args.method, options), []) if e["commit"] == good]
+        if not entries:
+            raise UsageError(f"history bisect: {args.history} has no entry of {args.case}/{args.method} at --good "
+                             f"{args.good}: give --level N")
+        levels = entries[-1]["levels"]
+    if len(levels) < 2:
+        raise UsageError("history bisect: an order needs two levels or more (--level N, repeatable)")
+    folder, commands = history_bisect.prepare(repo, args.good, args.bad, args.case, args.method, levels, options,
+                                              args.rtol)
+    if not args.run:
+        print(history_bisect.script_text(repo, commands), end="")
+        return 0
+    first, output = history_bisect.run(repo, commands)
+    print(output, end="")
+    if first is None:
+        _say("error", "git bisect found no first bad commit (see its output above)")
+        return 1
+    print(f"first bad commit: {first}")
+    return 0
+
+
 COMMANDS = {"decompose": cmd_decompose, "manufacture": cmd_manufacture, "claims": cmd_claims, "gate": cmd_gate, "report": cmd_report, "run": cmd_run, "cases": cmd_cases, "methods": cmd_methods, "study": cmd_study,
-            "paper": cmd_paper, "results": cmd_results, "export": cmd_export}
+            "paper": cmd_paper, "results": cmd_results, "export": cmd_export, "history": cmd_history}
 
 
 _UNPRINTABLE = {"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"}

@@ -6,8 +6,16 @@ Each ``[[gate]]`` names a run family (case, method, requested options) and bound
   * ``min_band_order``   the same for the boundary-band L-inf error
   * ``max_order``        an upper bound (documents a known defect-free stall, e.g. raw Morris)
   * ``max_error_ratio``  finest-level L-inf <= ratio x the committed baseline value
-A gated family without ok runs in the store is a failure, not a pass. Timings are never checked.
-The baseline (``studies/gate_baseline.json``) is written only by ``--update-baseline``.
+A gated family without ok runs in the store is a failure, not a pass. Baseline entries are matched
+by family (case, method, options) and finest level, never by store key (the key holds the code
+identity and changes with every edit of a run's code). The baseline
+(``studies/gate_baseline.json``) is written only by ``--update-baseline``.
+
+With a history (``--history``, ``history_checks``) each gated family is also compared with its last
+recorded entry on the same machine (else on any machine, said so): its order must not drop and its
+finest error not grow by the step rule (``history_check``), and its wall time, as a ratio to the
+calibration kernel, not grow beyond the noise band of its history (``history_steps``). Timings are
+checked only there.
 """
 from __future__ import annotations
 
@@ -24,6 +32,9 @@ import numpy as np
 from ..core.files import atomic_write
 from ..core.inputs import InputError, load_toml_file, read_text_file
 from . import strict_json
+from .history import Entry, by_family, machine
+from .history_check import ERROR_RTOL, error_step, order_step
+from .history_steps import time_band
 from .store import ResultStore, provenance
 from .tables import Family, families, family_key
 
@@ -216,6 +227,61 @@ def check_gates(gates: list[Gate], store_dir: Path, baseline: dict | None,
                     ratio = float(fam.linf[finest]) / base_linf
                     checks.append(_bound_check(gate, "error ratio", ratio, gate.bounds["max_error_ratio"], False,
                                                f"linf {fam.linf[finest]:.4e} vs baseline {entry['linf']:.4e} at n={entry['n']}"))
+    return sorted(checks, key=lambda c: c.passed)
+
+
+def _last_entry(entries: list[Entry], node: str, current: set) -> tuple[Entry | None, bool]:
+    """(the last entry not of the store's own commit, on machine ``node`` if any is, whether it is)."""
+    earlier = [e for e in entries if e["commit"] not in current and e["label"] not in current]
+    same = [e for e in earlier if e["machine"].get("node") == node]
+    if same:
+        return same[-1], True
+    return (earlier[-1] if earlier else None), False
+
+
+def history_checks(gates: list[Gate], store_dir: Path, entries: list[Entry], baseline: dict | None,
+                   calibration: dict, rtol: float = ERROR_RTOL) -> list[Check]:
+    """Each gated family against its last entry in the history (module doc); ``calibration``: the
+    kernel time of the store's study (or measured now), for the wall-time ratio."""
+    fams = _store_families(store_dir)
+    node = machine()["node"]
+    checks: list[Check] = []
+    base_node = ((baseline or {}).get("provenance") or {}).get("machine_node")
+    if base_node is not None and base_node != node:
+        checks.append(Check("machine", "machine", f"baseline's {base_node}", None, None, True,
+                            f"this machine {node} differs from the baseline's {base_node}: timings use the "
+                            "ratio to the calibration kernel"))
+    history = by_family(entries)
+    for gate in gates:
+        fam = fams.get(gate.identity())
+        if fam is None:
+            continue
+        current = {r.get("git_commit") for r in fam.records} - {None}
+        last, same = _last_entry(history.get(gate.identity(), []), node, current)
+        if last is None:
+            checks.append(Check(gate.name, "history", "an earlier entry", None, None, True,
+                                "no earlier entry of this family in the history"))
+            continue
+        where = f"vs {last.name[:12]}" + ("" if same else f" on machine {last['machine'].get('node')} (none on {node})")
+        fit = fam.fit.fit
+        order, half = float(fam.fit.order), (None if fit is None else float(fit.half_width))
+        dropped = order_step(last["order"], last["order_half"], order, half) and not (
+            math.isfinite(order) and last["order"] is not None and order > last["order"])
+        checks.append(Check(gate.name, "hist order", f"~ {last['order'] if last['order'] is None else round(last['order'], 3)}",
+                            order, None if last["order"] is None else order - last["order"], not dropped, where))
+        finest = int(np.argmax(fam.n))
+        linf = float(fam.linf[finest])
+        if int(fam.n[finest]) == last["finest_n"]:
+            grew = error_step(last["finest_linf"], linf, rtol) and not (
+                last["finest_linf"] is not None and linf < last["finest_linf"])
+            checks.append(Check(gate.name, "hist error", f"<= {1 + rtol:g} x last", linf,
+                                None, not grew, f"{where}: last {last['finest_linf']!r} at n={last['finest_n']}"))
+        ratio = float(np.nansum(fam.wall_s)) / calibration["seconds"]
+        if last["wall_ratio"]:
+            band = time_band([math.log(e["wall_ratio"]) for e in history[gate.identity()] if e["wall_ratio"]])
+            limit = last["wall_ratio"] * math.exp(band)
+            checks.append(Check(gate.name, "hist time", f"ratio <= {limit:.4g}", ratio, limit - ratio, ratio <= limit,
+                                f"{where}: wall/calibration {last['wall_ratio']:.4g}, noise band x{math.exp(band):.3g}"))
     return sorted(checks, key=lambda c: c.passed)
 
 

@@ -8,7 +8,8 @@ are a ``StudyError``); a manifest is never read or written outside ``DIR/studies
 
 A manifest is read whole or not at all: a regular file of at most ``MAX_MANIFEST_BYTES``, JSON
 nested no deeper than a manifest is, whose ``name`` and ``notes`` are text and whose every run
-names its case, method, options, level ``n`` and store key with values of those types (``_Manifest``).
+names its case, method, options, level ``n`` and store key with values of those types, and whose
+``calibration``, if present, is {kernel, seconds > 0} (``_Manifest``).
 Anything else is a ``StudyError`` naming the file and the first field that is wrong.
 """
 from __future__ import annotations
@@ -40,9 +41,16 @@ class _Run(BaseModel):
     key: str
 
 
+class _Calibration(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow")
+    kernel: str
+    seconds: float = Field(gt=0)
+
+
 class _Manifest(BaseModel):
     model_config = ConfigDict(strict=True, extra="allow")
     name: str | None = None
+    calibration: _Calibration | None = None
     notes: list[str] = []
     runs: list[_Run] = []
 
@@ -60,10 +68,12 @@ def manifest_path(store: ResultStore, name: str) -> Path:
     return store.path / "studies" / f"{check_study_name(name)}.json"
 
 
-def write_manifest(store: ResultStore, study: Study, keys: dict[RunSpec, str]) -> Path:
+def write_manifest(store: ResultStore, study: Study, keys: dict[RunSpec, str], calibration: dict | None = None) -> Path:
+    """The manifest of ``study``; ``calibration``: the calibration kernel's time measured with the
+    study (``studies.calibration``), kept for the wall-time ratios of ``history``."""
     path = manifest_path(store, study.name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"name": study.name, "notes": list(study.notes),
+    data = {"name": study.name, "notes": list(study.notes), **({"calibration": calibration} if calibration else {}),
             "runs": [{"case": s.case, "method": s.method, "options": s.options_dict, "n": s.n, "key": keys[s]}
                      for s in study.runs]}
     atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=1).encode()))

@@ -23,10 +23,14 @@ dependency and keeps nested options intact. The record keys are in docs/formats.
 run's record is built by ``records.run_record``.
 
 Key: the first 24 hex digits of SHA-256 over the canonical JSON (sorted keys, no spaces) of
-{case_text = Problem.describe(), method, options, n, version = sphfdm package version}, and,
-only for a run made with injected defects (``core.defects``), ``defects`` = their sorted names:
-such a run can never be taken for a clean one, and a clean run's key is what it always was.
-Options are hashed as given: ``kappa=1`` and ``kappa=1.0`` are different keys.
+{case_text = Problem.describe(), method, options, n, version = sphfdm package version}, with
+``code`` = the hash of the source files and libraries the run depends on (``code_deps``,
+``code_identity.run_code``) for a record that carries it (every run of a study), and, only for a
+run made with injected defects (``core.defects``), ``defects`` = their sorted names: such a run
+can never be taken for a clean one. A record without ``code_deps`` (written before records carried
+it, or by ``put`` of a record that gives none) keeps the key it always had: it is "code unknown",
+still read, and never the record of a study run, which recomputes it. Options are hashed as given:
+``kappa=1`` and ``kappa=1.0`` are different keys.
 
 Reading: a record counts only once it is validated whole (``record_schema``); a file that does
 not count is a ``StoreProblem`` that says what the file is and that it is ignored.
@@ -61,6 +65,7 @@ import numpy as np
 from ..core import defects as defect_hooks
 from ..core.files import OutputError, atomic_write
 from ..core.inputs import read_text_file
+from .code_identity import package_identity
 from .norms import NORM_KEYS
 from .record_schema import STATUSES, legacy_case_tags, record_problem
 
@@ -69,6 +74,7 @@ IDENTITY = ("key", "case", "case_text", "method", "n", "options")
 RESOLUTION = ("dx", "dt", "steps", "dofs", "wall_s")
 REQUIRED = IDENTITY + ("status", "sphfdm_version", "timestamp_utc")
 _KEY_RE = re.compile(r"^[0-9a-f]{%d}$" % KEY_LENGTH)
+_CODE_RE = re.compile(r"^[0-9a-f]{16}$")
 _STALE_TEMP_S = 600.0
 MAX_RECORD_BYTES = 4 * 1024 * 1024
 """The largest record file read (a record is a few KB)."""
@@ -144,7 +150,7 @@ def _version(dist: str) -> str | None:
         return None
 
 
-def _git(*args: str) -> str | None:
+def git_output(*args: str) -> str | None:
     try:
         out = subprocess.run(["git", *args], cwd=Path(__file__).resolve().parent, timeout=10,
                              capture_output=True, text=True)
@@ -155,9 +161,9 @@ def _git(*args: str) -> str | None:
 
 def provenance() -> dict[str, Any]:
     """Code, library and machine identification added to every record (timestamp excluded)."""
-    commit = _git("rev-parse", "HEAD")
-    dirty = _git("status", "--porcelain", "--untracked-files=no") if commit else None
-    return {"sphfdm_version": _version("sphfdm"), "git_commit": commit,
+    commit = git_output("rev-parse", "HEAD")
+    dirty = git_output("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"sphfdm_version": _version("sphfdm"), "code_id": package_identity(), "git_commit": commit,
             "git_dirty": None if dirty is None else bool(dirty),
             **{f"{d.replace('-', '_')}_version": _version(d)
                for d in ("numpy", "scipy", "numba", "scikit-fem", "fipy")},
@@ -183,9 +189,14 @@ def canonical_json(obj) -> str:
 
 
 def make_key(case_text: str, method: str, options: Mapping, n: int, version: str | None,
-             defects: str | None = None) -> str:
-    """The store key (module doc); ``defects``: the injected defects, comma-separated, or None."""
+             defects: str | None = None, code: str | None = None) -> str:
+    """The store key (module doc); ``defects``: the injected defects, comma-separated, or None;
+    ``code``: the run's ``code_deps``, or None (code unknown: the key of before code identity)."""
     identity = {"case_text": case_text, "method": method, "options": dict(options), "n": int(n), "version": version}
+    if code is not None:
+        if not isinstance(code, str) or not _CODE_RE.match(code):
+            raise ValueError(f"code_deps must be 16 hex digits, got {code!r}")
+        identity["code"] = code
     if defect_names(defects):
         identity["defects"] = defect_names(defects)
     text = canonical_json(identity)
@@ -282,9 +293,11 @@ class ResultStore:
             raise _refused(self.path, err) from None
 
     # keys -----------------------------------------------------------------------------------
-    def key_for(self, problem_description: str, method: str, options: Mapping, n: int) -> str:
-        """The key of a run made by this process (with the defects injected into it, if any)."""
-        return make_key(problem_description, method, options, n, self.version, active_defects())
+    def key_for(self, problem_description: str, method: str, options: Mapping, n: int,
+                code: str | None = None) -> str:
+        """The key of a run made by this process (with the defects injected into it, if any);
+        ``code``: its ``code_deps`` (``code_identity.run_code``), None for a key without code."""
+        return make_key(problem_description, method, options, n, self.version, active_defects(), code)
 
     def _record_path(self, key: str) -> Path:
         if not isinstance(key, str) or not _KEY_RE.match(key):
@@ -310,7 +323,8 @@ class ResultStore:
             raise ValueError(f"status must be one of {STATUSES}, got {rec['status']!r}")
         if not isinstance(rec["options"], dict):
             raise ValueError("options must be a mapping")
-        key = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"], self.version, rec.get("defects"))
+        key = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"], self.version, rec.get("defects"),
+                       rec.get("code_deps"))
         if rec.get("key", key) != key:
             raise ValueError(f"record key {rec['key']} does not match its identifiers ({key})")
         bad = [k for k in NORM_KEYS if isinstance(rec.get(k), float) and not math.isfinite(rec[k])]
@@ -349,7 +363,7 @@ class ResultStore:
             return None, StoreProblem(str(path), "bad-value", wrong)
         try:
             own = make_key(rec["case_text"], rec["method"], rec["options"], rec["n"],
-                           rec["sphfdm_version"], rec.get("defects"))
+                           rec["sphfdm_version"], rec.get("defects"), rec.get("code_deps"))
         except (TypeError, ValueError) as err:
             return None, StoreProblem(str(path), "bad-value", str(err))
         if not (rec["key"] == path.stem == own):

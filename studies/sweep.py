@@ -6,7 +6,9 @@ Executors:
     with ``workers`` processes).
 Workers only compute (``run_one``); the coordinator alone writes the store, one atomic record
 per finished run, so an interrupted study loses at most the runs in flight. Runs whose valid
-record is already stored are skipped; a corrupt record is reported and recomputed.
+record is already stored are skipped; a corrupt record is reported and recomputed. A run's key
+holds the code it depends on (``code_identity.run_code``): after an edit of that code, or on a
+store written before keys held code, the run is recomputed (the old record stays).
 
 Each case is read once, at study start (``read_cases``), and the workers run what was read: a
 case file edited while its study runs changes nothing in it. An interrupt (SIGINT, SIGTERM)
@@ -37,6 +39,7 @@ from ..core.budget import check_budget, estimate_run
 from ..core.case_file import read_case_text, load_case_text
 from ..core.problem import Problem
 from ..core.registry import load_case
+from .code_identity import RunCode, run_code
 from .gci_opinion import monitor_point
 from .norms import problem_norms, reference_values
 from .probes import probe, target_records
@@ -180,8 +183,17 @@ def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, 
                          f"study {study.name}: the FEM P2 reference of {case.problem.name} (fem-p2 n={n})")
 
 
-def _store_key(store: ResultStore, spec: RunSpec, case_text: str) -> str:
-    return store.key_for(case_text, spec.method, spec.options_dict, spec.n)
+@dataclass(frozen=True)
+class Planned:
+    """A run's store key and the code it depends on (written into its record)."""
+
+    key: str
+    code: RunCode
+
+
+def _plan(store: ResultStore, spec: RunSpec, problem: Problem) -> Planned:
+    code = run_code(spec.method, problem.exact is not None)
+    return Planned(store.key_for(problem.describe(), spec.method, spec.options_dict, spec.n, code.digest), code)
 
 
 class Progress:
@@ -208,26 +220,27 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s"
 
 
-def _pending(study: Study, store: ResultStore, cases: dict[str, CaseInput]) -> tuple[list[RunSpec], dict[RunSpec, str]]:
-    """(runs to do, key of every run)."""
-    keys: dict[RunSpec, str] = {}
+def _pending(study: Study, store: ResultStore,
+             cases: dict[str, CaseInput]) -> tuple[list[RunSpec], dict[RunSpec, Planned]]:
+    """(runs to do, key and code of every run)."""
+    keys: dict[RunSpec, Planned] = {}
     todo = []
     for spec in study.runs:
-        keys[spec] = _store_key(store, spec, cases[spec.case].problem.describe())
-        record = store.get(keys[spec])
+        keys[spec] = _plan(store, spec, cases[spec.case].problem)
+        record = store.get(keys[spec].key)
         missing_field = spec.keep_field and record is not None and record["status"] == "ok" \
-            and not store.has_field(keys[spec])
+            and not store.has_field(keys[spec].key)
         if record is None or missing_field:
             todo.append(spec)
     return todo, keys
 
 
-def _write(store: ResultStore, key: str, out: RunOutput) -> None:
+def _write(store: ResultStore, planned: Planned, out: RunOutput) -> None:
     """The field first, then the record: a record is the run's commit mark, so a run killed
     between the two writes is redone whole and a stored record never lacks its field."""
-    record = dict(out.record)
+    record = {**out.record, **planned.code.as_record(), "key": planned.key}
     record.pop("traceback", None)
-    record["key"] = key
+    key = planned.key
     if out.field is not None:
         store.save_field(key, out.field["nodes"], out.field["values"], out.field["exact"], out.field["extra"])
     store.put(record)
@@ -245,15 +258,16 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
         print(f"sphfdm: warning: store: {problem}", file=sys.stderr)
     cases = cases if cases is not None else read_cases(study)
     todo, keys = _pending(study, store, cases)
+    out_keys = {spec: planned.key for spec, planned in keys.items()}
     if not todo:
-        return keys
+        return out_keys
     workers = max(1, min(workers, len(todo)))
     progress = progress or Progress(len(todo))
     if executor == "dask":
         with _dask_client(scheduler, workers) as client:  # connected first: a bad scheduler costs no work
             _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
             _run_dask(client, todo, keys, store, progress, cases)
-        return keys
+        return out_keys
     _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
     if workers == 1:
         for spec in todo:
@@ -262,7 +276,7 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
             progress.update(spec.label(), out.record["status"])
     else:
         _run_pool(todo, keys, store, progress, workers, cases)
-    return keys
+    return out_keys
 
 
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}

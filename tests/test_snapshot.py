@@ -5,7 +5,10 @@ the restructuring into core/ (commit 1961ce0).
 steps and dt and every stored error norm written by 1961ce0 (``tests/data/make_snapshot.py``),
 with the library versions they were made with. The restructuring moves code, not arithmetic, so:
 
-* every store key is the same (old stores stay valid), and so are steps and dt;
+* every run's identity is the same: its key without code identity (``make_key`` with ``code=None``,
+  the key of before keys held ``code_deps``) is the snapshot's key, so old stores stay readable;
+  and so are steps and dt. A study's key now also holds the code the run depends on
+  (``code_identity``), so runs are matched by (case, method, options, n), not by key;
 * each norm agrees to 1e-12 relative (rounding of reordered sums only), or to 1e-12 K absolute
   where the value is below that scale (``ATOL``: fvm's norms of 1e-7..1e-5 K move by up to 8e-7
   relative under FiPy's matrix factorised once, but by < 1e-12 K).
@@ -28,7 +31,7 @@ import pytest
 
 from helpers import QuietProgress
 from sphfdm import load_case
-from sphfdm.studies.store import ResultStore
+from sphfdm.studies.store import ResultStore, make_key
 from sphfdm.studies.suites import SUITES, Study
 from sphfdm.studies.sweep import run_study
 
@@ -55,9 +58,9 @@ def _run_key(run: dict) -> tuple:
 
 
 def _compare(expected: list[dict], store: ResultStore, snapshot: dict) -> None:
-    records = {r["key"]: r for r in store.records()}
+    records = {_run_key(r): r for r in store.records()}
     for run in expected:
-        rec = records.get(run["key"])
+        rec = records.get(_run_key(run))
         assert rec is not None, f"no run with the key of {_run_key(run)}"
         assert rec["status"] == "ok", rec.get("reason")
         for metric in METRICS:
@@ -90,7 +93,8 @@ def test_every_store_key_of_the_suite_is_unchanged(tmp_path, suite):
     for run in snapshot["runs"]:
         spec = specs.get(_run_key(run))
         assert spec is not None, f"{_run_key(run)} is no longer in the {suite} suite"
-        assert store.key_for(texts[spec.case], spec.method, spec.options_dict, spec.n) == run["key"], _run_key(run)
+        legacy = make_key(texts[spec.case], spec.method, spec.options_dict, spec.n, store.version)
+        assert legacy == run["key"], _run_key(run)
 
 
 def test_paper_suite_matches_the_snapshot(tmp_path):
