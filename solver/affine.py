@@ -153,8 +153,11 @@ def reduce_system(n_ext: int, free: np.ndarray, relations: dict[int, Affine],
     Every node index in [0, n_ext) must be either free or have a relation.
     """
     algebraic = np.array(sorted(relations), dtype=int)
-    if len(free) + len(algebraic) != n_ext or np.intersect1d(free, algebraic).size:
+    is_free = np.zeros(n_ext, dtype=bool)
+    is_free[free] = True
+    if len(free) + len(algebraic) != n_ext or is_free[algebraic].any():
         raise ValueError("every node must be free or algebraic, not both")
+    del is_free
     pos_f = -np.ones(n_ext, dtype=int)
     pos_f[free] = np.arange(len(free))
     pos_b = -np.ones(n_ext, dtype=int)

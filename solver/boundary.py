@@ -42,49 +42,71 @@ from .interface import node_materials
 ClosureOrder = Literal["quadratic", "two-point"]
 
 
+def closure_terms(cond: Condition, k: float, dx: float, h: float | None = None,
+                  order: ClosureOrder = "quadratic") -> tuple[tuple[float, ...], object, float]:
+    """(coefficients, field, weight) of the closure T0 = sum_m c_m T_m + weight * field(x, t):
+    the coefficients of T1 and T2 (none for Dirichlet, T1 only for the two-point closures), the
+    boundary data field and its weight. ``h`` is the film coefficient at the particle (Robin;
+    its sign flipped by the ``robin-sign`` gate self-test hook). The arithmetic is that of the
+    formulas of the module doc, so every caller gets the same values bit for bit."""
+    if isinstance(cond, Dirichlet):
+        return (), cond.value, 1.0
+    if isinstance(cond, Neumann):
+        if order == "quadratic" and not defects.active("neumann-first-order"):
+            return (4.0 / 3.0, -(1.0 / 3.0)), cond.flux_in, 2.0 * dx / (3.0 * k)
+        return (1.0,), cond.flux_in, dx / k
+    if isinstance(cond, Robin):
+        h = h * (-1.0 if defects.active("robin-sign") else 1.0)
+        if order == "quadratic":
+            den = 3.0 * k + 2.0 * dx * h
+            return (4.0 * k / den, -(k / den)), cond.T_inf, 2.0 * dx * h / den
+        den = k + dx * h
+        return (k / den,), cond.T_inf, dx * h / den
+    raise TypeError(f"unknown condition {cond!r}")
+
+
 def closure(cond: Condition, k: float, dx: float, x: float, y: float, T1: Affine, T2: Affine,
             order: ClosureOrder = "quadratic", t_start: float = 0.0, z: float | None = None) -> Affine:
     """Boundary value T0 at (x, y) (or (x, y, z) in 3D) from the inward values T1 (s = dx) and
     T2 (s = 2dx)."""
-    if isinstance(cond, Dirichlet):
-        return Affine.datum(cond.value, x, y, z=z)
-    if isinstance(cond, Neumann):
-        if order == "quadratic" and not defects.active("neumann-first-order"):
-            return (4.0 / 3.0) * T1 - (1.0 / 3.0) * T2 + Affine.datum(cond.flux_in, x, y, 2.0 * dx / (3.0 * k), z)
-        return T1 + Affine.datum(cond.flux_in, x, y, dx / k, z)
-    if isinstance(cond, Robin):
-        h = float(cond.h(x, y, t_start, z)) * (-1.0 if defects.active("robin-sign") else 1.0)
-        if order == "quadratic":
-            den = 3.0 * k + 2.0 * dx * h
-            return (4.0 * k / den) * T1 - (k / den) * T2 + Affine.datum(cond.T_inf, x, y, 2.0 * dx * h / den, z)
-        den = k + dx * h
-        return (k / den) * T1 + Affine.datum(cond.T_inf, x, y, dx * h / den, z)
-    raise TypeError(f"unknown condition {cond!r}")
+    h = float(cond.h(x, y, t_start, z)) if isinstance(cond, Robin) else None
+    coeffs, field, weight = closure_terms(cond, k, dx, h, order)
+    value = Affine.datum(field, x, y, weight, z)
+    for c, T in reversed(list(zip(coeffs, (T1, T2)))):
+        value = c * T + value
+    return value
+
+
+def _face_closures(problem: Problem, lattice: Lattice, face: str, nodes: np.ndarray,
+                   order: ClosureOrder) -> list[Affine]:
+    """The closure of ``face`` at each of its ``nodes`` (flat indices), as ``closure`` gives it,
+    with the conductivities and film coefficients evaluated once for the whole face (the 3D
+    faces have n^2 particles: one Python call of ``closure`` each took 8 s at 97^3)."""
+    cond = problem.boundaries[face]
+    axis, sign = INWARD[face]
+    step = sign * int(np.prod(lattice.shape[:axis]))
+    points = lattice.nodes[nodes]
+    x = points[:, 0]
+    y = points[:, 1] if lattice.dim >= 2 else np.zeros(len(nodes))
+    z = points[:, 2] if lattice.dim == 3 else None
+    k = node_materials(problem, x, lattice.dx)[0]
+    h = cond.h(x, y, problem.t_start, z) if isinstance(cond, Robin) else np.zeros(len(nodes))
+    out = []
+    terms: dict[tuple[float, float], tuple] = {}  # k and h are mostly constant along a face
+    for m, node in enumerate(nodes.tolist()):
+        key = (float(k[m]), float(h[m]))
+        if key not in terms:
+            terms[key] = closure_terms(cond, key[0], lattice.dx, key[1], order)
+        coeffs, field, weight = terms[key]
+        point = tuple(points[m]) if lattice.dim == 3 else (x[m], y[m])
+        out.append(Affine({node + (a + 1) * step: c for a, c in enumerate(coeffs)}, [(weight, field, point)]))
+    return out
 
 
 def _inward(lattice: Lattice, node: int, face: str, steps: int) -> int:
     """The node ``steps`` spacings from ``node`` along the inward normal of ``face``."""
     axis, sign = INWARD[face]
     return node + sign * steps * int(np.prod(lattice.shape[:axis]))
-
-
-def _face_closure(problem: Problem, lattice: Lattice, node: int, face: str, order: ClosureOrder) -> Affine:
-    point = lattice.nodes[node]
-    x, y = point[0], (point[1] if lattice.dim >= 2 else 0.0)
-    z = point[2] if lattice.dim == 3 else None
-    k = float(node_materials(problem, np.array([x]), lattice.dx)[0][0])
-    return closure(problem.boundaries[face], k, lattice.dx, x, y,
-                   Affine.node(_inward(lattice, node, face, 1)), Affine.node(_inward(lattice, node, face, 2)),
-                   order, problem.t_start, z)
-
-
-def _faces_of(problem: Problem, lattice: Lattice) -> dict[int, list[str]]:
-    """Every boundary node -> the faces (edges in 2D) it lies on, in axis order."""
-    faces: dict[int, list[str]] = {}
-    for face in problem.edges:
-        for node in lattice.edge_nodes(face):
-            faces.setdefault(int(node), []).append(face)
-    return faces
 
 
 def _mean(parts: list[Affine]) -> Affine:
@@ -104,19 +126,24 @@ def boundary_relations(problem: Problem, lattice: Lattice, order: ClosureOrder =
     With ``dirichlet_only`` only the particles on a Dirichlet face (edges and corners included)
     are algebraic; the others stay free (the ghost-particle baseline integrates them).
     """
+    parts: dict[int, dict[str, Affine]] = {}  # boundary node -> its faces' closures, in face order
+    for face in problem.edges:
+        nodes = lattice.edge_nodes(face)
+        for node, part in zip(nodes.tolist(), _face_closures(problem, lattice, face, nodes, order)):
+            parts.setdefault(node, {})[face] = part
     relations: dict[int, Affine] = {}
-    for node, faces in _faces_of(problem, lattice).items():
-        dirichlet = [f for f in faces if isinstance(problem.boundaries[f], Dirichlet)]
+    for node, closed in parts.items():
+        dirichlet = [f for f in closed if isinstance(problem.boundaries[f], Dirichlet)]
         if dirichlet:
-            parts = [_face_closure(problem, lattice, node, f, order) for f in dirichlet]
+            chosen = [closed[f] for f in dirichlet]
         elif dirichlet_only:
             continue
         else:
-            parts = [_face_closure(problem, lattice, node, f, order) for f in faces]
-            if len(faces) > 1 and defects.active("corner-copy"):
+            chosen = list(closed.values())
+            if len(closed) > 1 and defects.active("corner-copy"):
                 inner = node
-                for f in faces:
+                for f in closed:
                     inner = _inward(lattice, inner, f, 1)
-                parts = [Affine.node(inner)]
-        relations[node] = _mean(parts)
+                chosen = [Affine.node(inner)]
+        relations[node] = _mean(chosen)
     return relations

@@ -102,6 +102,56 @@ def _kernel_pairs(points, rows, indptr, indices, h):
     return out_rows, out_cols, dist, dw, lap
 
 
+@jit
+def _weighted_rows(points, rows, indptr, indices, h, volume, alpha, normalize, eq4):
+    """(i, j, c) of alpha_i * the eq5 (or, with ``eq4``, the Eq. 4) difference-form rows of the
+    listed particles, the weights divided by M_i with ``normalize``: the pairs row by row, then
+    the diagonals -sum_j c_ij in the order of ``rows``.
+
+    One pass per row, in the arithmetic order of ``kernel_pairs``, ``second_moment`` and
+    ``morris_rows`` (the same values, bit for bit), without their pair-length arrays."""
+    dim = points.shape[1]
+    count = 0
+    for i in rows:
+        count += indptr[i + 1] - indptr[i]
+    m = rows.size
+    out_rows = np.empty(count + m, dtype=np.int64)
+    out_cols = np.empty(count + m, dtype=np.int64)
+    out_vals = np.empty(count + m)
+    pos = 0
+    for k in range(m):
+        i = rows[k]
+        first = pos
+        moment = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            r2 = 0.0
+            for d in range(dim):
+                diff = points[j, d] - points[i, d]
+                r2 += diff * diff
+            r = np.sqrt(r2)
+            if eq4:
+                w = volume * cubic_laplacian(r, h, dim)
+            else:
+                w = -2.0 * volume * cubic_dw(r, h, dim) / r
+            moment += w * r2
+            out_rows[pos] = i
+            out_cols[pos] = j
+            out_vals[pos] = w
+            pos += 1
+        scale = moment / (2 * dim)
+        diag = 0.0
+        for p in range(first, pos):
+            w = out_vals[p] / scale if normalize else out_vals[p]
+            c = alpha[i] * w
+            out_vals[p] = c
+            diag += c
+        out_rows[count + k] = i
+        out_cols[count + k] = i
+        out_vals[count + k] = -diag
+    return out_rows, out_cols, out_vals
+
+
 def kernel_pairs(points: np.ndarray, rows: np.ndarray, h: float):
     """(i, j, r, W'(r), lap W(r)) for every row particle i and its neighbours j among ``points``."""
     indptr, indices = neighbour_lists(points, SUPPORT * h)
@@ -228,12 +278,18 @@ def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, a
     k_i = k_j it is the alpha_i form above (``alpha`` is then unused).
     """
     size = len(points)
+    normalize = normalize and not defects.active("no-normalize")  # gate self-test hook
+    if laplacian in ("eq5", "eq4") and not corrected and conductivity is None:
+        indptr, indices = neighbour_lists(points, SUPPORT * h)
+        return _weighted_rows(np.ascontiguousarray(points, dtype=float), np.asarray(rows, dtype=np.int64),
+                              indptr, indices, h, volume, np.asarray(alpha, dtype=float), normalize,
+                              laplacian == "eq4")
     if laplacian == "fatehi":
         i, j, w = fatehi_pairs(points, rows, h, volume)
     elif laplacian in ("eq5", "eq4"):
         i, j, w_raw = (morris_pairs if laplacian == "eq5" else eq4_pairs)(points, rows, h, volume)
         w = w_raw * _first_moment_factor(points, i, j, w_raw, size) if corrected else w_raw
-        if normalize and not defects.active("no-normalize"):
+        if normalize:
             w = w / second_moment(points, i, j, w_raw, size)[i]
     else:
         raise ValueError(f"unknown laplacian {laplacian!r}; choose one of {list(LAPLACIANS)}")

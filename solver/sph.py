@@ -20,7 +20,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..core.band import near_line
 from ..core.lattice import Lattice, check_resolution
@@ -32,6 +31,7 @@ from .affine import ReducedSystem, reduce_system
 from .interface import InterfaceLayout, node_materials
 from .operators import LAPLACIANS
 from .options import DISCRETISATION, ParticleOptions
+from .triplets import csr_from_triplets
 from .variants import ParticleVariant, RowContext, band_mask
 
 
@@ -68,7 +68,9 @@ def assemble(problem: Problem, lattice: Lattice, variant: ParticleVariant, kappa
         relations.update(closed)
         if layout is not None:
             n_ext = layout.size
-    free = np.array([i for i in range(lattice.size) if i not in relations], dtype=np.int64)
+    algebraic = np.zeros(lattice.size, dtype=bool)
+    algebraic[[node for node in relations if node < lattice.size]] = True
+    free = np.flatnonzero(~algebraic).astype(np.int64)
     alpha = np.full(n_ext, problem.material.alpha)
     materials = {}
     if problem.interface is not None:
@@ -76,10 +78,9 @@ def assemble(problem: Problem, lattice: Lattice, variant: ParticleVariant, kappa
         materials = {"conductivity": k_nodes, "rho_c": rc_nodes}
     parts = variant.rows(RowContext(problem, lattice, points, free, kappa, alpha, normalize, laplacian, layout,
                                     materials))
-    rows, cols, vals = (np.concatenate(p) for p in zip(*parts))
     pos = -np.ones(n_ext, dtype=np.int64)
     pos[free] = np.arange(len(free))
-    L = sp.csr_matrix((vals, (pos[rows], cols)), shape=(len(free), n_ext))
+    L = csr_from_triplets(parts, pos, (len(free), n_ext))  # empties parts: one copy of the rows at a time
     system = reduce_system(n_ext, free, relations, L, particle_source(problem, lattice.nodes[free], rc_nodes[free]))
     return Assembly(system, n_ext, layout)
 
