@@ -10,9 +10,9 @@ The estimate needs only the problem, the level and the method's options:
   (about 1.8 KiB per unknown above the interpreter's 0.2 GB), sph-fdm CN at 9.2 GB for 1e6 unknowns
   (the LU factors of its 21-entry rows), fem-p1 CN at 1.06 GB for 2.6e5;
 * in 3D, ``BYTES_PER_UNKNOWN_3D`` and ``BYTES_PER_UNKNOWN_IMPLICIT_3D`` from the 3D rows of the same
-  benchmark (docs/performance.md). Explicit sph-fdm at kappa = 1.2 (57-entry rows) peaks in its
-  assembly at 4.2 KiB per unknown above the interpreter (3.85 GB at 97^3, 6.1 GB at 113^3; the
-  neighbour pairs, their moments and the reduced system are all held at once), so 6 KiB;
+  benchmark (docs/performance.md). Explicit sph-fdm at kappa = 1.2 (57-entry rows) peaked in its
+  assembly at 4.2 KiB per unknown before the assembly held one copy of its rows; a whole explicit
+  run at 128^3 now peaks at about 3.3 KiB per unknown (the setup at 1.9 KiB), so 6 KiB;
   implicit runs add their solver's memory: at 65^3 with the Krylov solvers sph-fdm CN peaks at
   4.0 KiB per unknown, fvm at 6.6 and fem-p1 at 11.3 (3.2 GB), so 24 KiB, twice the largest;
 * steps: the run's time scheme estimates them from its dt rule for the method's discretisation

@@ -6,8 +6,8 @@ Time stepping of ``M dT/dt + K T = F(t)`` by the theta-scheme (``be``: theta = 1
     (M + theta dt K) T^{m+1} = (M - (1 - theta) dt K) T^m + dt (theta F^{m+1} + (1 - theta) F^m),
 
 with the Dirichlet dofs condensed out: at each new time level they are set to g(t^{m+1}) and
-their columns move to the right-hand side. The free-dof block is factorised once per run
-(``scipy.sparse.linalg.splu``). Initial values: the initial Field *interpolated* at the nodes,
+their columns move to the right-hand side. The free-dof block is set up once per run
+(``STEP_SOLVER``: factorised by SuperLU, or in 3D preconditioned for CG; below). Initial values: the initial Field *interpolated* at the nodes,
 then the Dirichlet dofs set to g(t_start).
 
 Time step (``core.schemes``, rule ``fem-p1`` / ``fem-p2``; L the largest extent, alpha_max =
@@ -38,10 +38,15 @@ L2 quadrature error of that rerun), constant in n:
   C = 0.25 gives up to 5.2 (dirichlet-2d, n = 9); a single CN run at r = 3/2 gives 0.32. Steps of
   dt (the work is 3x that in CN solves): 23 at n = 65 and 38 at n = 129 (2D), 90 at n = 161 (1D).
 
-3D boxes (hexahedra, ``fem_assembly``): the same scheme, dt rule and Richardson step. The free-dof
-block of a CN run at n = 33 with Q1 (29791 free dofs, 27 nonzeros per row) factorises in 8.8-10 s
-with ``MMD_AT_PLUS_A`` (fill 36x, 327 MB of factors), against 22.7 s and 76x (692 MB) with SuperLU's
-default COLAMD; a step's solve then takes 0.03 s. A whole run: 8.6 s and 0.79 GB peak (measured).
+3D boxes (hexahedra, ``fem_assembly``): the same scheme, dt rule and Richardson step. The step
+matrix is solved by ``STEP_SOLVER`` (``core.linear_solve``): SuperLU in 1D and 2D (the factors
+and numbers of before) and for 3D blocks of fewer than 16^3 free dofs, and from there
+Jacobi-preconditioned CG from the previous step's values to a true relative residual of 1e-10
+(Q1) or 1e-13 (Q2, whose node values are far more accurate: ``KRYLOV_RTOL``). The LU's fill-in grows faster than N in 3D: at n = 33 with Q1
+(29791 free dofs, 27 nonzeros per row) the factorisation took 8.8-10 s with ``MMD_AT_PLUS_A``
+(fill 36x, 327 MB of factors; COLAMD: 22.7 s, 76x), while CG needs ~10 iterations per step at the
+schemes' dt (M + theta dt K has a condition number of order 10). Measured whole runs and the
+choice against pyamg's smoothed aggregation: docs/solvers.md.
 
 ``Solution.volumes`` are the lumped (row-sum) mass weights ∫ phi_i, positive for P1/P2/Q1/Q2 and
 summing to the domain size; ``Solution.interpolant`` is a ``FemField`` evaluating T_h anywhere.
@@ -76,10 +81,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from skfem import Basis, CellBasis, Functional, LinearForm, MeshTri1, MeshTri2
 
 from ..core.band import band_mask as nodes_in_band
+from ..core.linear_solve import KRYLOV_FROM_3D, Direct, Krylov, SizeRule
 from ..core.band import near_line
 from ..core.problem import Problem, ProblemError, initial_values, lattice_spacing
 from ..core.schemes import scheme_for
@@ -90,26 +95,36 @@ from .options import FEM_DISCRETISATION, ReferenceOptions
 
 
 def richardson_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
-                     theta: float) -> np.ndarray:
+                     theta: float, order: int = 1) -> np.ndarray:
     """(4 T_{dt/2} - T_dt) / 3 from theta-scheme runs with ``steps`` steps of dt and 2 ``steps``
     of dt/2 (module doc: fourth order for CN, whose error expands in even powers of dt)."""
-    coarse = theta_steps(disc, T0, t0, dt, steps, theta)
-    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, theta)
+    coarse = theta_steps(disc, T0, t0, dt, steps, theta, order)
+    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, theta, order)
     return (4.0 * fine - coarse) / 3.0
 
 
+KRYLOV_RTOL = {1: 1e-10, 2: 1e-13}
+"""The CG tolerance per degree, tied to the discretisation error (docs/solvers.md): the Q2 node
+values are superconvergent, their error at 3D n = 9 is 1e-6 to 1e-8, 1e-3 of Q1's or less, and at
+1e-10 the solver's share reached 1 % of it (robin-3d); 1e-13 gives 2e-6 of it."""
+STEP_SOLVER = {order: SizeRule(direct=Direct(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, symmetric_mode=True),
+                               krylov=Krylov("cg", "jacobi", rtol=rtol), krylov_from=KRYLOV_FROM_3D)
+               for order, rtol in KRYLOV_RTOL.items()}
+"""The free block's solver per degree. M + theta dt K is symmetric positive definite (M SPD, K
+symmetric PSD), so SuperLU runs in symmetric mode on a minimum-degree ordering of A^T + A without
+pivoting (2-3x less fill and time than the default COLAMD at 1e5 dofs); in 3D from 16^3 free
+dofs, CG (below that both cost the same: docs/solvers.md; module doc)."""
+
+
 def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
-                theta: float) -> np.ndarray:
-    """Advance the full dof vector T0 by ``steps`` theta-steps; returns T at t0 + steps dt."""
+                theta: float, order: int = 1) -> np.ndarray:
+    """Advance the full dof vector T0 of degree ``order`` by ``steps`` theta-steps; returns T at
+    t0 + steps dt."""
     free, fixed = disc.free_dofs, disc.dirichlet_dofs
     A = (disc.mass + theta * dt * disc.stiffness).tocsr()
     B_free = (disc.mass - (1.0 - theta) * dt * disc.stiffness).tocsr()[free]
     A_fixed = A[free][:, fixed]
-    # M + theta dt K is symmetric positive definite (M SPD, K symmetric PSD), so SuperLU runs in
-    # symmetric mode on a minimum-degree ordering of A^T + A without pivoting (2-3x less fill
-    # and time than the default COLAMD at 1e5 dofs)
-    lu = spla.splu(sp.csc_matrix(A[free][:, free]), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                   options={"SymmetricMode": True})
+    solve = STEP_SOLVER[order].pick(disc.basis.mesh.dim(), len(free)).factor(A[free][:, free])
     T = np.array(T0, dtype=float)
     g = disc.dirichlet_values(t0)
     T[fixed] = g
@@ -122,7 +137,7 @@ def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, step
         if disc.load_varies:
             F_new = disc.load(t)[free]
         rhs = B_free @ T + dt * (theta * F_new + (1.0 - theta) * F_old) - A_fixed @ g
-        T[free] = lu.solve(rhs)
+        T[free] = solve(rhs, T[free])
         T[fixed] = g
         F_old = F_new
     return T
@@ -318,6 +333,6 @@ def solve_fem(problem: Problem, n: int, order: int,
                        length=length, alpha_max=disc.alpha_max)
     T0 = initial_dofs(problem, basis, dx)
     advance = richardson_steps if scheme.rule(discretisation).extrapolated else theta_steps
-    T = advance(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta)
+    T = advance(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta, order)
     return make_solution(problem, n, order, basis, T, step.dt, step.steps, time.perf_counter() - start,
                          dataclasses.replace(options, scheme=scheme.name, dt_factor=step.factor))

@@ -44,7 +44,20 @@ re-assemble it and ``LinearLUSolver`` re-factorise it every step (FiPy's ``cache
 keeps a copy, it does not skip the assembly). ``CachedLU`` therefore takes FiPy's assembled L
 and right-hand side b once (``Term._prepareLinearSystem``), factorises L once with the options
 of ``LinearLUSolver`` (scaled by 1/max|diag|, ``splu`` with COLAMD, relax 1, panel 10) and runs
-the same refinement loop every step (same start x = T^m, same stopping rule). b is affine in
+the same refinement loop every step (same start x = T^m, same stopping rule).
+
+3D grids (``STEP_SOLVER``, ``core.linear_solve``): the LU's fill-in grows faster than N, so on a
+3D grid of 16^3 cells or more (n >= 17 on the unit cube) the scaled L is solved by
+Jacobi-preconditioned CG instead. L is symmetric positive
+definite there (two-point fluxes on cubic cells, a diagonal transient, Dirichlet and Robin
+terms: symmetric to the last bit, tested). The stopping rule is FiPy's, unchanged: the same
+start x = T^m and the same test on the true residual, |L x - b| <= 1e-10 |b| (checked after
+CG stops, restarting from x if it misses); what differs is how x is improved: CG iterations (at
+most ``core.linear_solve.MAX_ITERATIONS`` per start, three starts) instead of at most 10 LU
+refinement sweeps. A solve that misses the rule raises ``FVMSolveError``, as before.
+Measurements: docs/solvers.md.
+
+The right-hand side b is affine in
 T^m (FiPy's explicit diffusion takes T's cell values, equal to T.old = T^m when a step
 starts, and T.old's face constraints): b = R T^m + c. R (FiPy's transient, explicit-diffusion and explicit Robin-sink parts) is
 read from FiPy by probing: T.old set to the indicator of each class of a distance-2 colouring
@@ -129,11 +142,11 @@ from fipy import (
 )
 from fipy.solvers.scipy import LinearLUSolver
 from scipy.interpolate import RegularGridInterpolator
-from scipy.sparse.linalg import splu
 
 from ..core.band import band_mask as nodes_in_band
 from ..core.band import near_line
 from ..core.lattice import Lattice, interface_column
+from ..core.linear_solve import KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError
 from ..core.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
@@ -142,6 +155,11 @@ from .options import FVM_DISCRETISATION, ReferenceOptions
 
 LU_TOLERANCE = 1e-10
 LU_ITERATIONS = 10
+STEP_SOLVER = SizeRule(direct=Direct(permc_spec="COLAMD", relax=1, panel_size=10),
+                       krylov=Krylov("cg", "jacobi", rtol=LU_TOLERANCE), krylov_from=KRYLOV_FROM_3D)
+"""FiPy's LU (its pivot threshold max|diag| set per matrix) in 1D and 2D and on 3D grids of fewer
+than 16^3 cells, where it costs what CG costs (measured at n = 9, 17: docs/solvers.md) and equals
+FiPy's own per-step solve to 1e-13; CG to the same stopping rule from 16^3 cells (module doc)."""
 MIN_CELLS = 2
 """Cells between the interface and each wall (the wall closure of the interpolation uses two)."""
 
@@ -336,8 +354,11 @@ class CachedLU:
         self.maxdiag = max(np.abs(L.diagonal()))
         self.scale = 1 / self.maxdiag
         self.L = (L * self.scale).tocsr()
-        self.lu = splu(self.L.asformat("csc"), diag_pivot_thresh=self.maxdiag, relax=1, panel_size=10,
-                       permc_spec=3)
+        choice = STEP_SOLVER.pick(len(shape), self.L.shape[0])
+        if isinstance(choice, Direct):  # FiPy's LinearLUSolver options
+            choice = dataclasses.replace(choice, diag_pivot_thresh=self.maxdiag)
+        self.krylov = isinstance(choice, Krylov)
+        self.solve = choice.factor(self.L)
         self.R = self.c = None
         if not data_varies:
             self._probe(L, shape)
@@ -379,6 +400,12 @@ class CachedLU:
         """One solve of L T = b(T.old) into T, FiPy's refinement loop and stopping rule."""
         b = self.rhs() * self.scale
         x = np.array(self.T.value, dtype=float)
+        if self.krylov:
+            try:
+                self.T.setValue(self.solve(b, x))
+            except SolveError as error:
+                raise FVMSolveError(f"fvm step {step}: {error}") from None
+            return
         bound = LU_TOLERANCE * np.sqrt(np.sum(b ** 2))
         iterations = min(LU_ITERATIONS, 10)
         for iteration in range(iterations):
@@ -386,7 +413,7 @@ class CachedLU:
             residual = np.sqrt(np.sum(r ** 2))
             if residual <= bound:
                 break
-            x -= self.lu.solve(r)
+            x -= self.solve(r, None)
         if iteration + 1 >= LU_ITERATIONS or not math.isfinite(residual):
             raise FVMSolveError(f"fvm step {step}: LU refinement did not reach the tolerance "
                                 f"{LU_TOLERANCE:g} (residual {residual:.3e} after "

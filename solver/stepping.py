@@ -6,17 +6,19 @@ The scheme (``core.schemes``) sets dt and the number of steps; here it is applie
   (``StencilSplit``, ``euler_steps``); its stability limit is computed from the assembled A
   (``stable_dt``);
 * the theta-scheme (``be``: theta = 1, ``cn``: theta = 1/2),
-  (I - theta dt A) T+ = (I + (1-theta) dt A) T + dt (theta b+ + (1-theta) b), factorised once
-  (splu), or, with ``krylov=True`` (the 3D lattice), solved each step by BiCGSTAB with a Jacobi
-  preconditioner from the previous T.
+  (I - theta dt A) T+ = (I + (1-theta) dt A) T + dt (theta b+ + (1-theta) b), its matrix set up
+  once by ``core.linear_solve``: factorised by SuperLU (default options) or, with
+  ``krylov=True`` (the 3D lattice), solved each step by ``KRYLOV``, BiCGSTAB with a Jacobi
+  preconditioner from the previous T, to the true relative residual ``core.linear_solve.RTOL``
+  = 1e-10.
 
 Why Krylov in 3D: the LU of the 57-point 3D operator fills in to ~2100 entries per row (n = 33:
 55 s and 1.3 GB for a CN run of sph-fdm), while I - theta dt A is well conditioned at the
-schemes' dt: dt = C dx L / alpha gives theta dt |lambda_max| ~ 6 C L / dx (~10 at n = 33), so a
-few tens of iterations reach ``KRYLOV_RTOL``. That tolerance is a relative residual of 1e-10
-per step: over a run of at most ~1e3 steps the solver error stays below ~1e-7 relative to T,
-at most 1 % of the discretisation error of every 3D level the suite runs (>= 1e-5 relative at
-n <= 65), which tests/test_particles_3d.py checks against the direct solve.
+schemes' dt: dt = C dx L / alpha gives theta dt |lambda_max| ~ 6 C L / dx (~10 at n = 33), so
+10-30 iterations reach the tolerance. Jacobi beats ILU (spilu) and pyamg's smoothed aggregation
+there: their setup costs more than their fewer iterations save (``docs/solvers.md``, measured
+at n = 17, 33, 65). How the tolerance relates to the discretisation error: ``core.linear_solve``;
+tests/test_linear_solve.py checks it against the direct solve.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..core.linear_solve import Direct, Krylov
 from ..core.problem import ProblemError
 from ..core.schemes import TimeScheme
 from ._jit import jit
@@ -218,30 +221,18 @@ def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, firs
     return [forcing(t0 + k * dt) for k in range(first, first + count)]
 
 
-KRYLOV_RTOL = 1e-10
-"""Relative residual of each theta-scheme step solved by BiCGSTAB (module doc)."""
-
-
-def _krylov_solver(M: sp.csr_matrix) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """x = M^-1 rhs by Jacobi-preconditioned BiCGSTAB from the guess x0 (module doc); a
-    RuntimeError (a failed run) if it does not reach ``KRYLOV_RTOL``."""
-    jacobi = spla.LinearOperator(M.shape, matvec=lambda v, d=1.0 / M.diagonal(): d * v)
-
-    def solve(rhs: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        x, info = spla.bicgstab(M, rhs, x0=x0, rtol=KRYLOV_RTOL, atol=0.0, maxiter=10 * M.shape[0], M=jacobi)
-        if info != 0:
-            raise RuntimeError(f"the theta-scheme step did not converge (BiCGSTAB info {info}, relative "
-                               f"residual {KRYLOV_RTOL:g} asked)")
-        return x
-    return solve
+KRYLOV = Krylov("bicgstab", "jacobi")
+"""The theta-scheme step of the 3D lattice (module doc; measured against ILU and AMG in
+docs/solvers.md)."""
 
 
 def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
               T0: np.ndarray, t0: float, dt: float, steps: int, scheme: TimeScheme,
               krylov: bool = False) -> np.ndarray:
     """Advance T0 from t0 by ``steps`` steps of size dt with ``scheme`` (forward Euler, or the
-    theta-scheme at ``scheme.step_theta()``, by LU or with ``krylov`` by BiCGSTAB); returns T at
-    t0 + steps*dt."""
+    theta-scheme at ``scheme.step_theta()``, by LU or with ``krylov`` by ``KRYLOV``); returns T
+    at t0 + steps*dt. A Krylov step that misses its tolerance raises ``core.linear_solve.SolveError``
+    (a RuntimeError)."""
     T = np.array(T0, dtype=float)
     A = sp.csr_matrix(A)
     if not scheme.implicit:
@@ -254,11 +245,7 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
         return T
     theta = scheme.step_theta()
     I = sp.identity(A.shape[0], format="csc")
-    if krylov:
-        solve = _krylov_solver(sp.csr_matrix(I - theta * dt * A))
-    else:
-        lu = spla.splu(sp.csc_matrix(I - theta * dt * A))
-        solve = lambda rhs, x0: lu.solve(rhs)  # noqa: E731
+    solve = (KRYLOV if krylov else Direct()).factor(I - theta * dt * A)
     B = sp.csr_matrix(I + (1.0 - theta) * dt * A)
     b_old = forcing(t0)
     for k in range(steps):
