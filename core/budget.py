@@ -19,8 +19,16 @@ The estimate needs only the problem, the level and the method's options:
   (``TimeScheme.estimate_steps``): stability-limited rules with the limit dx^2 / (2 d alpha_max) of
   the 2d+1 point stencil, the others exactly as the solver will take them.
 
-Limits: half the memory available now, and ``MAX_STEPS`` steps; both can be overridden (the CLI's
-``--max-memory`` and ``--max-steps``).
+Limits: half the memory available now, and ``MAX_STEPS`` steps (``MAX_STEPS_REFERENCE`` for a
+reference method, ``max_steps_for``); both can be overridden (the CLI's ``--max-memory`` and
+``--max-steps``). A steady run takes no time steps: its estimate is 0 steps and the implicit
+memory (one sparse solve).
+
+Why references have a lower step limit: their dt rules are made for transient accuracy, and
+backward Euler on FEM P1 takes dt ~ dx^2 (``core.schemes``); a transient reference run of more
+than 1e5 steps is a runaway (issue 23: fem-p1 with be to t_end = 3 s on a 49 x 81 grid took
+384 000 steps and 225 s) and is refused up front with its estimate; a steady problem is the
+answer there (``steady = true``), or ``--max-steps`` to insist.
 """
 from __future__ import annotations
 
@@ -38,6 +46,8 @@ BYTES_PER_UNKNOWN_IMPLICIT = 10240
 BYTES_PER_UNKNOWN_3D = 6144
 BYTES_PER_UNKNOWN_IMPLICIT_3D = 24576
 MAX_STEPS = 1e8
+MAX_STEPS_REFERENCE = 1e5
+"""The default step limit of a reference method (``Method.kind == "reference"``; module doc)."""
 GIB = 2.0 ** 30
 
 
@@ -76,13 +86,19 @@ def bytes_per_unknown(dim: int, implicit: bool) -> int:
     return BYTES_PER_UNKNOWN_IMPLICIT if implicit else BYTES_PER_UNKNOWN
 
 
-def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | None,
-             discretisation: str = DEFAULT_DISCRETISATION) -> Estimate:
-    """The cost of solving ``problem`` at level n with ``scheme`` (module doc)."""
+def lattice_unknowns(problem: Problem, n: int) -> float:
+    """prod(L_i / dx + 1) at dx = 1/(n - 1) (module doc)."""
     if not isinstance(n, int) or n < 2:
         raise ProblemError(f"n must be an integer >= 2, got {n!r}")
     dx = 1.0 / (n - 1)
-    unknowns = math.prod(L / dx + 1.0 for L in problem.extent)
+    return math.prod(L / dx + 1.0 for L in problem.extent)
+
+
+def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | None,
+             discretisation: str = DEFAULT_DISCRETISATION) -> Estimate:
+    """The cost of solving ``problem`` at level n with ``scheme`` (module doc)."""
+    dx = 1.0 / (n - 1)
+    unknowns = lattice_unknowns(problem, n)
     alphas = ([problem.material.alpha]
               + ([problem.interface.right.alpha] if problem.interface is not None else [])
               + ([problem.phase_change.solid.alpha, problem.phase_change.liquid.alpha]
@@ -114,8 +130,19 @@ def check_budget(est: Estimate, max_memory: float, max_steps: float, what: str) 
 
 def estimate_run(method: Method, problem: Problem, n: int, options: Mapping[str, Any]) -> Estimate:
     """The estimate for ``method`` with ``options`` (given by name; missing = the defaults)."""
+    if problem.steady:
+        unknowns = lattice_unknowns(problem, n)
+        return Estimate(unknowns, unknowns * bytes_per_unknown(problem.dim, implicit=True), 0.0)
     resolved = method.resolved(options)
     discretisation = method.discretisation_for(problem) or DEFAULT_DISCRETISATION
     scheme = SCHEMES.get(resolved.get("scheme")) or default_scheme(discretisation)  # a plugin's own scheme: the default's
     est = estimate(problem, n, scheme, resolved.get("dt_factor"), discretisation)
     return Estimate(est.unknowns, est.memory_bytes, 0.0) if method.kind == "exact" else est
+
+
+def max_steps_for(method: Method, given: float | None) -> float:
+    """The step limit of a run of ``method``: ``given`` (``--max-steps``) if set, else
+    ``MAX_STEPS_REFERENCE`` for a reference method and ``MAX_STEPS`` for the others."""
+    if given is not None:
+        return given
+    return MAX_STEPS_REFERENCE if method.kind == "reference" else MAX_STEPS

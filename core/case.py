@@ -29,6 +29,7 @@ class CaseTags:
     exact: bool
     interface_x: float | None = None
     shape: str = "box"
+    steady: bool = False
 
     @classmethod
     def of(cls, problem: Problem) -> "CaseTags":
@@ -37,7 +38,8 @@ class CaseTags:
                    conditions=frozenset(problem.boundaries[e].kind for e in problem.edges),
                    interface=iface is not None, contact=iface is not None and iface.h_c is not None,
                    phase_change=problem.phase_change is not None, exact=problem.exact is not None,
-                   interface_x=None if iface is None else float(iface.x), shape=problem.domain.shape)
+                   interface_x=None if iface is None else float(iface.x), shape=problem.domain.shape,
+                   steady=problem.steady)
 
     @property
     def fixed_boundary(self) -> bool:
@@ -46,11 +48,16 @@ class CaseTags:
 
     def as_record(self) -> dict:
         """The tags as plain JSON values (stored with every run record; ``shape`` only when the
-        domain is not the box, so that the records of box cases keep their keys)."""
+        domain is not the box and ``steady`` only when true, so that the records of transient box
+        cases keep their keys)."""
         tags = {"dim": self.dim, "conditions": sorted(self.conditions), "interface": self.interface,
                 "contact": self.contact, "phase_change": self.phase_change, "exact": self.exact,
                 "interface_x": self.interface_x}
-        return tags if self.shape == "box" else {**tags, "shape": self.shape}
+        if self.shape != "box":
+            tags["shape"] = self.shape
+        if self.steady:
+            tags["steady"] = True
+        return tags
 
 
 @dataclass(frozen=True, eq=False)

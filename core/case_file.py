@@ -55,7 +55,7 @@ from .domain import Domain
 from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
-            "exact", "materials", "interface", "phase_change", "manufactured", "target", "domain"}
+            "exact", "materials", "interface", "phase_change", "manufactured", "target", "domain", "steady"}
 TARGET_KEYS = {"x", "y", "t", "T", "tol", "source"}
 MATERIAL_KEYS = {"k", "rho_c"}
 INTERFACE_KEYS = {"x", "h_c"}
@@ -78,6 +78,7 @@ class _Reader:
         self.path = path
         self.derived: set[str] = set()  # keys derived from [manufactured]
         self.dim: int | None = None  # set once the geometry is read: z is refused below 3D
+        self.steady = False  # set once the geometry is read: t is refused in a steady case's data
 
     def coordinates(self, expression: Expression, where: str) -> Expression:
         """``expression`` if its variables exist in this case's dimension (z only in 3D)."""
@@ -126,6 +127,9 @@ class _Reader:
             raise self.fail(where, str(err)) from None
         if isinstance(f.fn, Expression):
             self.coordinates(f.fn, where)
+        if self.steady and f.time_dependent and where != "initial.T":
+            raise self.fail(where, "depends on t, but the case is steady (steady = true): steady data are "
+                                   "constant in time")
         return f
 
 
@@ -309,7 +313,10 @@ def manufacture_report(path: str | Path) -> str:
     for what, residual in made.derived.checks:
         lines.append(f"  interface check {what}: residual {residual} (holds)")
     coordinates = "x, y, z" if data.get("dim") == 3 else "x, y"
-    lines.append(f"initial T({coordinates}, t_start = {made.t_start!r}) = {data['initial']['T']}")
+    if "initial" in data:
+        lines.append(f"initial T({coordinates}, t_start = {made.t_start!r}) = {data['initial']['T']}")
+    else:
+        lines.append("steady: no initial field, no time derivative")
     lines.append(f"source  q = rho_c dT/dt - k lap(T) = {data['source']['q']}")
     lines.append(f"exact   T = {data['exact']['T']}")
     if "T_right" in data["exact"]:
@@ -377,11 +384,22 @@ def _read(path: Path | str, text: str) -> tuple[_Reader, dict, _Manufactured | N
 
 
 def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], Domain | None, float, float]:
-    """(dim, extent, domain, t_start, t_end); domain None for the box (``core.domain_input``)."""
+    """(dim, extent, domain, t_start, t_end); domain None for the box (``core.domain_input``). A
+    steady case (``steady = true``) has no t_end: t_end is t_start, where its data are sampled."""
     dim, extent_t, domain = read_geometry(reader, data)
     reader.dim = dim
-    t_end = reader.number(data, "t_end", "t_end")
+    steady = data.get("steady", False)
+    if not isinstance(steady, bool):
+        raise reader.fail("steady", f"must be true or false, got {_short(steady)}")
+    reader.steady = steady
     t_start = reader.number(data, "t_start", "t_start") if "t_start" in data else 0.0
+    if steady:
+        if "t_end" in data:
+            raise reader.fail("t_end", "a steady case has no t_end (remove it, or set steady = false)")
+        if "phase_change" in data:
+            raise reader.fail("phase_change", "a moving front has no steady state here (remove steady = true)")
+        return dim, extent_t, domain, t_start, t_start
+    t_end = reader.number(data, "t_end", "t_end")
     if t_end <= t_start:
         raise reader.fail("t_end", f"must be greater than t_start ({t_start})")
     return dim, extent_t, domain, t_start, t_end
@@ -470,6 +488,10 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
         if key not in table:
             raise reader.fail(f"manufactured.{key}", "missing field")
     fields = {key: _expression_of(reader, table[key], f"manufactured.{key}") for key in wanted}
+    for key, f in fields.items():
+        if reader.steady and getattr(f, "depends_on_time", False):
+            raise reader.fail(f"manufactured.{key}", "depends on t, but the case is steady (steady = true): "
+                                                     "give a T(x, y) with no t")
     texts = {key: (f.text if hasattr(f, "text") else repr(f)) for key, f in fields.items()}
     times = np.linspace(t_start, t_end, 5)
     ranges = {"T": (0.0, extent[0])} if interface is None else {"T_left": (0.0, interface.x),
@@ -494,10 +516,12 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
         for key, text in derived.boundaries[edge].items():
             out["boundary"][edge][key] = text
             keys.add(f"boundary.{edge}.{key}")
-    out["initial"] = {"T": derived.initial}
+    if not reader.steady:  # a steady case has no initial field (an [initial] T is only a starting guess)
+        out["initial"] = {"T": derived.initial}
+        keys.add("initial.T")
     out["source"] = {"q": derived.source}
     out["exact"] = {"T": derived.exact}
-    keys |= {"initial.T", "source.q", "exact.T"}
+    keys |= {"source.q", "exact.T"}
     if derived.exact_right is not None:
         out["exact"]["T_right"] = derived.exact_right
         keys.add("exact.T_right")
@@ -557,6 +581,7 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
     edges = region(extent_t, domain).names
     btable = reader.table(data, "boundary", set(edges))
     times = (t_start, t_end)
+    steady = reader.steady
     boundaries = {}
     for edge in edges:
         where = f"boundary.{edge}"
@@ -579,8 +604,10 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
         except ProblemError as err:
             raise reader.fail(where, str(err)) from None
     inside = field_points(extent_t, domain, SAMPLES)
-    initial = reader.field(reader.table(data, "initial", {"T"}), "T", "initial.T")
-    _check_finite(reader, initial, "initial.T", inside, (t_start,))
+    initial = None
+    if not steady or "initial" in data:
+        initial = reader.field(reader.table(data, "initial", {"T"}), "T", "initial.T")
+        _check_finite(reader, initial, "initial.T", inside, (t_start,))
     source = None
     if "source" in data:
         source = reader.field(reader.table(data, "source", {"q"}), "q", "source.q")
@@ -607,7 +634,8 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
     targets = _targets(reader, data, dim, t_end)
     try:
         return Problem(name=name, extent=extent_t, material=material, boundaries=boundaries,
-                       initial=initial, t_end=t_end, t_start=t_start, source=source, exact=exact,
+                       initial=initial, t_end=None if steady else t_end, t_start=t_start, source=source,
+                       exact=exact, steady=steady,
                        description=(f"manufactured case from {origin}" if made is not None
                                     else f"user case from {origin}"),
                        interface=interface, phase_change=phase_change, exact_right=exact_right,

@@ -4,9 +4,10 @@ Every method — the particle methods, the FEM/FVM references, ``exact`` and any
 ``Method``. Its options are one frozen dataclass whose fields carry a default, a help text and
 (optionally) the allowed values (``option``); the command line's ``sphfdm run`` flags and the
 study files' option grids are generated from those fields, so a method declares an option in
-one place. A method has up to two solving strategies: ``fixed`` (static domain) and
-``moving_front`` (a ``Problem.phase_change``); ``supports`` says, before any work, why a problem
-cannot be solved (a missing strategy, or the method's own ``check``).
+one place. A method has up to three solving strategies: ``fixed`` (static domain),
+``moving_front`` (a ``Problem.phase_change``) and ``steady`` (a ``Problem.steady``: one solve of
+-div(k grad T) = q, no time steps); ``supports`` says, before any work, why a problem cannot be
+solved (a missing strategy, or the method's own ``check``).
 """
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ KINDS = ("particle", "reference", "exact")
 FVM); ``exact``: the exact solution sampled (no discretisation error in space or time)."""
 
 OPTION_TYPES = (bool, int, float, str)
+TIME_OPTIONS = ("scheme", "dt_factor")
+"""Options that set the time step; on a steady problem a value other than the declared default is
+refused (there is no time step for it to change)."""
 
 
 def option(default: Any, help: str, choices: tuple | None = None, bounds: tuple | None = None):
@@ -123,6 +127,7 @@ class Method:
     matplotlib line properties (color, marker, linestyle) for the report's figures.
     ``discretisation`` and ``front_discretisation`` name the time-step rules (``core.schemes``)
     of the two strategies; None means the generic particle rule (used by the cost estimate).
+    ``steady`` solves steady problems (None: the method steps in time only).
     """
 
     name: str
@@ -135,13 +140,14 @@ class Method:
     style: Mapping[str, str] = field(default_factory=dict)
     discretisation: str | None = None
     front_discretisation: str | None = None
+    steady: Solver | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and self.name and self.name.strip() == self.name):
             raise TypeError(f"method name must be a non-empty string, got {self.name!r}")
         if self.kind not in KINDS:
             raise TypeError(f"method {self.name!r}: kind must be one of {list(KINDS)}, got {self.kind!r}")
-        if self.fixed is None and self.moving_front is None:
+        if self.fixed is None and self.moving_front is None and self.steady is None:
             raise TypeError(f"method {self.name!r} has no solver")
         option_specs(self.options)
 
@@ -164,9 +170,12 @@ class Method:
 
     def supports(self, problem: Problem) -> str | None:
         """None if the method can solve ``problem``, else the reason it cannot (one line)."""
-        if problem.phase_change is not None and self.moving_front is None:
+        if problem.steady:
+            if self.steady is None:
+                return "no steady strategy (it steps in time only)"
+        elif problem.phase_change is not None and self.moving_front is None:
             return "no moving-front (phase-change) strategy"
-        if problem.phase_change is None and self.fixed is None:
+        elif problem.phase_change is None and self.fixed is None:
             return "it solves moving-front (phase-change) problems only"
         return self.check(problem) if self.check is not None else None
 
@@ -187,5 +196,15 @@ class Method:
         if reason is not None:
             raise ProblemError(f"method {self.name!r} does not support case {problem.name!r}: {reason}")
         opts = options if isinstance(options, self.options) else self.make_options(options)
+        if problem.steady:
+            self._check_steady_options(problem, opts)
+            return self.steady(problem, n, opts)
         solver = self.moving_front if problem.phase_change is not None else self.fixed
         return solver(problem, n, opts)
+
+    def _check_steady_options(self, problem: Problem, opts: Any) -> None:
+        """A ProblemError when a time option (``TIME_OPTIONS``) differs from its default."""
+        for spec in self.specs:
+            if spec.name in TIME_OPTIONS and getattr(opts, spec.name) != spec.default:
+                raise ProblemError(f"case {problem.name!r} is steady: option {spec.name!r} has no meaning "
+                                   "(there is no time step); leave it out")

@@ -6,6 +6,8 @@ Units: lengths in m, k in W/(m K), rho_c in J/(m^3 K), q in W/m^3, fluxes in W/m
 (or any consistent temperature unit). Every method receives the same frozen ``Problem``; none
 of them is imported here.
 
+A steady problem (``Problem.steady``) drops the time derivative: -div(k grad T) = q.
+
 Boundary sign conventions (n is the outward normal):
   * ``Dirichlet(value)``:   T = value
   * ``Neumann(flux_in)``:   k dT/dn = flux_in   (heat flux *into* the body, W/m^2)
@@ -214,15 +216,17 @@ class Problem:
     """A heat-conduction problem on a box with one material and per-edge conditions.
 
     ``exact`` (optional) is T(x, y, t); ``interface`` and ``phase_change`` are reserved for
-    the interface and solidification cases.
+    the interface and solidification cases. ``steady``: solve -div(k grad T) = q with the
+    boundary conditions, no time (``_check_steady``: no t_end, data constant in time); a
+    transient problem needs ``initial`` and ``t_end``.
     """
 
     name: str
     extent: tuple[float, ...]
     material: Material
     boundaries: Mapping[str, Condition]
-    initial: Field
-    t_end: float
+    initial: Field | None = None
+    t_end: float | None = None
     t_start: float = 0.0
     source: Field | None = None
     exact: ArrayFn | None = None
@@ -233,8 +237,13 @@ class Problem:
     exact_right: ArrayFn | None = None
     targets: tuple[Target, ...] = ()
     domain: Domain | None = None
+    steady: bool = False
 
     def __post_init__(self) -> None:
+        if self.steady:
+            self._check_steady()
+        elif self.t_end is None or self.initial is None:
+            raise ProblemError("a transient problem needs t_end and an initial field (or steady = true)")
         if len(self.extent) not in (1, 2, 3):
             raise ProblemError(f"extent must have 1, 2 or 3 entries, got {len(self.extent)}")
         if not all(math.isfinite(L) and L > 0 for L in self.extent):
@@ -255,7 +264,8 @@ class Problem:
             extra = sorted(given - expected)
             detail = "; ".join(p for p in (missing and f"missing {missing}", extra and f"unknown {extra}") if p)
             raise ProblemError(f"boundary edges for dim {self.dim} must be {list(self.edges)}: {detail}")
-        if not (math.isfinite(self.t_end) and math.isfinite(self.t_start) and self.t_end > self.t_start):
+        if not self.steady and not (math.isfinite(self.t_end) and math.isfinite(self.t_start)
+                                    and self.t_end > self.t_start):
             raise ProblemError(f"t_end ({self.t_end}) must be greater than t_start ({self.t_start})")
         if self.interface is not None and not 0 < self.interface.x < self.extent[0]:
             raise ProblemError(f"interface x = {self.interface.x} is outside the domain (0, {self.extent[0]})")
@@ -271,9 +281,33 @@ class Problem:
             if (target.y is None) != (self.dim == 1) or not (
                     self.domain.signed_distance(np.array([point]))[0] <= 1e-12 * max(self.extent)):
                 raise ProblemError(f"target at {point} is not a point of the {self.dim}D domain {list(self.extent)}")
-            if abs(target.t - self.t_end) > 1e-9 * max(1.0, abs(self.t_end)):
+            if not self.steady and abs(target.t - self.t_end) > 1e-9 * max(1.0, abs(self.t_end)):
                 raise ProblemError(f"target at t = {target.t:g}: targets are evaluated at t_end = {self.t_end:g} "
                                    "(set t_end to the target's time)")
+
+    def _check_steady(self) -> None:
+        """A steady problem: no t_end (it is set to t_start, so that data evaluated at t_end or
+        t_start are the same), no phase change, data constant in time, and a wall that fixes the
+        level of T (a Dirichlet or Robin one; with Neumann walls only, T is defined up to a
+        constant and the steady system is singular). ``initial`` is only a starting guess (0 K
+        by default)."""
+        if self.t_end is not None and self.t_end != self.t_start:
+            raise ProblemError("a steady problem has no t_end (remove t_end, or drop steady = true)")
+        object.__setattr__(self, "t_end", self.t_start)
+        if self.initial is None:
+            object.__setattr__(self, "initial", Field.constant(0.0))
+        if self.phase_change is not None:
+            raise ProblemError("a phase change has no steady state here: steady = true needs a fixed domain")
+        data = [(f"boundary {edge} {name}", getattr(cond, name)) for edge, cond in self.boundaries.items()
+                for name in ("value", "flux_in", "h", "T_inf") if hasattr(cond, name)]
+        data += [("source q", self.source)] if self.source is not None else []
+        data += [("exact T", self.exact)] if self.exact is not None else []
+        moving = [where for where, f in data if getattr(f, "time_dependent", False)]
+        if moving:
+            raise ProblemError(f"a steady problem's data must not depend on t: {moving[0]} does")
+        if self.boundaries and all(c.kind == "neumann" for c in self.boundaries.values()):
+            raise ProblemError("a steady problem with Neumann conditions on every wall is singular (T is fixed "
+                               "only up to a constant): give one wall a Dirichlet or Robin condition")
 
     @property
     def dim(self) -> int:
@@ -306,6 +340,8 @@ class Problem:
             parts.append(f"phase_change={self.phase_change!r}")
         if not self.domain.fits_lattice:
             parts.append(f"domain={self.domain.describe()}")
+        if self.steady:
+            parts.append("steady")
         if self.targets:
             parts.append(f"targets={[(t.x, t.y, t.t, t.T, t.tol, t.rel_tol) for t in self.targets]!r}")
         return ";".join(parts)
@@ -319,6 +355,8 @@ class Problem:
                          + (f" h_c={i.h_c:g}" if i.h_c is not None else ""))
         if self.phase_change is not None:
             parts.append(f"moving front T_m={self.phase_change.T_m:g}")
+        if self.steady:
+            parts.append("steady")
         return " ".join(parts)
 
 

@@ -36,7 +36,7 @@ def solve_exact(problem: Problem, n: int, kappa: float = DEFAULT_KAPPA) -> Solut
         interface = InterfaceFields(T_right=np.asarray(right(lattice.nodes[:, 0], y, problem.t_end), dtype=float),
                                     band=near_line(lattice.nodes, problem.interface.x, lattice.dx, kappa))
     return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
-                    t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
+                    t=problem.t_end, dx=lattice.dx, dt=None if problem.steady else 0.0, steps=0, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options={"kappa": kappa},
                     band=band_mask(problem, lattice, kappa), volumes=lattice.volumes, interface=interface)
 
@@ -46,6 +46,6 @@ def _solve_cut(problem: Problem, n: int, kappa: float, start: float) -> Solution
     lattice = CutLattice.for_domain(problem.domain, lattice_spacing(problem, n))
     values = np.asarray(problem.exact(lattice.nodes[:, 0], lattice.nodes[:, 1], problem.t_end), dtype=float)
     return Solution(method="exact", case=problem.name, n=n, nodes=lattice.nodes, values=values,
-                    t=problem.t_end, dx=lattice.dx, dt=0.0, steps=0, dofs=lattice.size,
+                    t=problem.t_end, dx=lattice.dx, dt=None if problem.steady else 0.0, steps=0, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options={"kappa": kappa},
                     band=lattice.band(kappa), volumes=lattice.volumes)

@@ -69,6 +69,10 @@ methods). Initial values of the right copies: the right-side limit of the initia
 x = a itself is its left value, as ``Problem.exact``). The ``FemField`` of a cracked mesh
 returns the left value at points on x = a.
 
+Steady problems (``Problem.steady``, ``steady_dofs``): K T = F with the Dirichlet dofs condensed,
+one solve by ``STEP_SOLVER`` (K alone is SPD once a wall is Dirichlet or Robin, which a steady
+problem has); the Solution has dt None, 0 steps and the options as given.
+
 Phase change (``Problem.phase_change``): ``fem-p1``'s moving-front strategy is ``references.fem_stefan``
 (enthalpy method, backward Euler only); ``fem-p2`` has none (``references.methods``).
 """
@@ -140,6 +144,20 @@ def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, step
         T[free] = solve(rhs, T[free])
         T[fixed] = g
         F_old = F_new
+    return T
+
+
+def steady_dofs(disc: Discretisation, guess: np.ndarray, t: float, order: int = 1) -> np.ndarray:
+    """The steady dof vector: K T = F with the Dirichlet dofs condensed (T = g there, their
+    columns moved to the right-hand side), by one solve with the step solver of the degree
+    (``STEP_SOLVER``: SuperLU in 1D/2D, CG from ``guess`` in 3D from 16^3 free dofs)."""
+    free, fixed = disc.free_dofs, disc.dirichlet_dofs
+    K = disc.stiffness.tocsr()
+    T = np.array(guess, dtype=float)
+    T[fixed] = disc.dirichlet_values(t)
+    rhs = disc.load(t)[free] - K[free][:, fixed] @ T[fixed]
+    solve = STEP_SOLVER[order].pick(disc.basis.mesh.dim(), len(free)).factor(K[free][:, free])
+    T[free] = solve(rhs, T[free])
     return T
 
 
@@ -291,7 +309,7 @@ def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
 
 
 def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values: np.ndarray,
-                  dt: float, steps: int, wall_s: float, options: ReferenceOptions) -> Solution:
+                  dt: float | None, steps: int, wall_s: float, options: ReferenceOptions) -> Solution:
     """Wrap FEM dof values at t_end as a Solution (nodes = the dof locations, each once; module
     doc for interfaces); ``options`` the resolved options instance."""
     dx = lattice_spacing(problem, n)
@@ -323,11 +341,14 @@ def solve_fem(problem: Problem, n: int, order: int,
         raise ProblemError("solve_fem solves fixed domains; a phase change is fem-p1's moving-front strategy "
                            "(references.fem_stefan)")
     start = time.perf_counter()
-    discretisation = FEM_DISCRETISATION[order]
-    scheme = scheme_for(options.scheme, discretisation)
     basis = build_basis(problem, n, order)
     disc = assemble(problem, basis)
     dx = lattice_spacing(problem, n)
+    if problem.steady:
+        T = steady_dofs(disc, initial_dofs(problem, basis, dx), problem.t_start, order)
+        return make_solution(problem, n, order, basis, T, None, 0, time.perf_counter() - start, options)
+    discretisation = FEM_DISCRETISATION[order]
+    scheme = scheme_for(options.scheme, discretisation)
     length = max(problem.extent) if problem.domain.fits_lattice else domain_length(problem.domain)
     step = scheme.step(discretisation, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                        length=length, alpha_max=disc.alpha_max)

@@ -36,6 +36,10 @@ spatial L2 error (against a 16x smaller step) on the eight builtin cases at n = 
 (worst dirichlet-2d; C = 0.1 gives 0.39); be 1.5-6 (dirichlet-1d, robin-1d, dirichlet-2d at
 n = 21, 41), so be keeps the order but not the split.
 
+Steady problems (``Problem.steady``): FiPy's steady equation, DiffusionTerm (and the Robin
+terms) + source == 0, the same terms at theta = 1 without the TransientTerm, solved once by
+``CachedLU`` (the same LU / CG policy and stopping rule as a step); dt None, 0 steps.
+
 Linear solver: FiPy's ``LinearLUSolver`` algorithm (sparse LU with residual refinement), so
 that no iterative solver can return an unconverged answer; a step whose refinement does not
 reach |L x - b| <= 1e-10 |b| raises ``FVMSolveError``. The problem is linear with static
@@ -288,8 +292,9 @@ def robin_terms(mesh, data: BoundaryData, k: CellVariable,
 
 
 def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
-                   rho_c: CellVariable, theta: float, k_face: FaceVariable | None = None):
-    """The theta-scheme equation (module doc) and ``update(t, t_new)`` setting its data.
+                   rho_c: CellVariable, theta: float, k_face: FaceVariable | None = None, steady: bool = False):
+    """The theta-scheme equation (module doc) and ``update(t, t_new)`` setting its data; with
+    ``steady`` (and theta = 1) FiPy's steady equation DiffusionTerm + sources == 0.
 
     ``k_face``: the face diffusion coefficient (default ``k.harmonicFaceValue``; with a contact
     interface, ``face_conductivity``)."""
@@ -332,7 +337,7 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
             source.setValue(theta * q(x, y, t_new, z) + (1.0 - theta) * q(x, y, t, z))
 
     update.varies = bool(new.varies or (q is not None and q.time_dependent))
-    return TransientTerm(coeff=rho_c) == rhs, update
+    return (rhs == 0) if steady else (TransientTerm(coeff=rho_c) == rhs), update
 
 
 def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
@@ -642,8 +647,8 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     """Solve ``problem`` (fixed domain) on (n - 1) cells per unit length to t_end (module doc)
     with the time scheme and dt factor of ``options`` (the Solution carries them resolved)."""
     start = time.perf_counter()
-    scheme = scheme_for(options.scheme, FVM_DISCRETISATION)
-    theta = scheme.theta
+    scheme = None if problem.steady else scheme_for(options.scheme, FVM_DISCRETISATION)
+    theta = 1.0 if problem.steady else scheme.theta
     mesh, dx = make_mesh(problem, n)
     iface = InterfaceCells.for_problem(problem, n) if problem.interface is not None else None
     nodes = np.asarray(mesh.cellCenters.value).T.copy()
@@ -653,14 +658,17 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     k_cells, rc_cells = cell_materials(problem, x)
     k = CellVariable(mesh=mesh, value=k_cells)
     rho_c = CellVariable(mesh=mesh, value=rc_cells)
-    eq, update = build_equation(problem, mesh, T, k, rho_c, theta, face_conductivity(mesh, k, iface))
+    eq, update = build_equation(problem, mesh, T, k, rho_c, theta, face_conductivity(mesh, k, iface), problem.steady)
     box = problem.domain.fits_lattice
+    solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
+    shape = tuple(int(round(L / dx)) for L in problem.extent)
+    if problem.steady:  # one solve of the steady equation, no probing (there is no T.old)
+        CachedLU(eq, T, 1.0, solver, shape, data_varies=True).step(0)
+        return _solution(problem, n, mesh, dx, nodes, T, k_cells, iface, None, 0, options, start)
     time_step = scheme.step(FVM_DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                             length=max(problem.extent) if box else domain_length(problem.domain),
                             alpha_max=float(np.max(k_cells / rc_cells)))
     dt, steps = time_step.dt, time_step.steps
-    solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
-    shape = tuple(int(round(L / dx)) for L in problem.extent)
     cached = None
     for step in range(steps):
         t = problem.t_start + step * dt
@@ -669,6 +677,14 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
         if cached is None:
             cached = CachedLU(eq, T, dt, solver, shape, update.varies or not box)
         cached.step(step)
+    return _solution(problem, n, mesh, dx, nodes, T, k_cells, iface, dt, steps,
+                     dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor), start)
+
+
+def _solution(problem: Problem, n: int, mesh, dx: float, nodes: np.ndarray, T: CellVariable, k_cells: np.ndarray,
+              iface, dt: float | None, steps: int, options: ReferenceOptions, start: float) -> Solution:
+    """The Solution of the cell values ``T`` (the interpolants, band and interface fields)."""
+    box = problem.domain.fits_lattice
     values = np.array(T.value, dtype=float)
     lines = () if iface is None else (iface.a,)
     interface = right = None
@@ -681,8 +697,7 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     return Solution(method="fvm", case=problem.name, n=n, nodes=nodes, values=values,
                     t=problem.t_end, dx=dx, dt=dt, steps=steps, dofs=mesh.numberOfCells,
                     wall_s=time.perf_counter() - start,
-                    options=dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor),
-                    band=nodes_in_band(nodes, problem.extent, dx, lines=lines) if box else
+                    options=options, band=nodes_in_band(nodes, problem.extent, dx, lines=lines) if box else
                     wall_band(problem.domain, nodes, dx),
                     volumes=np.array(mesh.cellVolumes, dtype=float), interface=interface,
                     interpolant=make_interpolator(problem, values, k_cells, dx, iface) if box else None,

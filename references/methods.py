@@ -5,6 +5,8 @@ Fixed domains: ``references.fem`` and ``references.fvm`` (Crank-Nicolson by defa
 fronts: the enthalpy references ``references.fem_stefan`` (fem-p1) and ``references.fvm_stefan``
 (backward Euler, the only scheme their time-step rule has). Each strategy receives its options
 instance (``references.options``) and resolves the scheme from the registry (``core.schemes``).
+Steady problems: each method's own steady solve (``fem.steady_dofs``, ``fvm``'s steady equation),
+``exact`` samples the steady exact solution.
 FiPy is imported only when ``fvm`` runs.
 
 Curved and polygonal domains: ``fem-p1`` and ``fem-p2`` solve them on the body-fitted triangle
@@ -82,16 +84,16 @@ METHODS = (
     Method("fem-p1", "FEM reference: P1 (1D) / Q1 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
            EnthalpyReferenceOptions, _fem(1), solve_fem_stefan, kind="reference",
            style={"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
-           discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION),
+           discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION, steady=_fem(1)),
     Method("fem-p2", "FEM reference: P2 (1D) / Q2 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
            ReferenceOptions, _fem(2), None, kind="reference",
            style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
-           discretisation=FEM_DISCRETISATION[2]),
+           discretisation=FEM_DISCRETISATION[2], steady=_fem(2)),
     Method("fvm", "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts",
            EnthalpyReferenceOptions, _fvm, _fvm_front, _fvm_domain, kind="reference",
            style={"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
-           discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION),
+           discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION, steady=_fvm),
     Method("exact", "the exact solution sampled on the lattice (no time stepping)",
-           ExactOptions, _exact, _exact, _has_exact, kind="exact",
+           ExactOptions, _exact, _exact, _has_exact, kind="exact", steady=_exact,
            style={"color": "#777777", "marker": "*", "linestyle": "-"}),
 )

@@ -49,6 +49,7 @@ from .operators import morris_rows
 from .options import DISCRETISATION, ParticleOptions
 from .sph import particle_source
 from .variants import ParticleVariant
+from .steady import steady_state
 
 PROBE = 1.0
 """The closure's probe spacing d along the normal, in dx (T1 at d, T2 at 2d, as on the box)."""
@@ -244,18 +245,23 @@ def assemble_curved(problem: Problem, cut: CutLattice, variant: ParticleVariant,
 def solve_curved(problem: Problem, n: int, variant: ParticleVariant, options: ParticleOptions) -> Solution:
     """Solve ``problem`` (a non-box domain) with the particle ``variant`` (module doc)."""
     start = time.perf_counter()
-    scheme = scheme_for(options.scheme, DISCRETISATION)
     cut = CutLattice.for_domain(problem.domain, lattice_spacing(problem, n))
     _check_width(cut)
     system, positions, _ = assemble_curved(problem, cut, variant, options)
-    step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=cut.dx,
-                       length=max(problem.extent), alpha_max=problem.material.alpha,
-                       stable=lambda: stepping.stable_dt(system.A))
     T0 = initial_values(problem, positions)
-    T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
-                           problem.t_start, step.dt, step.steps, scheme)
+    if problem.steady:
+        T = steady_state(system, T0, problem.t_start)
+        dt, steps, factor = None, 0, None
+    else:
+        scheme = scheme_for(options.scheme, DISCRETISATION)
+        step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=cut.dx,
+                           length=max(problem.extent), alpha_max=problem.material.alpha,
+                           stable=lambda: stepping.stable_dt(system.A))
+        T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
+                               problem.t_start, step.dt, step.steps, scheme)
+        dt, steps, factor = step.dt, step.steps, step.factor
     values = system.full_field(T, problem.t_end, cut.size)
     return Solution(method=variant.name, case=problem.name, n=n, nodes=positions, values=values,
-                    t=problem.t_end, dx=cut.dx, dt=step.dt, steps=step.steps, dofs=cut.size,
-                    wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=step.factor),
+                    t=problem.t_end, dx=cut.dx, dt=dt, steps=steps, dofs=cut.size,
+                    wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=factor),
                     band=cut.band(options.kappa), volumes=cut.volumes)

@@ -1,7 +1,7 @@
 """The particle methods as ``Method`` objects: ``sph-fdm`` (the paper's) and its SPH baselines.
 
 Each is a particle variant (``solver.variants``) solved on a static lattice by ``solver.sph``
-(``fixed``); ``sph-fdm`` tracks a moving front (``solver.stefan``) and ``sph`` solves it in
+(``fixed``, and ``steady``: the same assembly solved at rest, ``solver.steady``); ``sph-fdm`` tracks a moving front (``solver.stefan``) and ``sph`` solves it in
 enthalpy form (``solver.enthalpy``). Every strategy receives the method's options instance
 (``solver.options``). Adding a particle variant is one class in ``solver.variants`` and one
 ``Method`` here.
@@ -64,16 +64,18 @@ METHODS = (
     Method("sph-fdm", "SPH interior + FDM boundary band + Eq. 7-8 closures (the paper's method)",
            ParticleOptions, _fixed("sph-fdm"), _front_tracking, _interface_check("sph-fdm"),
            style={"color": "#0072B2", "marker": "o", "linestyle": "-"},
-           discretisation=DISCRETISATION, front_discretisation=stefan.DISCRETISATION),
+           discretisation=DISCRETISATION, front_discretisation=stefan.DISCRETISATION, steady=_fixed("sph-fdm")),
     Method("sph", "SPH with the kernel truncated at the boundary, two-point closures; enthalpy SPH for fronts",
            EnthalpyParticleOptions, _fixed("sph"), _enthalpy, _interface_check("sph"),
            style={"color": "#D55E00", "marker": "s", "linestyle": "--"},
-           discretisation=DISCRETISATION, front_discretisation=enthalpy.DISCRETISATION),
+           discretisation=DISCRETISATION, front_discretisation=enthalpy.DISCRETISATION, steady=_fixed("sph")),
     Method("sph-ghost", "SPH with mirror (ghost) particles outside the boundary",
            RawParticleOptions, _fixed("sph-ghost"), None, _interface_check("sph-ghost"),
-           style={"color": "#CC79A7", "marker": "^", "linestyle": "-."}, discretisation=DISCRETISATION),
+           style={"color": "#CC79A7", "marker": "^", "linestyle": "-."}, discretisation=DISCRETISATION,
+           steady=_fixed("sph-ghost")),
     Method("cspm", "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures",
            ParticleOptions, _fixed("cspm"), None, _interface_check("cspm"),
-           style={"color": "#009E73", "marker": "D", "linestyle": ":"}, discretisation=DISCRETISATION),
+           style={"color": "#009E73", "marker": "D", "linestyle": ":"}, discretisation=DISCRETISATION,
+           steady=_fixed("cspm")),
 )
 """The particle methods, one per variant of ``solver.variants`` (its table says what each is)."""

@@ -3,7 +3,8 @@
 The variant (``solver.variants``: ``sph-fdm``, the paper's, and its SPH baselines) supplies the
 boundary relations, the band rows and the interior rows; ``assemble`` folds the relations into
 the operator (``solver.affine``) and the reduced system dT/dt = A T + b(t) is stepped by
-``solver.stepping`` with the dt of the time scheme (``core.schemes``, rule ``particle``).
+``solver.stepping`` with the dt of the time scheme (``core.schemes``, rule ``particle``), or, for
+a steady problem, solved at rest by ``solver.steady`` (A T + b = 0, no time step: dt None, 0 steps).
 
 Disorder and interior operators (options ``jitter``, ``seed``, ``laplacian``): the particles
 outside the lattice region of ``solver.disorder.fixed_nodes`` (the 2h band, the closure particles,
@@ -31,6 +32,7 @@ from .affine import ReducedSystem, reduce_system
 from .interface import InterfaceLayout, node_materials
 from .operators import LAPLACIANS
 from .options import DISCRETISATION, ParticleOptions
+from .steady import steady_state
 from .triplets import csr_from_triplets
 from .variants import ParticleVariant, RowContext, band_mask
 
@@ -117,20 +119,26 @@ def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options:
     the interface column with contact, the node value elsewhere) and the interface band.
     """
     start = time.perf_counter()
-    scheme = scheme_for(options.scheme, DISCRETISATION)
     lattice = Lattice.for_problem(problem, n)
     check_resolution(lattice, options.kappa)
     lattice = disorder.disordered(problem, lattice, options.kappa, variant.band_fdm, options.jitter, options.seed)
     built = assemble(problem, lattice, variant, options.kappa, options.normalize, options.laplacian)
     system = built.system
-    alpha_max = problem.material.alpha
-    if problem.interface is not None:
-        alpha_max = max(alpha_max, problem.interface.right.alpha)
-    step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=lattice.dx,
-                       length=max(problem.extent), alpha_max=alpha_max, stable=lambda: stepping.stable_dt(system.A))
     T0 = initial_values(problem, lattice.nodes)[system.free]
-    T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
-                           problem.t_start, step.dt, step.steps, scheme, krylov=lattice.dim == 3)
+    if problem.steady:
+        T = steady_state(system, T0, problem.t_start, krylov=lattice.dim == 3)
+        dt, steps, factor = None, 0, None
+    else:
+        scheme = scheme_for(options.scheme, DISCRETISATION)
+        alpha_max = problem.material.alpha
+        if problem.interface is not None:
+            alpha_max = max(alpha_max, problem.interface.right.alpha)
+        step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=lattice.dx,
+                           length=max(problem.extent), alpha_max=alpha_max,
+                           stable=lambda: stepping.stable_dt(system.A))
+        T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
+                               problem.t_start, step.dt, step.steps, scheme, krylov=lattice.dim == 3)
+        dt, steps, factor = step.dt, step.steps, step.factor
     full = system.full_field(T, problem.t_end, built.size)
     values = full[: lattice.size]
     interface = None
@@ -139,6 +147,6 @@ def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options:
             T_right=(built.layout.right_values(lattice, full) if built.layout is not None else values.copy()),
             band=near_line(lattice.lattice_nodes, problem.interface.x, lattice.dx, options.kappa))
     return Solution(method=variant.name, case=problem.name, n=n, nodes=lattice.nodes, values=values,
-                    t=problem.t_end, dx=lattice.dx, dt=step.dt, steps=step.steps, dofs=lattice.size,
-                    wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=step.factor),
+                    t=problem.t_end, dx=lattice.dx, dt=dt, steps=steps, dofs=lattice.size,
+                    wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=factor),
                     band=band_mask(problem, lattice, options.kappa), volumes=lattice.volumes, interface=interface)

@@ -22,7 +22,8 @@ from typing import Sequence
 import numpy as np
 
 from ..core import defects, registry
-from ..core.budget import GIB, MAX_STEPS, check_budget, default_max_memory, estimate_run
+from ..core.budget import GIB, MAX_STEPS, MAX_STEPS_REFERENCE, check_budget, default_max_memory, estimate_run, \
+    max_steps_for
 from ..core.case_file import CaseFileError
 from ..core.expressions import ExpressionError
 from ..core.files import OutputError, atomic_write, check_outputs
@@ -299,8 +300,9 @@ def _add_method_options(p: argparse.ArgumentParser) -> None:
 def _add_budget(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-memory", type=_positive, metavar="GIB",
                    help="refuse a run estimated to need more memory (GiB; default half the available memory)")
-    p.add_argument("--max-steps", type=_positive, default=MAX_STEPS, metavar="N",
-                   help=f"refuse a run estimated to take more time steps (default {MAX_STEPS:.0e})")
+    p.add_argument("--max-steps", type=_positive, default=None, metavar="N",
+                   help=f"refuse a run estimated to take more time steps (default {MAX_STEPS:.0e}; "
+                        f"{MAX_STEPS_REFERENCE:.0e} for the reference methods)")
 
 
 def _max_memory(args: argparse.Namespace) -> float:
@@ -419,11 +421,17 @@ def cmd_decompose(args: argparse.Namespace) -> int:
     levels = _levels(args.levels)
     _injected_defects("decompose")
     problem = load_case(args.case_file) if args.case_file is not None else load_case(args.case)
+    if problem.steady:
+        print(strict_json.dumps({"case": problem.name, "method": method.name, "steady": True, "temporal": 0.0})
+              if args.json else f"case {problem.name} is steady: there is no time error to separate "
+                                f"(the whole error is spatial; sphfdm run shows it)")
+        return 0
     check_decomposable(method, problem)
     for n in levels:
         lattice_spacing(problem, n)
         for opts in (options, tiny_step_options(options)):
-            check_budget(estimate_run(method, problem, n, opts), _max_memory(args), args.max_steps,
+            check_budget(estimate_run(method, problem, n, opts), _max_memory(args),
+                         max_steps_for(method, args.max_steps),
                          f"{problem.name} {method.name} n={n}")
     rows = []
     for n in levels:
@@ -456,7 +464,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     reason = method.supports(problem)
     if reason is not None:
         raise UsageError(f"method {method.name!r} does not support case {problem.name!r}: {reason}")
-    check_budget(estimate_run(method, problem, args.n, options), _max_memory(args), args.max_steps,
+    check_budget(estimate_run(method, problem, args.n, options), _max_memory(args),
+                 max_steps_for(method, args.max_steps),
                  f"{problem.name} {method.name} n={args.n}")
     solution = method.solve(problem, args.n, options)
     record = run_record(problem, method.name, args.n, options, solution, problem_norms(problem, solution),
@@ -477,8 +486,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         opts = " ".join(f"{k}={v}" for k, v in record["resolved_options"].items())
         print(f"case {record['case']}  method {record['method']}  n {record['n']}  ({opts})")
-        print(f"dx {record['dx']:.4e}  dt {record['dt']:.4e}  steps {record['steps']}  "
-              f"dofs {record['dofs']}  wall {record['wall_s']:.3f} s")
+        timing = ("steady (one solve, no time steps)" if problem.steady else
+                  f"dt {record['dt']:.4e}  steps {record['steps']}")
+        print(f"dx {record['dx']:.4e}  {timing}  dofs {record['dofs']}  wall {record['wall_s']:.3f} s")
         if problem.exact is None:
             print("no exact solution: errors not available")
         else:

@@ -84,6 +84,7 @@ class CaseTags(_Strict):
     exact: bool | None = None
     interface_x: Finite | None = None
     shape: Literal["disk", "annulus", "box-with-hole", "polygon"] | None = None
+    steady: bool | None = None
 
 
 class Monitor(_Strict):

@@ -35,7 +35,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..core import registry
-from ..core.budget import check_budget, estimate_run
+from ..core.budget import check_budget, estimate_run, max_steps_for
 from ..core.case_file import read_case_text, load_case_text
 from ..core.problem import Problem
 from ..core.registry import load_case
@@ -166,12 +166,14 @@ def _prepare_references(problems: Iterable) -> None:
             _reference(problem)
 
 
-def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, max_steps: float) -> None:
+def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, max_steps: float | None) -> None:
     """Refuse the study up front if any of its runs, or the FEM P2 reference of a case without an
-    exact solution (budgeted at the finest level it may solve), is over a limit (``core.budget``)."""
+    exact solution (budgeted at the finest level it may solve), is over a limit (``core.budget``;
+    ``max_steps`` None: each method's default, ``max_steps_for``)."""
     for run in study.runs:
-        check_budget(estimate_run(registry.get_method(run.method), cases[run.case].problem, run.n, run.options_dict),
-                     max_memory, max_steps, f"study {study.name}: {run.label()}")
+        method = registry.get_method(run.method)
+        check_budget(estimate_run(method, cases[run.case].problem, run.n, run.options_dict),
+                     max_memory, max_steps_for(method, max_steps), f"study {study.name}: {run.label()}")
     from ..references.reference import ReferenceSettings
 
     settings = ReferenceSettings()
@@ -179,7 +181,8 @@ def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, 
     for case in cases.values():
         if case.problem.exact is None:
             n = settings.levels(case.problem.dim)[-1]
-            check_budget(estimate_run(registry.get_method("fem-p2"), case.problem, n, options), max_memory, max_steps,
+            fem_p2 = registry.get_method("fem-p2")
+            check_budget(estimate_run(fem_p2, case.problem, n, options), max_memory, max_steps_for(fem_p2, max_steps),
                          f"study {study.name}: the FEM P2 reference of {case.problem.name} (fem-p2 n={n})")
 
 
