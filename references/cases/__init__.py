@@ -8,6 +8,8 @@ Each family module holds its exact solution, its ``Problem`` builders and its ``
 * ``stefan``: solidification with a moving front (Neumann's similarity solution);
 * ``manufactured``: manufactured solutions given as case-file text (``MMS_TOML``, also importable
   from this package, where docs/manufactured.md points);
+* ``steady``: steady problems (``steady = true``), manufactured, for the spatial claims without a
+  time error (``STEADY_TOML``);
 * ``nafems``: the published benchmark NAFEMS T3 with its target value;
 * ``curved``: disks, an annulus, a box with a hole and the L-shape (walls that are not lattice
   lines; the L-shape with its declared order below 2).
@@ -17,10 +19,11 @@ Each family module holds its exact solution, its ``Problem`` builders and its ``
 from __future__ import annotations
 
 from ...core.case import Case
-from . import curved, interface, manufactured, nafems, separable, stefan
+from . import curved, interface, manufactured, nafems, separable, stefan, steady
 from .manufactured import MMS_TOML
 
-CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *nafems.CASES,
+CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *steady.CASES,
+                          *nafems.CASES,
                           *curved.CASES)
 
 __all__ = ["CASES", "MMS_TOML"]

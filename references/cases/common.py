@@ -112,3 +112,20 @@ def declare(cases: list[Case], name: str, claims: tuple[str, ...], purpose: str,
         cases.append(Case(name, build, claims, purpose, expected_order=expected_order))
         return build
     return register
+
+
+def declare_text(cases: list[Case], texts: dict[str, str], name: str, claims: tuple[str, ...], purpose: str,
+                 body: str) -> None:
+    """Declare the case ``name`` from the case-file text ``body`` (all but its name line), kept in
+    ``texts`` by name and appended to ``cases``; the purpose is also the problem's description."""
+    texts[name] = f'\nname = "{name}"\n{body}'
+
+    def build() -> Problem:
+        from dataclasses import replace
+
+        from ...core.case_file import load_case_text  # sympy is imported only when a case is built
+
+        problem = load_case_text(texts[name], f"builtin:{name}")
+        return replace(problem, description=purpose)
+    build.__name__ = name.replace("-", "_")
+    cases.append(Case(name, build, claims, purpose))

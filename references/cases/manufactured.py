@@ -5,28 +5,18 @@ read by ``core.case_file`` and derived by ``core.manufactured`` (docs/manufactur
 """
 from __future__ import annotations
 
+from functools import partial
+
 from ...core.case import Case
-from ...core.problem import Problem
+from .common import declare_text
 
 MMS_TOML: dict[str, str] = {}
 """Case name -> the TOML text of its case file."""
 CASES: list[Case] = []
 
 
-def _manufactured(name: str, claims: tuple[str, ...], purpose: str, body: str) -> None:
-    """Declare the case ``name`` from the case-file text ``body`` (all but its name line); the
-    purpose is also the problem's description."""
-    MMS_TOML[name] = f'\nname = "{name}"\n{body}'
-
-    def build() -> Problem:
-        from dataclasses import replace
-
-        from ...core.case_file import load_case_text  # sympy is imported only when a case is built
-
-        problem = load_case_text(MMS_TOML[name], f"builtin:{name}")
-        return replace(problem, description=purpose)
-    build.__name__ = name.replace("-", "_")
-    CASES.append(Case(name, build, claims, purpose))
+_manufactured = partial(declare_text, CASES, MMS_TOML)
+"""Declare a manufactured case from the text of its case file (``common.declare_text``)."""
 
 
 _manufactured("mms-neumann-2d", ("C3",),
