@@ -34,3 +34,9 @@ def curved_cases(smooth: bool) -> list[str]:
 def phase_change_cases() -> dict:
     """The builtin moving-front (Stefan) cases: name -> a builder of a fresh Problem."""
     return {name: registry.cases()[name].problem for name in builtin_cases(phase_change=True)}
+
+
+def steady_cases(dim: int | None = None) -> list[str]:
+    """The builtin steady cases (``Problem.steady``), of ``dim`` if given."""
+    tags = {"steady": True} if dim is None else {"steady": True, "dim": dim}
+    return builtin_cases(**tags)

@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+from registries import steady_cases
 from sphfdm.core import registry
 from sphfdm.core.budget import MAX_STEPS_REFERENCE, check_budget, estimate_run, max_steps_for
 from sphfdm.core.method import Method
@@ -18,7 +19,6 @@ from sphfdm.studies import cli
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.record_schema import record_problem
 
-STEADY_CASES = sorted(STEADY_TOML)
 
 ORDERS = [
     # (method, dims, levels 1D, levels 2D, least L-inf order of the last two levels)
@@ -38,13 +38,13 @@ def _order(method: str, case: str, levels) -> float:
     return float(np.log(errors[-2] / errors[-1]) / np.log((levels[-1] - 1) / (levels[-2] - 1)))
 
 
-@pytest.mark.parametrize("case", STEADY_CASES)
-@pytest.mark.parametrize("method, dims, levels_1d, levels_2d, least", ORDERS, ids=[o[0] for o in ORDERS])
-def test_steady_order(method, dims, levels_1d, levels_2d, least, case):
-    problem = registry.load_case(case)
-    if problem.dim not in dims:
-        pytest.skip(f"{method} is not order-tested in {problem.dim}D")
-    assert _order(method, case, levels_1d if problem.dim == 1 else levels_2d) >= least
+ORDER_RUNS = [(method, case, levels_1d if dim == 1 else levels_2d, least)
+              for method, dims, levels_1d, levels_2d, least in ORDERS for dim in dims for case in steady_cases(dim)]
+
+
+@pytest.mark.parametrize("method, case, levels, least", ORDER_RUNS, ids=[f"{m}-{c}" for m, c, _, _ in ORDER_RUNS])
+def test_steady_order(method, case, levels, least):
+    assert _order(method, case, levels) >= least
 
 
 def test_every_builtin_method_solves_steady():
