@@ -46,6 +46,11 @@ class Family:
         return fallback
 
     @property
+    def steady(self) -> bool:
+        """Whether the family's case is steady (its runs' ``case_tags.steady``): no dt, no steps."""
+        return any((r.get("case_tags") or {}).get("steady") for r in self.records)
+
+    @property
     def dim(self) -> int:
         """The case's dimension (1, 2 or 3) as its runs stored it (1 for records without tags)."""
         return int((self.records[-1].get("case_tags") or {}).get("dim") or 1)
@@ -117,7 +122,8 @@ def format_family(f: Family) -> str:
     for k in range(len(f.n)):
         o = f"{p[k - 1]:5.2f}" if k and np.isfinite(p[k - 1]) else "     "
         ob = f"{pb[k - 1]:5.2f}" if k and np.isfinite(pb[k - 1]) else "     "
-        lines.append(f"    {f.n[k]:>5} {f.dx[k]:10.3e} {f.dt[k]:10.3e} {_e(f.linf[k])} {o} {_e(f.l2[k])} "
+        dt = f"{'steady':>10}" if f.steady else f"{f.dt[k]:10.3e}"
+        lines.append(f"    {f.n[k]:>5} {f.dx[k]:10.3e} {dt} {_e(f.linf[k])} {o} {_e(f.l2[k])} "
                      f"{_e(f.band_linf[k])} {ob} {f.wall_s[k]:8.3f}")
     lines.append(f"    fitted linf order {_fit_text(f.fit)}; band {_fit_text(f.band_fit)}")
     if f.fit.reason:
