@@ -179,3 +179,18 @@ def test_reference_step_limit(tmp_path, capsys):
     code = cli.main(["run", "--case-file", case, "--method", "fem-p1", "--n", "65", "--scheme", "be"])
     err = capsys.readouterr().err
     assert code == 2 and "time steps" in err and "--max-steps" in err and len(err.splitlines()) == 1, err
+
+
+STEADY_3D = STEADY_TOML["steady-mixed-2d"].replace("dim = 2\nextent = [1.0, 1.0]", "dim = 3\nextent = [1.0, 1.0, 1.0]") \
+    .replace('T = "0.5 + cos(1.2*x + 0.8*y) + 0.3*x*x*y"', 'T = "0.5 + cos(1.2*x + 0.8*y + 0.6*z) + 0.3*x*x*y*z"') \
+    + '[boundary.front]\ntype = "robin"\nh = "1 + 0.5*x"\n[boundary.back]\ntype = "dirichlet"\n'
+
+
+@pytest.mark.parametrize("method", ["sph-fdm", "fvm"])
+def test_steady_3d_krylov_order(tmp_path, method):
+    """The 3D steady solve (BiCGSTAB for sph-fdm on the 3D lattice, CG for fvm from 16^3 cells):
+    L-inf order >= 1.8 from n = 9 to 17 (measured 2.03 and 1.92; 2.02 for sph-fdm from 17 to 33)."""
+    problem = registry.load_case(_write(tmp_path, STEADY_3D))
+    m = registry.get_method(method)
+    e9, e17 = (problem_norms(problem, m.solve(problem, n))["linf"] for n in (9, 17))
+    assert np.log2(e9 / e17) >= 1.8
