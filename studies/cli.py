@@ -199,6 +199,11 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_store(report)
     _add_report_args(report)
     report.add_argument("--study", help="manifest name (default: paper, else the only/most recent; 'all' = every record)")
+    report.add_argument("--summary", action="store_true",
+                        help="write the one-page summary alone (<study>.summary.html/.pdf) for a PR comment or an e-mail")
+    report.add_argument("--report-url", metavar="URL",
+                        help="with --summary: where the full report is published (its links point there; default "
+                             "<study>.html beside it)")
 
     claims = sub.add_parser("claims", help="print the claims table of a study from the store (runs no solver)")
     _add_store(claims)
@@ -228,6 +233,9 @@ def _build_parser() -> argparse.ArgumentParser:
     gate.add_argument("--update-baseline", action="store_true", help="write the baseline from the store")
     gate.add_argument("--format", choices=("text", "markdown"), default="text",
                       help="stdout: the text table, or Markdown (failures first) for a CI job summary or PR comment")
+    gate.add_argument("--report-url", metavar="URL",
+                      help="with --format markdown: link every gate to its family in the report at URL "
+                           "(e.g. https://ci.example/quick.html)")
     gate.add_argument("--self-test", action="store_true",
                       help="inject each known defect, run the gated particle runs of the quick suite, "
                            "and check that the gate fails for every defect and passes without")
@@ -590,10 +598,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .report import build_report
+    from .report import build_report, write_summary
 
+    if args.report_url and not args.summary:
+        raise UsageError("--report-url goes with --summary")
     _check_report_outputs(args, None)
-    for path in build_report(args.store, args.out, args.format, args.study):
+    paths = (write_summary(args.store, args.out, args.format, args.study, report_href=args.report_url)
+             if args.summary else build_report(args.store, args.out, args.format, args.study))
+    for path in paths:
         print(path)
     return 0
 
@@ -696,12 +708,15 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_gate(args: argparse.Namespace) -> int:
+    if args.report_url and args.format != "markdown" and not (args.self_test or args.update_baseline):
+        raise UsageError("--report-url goes with --format markdown")
     if args.self_test or args.update_baseline:
         mode = "--self-test" if args.self_test else "--update-baseline"
         ignored = [flag for flag, given in (("--update-baseline", args.self_test and args.update_baseline),
                                             ("--json", args.json_out), ("--junit", args.junit),
                                             ("--format markdown", args.format == "markdown"),
-                                            ("--history", args.history)) if given]
+                                            ("--history", args.history), ("--report-url", args.report_url))
+                   if given]
         if ignored:
             raise UsageError(f"{mode} does not take {ignored[0]} (it prints its own result)")
     baseline_role = {"--baseline": args.baseline}
@@ -739,7 +754,7 @@ def cmd_gate(args: argparse.Namespace) -> int:
 
         checks = sorted(checks + history_checks(gates, args.store, read_history(args.history), baseline,
                                                 _store_calibration(ResultStore(args.store))), key=lambda c: c.passed)
-    print(format_markdown(checks) if args.format == "markdown" else format_checks(checks))
+    print(format_markdown(checks, args.report_url) if args.format == "markdown" else format_checks(checks))
     if args.json_out:
         write_json(args.json_out, checks)
     if args.junit:

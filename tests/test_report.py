@@ -136,7 +136,7 @@ def test_html_parses_and_references_nothing_outside(tiny):
     for tag, attrs in doc.tags:
         assert tag not in ("script", "link", "iframe", "object", "embed")
         if "src" in attrs:
-            assert attrs["src"].startswith("data:image/png;base64,"), attrs["src"][:40]
+            assert attrs["src"].startswith(("data:image/png;base64,", "data:image/svg+xml;base64,")), attrs["src"][:40]
         if "href" in attrs:
             assert attrs["href"].startswith("#"), attrs["href"]
     for section in ("What was run", ALL_CLAIMS, "Cases", "Studies across options", "Failures",
@@ -168,8 +168,9 @@ def test_pdf_has_pages_sections_page_numbers_and_images(tiny):
     pages = len(reader.pages)
     assert pages >= 6
     titles = _outline_titles(reader.outline)
-    for wanted in ("What was run", f"{ALL_CLAIMS}: evidence and verdicts", "Cases", "dirichlet-1d", "robin-2d",
-                   EVIL, "Studies across options", "Failures"):
+    for wanted in ("Appendix E — What was run, and provenance", ALL_CLAIMS,
+                   f"Appendix A — {ALL_CLAIMS}: evidence per family", "Cases", "dirichlet-1d", "robin-2d",
+                   EVIL, "Appendix D — Studies across options", "Appendix F — Failures"):
         assert wanted in titles, (wanted, titles)
     first = reader.pages[0].extract_text()
     assert "reconstructed" in first and f"page 1 of {pages}" in first
@@ -178,21 +179,21 @@ def test_pdf_has_pages_sections_page_numbers_and_images(tiny):
     for page in reader.pages:
         xobjects = page["/Resources"].get_object().get("/XObject", {})
         names |= {str(k) for k, v in xobjects.get_object().items() if v.get_object().get("/Subtype") == "/Image"}
-    n_img = tiny["html"].count("<img ")
-    assert len(names) == n_img
+    n_png = tiny["html"].count('<img src="data:image/png')
+    assert len(names) >= n_png  # every PNG figure is in the PDF (an SVG one becomes vector drawing)
     box = reader.pages[0].mediabox
     assert abs(float(box.width) - 595.3) < 1 and abs(float(box.height) - 841.9) < 1  # A4
 
 
-def test_browser_renders_the_report(tiny, tmp_path):
+def _screenshot(html_path, tmp_path, height: int):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         pytest.skip("no chromium or chromium-browser on PATH")
-    shot = tmp_path / "shot.png"
+    shot = tmp_path / f"shot{height}.png"
     cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
            "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
-           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", "--window-size=1280,2000",
-           tiny["html_path"].resolve().as_uri()]
+           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", f"--window-size=1280,{height}",
+           "--hide-scrollbars", html_path.resolve().as_uri()]
     try:
         subprocess.run(cmd, capture_output=True, timeout=90)
     except subprocess.TimeoutExpired:
@@ -200,9 +201,27 @@ def test_browser_renders_the_report(tiny, tmp_path):
     assert shot.exists(), "chromium wrote no screenshot"
     from matplotlib.image import imread
     image = imread(shot)
-    assert image.shape[0] == 2000 and image.shape[1] == 1280
-    grey = image[..., :3].mean(axis=2)
-    assert grey.std() > 0.05 and (grey < 0.5).mean() > 0.01  # text and figures, not a blank page
+    assert image.shape[0] == height and image.shape[1] == 1280
+    return image[..., :3]
+
+
+VERDICT_RULE = np.array([0x33, 0x22, 0x88]) / 255  # the verdict table's bottom border (template.CSS)
+
+
+def test_browser_shows_the_verdict_table_without_scrolling(tiny, tmp_path):
+    """At 1280 x 800 the first screen holds the title, the side contents and the whole verdict table
+    (its bottom border, a colour used nowhere else, is on screen), with every verdict badge."""
+    image = _screenshot(tiny["html_path"], tmp_path, 800)
+    grey = image.mean(axis=2)
+    assert grey.std() > 0.05 and (grey < 0.5).mean() > 0.01  # text, not a blank page
+    rule = np.all(np.abs(image - VERDICT_RULE) < 0.06, axis=2)
+    assert rule.sum(axis=1).max() > 400, "the verdict table's bottom edge is not on the first screen"
+    bottom = int(np.nonzero(rule.sum(axis=1) > 400)[0].max())
+    assert bottom < 800 - 2
+    holds = np.all(np.abs(image - np.array([0xE3, 0xF3, 0xE6]) / 255) < 0.02, axis=2)  # a 'holds' badge
+    assert holds[:bottom].sum() > 50
+    sidebar = grey[:, :200]
+    assert (sidebar < 0.6).mean() > 0.005  # the side contents are drawn
 
 
 def test_bad_stores_studies_and_formats_are_one_line_errors(tiny, tmp_path):

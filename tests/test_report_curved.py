@@ -55,9 +55,13 @@ def put_family(store, problem, method, keep_field=True):
 
 
 def images(html_text):
-    """The PNG images of an HTML fragment, decoded."""
-    return [imread(io.BytesIO(base64.b64decode(part.split('"', 1)[0])), format="png")
-            for part in html_text.split('src="data:image/png;base64,')[1:]]
+    """The figures of an HTML fragment: PNG ones decoded, SVG ones as their text."""
+    out = []
+    for part in html_text.split('<img src="data:')[1:]:
+        mime, data = part.split('"', 1)[0].split(";base64,")
+        raw = base64.b64decode(data)
+        out.append(imread(io.BytesIO(raw), format="png") if mime == "image/png" else raw.decode("utf-8"))
+    return out
 
 
 def test_a_curved_case_gets_its_domain_section(disk_case, tmp_path):
@@ -67,7 +71,7 @@ def test_a_curved_case_gets_its_domain_section(disk_case, tmp_path):
     put_family(store, problem, "sph")
     (path, _) = build_report(store.path, tmp_path / "out", "html")
     html_text = path.read_text("utf-8")
-    assert '<a href="#domains">Curved domains</a>' in html_text
+    assert '<a href="#domains">Appendix C — Curved domains</a>' in html_text
     before, section = html_text.split('id="domains"', 1)
     section = section.split("<h2", 1)[0]
     assert '<h3 id="domain-1">test-curved-disk (disk)</h3>' in section
@@ -77,10 +81,12 @@ def test_a_curved_case_gets_its_domain_section(disk_case, tmp_path):
     assert "wall crossings: " in section  # sph-fdm's stencil points (solver.curved)
     assert 'alt="domain of test-curved-disk"' in section and 'alt="error maps on test-curved-disk"' in section
     assert len(images(section)) == 2  # the domain figure and the error maps (both families in one)
-    # the case's own section links there instead of drawing the box's band rectangle over a disk
-    case_part = before.split('id="cases"', 1)[1]
-    assert '<a href="#domain-1">Curved domains</a>' in case_part
-    assert 'alt="error maps on test-curved-disk"' not in case_part
+    # the case section draws its error maps on the disk (the curved renderer: no box band rectangle),
+    # and its every-level part in the appendix links to the domain section
+    case_part, levels = before.split('id="cases"', 1)[1].split('id="levels"', 1)
+    assert case_part.count('alt="error maps on test-curved-disk"') == 1 and "Every level" in case_part
+    assert '<a href="#domain-1">Curved domains</a>' in levels
+    assert 'alt="error maps on test-curved-disk"' not in levels
 
 
 def test_a_box_study_has_no_curved_section(tmp_path):

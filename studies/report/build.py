@@ -1,9 +1,11 @@
 """Build the report: collect the study from the store, render its sections into the page
 template, and write ``<study>.html``, ``.pdf`` and ``<study>.claims.json``.
 
-The sections are ``SECTIONS`` in order; the table of contents is their list. The PDF is rendered
-by WeasyPrint with a URL fetcher that only accepts ``data:`` URLs (figures are PNG data URIs, the
-CSS is inline, nothing is fetched).
+The sections are ``SECTIONS`` in order: the main part (the summary, one section per claim, one per
+case), then the appendix (``APPENDIX``, every section titled "Appendix …"); the table of contents
+is their list. ``write_summary`` writes the summary alone. The PDF is rendered by WeasyPrint with a
+URL fetcher that only accepts ``data:`` URLs (figures are SVG or PNG data URIs, the CSS is inline,
+nothing is fetched). docs/report.md describes the structure.
 """
 from __future__ import annotations
 
@@ -14,23 +16,28 @@ from ...core.files import OutputError, atomic_write
 from ..claims import CLAIMS, ClaimSpec
 from .. import strict_json
 from ..claims_json import claim_objects
-from .cases import CasesSection
+from .cases import CasesSection, LevelsSection
 from .collect import ReportError, StudyData, load_study
 from .domains import DomainsSection
 from .options import OptionsSection
-from .runs import FailuresSection, RunSection, title_block
+from .runs import FailuresSection, RunSection
 from .sections import Section, StudyView, study_view, toc
+from .summary import SummarySection
 from .template import page
-from .verdicts import ClaimsSection
+from .verdicts import ClaimsSection, EvidenceSection
 
 FORMATS = ("html", "pdf")
-SECTIONS: tuple[Section, ...] = (RunSection(), ClaimsSection(), CasesSection(), DomainsSection(), OptionsSection(),
+MAIN: tuple[Section, ...] = (SummarySection(), ClaimsSection(), CasesSection())
+APPENDIX: tuple[Section, ...] = (EvidenceSection(), LevelsSection(), DomainsSection(), OptionsSection(), RunSection(),
                                  FailuresSection())
+SECTIONS: tuple[Section, ...] = MAIN + APPENDIX
 
 
 def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS) -> str:
-    """The whole report as one HTML string: the title block, the table of contents, the sections."""
-    body = [title_block(view), toc(sections, view), *(s.html(view) for s in sections if s.shown(view))]
+    """The whole report as one HTML string: the first section (the summary), the table of
+    contents, the other sections; with one section (the summary alone) no contents."""
+    shown = [s for s in sections if s.shown(view)]
+    body = [shown[0].html(view), *([toc(shown, view)] if len(shown) > 1 else []), *(s.html(view) for s in shown[1:])]
     return page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body))
 
 
@@ -105,12 +112,36 @@ def build_report(store_dir: Path, out_dir: Path = Path("reports"), formats=("htm
     html_text = render_html(view)
     contents = {"html": html_text.encode("utf-8"), "pdf": html_to_pdf(html_text) if "pdf" in fmts else None,
                 "claims.json": (strict_json.dumps(claim_objects(view.claims), indent=1) + "\n").encode("utf-8")}
-    out_dir = Path(out_dir)
+    return _write(Path(out_dir), report_paths(Path(out_dir), data.name, fmts), contents)
+
+
+def _write(out_dir: Path, paths: dict[str, Path], contents: dict[str, bytes | None]) -> list[Path]:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise OutputError(f"{out_dir}: cannot create the report directory: {err.strerror or err}") from None
-    paths = report_paths(out_dir, data.name, fmts)
     for kind, path in paths.items():
         atomic_write(path, lambda fh, kind=kind: fh.write(contents[kind]))
     return list(paths.values())
+
+
+def summary_paths(out_dir: Path, study: str, formats: tuple[str, ...]) -> dict[str, Path]:
+    """The files ``write_summary`` writes: ``<study>.summary.html`` and/or ``.pdf``."""
+    stem = _safe_name(study)
+    return {kind: Path(out_dir) / f"{stem}.summary.{kind}" for kind in FORMATS if kind in formats}
+
+
+def write_summary(store_dir: Path, out_dir: Path = Path("reports"), formats=("html", "pdf"),
+                  study: str | None = None, claims: tuple[ClaimSpec, ...] = CLAIMS,
+                  report_href: str | None = None) -> list[Path]:
+    """Write the one-page summary alone (``sphfdm report --summary``): ``out_dir/<study>.summary.html``
+    and/or ``.pdf``, for a pull-request comment or an e-mail; returns the paths written. Its links
+    to claims and sections point into the full report at ``report_href`` (default
+    ``<study>.html``, beside it; give a URL when the report is published elsewhere). Errors as
+    ``build_report``."""
+    fmts = report_formats(formats)
+    data: StudyData = load_study(Path(store_dir), study)
+    href = report_href if report_href is not None else f"{_safe_name(data.name)}.html"
+    html_text = render_html(study_view(data, claims, href), MAIN[:1])
+    contents = {"html": html_text.encode("utf-8"), "pdf": html_to_pdf(html_text) if "pdf" in fmts else None}
+    return _write(Path(out_dir), summary_paths(Path(out_dir), data.name, fmts), contents)

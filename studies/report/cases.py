@@ -1,10 +1,13 @@
-"""The per-case sections: what the problem is, the convergence plot and the table of every run
-family, published targets, the reference-free GCI opinion, and the profile, error-map and front
-plots of the finest stored field."""
+"""The per-case sections. In the main part, one page or less per case (anchored #case-<name>):
+what the problem is, the convergence plot across methods (each method's default-options family),
+the profile (1D) or error maps (2D, the 3D mid-plane, a curved domain) at the finest stored level,
+and one table of the finest error and fitted orders of every family. In the appendix, every level:
+the table of every run family (anchored #fam-…), published targets, the reference-free GCI opinion,
+and the remaining plots (every family's convergence, midline profiles, the other 3D planes, the front)."""
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from html import escape
 from typing import Callable
 
@@ -19,7 +22,8 @@ from ..norms import REGIONS
 from ..orders import TwoTermFit, pairwise_orders
 from ..tables import Family
 from .collect import builtin_problem
-from .domains import anchor, curved, curved_cases
+from .anchors import case_anchor, family_anchor
+from .domains import anchor, curved, curved_cases, curved_error_maps
 from .figures import (
     StyleBook,
     convergence_figure,
@@ -30,7 +34,8 @@ from .figures import (
     profile_figure_2d,
 )
 from .sections import Section, StudyView, case_order, dim, opts
-from .template import figure, order_cell, sci, table
+from .summary import short_options
+from .template import details, figure, order_cell, sci, table
 
 PROFILE_MAX = 6
 WRAPPED = ("largest error at", "L∞ corner")
@@ -57,24 +62,64 @@ class CaseData:
     bands: list[tuple[float, float]]           # x intervals of the band of the first drawn family
     exact_front: Callable[[float], float] | None
     domain_anchor: str | None = None           # a curved domain: its figures in the Curved domains section
+    domain: object = None                      # a curved domain's Domain (for its error maps), else None
+    others: tuple[Family, ...] = ()            # jittered or other-Laplacian families (Appendix B tables only)
+
+    @property
+    def per_method(self) -> list[Family]:
+        """One family per method: its default-options family, else its first (the cross-method plot)."""
+        best: dict[str, Family] = {}
+        for f in self.families:
+            if f.method not in best or (best[f.method].options and not f.options):
+                best[f.method] = f
+        return sorted(best.values(), key=lambda f: (f.method != "sph-fdm", f.method))
+
+    @property
+    def main_maps(self) -> list[tuple[Family, Field]]:
+        """The maps of the main part: the per-method families' (all maps when none of those has one)."""
+        keys = {f.key for f in self.per_method}
+        chosen = [(f, fd) for f, fd in self.maps if f.key in keys]
+        return chosen or self.maps
 
 
 class CasesSection(Section):
     anchor, name = "cases", "Cases"
 
+    def entries(self, view: StudyView) -> list[tuple[str, str]]:
+        return [(case_anchor(c), c) for c in self._names(view)]
+
+    @staticmethod
+    def _names(view: StudyView) -> list[str]:
+        return case_order({f.case for f in view.families if is_lattice_eq5(f)} | {r["case"] for r in view.failures})
+
     def collect(self, view: StudyView) -> list[CaseData]:
         case_fams: dict[str, list[Family]] = defaultdict(list)
-        for f in view.families:
-            if is_lattice_eq5(f):  # disordered runs and other Laplacians: the disorder section
-                case_fams[f.case].append(f)
+        others: dict[str, list[Family]] = defaultdict(list)
+        for f in view.families:  # disordered runs and other Laplacians: the disorder study, and their tables
+            (case_fams if is_lattice_eq5(f) else others)[f.case].append(f)
         case_bad: dict[str, list[dict]] = defaultdict(list)
         for r in view.failures:
             case_bad[r["case"]].append(r)
-        return [_collect_case(i, case, case_fams.get(case, []), case_bad.get(case, []), view)
+        return [replace(_collect_case(i, case, case_fams.get(case, []), case_bad.get(case, []), view),
+                        others=tuple(others.get(case, ())))
                 for i, case in enumerate(case_order(list(case_fams) + list(case_bad)), 1)]
 
     def render(self, cases: list[CaseData], book: StyleBook) -> list[str]:
-        return [_render_case(c, book) for c in cases]
+        return ['<p class="note">One page or less per case: every method\'s default-options family against dx, the '
+                'field at the finest level, and that family\'s finest error and fitted orders. The other families '
+                'and every level: <a href="#levels">Appendix B</a>.</p>', *(_render_case(c, book) for c in cases)]
+
+
+class LevelsSection(CasesSection):
+    """Appendix B: every level of every family of every case, and the remaining plots."""
+
+    anchor, name = "levels", "Appendix B — Cases: every level"
+
+    def entries(self, view: StudyView) -> list[tuple[str, str]]:
+        return []
+
+    def render(self, cases: list[CaseData], book: StyleBook) -> list[str]:
+        return [_render_levels(c, book) for c in cases]
 
 
 def _collect_case(idx: int, case: str, fams: list[Family], bad: list[dict], view: StudyView) -> CaseData:
@@ -106,13 +151,74 @@ def _collect_case(idx: int, case: str, fams: list[Family], bad: list[dict], view
             widths = [band_radius(float(f.dx[-1]), float(f.option("kappa", DEFAULT_KAPPA))) for f, _ in maps]
     exact_front = getattr(builtin, "exact_front", None) if builtin is not None else None
     domain = anchor(curved_cases(view.records).index(case) + 1) if curved(first) else None
+    shape = builtin.domain if (builtin is not None and curved(first)) else None
     return CaseData(idx, case, case_text, what, d, len(bad), fams, stefan, opinions, profiles, omitted, maps,
-                    widths, bands, exact_front, domain)
+                    widths, bands, exact_front, domain, shape)
 
 
 def _render_case(c: CaseData, book: StyleBook) -> str:
-    out = [f'<h3 id="case-{c.index}">{escape(c.name)}</h3>', f"<p><b>Problem.</b> {escape(c.what)}</p>",
-           f'<p class="note">Definition: <span class="mono">{escape(c.case_text)}</span></p>']
+    """The case in one page or less: the problem, the cross-method convergence plot, the field at
+    the finest level, one table."""
+    out = [f'<h3 id="{case_anchor(c.name)}">{escape(c.name)}</h3>', f'<p class="note">{escape(c.what)} '
+           f'<a href="#case-{c.index}">Every level</a>.</p>']
+    if c.failed:
+        out.append(f'<p class="note">{c.failed} run(s) of this case failed or went non-finite: see '
+                   '<a href="#failures">Failures</a>.</p>')
+    if not c.families:
+        return '<div class="case">' + "\n".join(out) + "</div>"
+    extra = ("front_error", "front error |s − s_exact| (m)") if c.stefan else None
+    out.append(figure(convergence_figure(c.per_method, book, extra, compact=True), f"convergence on {c.name}",
+                      "Error at t_end against dx, one line per method (its default options); the legend gives the "
+                      "fitted orders: parallel to the grey slope-2 guide is second order, flattening is an error "
+                      "floor."))
+    out.append(_main_field(c, book))
+    rows = [[f'<a href="#{family_anchor(f.case, f.method, f.options)}">{escape(f.method)}</a>',
+             escape(short_options(f)), escape(", ".join(str(int(n)) for n in f.n)), sci(f.linf[-1], 2),
+             escape(fit_label(f.fit)), escape(f.fit.status), escape(fit_label(f.band_fit))] for f in c.per_method]
+    out.append(table(["method", "options", "levels n", "finest L∞ (K)", "L∞ order", "status", "band L∞ order"],
+                     rows, [False, False, False, True, True, False, True]))
+    if len(c.families) > len(c.per_method):
+        out.append(f'<p class="note">{len(c.families) - len(c.per_method)} more families of this case (other options): '
+                   f'<a href="#case-{c.index}">every level</a>.</p>')
+    return '<div class="case">' + "\n".join(out) + "</div>"
+
+
+def _main_field(c: CaseData, book: StyleBook) -> str:
+    """The field at the finest level: the 1D profile and its error, else the error maps (the 3D
+    z mid-plane; a curved domain on its own outline)."""
+    if not c.profiles:
+        return '<p class="note">No stored field for this case (fields are kept for the finest level).</p>'
+    if c.dim == 1:
+        keys = {f.key for f in c.per_method}
+        shown = [(f, fd) for f, fd in c.profiles if f.key in keys] or c.profiles
+        return figure(profile_figure_1d(shown, book, c.bands), f"profile on {c.name}",
+                      escape("Left: T(x) at t_end at each method's finest level, with the exact solution (thick grey). "
+                             "Right: pointwise |T − T_exact| (log); hatched: the band within 2h of a boundary or "
+                             "interface, where the boundary treatment acts."))
+    maps = c.main_maps
+    if c.domain_anchor is not None:
+        return figure(curved_error_maps(maps, c.domain, per_row=4), f"error maps on {c.name}",
+                      escape("|T − T_exact| at t_end on one log colour scale for all panels, each node a square of "
+                             "its spacing; look for where the largest errors sit (wall, corners, interior)."),
+                      "no exact solution stored, so no pointwise error")
+    if c.dim == 3:
+        maps = [(f, mid_plane(fd, 2)) for f, fd in maps]
+    widths = [band_radius(float(f.dx[-1]), float(f.option("kappa", DEFAULT_KAPPA))) for f, _ in maps]
+    where = "on the z mid-plane (axes x, y)" if c.dim == 3 else ""
+    return figure(error_maps_2d(maps, widths, per_row=min(len(maps), 7) if len(maps) <= 7 else 5,
+                                interface_x=_interface_x(c.families[0].records[0])),
+                  f"error maps on {c.name}",
+                  escape(f"|T − T_exact| at t_end {where} at each method's finest level, one log colour scale for all "
+                         "panels: compare the colours across methods; dashed white: the inner edge of the 2h band; "
+                         "red ×: the largest error."), "no exact solution stored, so no pointwise error")
+
+
+def _render_levels(c: CaseData, book: StyleBook) -> str:
+    """Appendix B for one case: what was in the case section before the report was reorganised,
+    less the plots the main part shows (the per-method convergence plot, the main maps)."""
+    out = [f'<h3 id="case-{c.index}">{escape(c.name)} — every level</h3>',
+           f'<p class="note"><a href="#{case_anchor(c.name)}">Case section</a>. Definition: '
+           f'<span class="mono">{escape(c.case_text)}</span></p>']
     if c.failed:
         out.append(f'<p class="note">{c.failed} run(s) of this case failed or went non-finite: see '
                    '<a href="#failures">Failures</a>.</p>')
@@ -120,11 +226,16 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
         return "\n".join(out)
     fams = c.families
     extra = ("front_error", "front error |s − s_exact| (m)") if c.stefan else None
-    out.append(figure(convergence_figure(fams, book, extra), f"convergence on {c.name}",
-                      "Error at t_end vs lattice spacing, one line per method family (finest-level errors "
-                      "against the exact solution); fitted orders over the asymptotic range in the legend; "
-                      "thin grey lines: reference slopes 1 and 2."))
-    out += [_family_table(f) for f in fams]
+    if len(fams) > len(c.per_method):
+        out.append(figure(convergence_figure(fams, book, extra), f"convergence on {c.name}, every family",
+                          "Every family of the case (the case section draws one per method): error at t_end vs dx; "
+                          "fitted orders in the legend; slopes of 2 mean second order; thin grey lines: reference "
+                          "slopes 1 and 2."))
+    out.append(details(f"{len(fams)} families, every level", "".join(_family_table(f) for f in fams)))
+    if c.others:
+        out.append(details(f"{len(c.others)} families with jittered particles or another interior Laplacian, every "
+                           'level (their study: <a href="#disorder">particle disorder</a>)',
+                           "".join(_family_table(f) for f in c.others)))
     out += _targets_table(fams)
     if c.opinions:
         out.append("<p><b>Second opinion without the reference.</b> Celik's GCI from each family's own three "
@@ -136,10 +247,10 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
         out.append('<p class="note">No stored field for this case (fields are kept for the finest level).</p>')
         return "\n".join(out)
     if c.dim == 1:
-        out.append(figure(profile_figure_1d(c.profiles, book, c.bands), f"profile on {c.name}",
-                          escape("Top: T(x) at t_end at each family's finest level, with the exact solution. Bottom: "
-                                 "pointwise |T − T_exact| (log scale); hatched: the band within 2h of a boundary or "
-                                 "interface (h = κ dx of the first family)." + note)))
+        if len(c.profiles) > len(c.per_method):
+            out.append(figure(profile_figure_1d(c.profiles, book, c.bands), f"profile on {c.name}",
+                              escape("T(x) at t_end and pointwise |T − T_exact| (log) of every drawn family at its "
+                                     "finest level; hatched: the band within 2h of a boundary or interface." + note)))
     elif c.dim == 3:
         sliced = [(f, mid_plane(fd, 2)) for f, fd in c.profiles]
         out.append(figure(profile_figure_2d(sliced, book, c.bands), f"midline profile on {c.name}",
@@ -148,28 +259,24 @@ def _render_case(c: CaseData, book: StyleBook) -> str:
     else:
         out.append(figure(profile_figure_2d(c.profiles, book, c.bands), f"midline profile on {c.name}",
                           escape("Midline profile at t_end and the pointwise error along it; hatched: band." + note)))
-    if c.domain_anchor is not None:
+    if c.domain_anchor is not None and c.dim != 1:
         out.append(f'<p class="note">The particles, band, wall points, FEM mesh and error maps of this domain: '
                    f'<a href="#{c.domain_anchor}">Curved domains</a>.</p>')
     elif c.dim == 3:
-        n_maps = sum(fd.get("exact") is not None for _, fd in c.maps)
-        for axis, plane in ((2, "z"), (1, "y"), (0, "x")):
+        for axis, plane in ((1, "y"), (0, "x")):
             shown = [(f, mid_plane(fd, axis)) for f, fd in c.maps]
             out.append(figure(error_maps_2d(shown, c.widths), f"error maps on {c.name}, {plane} mid-plane",
                               escape(f"|T − T_exact| at t_end on the mid-plane of {plane} (the node plane nearest "
                                      f"the middle; axes: the other two coordinates), one log colour scale for all "
                                      f"panels; dashed white: the inner edge of the 2h band of the walls; red ×: the "
                                      f"largest error on the plane."),
-                              100 if n_maps > 1 else 55, "no exact solution stored, so no pointwise error"))
-    elif c.dim != 1:
-        n_maps = sum(fd.get("exact") is not None for _, fd in c.maps)
+                              "no exact solution stored, so no pointwise error"))
+    elif c.dim == 2 and len(c.maps) > len(c.main_maps):
         out.append(figure(error_maps_2d(c.maps, c.widths, interface_x=_interface_x(fams[0].records[0])),
-                          f"error maps on {c.name}",
-                          escape("|T − T_exact| at t_end (one log colour scale for all panels); dashed white: the inner "
-                                 "edge of the 2h band of the boundary (and of an interface); red ×: the largest error. "
-                                 "h = κ dx, κ = 1.2 for the methods without a kernel; every family with a stored field "
-                                 "is drawn; the family tables give the node of the largest error at every level."),
-                          100 if n_maps > 1 else 55, "no exact solution stored, so no pointwise error"))
+                          f"error maps on {c.name}, every family",
+                          escape("|T − T_exact| at t_end of every family with a stored field (the case section "
+                                 "draws one per method), one log colour scale; dashed white: the inner edge of the 2h "
+                                 "band; red ×: the largest error."), "no exact solution stored, so no pointwise error"))
     if c.stefan:
         fig = front_figure(c.profiles, book, np.vectorize(c.exact_front) if c.exact_front else None)
         out.append(figure(fig, f"front on {c.name}", "Front position s(t) and its error against the exact front."))
@@ -237,7 +344,8 @@ def _family_table(f: Family) -> str:
     fits += [_two_term_text(f, m.two_term, name) for key, name in (("linf", "L∞"), ("band_linf", "band L∞"))
              if (m := metric(f, key)).interval()[2] == "two-term"]  # where one power leaves 1.8 undecided
     reason = f'<p class="note">{escape(f.fit.reason)}</p>' if f.fit.reason else ""
-    return (f'<div class="family"><h4>{escape(f.label)} <span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
+    return (f'<div class="family"><h4 id="{family_anchor(f.case, f.method, f.options)}">{escape(f.label)} '
+            f'<span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
             + table(head, rows, [not h.startswith(WRAPPED) for h in head]) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
 
 

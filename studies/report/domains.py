@@ -28,7 +28,7 @@ from ...core.domain import Domain
 from ..disorder import is_lattice_eq5
 from ..tables import Family
 from .collect import builtin_problem
-from .figures import WIDTH, StyleBook, png
+from .figures import MIN_PT, WIDTH, Picture, StyleBook, picture
 from .sections import Section, StudyView, case_order
 from .template import figure
 
@@ -88,7 +88,7 @@ class DomainCase:
 
 
 class DomainsSection(Section):
-    anchor, name = "domains", "Curved domains"
+    anchor, name = "domains", "Appendix C — Curved domains"
 
     def shown(self, view: StudyView) -> bool:
         return bool(curved_cases(view.records))
@@ -150,12 +150,12 @@ def _render(c: DomainCase) -> str:
                    f"(the coarsest level run), {int(c.band.sum())} of them in the band within "
                    f"2h = {band_radius(c.dx, c.kappa):.4g} m of the wall (κ = {c.kappa:g}), and the wall points "
                    f"({walls}). Right: the FEM mesh at the same dx.")
-        out.append(figure(domain_figure(c), f"domain of {c.name}", escape(caption), 100))
+        out.append(figure(domain_figure(c), f"domain of {c.name}", escape(caption)))
     out.append(figure(curved_error_maps(c.maps, c.domain), f"error maps on {c.name}",
                       escape("|T − T_exact| at t_end at each family's finest level, every stored node drawn as a square "
                              "of its own spacing, one log colour scale for all panels of this case; black: the wall; "
                              "red ×: the largest error."),
-                      100 if len(c.maps) > 1 else 55, "no stored field with exact values"))
+                      "no stored field with exact values"))
     return "\n".join(out)
 
 
@@ -174,7 +174,7 @@ def _frame(ax, domain: Domain, pad: float) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)", fontsize=7)
     ax.set_ylabel("y (m)", fontsize=7)
-    ax.tick_params(labelsize=6)
+    ax.tick_params(labelsize=MIN_PT)
 
 
 def _marker_area(ax, fig: Figure, side: float) -> float:
@@ -185,7 +185,7 @@ def _marker_area(ax, fig: Figure, side: float) -> float:
     return float((side * width_in * 72.0 / (x1 - x0)) ** 2)
 
 
-def domain_figure(c: DomainCase) -> bytes:
+def domain_figure(c: DomainCase) -> Picture:
     """The particles (grey; band orange), the wall points (black: crossings filled, dropped nodes
     open), the outline, and the FEM mesh."""
     fig = _panel_figure(WIDTH, _aspect(c.domain.bounds), 1, 2, left=0.6, right=0.15, bottom=0.75, top=0.3,
@@ -202,14 +202,14 @@ def domain_figure(c: DomainCase) -> bytes:
                    else {"facecolors": "none", "edgecolors": "black", "linewidths": 0.6}))
     _outline(ax, c.domain, c.dx / 8)
     ax.set_title(f"particles, dx = {c.dx:.3g} m", fontsize=8)
-    fig.legend(fontsize=6, loc="lower center", ncol=4, frameon=False, markerscale=2)
+    fig.legend(fontsize=MIN_PT, loc="lower center", ncol=4, frameon=False, markerscale=2)
     points, triangles = c.mesh
     ax = axes[1]
     _frame(ax, c.domain, c.dx)
     ax.triplot(points[:, 0], points[:, 1], triangles, color="#0072B2", linewidth=0.4)
     _outline(ax, c.domain, c.dx / 8)
     ax.set_title(f"FEM mesh, {len(triangles)} triangles", fontsize=8)
-    return png(fig)
+    return picture(fig)
 
 
 def _aspect(bounds: tuple[float, float, float, float]) -> float:
@@ -237,9 +237,9 @@ def _spacing(nodes: np.ndarray) -> float:
     return float(np.median(cKDTree(nodes).query(nodes, k=2)[0][:, 1]))
 
 
-def curved_error_maps(entries: list[tuple[Family, dict]], domain: Domain | None) -> bytes | None:
-    """The error maps of ``error_maps_figure`` as PNG, or None without entries."""
-    return png(error_maps_figure(entries, domain)) if entries else None
+def curved_error_maps(entries: list[tuple[Family, dict]], domain: Domain | None, per_row: int = 3) -> Picture | None:
+    """The error maps of ``error_maps_figure`` (``picture``), or None without entries."""
+    return picture(error_maps_figure(entries, domain, per_row)) if entries else None
 
 
 def error_maps_figure(entries: list[tuple[Family, dict]], domain: Domain | None, per_row: int = 3) -> Figure:
@@ -276,11 +276,11 @@ def error_maps_figure(entries: list[tuple[Family, dict]], domain: Domain | None,
         if np.any(np.isfinite(err)):
             worst = int(np.nanargmax(np.where(np.isfinite(err), err, -np.inf)))
             ax.plot([nodes[worst, 0]], [nodes[worst, 1]], marker="x", color="red", markersize=6, mew=1.4, zorder=4)
-        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=6.5)
+        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=MIN_PT)
         ax.set_axis_off()
     right = fig.subplotpars.right
     bar = fig.colorbar(points, cax=fig.add_axes((right + 0.03, 0.1, 0.02, 0.8)))
     bar.set_label("|T − T_exact| (K)", fontsize=7)
-    bar.ax.tick_params(labelsize=6, which="both")
+    bar.ax.tick_params(labelsize=MIN_PT, which="both")
     return fig
 

@@ -12,14 +12,19 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
+from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
+from matplotlib import rc_context
+from PIL import Image
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
+from matplotlib.text import Text
 from matplotlib.tri import Triangulation
 
 from ...core import registry
@@ -31,8 +36,11 @@ _SPARE = [{"color": c, "marker": m, "linestyle": "-"} for c, m in
           (("#F0E442", "h"), ("#999999", "p"), ("#882255", "<"), ("#44AA99", ">"))]
 VARIANT_DASHES = [(0, (4, 2)), (0, (1, 1.2)), (0, (6, 2, 1, 2)), (0, (2, 2, 6, 2)), (0, (8, 2)),
                   (0, (1, 3)), (0, (3, 3)), (0, (6, 1, 1, 1, 1, 1))]
-DPI = 130
-WIDTH = 7.2  # inches: fits A4 portrait between 15 mm margins at 100 %
+DPI = 110
+"""PNG resolution (pixels per inch at print size): ~4.3 px per mm on A4, where the vector form is larger."""
+WIDTH = 7.0  # inches: A4 portrait between 14 mm margins is 7.17 in, so a figure prints at ≥ 100 % of its size
+MIN_PT = 7.0
+"""The smallest text in a figure (pt at the figure's size, so at print size too): ticks, legends, titles."""
 
 
 def _options_key(options: dict) -> str:
@@ -76,11 +84,61 @@ class StyleBook:
         return out
 
 
-def png(fig: Figure) -> bytes:
+@dataclass(frozen=True)
+class Picture:
+    """An encoded figure: its bytes, MIME type, width (inches at print size) and its smallest text (pt)."""
+
+    data: bytes
+    mime: str
+    width_in: float
+    text_pt: float
+
+
+def smallest_text(fig: Figure) -> float:
+    """The size (pt) of the smallest visible, non-empty text of ``fig`` (ticks, labels, legends, titles)."""
+    sizes = [t.get_fontsize() for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+    return float(min(sizes)) if sizes else math.inf
+
+
+SVG_RC = {"svg.fonttype": "none", "svg.hashsalt": "sphfdm", "font.family": "sans-serif",
+          "font.sans-serif": ["DejaVu Sans"]}
+"""Text as text in one named font (the page's), and ids that do not change from run to run."""
+
+
+def _lean_svg(text: str) -> bytes:
+    """Matplotlib's SVG without what a data URI does not need: indentation, the descriptive ids of
+    groups (nothing refers to them), coordinates beyond 0.01 pt."""
+    text = re.sub(r"\n\s+", "\n", text)
+    text = re.sub(r'<g id="[^"]*"', "<g", text)
+    text = re.sub(r"(\d\.\d\d)\d+", r"\1", text)
+    return text.encode("utf-8")
+
+
+def _lean_png(data: bytes) -> bytes:
+    """The PNG with a palette of at most 256 colours (no dithering): a third of the size of the
+    full-colour one for line plots and colour maps alike."""
+    image = Image.open(io.BytesIO(data)).convert("RGB")
+    out = io.BytesIO()
+    image.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(out, "PNG",
+                                                                                             optimize=True)
+    return out.getvalue()
+
+
+def picture(fig: Figure) -> Picture:
+    """The figure as SVG (text kept as text, so it stays small and sharp) or as PNG at ``DPI``,
+    whichever is smaller: line plots with few points are smaller as vectors, images and dense
+    curves as pixels."""
     FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
-    return buf.getvalue()
+    width = float(fig.get_figwidth())
+    with rc_context(SVG_RC):
+        buf = io.BytesIO()
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+        text = smallest_text(fig)  # after drawing: the tick labels exist
+        svg = Picture(_lean_svg(buf.getvalue().decode("utf-8")), "image/svg+xml", width, text)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+        raster = Picture(_lean_png(buf.getvalue()), "image/png", width, text)
+    return min((svg, raster), key=lambda p: len(p.data))
 
 
 def _figure(height: float, width: float = WIDTH) -> Figure:
@@ -139,13 +197,14 @@ def _reference_slopes(ax, xs: list[np.ndarray], ys: list[np.ndarray], x_is_dx: b
         ref = y0 * (grid / x0) ** p
         ax.plot(grid, ref, color="0.45", linewidth=0.9, linestyle=ls, zorder=1)
         ax.annotate(f"slope {p}", (grid[-1], ref[-1]), textcoords="offset points", xytext=(3, 0),
-                    fontsize=7, color="0.3", va="center")
+                    fontsize=MIN_PT, color="0.3", va="center")
 
 
 def convergence_figure(fams: Sequence[Family], book: StyleBook,
-                       extra_metric: tuple[str, str] | None = None) -> bytes | None:
+                       extra_metric: tuple[str, str] | None = None, compact: bool = False) -> Picture | None:
     """Log-log error vs dx: L∞ and band L∞ (or ``extra_metric`` = (record key, title)) panels,
-    fitted orders in the legend, reference slopes 1 and 2."""
+    fitted orders in the legend, reference slopes 1 and 2; ``compact``: shorter, the legend in two
+    columns (the case sections, one page per case)."""
     panels = [("linf", "L∞ error (K)"), ("band_linf", "boundary-band L∞ error (K)")]
     if extra_metric is not None:
         panels[1] = extra_metric
@@ -159,7 +218,7 @@ def convergence_figure(fams: Sequence[Family], book: StyleBook,
         data.append(cols)
     if not any(c[0].size for cols in data for c in cols):
         return None
-    fig = _figure(3.6 + 0.17 * len(fams))
+    fig = _figure(2.2 + 0.08 * len(fams) if compact else 3.6 + 0.17 * len(fams))
     axes = fig.subplots(1, 2)
     handles = []
     for f, cols in zip(fams, data):
@@ -182,10 +241,10 @@ def convergence_figure(fams: Sequence[Family], book: StyleBook,
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
         if not xs:
             ax.text(0.5, 0.5, "no stored values", transform=ax.transAxes, ha="center", va="center")
-    fig.legend(handles=handles, loc="outside lower center", ncol=1, fontsize=7, frameon=False,
+    fig.legend(handles=handles, loc="outside lower center", ncol=2 if compact else 1, fontsize=MIN_PT, frameon=False,
                title=f"fitted orders: p∞ = L∞, p₂ = {'band L∞' if extra_metric is None else extra_metric[1]}",
-               title_fontsize=7)
-    return png(fig)
+               title_fontsize=MIN_PT)
+    return picture(fig)
 
 
 def _sorted_1d(field: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -202,11 +261,11 @@ def _shade(ax, intervals: Sequence[tuple[float, float]], label: bool = True) -> 
 
 
 def profile_figure_1d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
-                      bands: Sequence[tuple[float, float]] = ()) -> bytes:
-    """T(x, t_end) numerical vs exact and |T − T_exact| along x (log), finest level per family."""
+                      bands: Sequence[tuple[float, float]] = ()) -> Picture:
+    """T(x, t_end) numerical vs exact (left) and |T − T_exact| along x (log, right), finest level per family."""
     has_exact = any(fd.get("exact") is not None for _, fd in entries)
-    fig = _figure((5.6 if has_exact else 3.2) + 0.12 * len(entries))
-    axes = fig.subplots(2 if has_exact else 1, 1, sharex=True, squeeze=False)[:, 0]
+    fig = _figure(2.6 + 0.1 * len(entries))
+    axes = fig.subplots(1, 2 if has_exact else 1, squeeze=False)[0]
     ax = axes[0]
     exact_drawn = False
     for fam, fd in entries:
@@ -241,9 +300,10 @@ def profile_figure_1d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
         h2, l2 = ax.get_legend_handles_labels()
         handles, labels = handles + h2, labels + l2
-    axes[-1].set_xlabel("x (m)")
-    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
-    return png(fig)
+    for ax in axes:
+        ax.set_xlabel("x (m)")
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=MIN_PT, frameon=False)
+    return picture(fig)
 
 
 def _error_floor_ylim(ax, lows: Sequence[float]) -> None:
@@ -272,7 +332,7 @@ def _midline(field: dict):
 
 
 def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
-                      bands: Sequence[tuple[float, float]] = ()) -> bytes:
+                      bands: Sequence[tuple[float, float]] = ()) -> Picture:
     """Midline y ≈ Ly/2: T numerical vs exact, and |T − T_exact| along x (log)."""
     has_exact = any(fd.get("exact") is not None for _, fd in entries)
     fig = _figure(3.4 + 0.12 * len(entries))
@@ -303,12 +363,12 @@ def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
         ax.set_xlabel("x (m)")
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7, frameon=False)
-    return png(fig)
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=MIN_PT, frameon=False)
+    return picture(fig)
 
 
 def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[float | None],
-                  per_row: int = 4, interface_x: float | None = None) -> bytes | None:
+                  per_row: int = 4, interface_x: float | None = None) -> Picture | None:
     """|T − T_exact| maps at the finest level per family on one shared log colour scale (so the
     methods compare at a glance): the inner edge of the 2h band dashed (and the 2h strip around
     an interface x = a), the largest error marked ×. Lattice fields are drawn as images; others
@@ -323,8 +383,12 @@ def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[
     norm = LogNorm(vmin=vmin, vmax=vmax)
     rows = math.ceil(len(entries) / per_row)
     cols = min(per_row, len(entries))
-    fig = Figure(figsize=(WIDTH if cols > 1 else WIDTH * 0.45, 1.85 * rows + 0.5))
-    fig.subplots_adjust(left=0.04, right=0.88, bottom=0.04, top=0.93, wspace=0.08, hspace=0.3)
+    width = WIDTH if cols > 1 else WIDTH * 0.45
+    panel = min(1.6, 0.84 * width / cols)          # a square panel (in), the colour bar right of them
+    height = rows * (panel + 0.32) + 0.1
+    fig = Figure(figsize=(width, height))
+    fig.subplots_adjust(left=0.04, right=0.88, bottom=0.05 / height, top=1 - 0.32 / height, wspace=0.08,
+                        hspace=0.32 / panel)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     for ax in axes[len(entries):]:
         ax.set_visible(False)
@@ -350,17 +414,17 @@ def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[
             worst = int(np.nanargmax(np.where(np.isfinite(err), err, -np.inf)))
             ax.plot([x[worst]], [y[worst]], marker="x", color="red", markersize=6, mew=1.4)
         ax.set_aspect("equal")
-        ax.set_title(f"{fam.label}, n={int(fam.n[-1])}", fontsize=6.5)
+        ax.set_title(f"{fam.label}\nn={int(fam.n[-1])}", fontsize=MIN_PT)
         ax.set_xticks([])
         ax.set_yticks([])
     bar = fig.colorbar(image, cax=fig.add_axes((0.9, 0.1, 0.02, 0.8)))
-    bar.set_label("|T − T_exact| (K), all panels", fontsize=7)
-    bar.ax.tick_params(labelsize=6)
-    return png(fig)
+    bar.set_label("|T − T_exact| (K), all panels", fontsize=MIN_PT)
+    bar.ax.tick_params(labelsize=MIN_PT)
+    return picture(fig)
 
 
 def front_figure(entries: Sequence[tuple[Family, dict]], book: StyleBook,
-                 exact_front: Callable[[np.ndarray], np.ndarray] | None) -> bytes | None:
+                 exact_front: Callable[[np.ndarray], np.ndarray] | None) -> Picture | None:
     """Front position s(t) (m) vs t (s), numerical vs exact, and |s − s_exact| (log)."""
     entries = [(f, fd) for f, fd in entries if "front_t" in fd.get("extra", {}) and "front_s" in fd.get("extra", {})]
     if not entries:
@@ -386,14 +450,14 @@ def front_figure(entries: Sequence[tuple[Family, dict]], book: StyleBook,
         axes[1].set_ylabel("|s − s_exact| (m)")
         _log_ticks(axes[1])
     axes[0].set_ylabel("front position s (m)")
-    axes[0].legend(fontsize=7, frameon=False)
+    axes[0].legend(fontsize=MIN_PT, frameon=False)
     for ax in axes:
         ax.set_xlabel("t (s)")
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
-    return png(fig)
+    return picture(fig)
 
 
-def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, float, float, float]]]]) -> bytes:
+def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, float, float, float]]]]) -> Picture:
     """Per series (label, style, [(κ, finest L∞, order, ci_low, ci_high)]): error and order vs κ."""
     fig = _figure(3.1)
     ax_e, ax_p = fig.subplots(1, 2)
@@ -418,11 +482,11 @@ def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, floa
     for ax in (ax_e, ax_p):
         ax.set_xlabel("κ = h/dx (–)")
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
-    ax_p.legend(fontsize=7, frameon=False)
-    return png(fig)
+    ax_p.legend(fontsize=MIN_PT, frameon=False)
+    return picture(fig)
 
 
-def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> bytes | None:
+def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> Picture | None:
     """L∞ error (K) vs stored wall time (s), log-log, one line per family."""
     fig = _figure(3.4 + 0.15 * len(fams), WIDTH * 0.75)
     ax = fig.subplots()
@@ -438,11 +502,11 @@ def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> bytes | No
     ax.set_ylabel("L∞ error (K)")
     _log_ticks(ax)
     ax.grid(True, which="major", linewidth=0.3, color="0.85")
-    fig.legend(loc="outside lower center", fontsize=7, frameon=False, ncol=2)
-    return png(fig)
+    fig.legend(loc="outside lower center", fontsize=MIN_PT, frameon=False, ncol=2)
+    return picture(fig)
 
 
-def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -> bytes | None:
+def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -> Picture | None:
     """Wall time per run (s) against unknowns, log-log, one set of points per method (the 2D runs
     of a study at default options), with slope-1 and slope-2 guides: what a level costs."""
     if not any(points.values()):
@@ -460,18 +524,18 @@ def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -
     for slope, label in ((1, "∝ N"), (2, "∝ N²")):
         xs = np.array([lo * 3, hi / 3])
         ax.loglog(xs, ylo * 3 * (xs / xs[0]) ** slope, color="0.6", linewidth=0.8, linestyle=(0, (3, 2)))
-        ax.annotate(label, (xs[1], ylo * 3 * (xs[1] / xs[0]) ** slope), fontsize=6.5, color="0.45")
+        ax.annotate(label, (xs[1], ylo * 3 * (xs[1] / xs[0]) ** slope), fontsize=MIN_PT, color="0.45")
     ax.set_xlabel("unknowns N")
     ax.set_ylabel("wall time per run (s)")
     ax.grid(True, which="major", linewidth=0.3, color="0.85")
-    fig.legend(loc="outside lower center", fontsize=7, frameon=False, ncol=4)
-    return png(fig)
+    fig.legend(loc="outside lower center", fontsize=MIN_PT, frameon=False, ncol=4)
+    return picture(fig)
 
 
 LAPLACIAN_STYLE = {"eq5": ("#0072B2", "o", "-"), "eq4": ("#D55E00", "s", "--"), "fatehi": ("#009E73", "D", ":")}
 
 
-def disorder_figure(points, fem_errors: dict) -> bytes | None:
+def disorder_figure(points, fem_errors: dict) -> Picture | None:
     """Left: fitted L∞ order against jitter (median over seeds, bars min..max) per Laplacian and κ;
     right: finest-level L∞ error against jitter, with the FEM P1 error at the same n for scale
     (``fem_errors``: (case, n) -> error). One line per (case, κ, Laplacian)."""
@@ -502,18 +566,18 @@ def disorder_figure(points, fem_errors: dict) -> bytes | None:
                             label=f"{case} κ={kappa:g} {lap}", **st)
     for (case, n), err in sorted(fem_errors.items()):
         ax_e.axhline(err, color="#E69F00", linewidth=0.9, linestyle=(0, (5, 1.5)))
-        ax_e.annotate(f"fem-p1 {case} n={n}", (0, err), fontsize=6, color="#E69F00", va="bottom")
+        ax_e.annotate(f"fem-p1 {case} n={n}", (0, err), fontsize=MIN_PT, color="#E69F00", va="bottom")
     ax_p.axhline(2.0, color="0.45", linewidth=0.9, linestyle=(0, (6, 2)))
     ax_e.set_yscale("log")
     shown = [v for p in points for v in p.finest_errors if np.isfinite(v) and v > 0] + list(fem_errors.values())
     high = max(shown)
     ax_e.set_ylim(0.3 * min(shown), min(10.0, 3.0 * high))
     if high > 10.0:  # a diverging operator (eq4) would squash the others: clip, and say so
-        ax_e.text(0.02, 0.97, "off scale above 10 K: diverging runs", transform=ax_e.transAxes, fontsize=6, va="top")
+        ax_e.text(0.02, 0.97, "off scale above 10 K: diverging runs", transform=ax_e.transAxes, fontsize=MIN_PT, va="top")
     orders = [v for p in points for v in p.orders if np.isfinite(v)]
     ax_p.set_ylim(-1.0, 3.0)
     if orders and min(orders) < -1.0:
-        ax_p.text(0.02, 0.03, "off scale below −1: diverging runs", transform=ax_p.transAxes, fontsize=6)
+        ax_p.text(0.02, 0.03, "off scale below −1: diverging runs", transform=ax_p.transAxes, fontsize=MIN_PT)
     _log_ticks(ax_e)
     ax_p.set_ylabel("fitted L∞ order (seed median, min–max)")
     ax_e.set_ylabel("finest-level L∞ error (K)")
@@ -521,5 +585,90 @@ def disorder_figure(points, fem_errors: dict) -> bytes | None:
         ax.set_xlabel("jitter E (fraction of dx)")
         ax.grid(True, which="major", linewidth=0.3, color="0.85")
     handles, labels = ax_p.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", fontsize=6, frameon=False, ncol=4)
-    return png(fig)
+    fig.legend(handles, labels, loc="outside lower center", fontsize=MIN_PT, frameon=False, ncol=4)
+    return picture(fig)
+
+
+VERDICT_STYLE = {"holds": ("#0072B2", "o", "#0072B2"), "inconclusive": ("#E69F00", "s", "white"),
+                 "fails": ("#D55E00", "X", "#D55E00")}
+"""Colour, marker and face of a family's verdict: blue filled circle, orange open square, vermillion cross."""
+ORDER_RANGE = (-0.5, 3.5)
+
+
+def order_summary_figure(rows: Sequence[tuple[str, Sequence[float], Sequence[tuple[float, float, float, str]]]]
+                         ) -> Picture | None:
+    """One row per (claim, family group, dimension): each family's fitted order with its CI
+    (spread a little vertically so that they do not hide each other) and the row's thresholds as
+    vertical bars; orders beyond ``ORDER_RANGE`` are drawn at its edge with an arrow."""
+    if not rows:
+        return None
+    fig = _figure(0.5 + 0.17 * len(rows))
+    ax = fig.subplots()
+    lo_x, hi_x = ORDER_RANGE
+    for i, (label, thresholds, points) in enumerate(rows):
+        y = len(rows) - 1 - i
+        if i % 2 == 0:
+            ax.axhspan(y - 0.5, y + 0.5, color="0.95", zorder=0)
+        for t in thresholds:
+            ax.plot([t, t], [y - 0.42, y + 0.42], color="black", linewidth=1.6, zorder=2)
+        k = len(points)
+        for j, (order, lo, hi, verdict) in enumerate(points):
+            if not np.isfinite(order):
+                continue
+            dy = 0.0 if k == 1 else 0.7 * (j / (k - 1) - 0.5)
+            color, marker, face = VERDICT_STYLE.get(verdict, ("0.4", "o", "white"))
+            if np.isfinite(lo) and np.isfinite(hi):
+                ax.plot([max(lo, lo_x), min(hi, hi_x)], [y + dy] * 2, color=color, linewidth=1.0, zorder=3)
+            shown = min(max(order, lo_x), hi_x)
+            ax.plot([shown], [y + dy], marker=marker if shown == order else ("<" if order < lo_x else ">"),
+                    color=color, markerfacecolor=face, markersize=4.5, linestyle="none", zorder=4)
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels([r[0] for r in rows][::-1], fontsize=MIN_PT + 0.5)
+    ax.set_xlim(lo_x, hi_x)
+    ax.set_ylim(-0.5, len(rows) - 0.5)
+    ax.set_xlabel("fitted L∞ order with 95 % CI (vertical bar: the claim's threshold)", fontsize=MIN_PT + 1)
+    ax.tick_params(axis="x", labelsize=MIN_PT + 1)
+    ax.grid(True, axis="x", linewidth=0.3, color="0.8")
+    return picture(fig)
+
+
+def claim_evidence_figure(entries: Sequence[tuple[Family, str, str, str]], book: StyleBook,
+                          per_row: int = 4) -> Picture | None:
+    """Small multiples, one panel per deciding family: its L∞ error (filled, solid) and its second
+    metric (open, dashed) against dx, log-log, with a slope-2 guide through its finest L∞ point;
+    the panel title names the case and options, the fitted slope and the verdict. ``entries``:
+    (family, record key of the second metric, title, slope text)."""
+    panels = []
+    for f, second, title, slope in entries:
+        x1, y1 = _finite_positive(f.dx, f.linf)
+        vals = getattr(f, second) if second in ("linf", "band_linf") else np.array(
+            [np.nan if r.get(second) is None else float(r[second]) for r in f.records])
+        x2, y2 = _finite_positive(f.dx, vals)
+        if x1.size or x2.size:
+            panels.append((f, title, slope, (x1, y1), (x2, y2)))
+    if not panels:
+        return None
+    rows = math.ceil(len(panels) / per_row)
+    cols = min(per_row, len(panels))
+    fig = _figure(0.35 + 1.75 * rows, WIDTH if cols > 1 else WIDTH * 0.4)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    for ax, (f, title, slope, (x1, y1), (x2, y2)) in zip(axes, panels):
+        st = book.style(f)
+        if x1.size:
+            ax.loglog(x1, y1, color=st["color"], marker=st["marker"], linestyle="-", markersize=3.5, linewidth=1.2)
+            guide = np.array([x1.min(), x1.max()])
+            ax.loglog(guide, y1[np.argmin(x1)] * (guide / x1.min()) ** 2, color="0.5", linewidth=0.8,
+                      linestyle=(0, (2, 2)))
+        if x2.size:
+            ax.loglog(x2, y2, color=st["color"], marker=st["marker"], markerfacecolor="white",
+                      linestyle=(0, (4, 2)), markersize=3.5, linewidth=1.0)
+        ax.set_title(f"{title}\n{slope}", fontsize=MIN_PT, loc="left")
+        ax.tick_params(labelsize=MIN_PT, which="both")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.grid(True, which="major", linewidth=0.3, color="0.85")
+    fig.supxlabel("dx (m)", fontsize=MIN_PT + 1)
+    fig.supylabel("error (K; front: m)", fontsize=MIN_PT + 1)
+    return picture(fig)

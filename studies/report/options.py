@@ -198,20 +198,20 @@ class WorkSection(Section):
             out.append(figure(work_precision_figure(group, book), f"work-precision on {case}",
                               escape(f"{d}D, {case}: L∞ error vs stored wall time of each run, one line per method "
                                      "(its default-options family). Wall times are as stored: the first run of a "
-                                     "process may include JIT compilation."), 75))
+                                     "process may include JIT compilation.")))
         out.append(figure(cost_figure(data.cost, book), "cost per level",
                           escape("What a level costs: wall time of every 2D run at default options against its "
                                  "unknowns (the lattice size, FEM nodes, FVM cells). Explicit particle steps cost "
                                  "N steps ∝ N² in 2D (dt ∝ dx²); the implicit references ∝ N^1.5 (dt ∝ dx, one "
                                  "factorisation). Larger sizes (to ~10⁶ unknowns) and peak memory: "
-                                 "pytest tests/benchmarks/test_bench_scaling.py --benchmark-only."), 75))
+                                 "pytest tests/benchmarks/test_bench_scaling.py --benchmark-only.")))
         return out
 
 
 class OptionsSection(Section):
     """The studies across options, one subsection each."""
 
-    anchor, name = "options", "Studies across options"
+    anchor, name = "options", "Appendix D — Studies across options"
     parts: tuple[Section, ...] = (KappaSection(), SchemeSection(), DisorderSection(), WorkSection())
 
     def collect(self, view: StudyView) -> list[tuple[str, Section, Any]]:

@@ -1,5 +1,5 @@
-"""The report's title block and the sections about the runs themselves: what was run (cases,
-methods, levels, options, provenance) and what failed or is missing."""
+"""The appendix sections about the runs themselves: what was run (cases, methods, levels, the
+option sets in compact product form, provenance) and what failed or is missing."""
 from __future__ import annotations
 
 from collections import defaultdict
@@ -8,9 +8,10 @@ from datetime import datetime, timezone
 from html import escape
 from pathlib import Path
 
+from .compact import compact
 from .figures import StyleBook
 from .sections import Section, StudyView, case_order, dim, opts
-from .template import table
+from .template import details, table
 
 PROVENANCE = (("code", (("commit", "git_commit"), ("uncommitted changes", "git_dirty"), ("sphfdm", "sphfdm_version"))),
               ("libraries", (("Python", "python_version"), ("NumPy", "numpy_version"), ("SciPy", "scipy_version"),
@@ -24,16 +25,6 @@ RECONSTRUCTION = ("The source paper (Bai, Rao, Xu, Chen, “SPH-FDM boundary for
                   "faithful reconstruction (docs/method.md, docs/cases.md, docs/claims.md), not the paper's own numbers.")
 
 
-def title_block(view: StudyView) -> str:
-    """The heading, what the report answers and where its numbers come from."""
-    data = view.data
-    return "\n".join([f"<h1>SPH-FDM verification report — study “{escape(data.name)}”</h1>",
-                      f'<p class="lead">Does the SPH-FDM heat-conduction method converge at the order its paper '
-                      f"claims? Every number, figure and verdict below is read from the results store "
-                      f"<code>{escape(str(data.store.path))}</code>; no solver was run to build this report.</p>",
-                      f'<p class="reconstruction">{escape(RECONSTRUCTION)}</p>'])
-
-
 @dataclass(frozen=True)
 class RunData:
     study: str
@@ -45,14 +36,14 @@ class RunData:
     methods: list[str]
     options: dict[str, list[str]]        # option -> the values swept
     notes: list[str]
-    cases: list[tuple[str, str, str, str, str]]  # case, dim, methods, levels, option sets
+    cases: list[tuple[str, str, str, str, list[str]]]  # case, dim, methods, levels, option sets (compact lines)
     provenance: list[tuple[str, list[tuple[str, list[str]]]]]  # group -> (label, distinct values)
     stamps: tuple[str, str]              # first and last run stored (UTC)
     built: str                           # when the report was built (UTC)
 
 
 class RunSection(Section):
-    anchor, name, first = "run", "What was run", True
+    anchor, name = "run", "Appendix E — What was run, and provenance"
 
     def collect(self, view: StudyView) -> RunData:
         records, m = view.records, view.data.manifest
@@ -66,17 +57,17 @@ class RunSection(Section):
         for run in runs:
             rec = by_key.get(run.get("key"))
             label = rec["case"] if rec else str(run["case"])
-            row = per_case.setdefault(label, {"methods": set(), "levels": set(), "options": set(),
+            row = per_case.setdefault(label, {"methods": set(), "levels": set(), "options": [],
                                               "dim": dim(rec) if rec else None})
             row["methods"].add(run["method"])
             row["levels"].add(int(run["n"]))
-            row["options"].add(opts(run.get("options") or {}))
+            row["options"].append(run.get("options") or {})
         values: dict[str, set] = defaultdict(set)
         for run in runs:
             for k, v in (run.get("options") or {}).items():
                 values[k].add(str(v))
         cases = [(c, str(d["dim"] or "?"), ", ".join(sorted(d["methods"])), ", ".join(map(str, sorted(d["levels"]))),
-                  "; ".join(sorted(d["options"]))) for c in case_order(per_case) for d in [per_case[c]]]
+                  compact(d["options"])) for c in case_order(per_case) for d in [per_case[c]]]
         provenance = [(group, [(label, list(dict.fromkeys(str(r.get(key)) for r in
                                                           sorted(records, key=lambda r: str(r.get(key))))))
                                for label, key in fields]) for group, fields in PROVENANCE]
@@ -98,11 +89,17 @@ class RunSection(Section):
                     ["notes", "<br>".join(escape(n) for n in d.notes) or "none"],
                 ], cls="kv"),
                 "<h4>Cases, methods, levels and options</h4>",
-                table(["case", "dim", "methods", "levels n (dx = 1/(n−1) m)", "option sets"],
-                      [[escape(cell) for cell in row] for row in d.cases]),
-                '<p class="note">Options not listed take each method\'s defaults; the resolved options of every '
-                "family are shown in its table below.</p>",
-                "<h4>Provenance</h4>", self._provenance(d)]
+                '<p class="note">Option sets in compact form: a product (×) over the values swept (∈), "key = value: …" '
+                'for a part of the grid, the combinations not run after "except"; "defaults": each method\'s defaults. '
+                "Options not listed take each method's defaults; the resolved options of every family are in its "
+                'table (<a href="#levels">Appendix B</a>).</p>',
+                details(f"{len(d.cases)} cases", table(["case", "dim", "methods", "levels n (dx = 1/(n−1) m)",
+                                                        "option sets"],
+                                                       [[escape(c), escape(dm), escape(m), escape(lv),
+                                                         "<br>".join(escape(line) for line in sets)]
+                                                        for c, dm, m, lv, sets in d.cases]), open_=True),
+                '<h3 id="provenance">Provenance</h3>', f'<p class="reconstruction">{escape(RECONSTRUCTION)}</p>',
+                self._provenance(d)]
 
     @staticmethod
     def _provenance(d: RunData) -> str:
@@ -124,7 +121,7 @@ class FailureData:
 
 
 class FailuresSection(Section):
-    anchor, name = "failures", "Failures"
+    anchor, name = "failures", "Appendix F — Failures"
 
     def collect(self, view: StudyView) -> FailureData:
         return FailureData(view.failures, view.data.missing, view.data.problems)

@@ -30,15 +30,16 @@ class StudyView:
     failures: list[dict]
     claims: list[ClaimResult]
     book: StyleBook
+    href: str = ""  # what links to the report's anchors start with: "" in the report, "paper.html" in its summary
 
     @property
     def records(self) -> list[dict]:
         return self.data.records
 
 
-def study_view(data: StudyData, claims: tuple[ClaimSpec, ...]) -> StudyView:
+def study_view(data: StudyData, claims: tuple[ClaimSpec, ...], href: str = "") -> StudyView:
     fams = families(data.records)
-    return StudyView(data, fams, failures(data.records), evaluate_claims(fams, claims), StyleBook(fams))
+    return StudyView(data, fams, failures(data.records), evaluate_claims(fams, claims), StyleBook(fams), href)
 
 
 class Section:
@@ -49,7 +50,6 @@ class Section:
     anchor = ""
     name = ""
     level = 2
-    first = False  # the section right after the title block: no page break before it
 
     def title(self, view: StudyView) -> str:
         """The table-of-contents entry."""
@@ -63,6 +63,10 @@ class Section:
     def heading(self, view: StudyView) -> str:
         return self.title(view)
 
+    def entries(self, view: StudyView) -> list[tuple[str, str]]:
+        """(anchor, title) of the parts listed under the section in the table of contents."""
+        return []
+
     def collect(self, view: StudyView) -> Any:
         raise NotImplementedError
 
@@ -70,16 +74,21 @@ class Section:
         raise NotImplementedError
 
     def head(self, view: StudyView) -> str:
-        cls = ' class="first"' if self.first else ""
-        return f'<h{self.level}{cls} id="{self.anchor}">{escape(self.heading(view))}</h{self.level}>'
+        return f'<h{self.level} id="{self.anchor}">{escape(self.heading(view))}</h{self.level}>'
 
     def html(self, view: StudyView) -> str:
         return "\n".join([self.head(view), *self.render(self.collect(view), view.book)])
 
 
 def toc(sections: Iterable[Section], view: StudyView) -> str:
-    return '<nav class="toc"><ol>' + "".join(f'<li><a href="#{s.anchor}">{escape(s.title(view))}</a></li>'
-                                             for s in sections if s.shown(view)) + "</ol></nav>"
+    """The contents: every shown section, with the parts it lists (claims, cases) under it."""
+    def item(anchor: str, title: str, sub: list[tuple[str, str]]) -> str:
+        inner = "<ol>" + "".join(item(a, t, []) for a, t in sub) + "</ol>" if sub else ""
+        return f'<li><a href="#{escape(anchor)}">{escape(title)}</a>{inner}</li>'
+
+    return ('<nav class="toc"><b>Contents</b><ol>'
+            + "".join(item(s.anchor, s.title(view), s.entries(view)) for s in sections if s.shown(view))
+            + "</ol></nav>")
 
 
 def opts(options: dict) -> str:

@@ -1,8 +1,10 @@
 """The report's page skeleton and stylesheet (one self-contained HTML file, printable to PDF).
 
 Kept as a Python module rather than package data, so an installed package needs no data files.
-Screen: a single readable column. Print (WeasyPrint, or a browser's print): A4, page numbers
-from the @page counter, every top-level section on a new page, figures never wider than the page.
+Screen: a readable column with the table of contents fixed at its side (CSS only, no script) on a
+wide window. Print (WeasyPrint, or a browser's print): A4, page numbers from the @page counter,
+the contents with page numbers (target-counter), every top-level section on a new page, figures
+at their drawn size and never wider than the page.
 Verdicts carry a word and a symbol, not only a colour, so grey print keeps them apart.
 """
 from __future__ import annotations
@@ -24,13 +26,12 @@ CSS = """
 html { -webkit-print-color-adjust: exact; }
 body { font-family: "DejaVu Sans", "Helvetica Neue", Arial, sans-serif; font-size: 10pt; line-height: 1.4;
        color: #111; background: #fff; max-width: 62rem; margin: 1.2rem auto; padding: 0 1rem; }
-h1 { font-size: 17pt; margin: 0 0 .3rem; string-set: doctitle content(); }
+h1 { font-size: 16pt; margin: 0 0 .2rem; string-set: doctitle content(); }
 h2 { font-size: 13.5pt; margin: 1.6rem 0 .5rem; border-bottom: 2px solid #333; break-before: page; }
-h2.first { break-before: auto; }
-h3 { font-size: 11.5pt; margin: 1.2rem 0 .4rem; border-bottom: 1px solid #999; break-after: avoid; }
-h4 { font-size: 10pt; margin: .9rem 0 .3rem; break-after: avoid; }
+h3 { font-size: 11.5pt; margin: 1.1rem 0 .35rem; border-bottom: 1px solid #999; break-after: avoid; }
+h4 { font-size: 10pt; margin: .8rem 0 .3rem; break-after: avoid; }
 p, li { margin: .25rem 0; }
-.lead { font-size: 10.5pt; }
+.provenance { font-size: 8.6pt; color: #333; margin: 0 0 .4rem; }
 .note { color: #333; font-size: 8.8pt; }
 .reconstruction { border-left: 4px solid #777; padding: .3rem .6rem; background: #f4f4f4; }
 code, .mono { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size: 8.3pt;
@@ -43,23 +44,39 @@ tr { break-inside: avoid; }
 thead { display: table-header-group; }
 table.kv { width: 100%; }
 table.kv th { width: 11rem; }
+table.verdicts { width: 100%; border-bottom: 3px solid #332288; margin-bottom: .4rem; }
 .verdict { font-weight: bold; white-space: nowrap; padding: 0 .35em; border: 1px solid currentColor;
            border-radius: 3px; }
 .holds { color: #0b5d1e; background: #e3f3e6; }
 .fails { color: #8d0b0b; background: #fbe2e2; }
 .inconclusive { color: #6a4b00; background: #fff2cc; }
-.deciding td { font-weight: normal; }
 .aside td { color: #333; font-style: italic; }
-figure { margin: .4rem 0 1rem; break-inside: avoid; }
+figure { margin: .4rem 0 .8rem; break-inside: avoid; }
 figure img { display: block; max-width: 100%; height: auto; }
 figcaption { font-size: 8.5pt; color: #222; margin-top: .2rem; }
-nav.toc ol { columns: 2; font-size: 9pt; margin: .2rem 0 .6rem; }
+.findings { font-size: 8.6pt; margin: .1rem 0; padding-left: 1.2rem; }
+.findings li { margin: .05rem 0; }
+table.verdicts { font-size: 8.2pt; }
 .fit { font-size: 8.6pt; margin: .1rem 0 .2rem; }
 .family { break-inside: avoid; }
+details { margin: .3rem 0 .6rem; }
+summary { cursor: pointer; font-weight: bold; font-size: 9.3pt; }
+nav.toc { font-size: 8.8pt; }
+nav.toc ol { margin: .1rem 0 .3rem; padding-left: 1.1rem; }
+nav.toc ol ol { font-size: 8.3pt; padding-left: .9rem; }
+nav.toc a { color: #1a3f7a; text-decoration: none; }
+@media screen and (min-width: 64rem) {
+  body { margin-left: 17rem; max-width: 60rem; }
+  nav.toc { position: fixed; top: 0; left: 0; bottom: 0; width: 15.5rem; overflow-y: auto; padding: .6rem .8rem;
+            background: #f6f6f6; border-right: 1px solid #ccc; box-sizing: border-box; }
+}
 @media print {
   body { max-width: none; margin: 0; padding: 0; font-size: 9.3pt; }
   a { color: inherit; text-decoration: none; }
-  nav.toc { break-after: avoid; }
+  nav.toc { break-before: page; columns: 2; column-gap: 1.2rem; }
+  nav.toc li { break-inside: avoid; }
+  nav.toc a::after { content: leader(".") target-counter(attr(href), page); }
+  summary { font-weight: bold; }
 }
 """
 
@@ -111,14 +128,21 @@ def verdict_badge(v: str, claim: str | None = None, deciding: bool = True) -> st
     return f'<span class="verdict {escape(v)}"{data}>{mark} {escape(v)}</span>'
 
 
-def figure(data: bytes | None, alt: str, caption: str, width_pct: int = 100,
-           empty: str = "nothing to plot (no stored values)") -> str:
-    """A PNG as a data-URI <figure> (``caption`` is HTML), or a note saying why there is none."""
-    if data is None:
+def figure(pic, alt: str, caption: str, empty: str = "nothing to plot (no stored values)") -> str:
+    """A ``figures.Picture`` as a data-URI <figure> at its own width (so its text prints at the size
+    it was drawn, never wider than the page; ``caption`` is HTML), or a note saying why there is none."""
+    if pic is None:
         return f'<p class="note">{escape(alt)}: {escape(empty)}.</p>'
-    uri = "data:image/png;base64," + base64.b64encode(data).decode("ascii")
-    return (f'<figure><img src="{uri}" alt="{escape(alt)}" style="width:{width_pct}%">'
+    uri = f"data:{pic.mime};base64," + base64.b64encode(pic.data).decode("ascii")
+    return (f'<figure><img src="{uri}" alt="{escape(alt)}" style="width:{pic.width_in:.2f}in" '
+            f'data-text-pt="{pic.text_pt:.1f}">'
             f"<figcaption>{caption}</figcaption></figure>")
+
+
+def details(summary: str, body: str, open_: bool = False) -> str:
+    """Long evidence folded in the HTML (no script: the browser's own <details>); ``summary`` is HTML.
+    A PDF prints it whole."""
+    return f"<details{' open' if open_ else ''}><summary>{summary}</summary>{body}</details>"
 
 
 def table(head: Sequence[str], rows: Iterable[Sequence[str]], num: Sequence[bool] | None = None,

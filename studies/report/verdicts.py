@@ -1,5 +1,6 @@
-"""The claims section: every claim the report is given, its rule, evidence and verdict, and the
-stored raw-vs-normalised finding beside them."""
+"""The claims: in the main part one section per claim (its rule in two sentences, one figure that
+carries the evidence, a compact table of the deciding families), and in the appendix the evidence
+of every family under every claim, with the raw-vs-normalised and per-dimension findings."""
 from __future__ import annotations
 
 import json
@@ -7,11 +8,17 @@ from collections import defaultdict
 from dataclasses import dataclass
 from html import escape
 
-from ..claims import ClaimResult
+from ..claims import METRIC_NAMES, ClaimResult, FamilyRule, MoreRobust
+from ..disorder import comparisons, disorder_points
 from ..tables import Family
-from .figures import StyleBook, fit_label
+from .anchors import claim_anchor, family_anchor
+from .figures import Picture, StyleBook, claim_evidence_figure, disorder_figure, fit_label
 from .sections import Section, StudyView
-from .template import sci, table, verdict_badge
+from .summary import interval_text, short_options
+from .template import details, figure, sci, table, verdict_badge
+
+EVIDENCE_PANELS = 16
+"""The most deciding families drawn in a claim's figure (every one is in its table)."""
 
 
 def claims_span(results: list[ClaimResult]) -> str:
@@ -40,14 +47,13 @@ class ClaimsData:
     pairs: list[tuple[str, object, object, Family, Family]]  # case, κ, scheme, normalised, raw
 
 
-class ClaimsSection(Section):
-    anchor = "claims"
+class EvidenceSection(Section):
+    """Appendix A: every claim's full rule and the evidence of each family under it."""
+
+    anchor = "evidence"
 
     def title(self, view: StudyView) -> str:
-        return claims_span(view.claims)
-
-    def heading(self, view: StudyView) -> str:
-        return f"{self.title(view)}: evidence and verdicts"
+        return f"Appendix A — {claims_span(view.claims)}: evidence per family"
 
     def collect(self, view: StudyView) -> ClaimsData:
         """The verdicts, and the sph-fdm families that differ only in normalize (same κ, scheme, dt factor)."""
@@ -69,14 +75,12 @@ class ClaimsSection(Section):
         for c in d.results:
             for v in c.variants:
                 lead = v.deciding
-                rows.append([f'<a href="#claim-{escape(c.spec.id)}"><b>{escape(c.spec.id)}</b></a>' if lead else "",
-                             escape(c.spec.statement) if lead else "",
-                             escape(c.spec.rule.short(c.spec)) if lead else "same rule",
-                             escape(v.label),
-                             verdict_badge(v.verdict, c.spec.id, lead)
+                rows.append([f'<a href="#{claim_anchor(c.spec.id)}"><b>{escape(c.spec.id)}</b></a>' if lead else "",
+                             escape(v.label), verdict_badge(v.verdict, c.spec.id, lead)
                              + ("" if lead else '<br><span class="note">shown, not deciding</span>'),
                              escape(c.reason if lead else v.reason) + (_dimensions_line(c) if lead else "")])
-        out.append(table(["claim", "statement", "rule (in full below)", "families", "verdict", "decided by"], rows))
+        out.append(details("Every claim's verdict with its full reason",
+                           table(["claim", "families", "verdict", "decided by"], rows), open_=True))
         out.append(_dimension_findings(d.results))
         out.append(_findings(d.pairs))
         for c in d.results:
@@ -99,12 +103,12 @@ def _claim(c: ClaimResult) -> list[str]:
             out.append(f"<p>{escape(v.label)}: {verdict_badge(v.verdict)} — {escape(v.reason)}</p>")
             continue
         second = v.evidence[0].secondary.name
-        rows = [[escape(e.case), escape(e.family.method), escape(_short_options(e.family)), escape(e.levels),
-                 escape(e.primary.text()), escape(e.secondary.text()), verdict_badge(e.verdict), escape(e.why)]
-                for e in v.evidence]
-        out.append(f"<h4>{escape(v.label)}: {verdict_badge(v.verdict)}</h4>")
-        out.append(table(["case", "method", "options", "levels n", "fitted L∞ order [95 % CI] status",
-                          f"fitted {second} order [95 % CI] status", "verdict", "why"], rows))
+        rows = [[_family_link(e.family, escape(e.case)), escape(e.family.method), escape(_short_options(e.family)),
+                 escape(e.levels), escape(e.primary.text()), escape(e.secondary.text()), verdict_badge(e.verdict),
+                 escape(e.why)] for e in v.evidence]
+        out.append(details(f"{escape(v.label)}: {verdict_badge(v.verdict)} — {len(v.evidence)} families",
+                           table(["case", "method", "options", "levels n", "fitted L∞ order [95 % CI] status",
+                                  f"fitted {second} order [95 % CI] status", "verdict", "why"], rows)))
     return out
 
 
@@ -146,3 +150,110 @@ def _findings(pairs: list[tuple[str, object, object, Family, Family]]) -> str:
             "second moment is not 1 for most κ (≈ 1.022 at κ = 1.2 in 1D, docs/method.md), a consistency error that "
             "does not shrink with dx; the normalised operator removes it. Stored results, same κ and scheme:</p><ul>"
             + "".join(items) + "</ul>")
+
+
+def _family_link(f: Family, text: str) -> str:
+    """``text`` (HTML) linking to the family's every-level table in the appendix."""
+    return f'<a href="#{family_anchor(f.case, f.method, f.options)}">{text}</a>'
+
+
+@dataclass(frozen=True)
+class ClaimView:
+    result: ClaimResult
+    figure: Picture | None
+    drawn: int                       # deciding families drawn (at most EVIDENCE_PANELS)
+    rows: list[list[str]]            # the compact table, cells HTML
+
+
+class ClaimsSection(Section):
+    """The main part's claims: one subsection per claim, anchored #C1, #C2, ..."""
+
+    anchor, name = "claims", "Claims"
+
+    def title(self, view: StudyView) -> str:
+        return claims_span(view.claims)
+
+    def entries(self, view: StudyView) -> list[tuple[str, str]]:
+        return [(claim_anchor(c.spec.id), f"{c.spec.id} — {c.verdict}") for c in view.claims]
+
+    def collect(self, view: StudyView) -> list[ClaimView]:
+        return [_claim_view(c, view) for c in view.claims]
+
+    def render(self, claims: list[ClaimView], book: StyleBook) -> list[str]:
+        out = ['<p class="note">Each claim: its rule in two sentences, the figure that carries its evidence, and '
+               'one row per deciding family. The full rule, every family\'s reason and the groups shown beside: '
+               '<a href="#evidence">Appendix A</a>; every level of a family: its link.</p>']
+        for cv in claims:
+            out.append(_render_claim(cv))
+        return out
+
+
+def _rule_sentences(c: ClaimResult) -> str:
+    """The rule in two sentences: what one family must show, and how the families combine."""
+    first = c.spec.rule.short(c.spec)
+    first = first[0].upper() + first[1:] + "."
+    if isinstance(c.spec.rule, MoreRobust):
+        return first + " Holds if Eq. 5 is more robust at every such point, fails if it is less robust at one."
+    return first + (" The claim fails if any deciding family fails, is inconclusive if any is undecided or none "
+                    "was run, and holds otherwise.")
+
+
+def _claim_view(c: ClaimResult, view: StudyView) -> ClaimView:
+    head = c.variants[0] if c.variants and c.variants[0].deciding else None
+    if isinstance(c.spec.rule, MoreRobust):
+        fams = [f for f in view.families if f.method == c.spec.method and f.case in c.spec.cases]
+        points = disorder_points(fams)
+        rows = [[escape(cmp.eq5.case), f"{cmp.eq5.kappa:g}", f"{cmp.eq5.jitter:g}", str(cmp.eq5.finest_n),
+                 escape(cmp.eq5.spread(cmp.eq5.finest_errors)), escape(cmp.eq4.spread(cmp.eq4.finest_errors)),
+                 verdict_badge({"eq5 more robust": "holds", "eq5 less robust": "fails"}.get(cmp.outcome,
+                                                                                           "inconclusive"))]
+                for cmp in comparisons(points)]
+        return ClaimView(c, disorder_figure(points, {}) if points else None, 0, rows)
+    evidence = list(head.evidence) if head else []
+    second = c.spec.rule.secondary if isinstance(c.spec.rule, FamilyRule) else "band_linf"
+    mark = {"holds": "✓", "fails": "✗", "inconclusive": "?"}
+    entries = [(e.family, second, f"{e.case}, {short_options(e.family)}", f"{interval_text(e)} {mark[e.verdict]}")
+               for e in evidence[:EVIDENCE_PANELS]]
+    rows = [[_family_link(e.family, escape(e.case)), escape(e.family.method), escape(short_options(e.family)),
+             escape(e.levels), escape(interval_text(e)), escape(e.secondary.text()), verdict_badge(e.verdict)]
+            for e in evidence]
+    return ClaimView(c, claim_evidence_figure(entries, StyleBook([e.family for e in evidence])), len(entries), rows)
+
+
+def _render_claim(cv: ClaimView) -> str:
+    c = cv.result
+    a = claim_anchor(c.spec.id)
+    out = [f'<h3 id="{a}">{escape(c.spec.id)} {verdict_badge(c.verdict, c.spec.id, True)}</h3>',
+           f"<p><b>{escape(c.spec.statement)}</b></p>", f"<p><b>Rule.</b> {escape(_rule_sentences(c))}</p>"]
+    if len(c.by_dimension) > 1:
+        out.append('<p class="note">By dimension: ' + " · ".join(
+            f"{v.dim}D {verdict_badge(v.verdict)} ({v.families})" for v in c.by_dimension)
+            + (f" — {escape(c.dimension_finding)}." if c.dimension_finding else "") + "</p>")
+    if c.cases_missing:
+        out.append(f'<p class="note">Not run in this study: {escape(", ".join(c.cases_missing))}.</p>')
+    if isinstance(c.spec.rule, MoreRobust):
+        out.append(figure(cv.figure, f"disorder evidence of {c.spec.id}",
+                          escape("Look at the right panel: eq5 (blue circles) should lie below eq4 (vermillion "
+                                 "squares) at every jitter; the bars span the seeds. Left: the fitted L∞ order of "
+                                 "each; dashed: order 2."), "no jittered runs in this study"))
+        if cv.rows:
+            out.append(table(["case", "κ", "jitter", "finest n", "eq5 finest L∞ (K)", "eq4 finest L∞ (K)",
+                              "verdict"], cv.rows, [False, True, True, True, False, False, False]))
+    else:
+        second = METRIC_NAMES.get(c.spec.rule.secondary, c.spec.rule.secondary)
+        n = len(cv.rows)
+        more = f" The first {cv.drawn} of {n} are drawn; the table lists all." if cv.drawn < n else ""
+        out.append(figure(cv.figure, f"convergence of the deciding families of {c.spec.id}",
+                          escape(f"One panel per deciding family: L∞ error (filled, solid) and {second} error (open, "
+                                 "dashed) against dx; dotted grey: slope 2 through the finest point. A line parallel "
+                                 f"to the guide is second order; the title gives the deciding fitted L∞ slope with its "
+                                 f"95 % CI and the verdict (✓ holds, ? undecided, ✗ fails).{more}"), "no deciding family in this study"))
+        if cv.rows:
+            out.append(table(["case", "method", "options", "levels n", "L∞ order [95 % CI]",
+                              f"{second} order [95 % CI] status", "verdict"], cv.rows))
+    for v in c.variants:
+        if not v.deciding or v is not c.variants[0]:
+            out.append(f'<p class="note">Shown beside, not deciding — {escape(v.label)}: '
+                       f"{verdict_badge(v.verdict, c.spec.id, False)} ({len(v.evidence)} families; "
+                       f'<a href="#claim-{escape(c.spec.id)}">evidence</a>).</p>')
+    return '<div class="claim">' + "\n".join(out) + "</div>"
