@@ -73,6 +73,16 @@ LAPLACIANS = ("eq5", "eq4", "fatehi")
 
 
 @jit
+def _squared_distance(points, i, j):
+    """|x_j - x_i|^2, the squares summed axis by axis in order (the arithmetic both row passes share)."""
+    r2 = 0.0
+    for d in range(points.shape[1]):
+        diff = points[j, d] - points[i, d]
+        r2 += diff * diff
+    return r2
+
+
+@jit
 def _kernel_pairs(points, rows, indptr, indices, h):
     """(i, j, r_ij, W'(r_ij), lap W(r_ij)) for the neighbours j of each listed row particle i."""
     dim = points.shape[1]
@@ -88,10 +98,7 @@ def _kernel_pairs(points, rows, indptr, indices, h):
     for i in rows:
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]
-            r2 = 0.0
-            for d in range(dim):
-                diff = points[j, d] - points[i, d]
-                r2 += diff * diff
+            r2 = _squared_distance(points, i, j)
             r = np.sqrt(r2)
             out_rows[pos] = i
             out_cols[pos] = j
@@ -125,10 +132,7 @@ def _weighted_rows(points, rows, indptr, indices, h, volume, alpha, normalize, e
         moment = 0.0
         for p in range(indptr[i], indptr[i + 1]):
             j = indices[p]
-            r2 = 0.0
-            for d in range(dim):
-                diff = points[j, d] - points[i, d]
-                r2 += diff * diff
+            r2 = _squared_distance(points, i, j)
             r = np.sqrt(r2)
             if eq4:
                 w = volume * cubic_laplacian(r, h, dim)
