@@ -16,6 +16,8 @@ import pytest
 
 from helpers import QuietProgress
 from sphfdm.studies.code_identity import family_code, groups_for, run_code
+from sphfdm.studies.manifest import write_manifest
+from sphfdm.studies.report import build_report
 from sphfdm.studies.history_check import _layout
 from sphfdm.studies.store import ResultStore, make_key
 from sphfdm.studies.suites import RunSpec, Study
@@ -121,3 +123,7 @@ def test_results_show_the_code_identity_and_commit_of_every_family(tmp_path, cap
     assert main(["results", "--store", str(store.path), "--format", "json"]) == 0
     (row,) = json.loads(capsys.readouterr().out)
     assert row["code_deps"] == rec["code_deps"] and "git_commit" in row and "git_dirty" in row
+    write_manifest(store, Study("s", (RunSpec("dirichlet-1d", "exact", (), 11),)),
+                   {RunSpec("dirichlet-1d", "exact", (), 11): rec["key"]})
+    html = build_report(store.path, tmp_path / "report", ["html"], "s")[0]
+    assert f"code {rec['code_id']} (deps {rec['code_deps']}), commit " in html.read_text("utf-8")

@@ -79,12 +79,17 @@ def test_a_2d_probe_on_a_3d_case_is_one_line(capsys):
     assert err.startswith("sphfdm: error:") and "X,Y,Z" in err and "\n" not in err
 
 
+@pytest.fixture(scope="module")
+def paper_runs():
+    return paper_suite().runs
+
+
 @pytest.mark.parametrize("case", [name for name, c in registry.cases().items()
                                   if c.origin == "builtin" and c.tags.dim == 3])
-def test_the_paper_suite_decides_each_3d_case_at_65_or_finer(case):
+def test_the_paper_suite_decides_each_3d_case_at_65_or_finer(case, paper_runs):
     """Issue 22: every builtin 3D case is in the paper suite, with a Crank-Nicolson sph-fdm family
     to n >= 65 for C2/C3 and an sph family for C1, and the quick suite keeps one 3D family."""
-    runs = [r for r in paper_suite().runs if r.case == case]
+    runs = [r for r in paper_runs if r.case == case]
     claims = registry.cases()[case].claims
     cn = [r.n for r in runs if r.method == "sph-fdm" and dict(r.options).get("scheme") == "cn"]
     if {"C2", "C3"} & set(claims):

@@ -16,6 +16,7 @@ import numpy as np
 from ...core import registry
 from ...core.band import DEFAULT_KAPPA, band_radius
 from ..claims import metric, metric_fit
+from ..code_identity import family_code
 from ..disorder import is_lattice_eq5
 from ..gci_opinion import GCIOpinion, gci_opinion
 from ..norms import REGIONS
@@ -344,9 +345,11 @@ def _family_table(f: Family) -> str:
     fits += [_two_term_text(f, m.two_term, name) for key, name in (("linf", "L∞"), ("band_linf", "band L∞"))
              if (m := metric(f, key)).interval()[2] == "two-term"]  # where one power leaves 1.8 undecided
     reason = f'<p class="note">{escape(f.fit.reason)}</p>' if f.fit.reason else ""
+    code = f'<p class="note">{escape(family_code(list(f.records))["text"])}</p>'
     return (f'<div class="family"><h4 id="{family_anchor(f.case, f.method, f.options)}">{escape(f.label)} '
             f'<span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
-            + table(head, rows, [not h.startswith(WRAPPED) for h in head]) + f'<p class="fit">{"; ".join(fits)}</p>{reason}</div>')
+            + table(head, rows, [not h.startswith(WRAPPED) for h in head])
+            + f'<p class="fit">{"; ".join(fits)}</p>{reason}{code}</div>')
 
 
 def _two_term_text(f: Family, t: TwoTermFit, name: str) -> str:
