@@ -626,7 +626,7 @@ def cmd_claims(args: argparse.Namespace) -> int:
               + (f"; not run: {', '.join(c['cases_missing'])}" if c["cases_missing"] else ""))
         print(f"    {c['reason']}")
         if len(c["by_dimension"]) > 1:
-            print("    by dimension: " + "; ".join(f"{v['dim']}D {v['verdict']} ({v['families']} families)"
+            print("    by dimension: " + "; ".join(f"{v['dim']}D {v['verdict']} ({v['families']} famil{'y' if v['families'] == 1 else 'ies'})"
                                                   for v in c["by_dimension"]))
     return 0
 
