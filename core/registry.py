@@ -29,10 +29,11 @@ BUILTIN_CASES = ("sphfdm.references.cases",)
 METHOD_GROUP = "sphfdm.methods"
 CASE_GROUP = "sphfdm.cases"
 RESERVED_OPTIONS = frozenset({
-    "allow_defects", "baseline", "case", "case_file", "command", "dx", "executor", "format", "gates", "h", "help",
-    "json", "json_out", "junit", "level", "levels", "max_memory", "max_runs", "max_steps", "method", "n", "option", "out",
-    "oversubscribe", "probe", "save", "save_front", "scheduler", "self_test", "store", "study", "study_file", "suite",
-    "toml", "update_baseline", "workers"})
+    "action", "allow_defects", "bad", "baseline", "case", "case_file", "command", "dx", "executor", "format", "gates",
+    "good", "h", "help", "history", "json", "json_out", "junit", "label", "level", "levels", "max_memory", "max_runs",
+    "max_steps", "method", "n", "option", "out", "oversubscribe", "probe", "report_url", "repo", "rtol", "run", "save",
+    "save_front", "scheduler", "self_test", "store", "study", "study_file", "suite", "summary", "toml",
+    "update_baseline", "workers"})
 """The names (flags with "_" for "-", and their values) the ``sphfdm`` commands declare besides the
 method options, in one place: a method option of one of these names would be a second ``--json``
 or ``--n``, so a plugin declaring one is left out (tests/test_plugins.py keeps this set equal to

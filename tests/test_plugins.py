@@ -173,15 +173,21 @@ def test_reserved_names_are_what_the_parser_declares():
     every flag and value of every command that is not a method option (add a new flag there)."""
     import argparse
 
-    parser = cli._build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     method_options = set(registry.option_specs())
-    names = {sub.dest}
-    for command in sub.choices.values():
-        for action in command._actions:
-            if action.dest not in method_options:
+
+    def declared(parser) -> set[str]:
+        """The names of ``parser`` and of its subcommands at any depth (``history record``, ...)."""
+        names = set()
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                names.add(action.dest)
+                for command in action.choices.values():
+                    names |= declared(command)
+            elif action.dest not in method_options:
                 names |= {action.dest} | {s.lstrip("-").replace("-", "_") for s in action.option_strings}
-    assert names == set(registry.RESERVED_OPTIONS)
+        return names
+
+    assert declared(cli._build_parser()) == set(registry.RESERVED_OPTIONS)
 
 
 def test_an_option_whose_choices_are_not_of_its_type_is_left_out(fake_plugins, capsys):
