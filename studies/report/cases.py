@@ -208,7 +208,7 @@ def _main_field(c: CaseData, book: StyleBook) -> str:
     where = "on the z mid-plane (axes x, y)" if c.dim == 3 else ""
     return figure(error_maps_2d(maps, widths, per_row=min(len(maps), 7) if len(maps) <= 7 else 5,
                                 interface_x=_interface_x(c.families[0].records[0])),
-                  f"error maps on {c.name}",
+                  f"error maps on {c.name}" + (", z mid-plane" if c.dim == 3 else ""),
                   escape(f"|T − T_exact| at t_end {where} at each method's finest level, one log colour scale for all "
                          "panels: compare the colours across methods; dashed white: the inner edge of the 2h band; "
                          "red ×: the largest error."), "no exact solution stored, so no pointwise error")
