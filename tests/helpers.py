@@ -1,6 +1,9 @@
 """Small pieces shared by the study tests (tests/test_report.py, tests/test_sweep.py)."""
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 
 class QuietProgress:
     """A ``run_study`` progress sink that prints nothing."""
@@ -47,3 +50,18 @@ def synthetic_family(case: str, method: str, order: float, levels, band_order: f
                     "band_linf": 0.5 * dx ** band_order * wobble, "wall_s": 0.1 * 4 ** k, "status": "ok",
                     "case_tags": {"dim": dim, "shape": shape}})
     return out
+
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_SOURCES = ("sphfdm", "core", "solver", "references", "studies", "pyproject.toml")
+"""What a copy of the installable project needs: the package's rooms and its build file."""
+
+
+def copy_sources(dest: Path) -> None:
+    """Copy the project's sources (``PROJECT_SOURCES``, without caches) into the folder ``dest``."""
+    for name in PROJECT_SOURCES:
+        src = PROJECT_ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy(src, dest / name)

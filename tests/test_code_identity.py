@@ -7,14 +7,13 @@ out as pyproject's ``package-dir`` says, on ``PYTHONPATH``), so the installed pa
 """
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from helpers import QuietProgress
+from helpers import QuietProgress, copy_sources
 from sphfdm.studies.code_identity import family_code, groups_for, run_code
 from sphfdm.studies.manifest import write_manifest
 from sphfdm.studies.report import build_report
@@ -23,8 +22,6 @@ from sphfdm.studies.store import ResultStore, make_key
 from sphfdm.studies.suites import RunSpec, Study
 from sphfdm.studies.sweep import run_study
 
-ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("sphfdm", "core", "solver", "references", "studies", "pyproject.toml")
 STUDY = """name = "ident"
 cases = ["dirichlet-1d"]
 methods = ["sph-fdm", "fem-p1"]
@@ -51,12 +48,7 @@ def _keys(store: Path) -> dict[str, set[str]]:
 def copy(tmp_path):
     tree = tmp_path / "tree"
     tree.mkdir()
-    for name in SOURCES:
-        src = ROOT / name
-        if src.is_dir():
-            shutil.copytree(src, tree / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        else:
-            shutil.copy(src, tree / name)
+    copy_sources(tree)
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
     return tree, _layout(tree, tmp_path / "lay"), study, tmp_path / "store"

@@ -5,16 +5,14 @@ comment, the planted defect (the closure band switched off in ``core/defects.py`
 order on dirichlet-1d drops from 2 to below 1), and another comment. Git's own bisect, run with
 the check script, must name the planted commit; the check runs each commit from its own tree.
 """
-import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
+from helpers import copy_sources
 
 from sphfdm.studies.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("sphfdm", "core", "solver", "references", "studies", "pyproject.toml")
 PLANT = ('os.environ.get(ENV, "")', '"no-fdm-band"')
 
 
@@ -35,12 +33,7 @@ def _commit(repo: Path, message: str) -> str:
 def repo(tmp_path_factory):
     repo = tmp_path_factory.mktemp("bisect") / "repo"
     repo.mkdir()
-    for name in SOURCES:
-        src = ROOT / name
-        if src.is_dir():
-            shutil.copytree(src, repo / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        else:
-            shutil.copy(src, repo / name)
+    copy_sources(repo)
     _git(repo, "init", "-q")
     commits = [_commit(repo, "good")]
     with open(repo / "solver" / "sph.py", "a") as fh:
