@@ -52,7 +52,8 @@ from .domain_input import field_points, read_geometry, region, wall_points
 from .expressions import Expression, ExpressionError, parse_expression
 from .inputs import InputError, parse_toml, read_text_file
 from .domain import Domain
-from .problem import Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Robin, Target
+from .problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Radiation,
+                      Robin, Target, TemperatureLaw)
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
             "exact", "materials", "interface", "phase_change", "manufactured", "target", "domain", "steady"}
@@ -60,8 +61,9 @@ TARGET_KEYS = {"x", "y", "t", "T", "tol", "source"}
 MATERIAL_KEYS = {"k", "rho_c"}
 INTERFACE_KEYS = {"x", "h_c"}
 PHASE_CHANGE_KEYS = {"T_m", "latent", "front", "solid", "liquid"}
-BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"}}
-ROBIN_OPTIONAL = {"allow_negative_h"}
+BOUNDARY_KEYS = {"dirichlet": {"value"}, "neumann": {"flux"}, "robin": {"h", "T_inf"},
+                 "radiation": {"emissivity", "T_inf"}}
+ROBIN_OPTIONAL = {"allow_negative_h", "emissivity"}
 SAMPLES = 17
 MANUFACTURED_SAMPLES = 65  # per axis: the manufactured field is checked finite on a denser grid
 H_SAMPLES = 257  # along an edge (per axis of a 3D face): a manufactured Robin h is checked for zeros
@@ -187,8 +189,19 @@ def _material(reader: _Reader, spec: Any, where: str) -> Material:
     unknown = sorted(set(spec) - MATERIAL_KEYS)
     if unknown:
         raise reader.fail(f"{where}.{unknown[0]}", "unknown key (allowed: k, rho_c)")
-    return Material(reader.number(spec, "k", f"{where}.k", positive=True),
-                    reader.number(spec, "rho_c", f"{where}.rho_c", positive=True))
+    return Material(*(_property(reader, spec, name, f"{where}.{name}") for name in ("k", "rho_c")))
+
+
+def _property(reader: _Reader, spec: dict, name: str, where: str) -> float | TemperatureLaw:
+    """A material property: a positive number, or a law in T (K) such as "52*(1 + 1e-3*(T - 300))",
+    whose positivity is checked where it is evaluated, over the temperatures a run reaches."""
+    value = spec.get(name)
+    if isinstance(value, str) and not _is_number(value):
+        try:
+            return TemperatureLaw.parse(value, f"material {name}")
+        except ProblemError as err:
+            raise reader.fail(where, str(err)) from None
+    return reader.number(spec, name, where, positive=True)
 
 
 def _materials(reader: _Reader, data: dict, extent: tuple[float, ...]
@@ -405,6 +418,17 @@ def _geometry(reader: _Reader, data: dict) -> tuple[int, tuple[float, ...], Doma
     return dim, extent_t, domain, t_start, t_end
 
 
+_KINDS = ", ".join(BOUNDARY_KEYS)
+
+
+def _emissivity(reader: _Reader, spec: dict, where: str) -> float:
+    """The emissivity of a radiating wall: a number in (0, 1]."""
+    e = reader.number(spec, "emissivity", f"{where}.emissivity", positive=True)
+    if e > 1:
+        raise reader.fail(f"{where}.emissivity", f"must be in (0, 1] (a grey body), got {_short(spec['emissivity'])}")
+    return e
+
+
 def _edge_spec(reader: _Reader, btable: dict, edge: str) -> tuple[dict, str]:
     where = f"boundary.{edge}"
     spec = btable.get(edge)
@@ -412,10 +436,10 @@ def _edge_spec(reader: _Reader, btable: dict, edge: str) -> tuple[dict, str]:
         raise reader.fail(where, "missing table" if spec is None else "must be a table")
     kind = spec.get("type")
     if not isinstance(kind, str):
-        raise reader.fail(f"{where}.type", "missing boundary type (dirichlet, neumann, robin)" if kind is None
-                          else f"must be a string (dirichlet, neumann, robin), got {_short(kind)}")
+        raise reader.fail(f"{where}.type", f"missing boundary type ({_KINDS})" if kind is None
+                          else f"must be a string ({_KINDS}), got {_short(kind)}")
     if kind not in BOUNDARY_KEYS:
-        raise reader.fail(f"{where}.type", f"unknown boundary type {_short(kind)} (dirichlet, neumann, robin)")
+        raise reader.fail(f"{where}.type", f"unknown boundary type {_short(kind)} ({_KINDS})")
     return spec, kind
 
 
@@ -591,7 +615,9 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
         if extra:
             raise reader.fail(f"{where}.{extra[0]}", f"not a key of a {kind} boundary "
                                                       f"(expected {', '.join(sorted(BOUNDARY_KEYS[kind]))})")
-        fields = {key: reader.field(spec, key, f"{where}.{key}") for key in sorted(BOUNDARY_KEYS[kind])}
+        fields = {key: reader.field(spec, key, f"{where}.{key}") for key in sorted(BOUNDARY_KEYS[kind])
+                  if key != "emissivity"}
+        emissivity = _emissivity(reader, spec, where) if "emissivity" in spec else 0.0
         wall = wall_points(extent_t, domain, edge, SAMPLES)
         for key, f in fields.items():
             _check_finite(reader, f, f"{where}.{key}", wall, times)
@@ -600,7 +626,8 @@ def _build(reader: _Reader, data: dict, made: _Manufactured | None = None) -> Pr
         try:
             boundaries[edge] = {"dirichlet": lambda: Dirichlet(fields["value"]),
                                 "neumann": lambda: Neumann(fields["flux"]),
-                                "robin": lambda: Robin(fields["h"], fields["T_inf"])}[kind]()
+                                "robin": lambda: Robin(fields["h"], fields["T_inf"], emissivity),
+                                "radiation": lambda: Radiation.of(emissivity, fields["T_inf"])}[kind]()
         except ProblemError as err:
             raise reader.fail(where, str(err)) from None
     inside = field_points(extent_t, domain, SAMPLES)

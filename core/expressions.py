@@ -48,6 +48,9 @@ from scipy import special
 VARIABLES = ("x", "y", "t", "z")
 """The variables an expression may use: coordinates (m) and time t (s); z only in 3D cases
 (``core.case_file`` refuses it in fewer dimensions)."""
+TEMPERATURE = ("T",)
+"""The one variable of a material law such as k(T) (``parse_expression(text, TEMPERATURE)``):
+the temperature in K."""
 _CONSTANTS = {"pi": np.pi, "e": np.e}
 MAX_LENGTH = 100_000  # characters, checked before tokenising (tests use ~22 000-character chains)
 MAX_NESTING = 50  # keeps parser and evaluator recursion far below Python's limit
@@ -196,7 +199,8 @@ def _unexpected(token: _Token, expected: str = "") -> ExpressionError:
 
 
 class _Parser:
-    def __init__(self, text: str) -> None:
+    def __init__(self, text: str, variables: tuple[str, ...] = VARIABLES) -> None:
+        self._variables = variables
         self._tokens = _tokenize(text)
         self._pos = 0
         self._nesting = 0
@@ -282,12 +286,15 @@ class _Parser:
 
     def _name(self, token: _Token) -> _Node:
         name = token.text
-        if name in VARIABLES:
+        if name in self._variables:
             self.names.add(name)
             return _Variable(name)
         if name in _CONSTANTS:
             return _Number(_CONSTANTS[name], name)
         if name not in _FUNCTIONS:
+            if name in VARIABLES + TEMPERATURE:
+                raise ExpressionError(f"{name!r} (at column {token.column}) is not a variable here: "
+                                      f"use only {', '.join(self._variables)}")
             raise ExpressionError(f"unknown name {name!r} at column {token.column}")
         if self._accept("(") is None:
             raise ExpressionError(f"function {name!r} at column {token.column} needs '('")
@@ -315,8 +322,17 @@ class Expression:
     """A parsed expression in ``x``, ``y``, ``t`` (and ``z`` in 3D); call it to evaluate."""
 
     text: str  # the source text, unchanged
-    names: frozenset[str]  # variables used, a subset of VARIABLES
+    names: frozenset[str]  # variables used, a subset of VARIABLES (or of TEMPERATURE)
     _tree: _Node = field(repr=False, compare=False)
+
+    def of(self, **values: ArrayLike) -> NDArray[np.float64]:
+        """Evaluate with the named variables (e.g. ``of(T=...)`` for a material law), as a new
+        float64 array of their broadcast shape."""
+        env = {name: np.asarray(v, dtype=np.float64) for name, v in values.items()}
+        shape = np.broadcast_shapes(*(v.shape for v in env.values()))
+        with np.errstate(all="ignore"):
+            out = self._tree.evaluate(env)
+        return np.array(np.broadcast_to(out, shape), dtype=np.float64)
 
     def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike, z: ArrayLike | None = None) -> NDArray[np.float64]:
         """Evaluate elementwise; returns a new float64 array of the broadcast shape of
@@ -343,13 +359,15 @@ class Expression:
         return not self.names
 
 
-def parse_expression(text: str) -> Expression:
-    """Parse ``text`` (see the module docstring for the grammar); raises ExpressionError."""
+def parse_expression(text: str, variables: tuple[str, ...] = VARIABLES) -> Expression:
+    """Parse ``text`` (see the module docstring for the grammar) with the names ``variables``
+    (the coordinates and t by default; ``TEMPERATURE`` for a material law); raises
+    ExpressionError."""
     if not isinstance(text, str):
         raise ExpressionError(f"expression must be a string, got {type(text).__name__}")
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"expression too long: {len(text)} characters (at most {MAX_LENGTH})")
-    parser = _Parser(text)
+    parser = _Parser(text, variables)
     tree = parser.parse()
     return Expression(text, frozenset(parser.names), tree)
 

@@ -47,7 +47,9 @@ from .expressions import Call, Expression, Negate, Number, Operation, Variable
 from .lattice import INWARD
 
 X, Y, Z, TT = sp.symbols("x y z t", real=True)
-SYMBOLS = {"x": X, "y": Y, "z": Z, "t": TT}
+TEMP = sp.Symbol("T", real=True)
+"""The temperature of a material law k(T) (K)."""
+SYMBOLS = {"x": X, "y": Y, "z": Z, "t": TT, "T": TEMP}
 AXES = (X, Y, Z)
 LIMITS = {"time": ("SPHFDM_MANUFACTURE_TIMEOUT", 30.0, "seconds"),
           "memory": ("SPHFDM_MANUFACTURE_MEMORY", 1024.0, "MiB")}
@@ -164,6 +166,12 @@ _RECIPROCAL = {sp.cot: "tan", sp.sec: "cos", sp.csc: "sin", sp.coth: "tanh", sp.
 _REL_TEXT = {sp.StrictLessThan: "<", sp.LessThan: "<=", sp.StrictGreaterThan: ">", sp.GreaterThan: ">="}
 
 
+def law_slope(law: Expression) -> str:
+    """d/dT of a material law in T (``core.problem.TemperatureLaw``) as text of the whitelist
+    grammar, e.g. the slope dk/dT in W/(m K^2) that Newton's method needs."""
+    return to_text(sp.diff(to_sympy(law), TEMP))
+
+
 def to_text(expr: sp.Expr) -> str:
     """``expr`` as text of the whitelist grammar (raises ``_Unprintable`` with a reason)."""
     return _text(expr)[0]
@@ -228,7 +236,7 @@ def _text(expr) -> tuple[str, int]:
     if expr.is_Number:
         return _number_text(expr)
     if expr.is_Symbol:
-        if expr not in (X, Y, Z, TT):
+        if expr not in SYMBOLS.values():
             raise _Unprintable(f"unknown symbol {expr}")
         return str(expr), _ATOM
     if expr.is_Add:

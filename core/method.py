@@ -127,7 +127,10 @@ class Method:
     matplotlib line properties (color, marker, linestyle) for the report's figures.
     ``discretisation`` and ``front_discretisation`` name the time-step rules (``core.schemes``)
     of the two strategies; None means the generic particle rule (used by the cost estimate).
-    ``steady`` solves steady problems (None: the method steps in time only).
+    ``steady`` solves steady problems (None: the method steps in time only). ``nonlinear``
+    says that its strategies solve nonlinear problems (``Problem.nonlinear``: radiating walls,
+    k(T), rho_c(T)); a method without it is refused them, so that no method drops a term it
+    does not know.
     """
 
     name: str
@@ -141,6 +144,7 @@ class Method:
     discretisation: str | None = None
     front_discretisation: str | None = None
     steady: Solver | None = None
+    nonlinear: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and self.name and self.name.strip() == self.name):
@@ -177,6 +181,8 @@ class Method:
             return "no moving-front (phase-change) strategy"
         elif problem.phase_change is None and self.fixed is None:
             return "it solves moving-front (phase-change) problems only"
+        if problem.nonlinear and not self.nonlinear:
+            return f"it solves linear problems only (this one has {', '.join(problem.nonlinear)})"
         return self.check(problem) if self.check is not None else None
 
     def make_options(self, given: Mapping[str, Any] | None = None):

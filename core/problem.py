@@ -11,7 +11,12 @@ A steady problem (``Problem.steady``) drops the time derivative: -div(k grad T) 
 Boundary sign conventions (n is the outward normal):
   * ``Dirichlet(value)``:   T = value
   * ``Neumann(flux_in)``:   k dT/dn = flux_in   (heat flux *into* the body, W/m^2)
-  * ``Robin(h, T_inf)``:    -k dT/dn = h (T - T_inf)
+  * ``Robin(h, T_inf)``:    -k dT/dn = h (T - T_inf)  [+ emissivity sigma (T^4 - T_inf^4)]
+  * ``Radiation(emissivity, T_inf)``: -k dT/dn = emissivity sigma (T^4 - T_inf^4), T in K
+
+A problem is nonlinear (``Problem.nonlinear``) when a wall radiates or k or rho_c depends on T
+(``Material`` with ``TemperatureLaw`` values). Only a method that declares ``nonlinear``
+(``core.method.Method``) is given such a problem.
 """
 from __future__ import annotations
 
@@ -23,7 +28,7 @@ import numpy as np
 
 from .domain import Box, Domain
 from .errors import ProblemError
-from .expressions import Expression, parse_expression
+from .expressions import TEMPERATURE, Expression, ExpressionError, parse_expression
 
 ArrayFn = Callable[..., np.ndarray]
 """f(x, y, t) -> values, vectorised; in 3D called as f(x, y, t, z=z)."""
@@ -32,6 +37,9 @@ EDGES_1D = ("left", "right")
 EDGES_2D = ("left", "right", "bottom", "top")
 FACES_3D = EDGES_2D + ("front", "back")
 """The faces of a 3D box: x = 0, Lx (left, right), y = 0, Ly (bottom, top), z = 0, Lz (front, back)."""
+
+SIGMA = 5.670374419e-8
+"""The Stefan-Boltzmann constant in W/(m^2 K^4) (CODATA 2018, exact in the 2019 SI)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,26 +99,121 @@ class Field:
         return cls.constant(value)
 
 
+@dataclass(frozen=True, eq=False)
+class TemperatureLaw:
+    """A material property as a function of temperature, e.g. k(T) = "52*(1 + 1e-3*(T - 300))"
+    (T in K). Its text is its identity (``describe``); calling it evaluates elementwise."""
+
+    text: str
+    expression: Expression
+
+    @classmethod
+    def parse(cls, text: str, what: str) -> "TemperatureLaw":
+        """The law of ``text`` in T alone; a ProblemError names ``what`` (e.g. 'material k')."""
+        try:
+            expr = parse_expression(text, TEMPERATURE)
+        except ExpressionError as exc:
+            raise ProblemError(f"{what}: {exc} (a material law is an expression in T only)") from None
+        return cls(text, expr)
+
+    def __call__(self, T) -> np.ndarray:
+        return self.expression.of(T=T)
+
+    def slope(self, T) -> np.ndarray:
+        """d/dT of the law at T, elementwise (derived symbolically once, on first use)."""
+        derivative = self.__dict__.get("_slope")
+        if derivative is None:
+            from .manufactured import law_slope  # sympy: imported on first use
+            derivative = parse_expression(law_slope(self.expression), TEMPERATURE)
+            object.__setattr__(self, "_slope", derivative)
+        return derivative.of(T=np.asarray(T, dtype=float))
+
+    def __repr__(self) -> str:
+        return f"law({self.text!r})"
+
+
+Property = Union[float, TemperatureLaw]
+
+
+def _property_values(value: Property, T) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    return value(T) if isinstance(value, TemperatureLaw) else np.full(T.shape, float(value))
+
+
+def _property_slopes(value: Property, T) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    return value.slope(T) if isinstance(value, TemperatureLaw) else np.zeros(T.shape)
+
+
 @dataclass(frozen=True)
 class Material:
-    """Conductivity k (W/(m K)) and volumetric heat capacity rho_c (J/(m^3 K))."""
+    """Conductivity k (W/(m K)) and volumetric heat capacity rho_c (J/(m^3 K)), each a positive
+    number or a ``TemperatureLaw`` (then the material is ``variable`` and its values are taken
+    with ``k_of(T)`` and ``rho_c_of(T)``; their positivity is checked where they are evaluated)."""
 
-    k: float
-    rho_c: float
+    k: Property
+    rho_c: Property
 
     def __post_init__(self) -> None:
         for name in ("k", "rho_c"):
             value = getattr(self, name)
+            if isinstance(value, TemperatureLaw):
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ProblemError(f"material {name} must be a positive number, got {value!r}")
+        if self.variable:
+            return
         alpha = self.k / self.rho_c
         if not (math.isfinite(alpha) and alpha > 0):  # k tiny or rho_c huge: k / rho_c under/overflows
             raise ProblemError(f"material diffusivity k/rho_c = {self.k!r}/{self.rho_c!r} is not a positive "
                                f"finite number of m^2/s")
 
     @property
+    def variable(self) -> bool:
+        """True when k or rho_c depends on T."""
+        return isinstance(self.k, TemperatureLaw) or isinstance(self.rho_c, TemperatureLaw)
+
+    def k_of(self, T) -> np.ndarray:
+        """k at temperatures T (K), W/(m K), elementwise."""
+        return _property_values(self.k, T)
+
+    def rho_c_of(self, T) -> np.ndarray:
+        """rho_c at temperatures T (K), J/(m^3 K), elementwise."""
+        return _property_values(self.rho_c, T)
+
+    def dk_dT(self, T) -> np.ndarray:
+        """dk/dT at temperatures T (K), W/(m K^2) (0 for a constant k)."""
+        return _property_slopes(self.k, T)
+
+    def drho_c_dT(self, T) -> np.ndarray:
+        """d(rho_c)/dT at temperatures T (K), J/(m^3 K^2) (0 for a constant rho_c)."""
+        return _property_slopes(self.rho_c, T)
+
+    def check_positive(self, T, where: str = "") -> None:
+        """A ProblemError naming the first temperature of T where k or rho_c is not a positive
+        finite number (the reason a variable-material run fails)."""
+        T = np.asarray(T, dtype=float)
+        for name, values in (("k", self.k_of(T)), ("rho_c", self.rho_c_of(T))):
+            bad = ~(np.isfinite(values) & (values > 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad.ravel())[0])
+                raise ProblemError(f"material {name}(T) = {values.ravel()[i]:.6g} at T = {T.ravel()[i]:.6g} K"
+                                   f"{' ' + where if where else ''}: it must be positive")
+
+    def alpha_range(self, T_low: float, T_high: float, samples: int = 257) -> tuple[float, float]:
+        """(min, max) of k/rho_c in m^2/s over [T_low, T_high] K, sampled at ``samples`` points
+        (exact for a constant material; the bound a variable material's time-step rule uses)."""
+        T = np.linspace(T_low, T_high, samples)
+        self.check_positive(T, f"(within the temperatures {T_low:.6g}-{T_high:.6g} K the problem's data span)")
+        alpha = self.k_of(T) / self.rho_c_of(T)
+        return float(alpha.min()), float(alpha.max())
+
+    @property
     def alpha(self) -> float:
-        """Diffusivity k / rho_c in m^2/s."""
+        """Diffusivity k / rho_c in m^2/s (a constant material only: a variable one has
+        ``alpha_range``)."""
+        if self.variable:
+            raise ProblemError("the material depends on T: it has no single diffusivity (use alpha_range)")
         return self.k / self.rho_c
 
 
@@ -132,15 +235,41 @@ class Neumann:
 
 @dataclass(frozen=True)
 class Robin:
-    """-k dT/dn = h (T - T_inf); h in W/(m^2 K) must not depend on t."""
+    """-k dT/dn = h (T - T_inf) + emissivity sigma (T^4 - T_inf^4); h in W/(m^2 K) must not
+    depend on t. ``emissivity`` 0 (the default) is pure convection; 0 < emissivity <= 1 adds
+    radiation to surroundings at T_inf (then T and T_inf are absolute temperatures, K)."""
 
     h: Field
     T_inf: Field
+    emissivity: float = 0.0
     kind = "robin"
 
     def __post_init__(self) -> None:
         if self.h.time_dependent:
             raise ProblemError("Robin h must not depend on t (the operator is assembled once)")
+        e = self.emissivity
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (0.0 <= e <= 1.0):
+            raise ProblemError(f"emissivity must be a number in (0, 1], got {e!r}")
+
+    @property
+    def radiates(self) -> bool:
+        return self.emissivity > 0
+
+
+@dataclass(frozen=True)
+class Radiation(Robin):
+    """-k dT/dn = emissivity sigma (T^4 - T_inf^4) (a Robin wall with h = 0 that radiates)."""
+
+    kind = "radiation"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.emissivity > 0:
+            raise ProblemError(f"a radiation wall needs an emissivity in (0, 1], got {self.emissivity!r}")
+
+    @classmethod
+    def of(cls, emissivity: float, T_inf: "Field | float") -> "Radiation":
+        return cls(Field.constant(0.0), Field.coerce(T_inf), emissivity)
 
 
 Condition = Union[Dirichlet, Neumann, Robin]
@@ -240,10 +369,6 @@ class Problem:
     steady: bool = False
 
     def __post_init__(self) -> None:
-        if self.steady:
-            self._check_steady()
-        elif self.t_end is None or self.initial is None:
-            raise ProblemError("a transient problem needs t_end and an initial field (or steady = true)")
         if len(self.extent) not in (1, 2, 3):
             raise ProblemError(f"extent must have 1, 2 or 3 entries, got {len(self.extent)}")
         if not all(math.isfinite(L) and L > 0 for L in self.extent):
@@ -264,6 +389,10 @@ class Problem:
             extra = sorted(given - expected)
             detail = "; ".join(p for p in (missing and f"missing {missing}", extra and f"unknown {extra}") if p)
             raise ProblemError(f"boundary edges for dim {self.dim} must be {list(self.edges)}: {detail}")
+        if self.steady:
+            self._check_steady()
+        elif self.t_end is None or self.initial is None:
+            raise ProblemError("a transient problem needs t_end and an initial field (or steady = true)")
         if not self.steady and not (math.isfinite(self.t_end) and math.isfinite(self.t_start)
                                     and self.t_end > self.t_start):
             raise ProblemError(f"t_end ({self.t_end}) must be greater than t_start ({self.t_start})")
@@ -274,6 +403,8 @@ class Problem:
                 raise ProblemError("phase change is supported in 1D only")
             if not 0 < self.phase_change.front < self.extent[0]:
                 raise ProblemError(f"initial front {self.phase_change.front} is outside the domain")
+        if self.nonlinear:
+            self._check_nonlinear()
         if self.targets and self.dim == 3:
             raise ProblemError("published targets are not supported in 3D")
         for target in self.targets:
@@ -285,6 +416,25 @@ class Problem:
                 raise ProblemError(f"target at t = {target.t:g}: targets are evaluated at t_end = {self.t_end:g} "
                                    "(set t_end to the target's time)")
 
+    def _default_guess(self) -> float:
+        """The starting guess of a steady solve without [initial]: 0 K, or, with a radiating
+        wall, the largest T_inf of the radiating walls (a positive absolute temperature)."""
+        radiating = [edge for edge, c in self.boundaries.items() if isinstance(c, Robin) and c.radiates]
+        if not radiating:
+            return 0.0
+        return float(max(self.boundaries[e].T_inf.at(self._wall_points(e), self.t_start).max() for e in radiating))
+
+    def _wall_points(self, edge: str, count: int = 17) -> np.ndarray:
+        """Sample points of the boundary segment ``edge`` (a box face by a count^(d-1) grid; a
+        curved segment at spacing min(extent)/count), for checks of the data there."""
+        if not self.domain.fits_lattice:
+            return self.domain.sample(edge, min(self.extent) / count)
+        axis = self.edges.index(edge) // 2
+        axes = [np.linspace(0.0, L, count) for L in self.extent]
+        axes[axis] = np.array([0.0 if self.edges.index(edge) % 2 == 0 else self.extent[axis]])
+        grid = np.meshgrid(*axes, indexing="ij")
+        return np.stack([g.ravel() for g in grid], axis=1)
+
     def _check_steady(self) -> None:
         """A steady problem: no t_end (it is set to t_start, so that data evaluated at t_end or
         t_start are the same), no phase change, data constant in time, and a wall that fixes the
@@ -295,7 +445,7 @@ class Problem:
             raise ProblemError("a steady problem has no t_end (remove t_end, or drop steady = true)")
         object.__setattr__(self, "t_end", self.t_start)
         if self.initial is None:
-            object.__setattr__(self, "initial", Field.constant(0.0))
+            object.__setattr__(self, "initial", Field.constant(self._default_guess()))
         if self.phase_change is not None:
             raise ProblemError("a phase change has no steady state here: steady = true needs a fixed domain")
         data = [(f"boundary {edge} {name}", getattr(cond, name)) for edge, cond in self.boundaries.items()
@@ -312,6 +462,33 @@ class Problem:
     @property
     def dim(self) -> int:
         return len(self.extent)
+
+    @property
+    def nonlinear(self) -> tuple[str, ...]:
+        """What makes the problem nonlinear, one phrase each ('radiation at right', 'k(T)',
+        'rho_c(T)'); empty for a linear problem."""
+        parts = [f"radiation at {edge}" for edge in self.edges
+                 if isinstance(self.boundaries[edge], Robin) and self.boundaries[edge].radiates]
+        parts += [f"{name}(T)" for name in ("k", "rho_c") if isinstance(getattr(self.material, name), TemperatureLaw)]
+        return tuple(parts)
+
+    def _check_nonlinear(self) -> None:
+        """A radiating wall needs absolute temperatures: T_inf and the initial field must be
+        positive there (sampled at the wall points); a variable material is supported on one
+        medium in 1D and 2D boxes and curved domains, without an interface or a phase change."""
+        for edge in self.edges:
+            cond = self.boundaries[edge]
+            if not (isinstance(cond, Robin) and cond.radiates):
+                continue
+            wall = self._wall_points(edge)
+            for what, f in (("T_inf", cond.T_inf), ("the initial T", self.initial)):
+                values = f.at(wall, self.t_start)
+                if np.any(values <= 0):
+                    raise ProblemError(f"boundary {edge} radiates, so temperatures are absolute (K): {what} "
+                                       f"is {float(values.min()):.6g} there, not positive")
+        if self.material.variable and (self.interface is not None or self.phase_change is not None):
+            raise ProblemError("a temperature-dependent material is supported with one medium only "
+                               "(no interface, no phase change)")
 
     @property
     def edges(self) -> tuple[str, ...]:
@@ -331,6 +508,8 @@ class Problem:
             cond = self.boundaries[edge]
             data = ",".join(f"{name}={getattr(cond, name).source}"
                             for name in ("value", "flux_in", "h", "T_inf") if hasattr(cond, name))
+            if getattr(cond, "emissivity", 0.0):
+                data += f",emissivity={cond.emissivity!r}"
             parts.append(f"{edge}={cond.kind}({data})")
         if self.source is not None:
             parts.append(f"q={self.source.source}")
