@@ -99,8 +99,7 @@ def estimate(problem: Problem, n: int, scheme: TimeScheme, dt_factor: float | No
     """The cost of solving ``problem`` at level n with ``scheme`` (module doc)."""
     dx = 1.0 / (n - 1)
     unknowns = lattice_unknowns(problem, n)
-    alphas = ([problem.material.alpha]
-              + ([problem.interface.right.alpha] if problem.interface is not None else [])
+    alphas = ([problem.alpha_max()]
               + ([problem.phase_change.solid.alpha, problem.phase_change.liquid.alpha]
                  if problem.phase_change is not None else []))
     bad = [a for a in alphas if not (math.isfinite(a) and a > 0)]  # k / rho_c under- or overflowed

@@ -416,6 +416,40 @@ class Problem:
                 raise ProblemError(f"target at t = {target.t:g}: targets are evaluated at t_end = {self.t_end:g} "
                                    "(set t_end to the target's time)")
 
+    def temperature_span(self, widen: float = 0.1) -> tuple[float, float]:
+        """(T_low, T_high) K: the range of the initial field (17 points per axis), the Dirichlet
+        values and T_inf on the walls, and the exact solution at t_start and t_end, widened by
+        ``widen`` of its width on each side. Without a source the maximum principle keeps T in
+        the unwidened range; the widening covers sources and the discrete overshoot. A variable
+        material's time-step bound is taken over this span, and its solvers check that T stays
+        in it."""
+        axes = [np.linspace(0.0, L, 17) for L in self.extent]
+        grid = np.meshgrid(*axes, indexing="ij")
+        inside = np.stack([g.ravel() for g in grid], axis=1)
+        inside = inside[self.domain.signed_distance(inside) <= 1e-12 * max(self.extent)] if self.dim == 2 else inside
+        values = [self.initial.at(inside, self.t_start)]
+        for edge in self.edges:
+            cond = self.boundaries[edge]
+            for name in ("value", "T_inf"):
+                if hasattr(cond, name):
+                    values.append(getattr(cond, name).at(self._wall_points(edge), self.t_end))
+        if self.exact is not None:
+            for t in (self.t_start, self.t_end):
+                z = inside[:, 2] if self.dim == 3 else None
+                y = inside[:, 1] if self.dim >= 2 else np.zeros(len(inside))
+                values.append(np.asarray(self.exact(inside[:, 0], y, t, z=z) if z is not None
+                                         else self.exact(inside[:, 0], y, t), dtype=float).ravel())
+        every = np.concatenate([np.ravel(v) for v in values])
+        low, high = float(np.min(every)), float(np.max(every))
+        pad = widen * max(high - low, 1e-3 * max(1.0, abs(high)))
+        return low - pad, high + pad
+
+    def alpha_max(self) -> float:
+        """The largest diffusivity k/rho_c (m^2/s) of the problem's materials: the time-step
+        rules' bound (a variable material: over ``temperature_span``)."""
+        materials = [self.material] + ([self.interface.right] if self.interface is not None else [])
+        return max(m.alpha_range(*self.temperature_span())[1] if m.variable else m.alpha for m in materials)
+
     def _default_guess(self) -> float:
         """The starting guess of a steady solve without [initial]: 0 K, or, with a radiating
         wall, the largest T_inf of the radiating walls (a positive absolute temperature)."""
