@@ -350,7 +350,10 @@ def _normalised(family: Family) -> bool:
 
 
 def _second_order_in_time(family: Family) -> bool:
-    """Whether the family's time scheme is second order (its time error at dt ∝ dx is O(dx^2))."""
+    """Whether the family's time scheme is second order (its time error at dt ∝ dx is O(dx^2));
+    a steady family has no time error, so it is as time-accurate as a family can be."""
+    if family.steady:
+        return True
     scheme = SCHEMES.get(family.option("scheme"))
     return scheme is not None and scheme.order >= 2
 

@@ -15,7 +15,7 @@ from sphfdm.core.budget import MAX_STEPS_REFERENCE, check_budget, estimate_run, 
 from sphfdm.core.method import Method
 from sphfdm.core.problem import Field, ProblemError
 from sphfdm.references.cases.steady import STEADY_TOML
-from sphfdm.studies import cli
+from sphfdm.studies import claims, cli, tables
 from sphfdm.studies.norms import problem_norms
 from sphfdm.studies.record_schema import record_problem
 
@@ -139,6 +139,15 @@ def test_steady_record_and_output(tmp_path, capsys):
     assert len(stored) == 4 and all(r["steps"] == 0 and r["dt"] is None for r in stored)
     files = list((tmp_path / "store" / "records").glob("*.json"))
     assert len(files) == 4 and all(record_problem(json.loads(f.read_text())) is None for f in files)
+    records = [json.loads(f.read_text()) for f in files]
+    steady_families = tables.families(records)
+    assert [f.steady for f in steady_families] == [True, True]
+    assert "steady" in tables.format_study(records)
+    # a steady family has no time error: it decides spatial claims like a CN one, and an
+    # inconclusive one is never told to add a Crank-Nicolson family
+    unsure = [claims.Evidence(f, None, None, "inconclusive", "CI straddles") for f in steady_families]
+    assert all(claims._second_order_in_time(f) for f in steady_families)
+    assert "Crank-Nicolson" not in claims.settle_hint(unsure, spatial=True)
     assert cli.main(["run", "steady-mixed-2d", "--method", "fvm", "--n", "9"]) == 0
     assert "steady (one solve, no time steps)" in capsys.readouterr().out
 

@@ -324,8 +324,8 @@ def _family_table(f: Family) -> str:
     rows = []
     for k in range(len(f.n)):
         rec = f.records[k]
-        row = [str(int(f.n[k])), sci(f.dx[k]), sci(f.dt[k]), escape(str(rec.get("steps"))), sci(f.linf[k]),
-               order_cell(p[k - 1]) if k else ""]
+        row = [str(int(f.n[k])), sci(f.dx[k]), "steady" if f.steady else sci(f.dt[k]), escape(str(rec.get("steps"))),
+               sci(f.linf[k]), order_cell(p[k - 1]) if k else ""]
         if where:
             at = rec.get("linf_at")
             row.append(escape("(" + ", ".join(f"{v:.4g}" for v in at) + ")") if isinstance(at, list) and len(at) == d
