@@ -30,6 +30,7 @@ class CaseTags:
     interface_x: float | None = None
     shape: str = "box"
     steady: bool = False
+    nonlinear: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, problem: Problem) -> "CaseTags":
@@ -39,7 +40,7 @@ class CaseTags:
                    interface=iface is not None, contact=iface is not None and iface.h_c is not None,
                    phase_change=problem.phase_change is not None, exact=problem.exact is not None,
                    interface_x=None if iface is None else float(iface.x), shape=problem.domain.shape,
-                   steady=problem.steady)
+                   steady=problem.steady, nonlinear=problem.nonlinear)
 
     @property
     def fixed_boundary(self) -> bool:
@@ -48,8 +49,9 @@ class CaseTags:
 
     def as_record(self) -> dict:
         """The tags as plain JSON values (stored with every run record; ``shape`` only when the
-        domain is not the box and ``steady`` only when true, so that the records of transient box
-        cases keep their keys)."""
+        domain is not the box, ``steady`` only when true and ``nonlinear`` (what makes the problem
+        nonlinear: radiation walls, k(T), rho_c(T)) only when not empty, so that the records of
+        transient box cases keep their keys)."""
         tags = {"dim": self.dim, "conditions": sorted(self.conditions), "interface": self.interface,
                 "contact": self.contact, "phase_change": self.phase_change, "exact": self.exact,
                 "interface_x": self.interface_x}
@@ -57,6 +59,8 @@ class CaseTags:
             tags["shape"] = self.shape
         if self.steady:
             tags["steady"] = True
+        if self.nonlinear:
+            tags["nonlinear"] = list(self.nonlinear)
         return tags
 
 

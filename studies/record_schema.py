@@ -85,6 +85,7 @@ class CaseTags(_Strict):
     interface_x: Finite | None = None
     shape: Literal["disk", "annulus", "box-with-hole", "polygon"] | None = None
     steady: bool | None = None
+    nonlinear: list[str] | None = None
 
 
 class Monitor(_Strict):

@@ -51,6 +51,12 @@ class Family:
         return any((r.get("case_tags") or {}).get("steady") for r in self.records)
 
     @property
+    def nonlinear(self) -> tuple[str, ...]:
+        """What makes the family's case nonlinear (its runs' ``case_tags.nonlinear``: radiation
+        walls, k(T), rho_c(T)); empty for a linear case."""
+        return tuple((self.records[-1].get("case_tags") or {}).get("nonlinear") or ()) if self.records else ()
+
+    @property
     def dim(self) -> int:
         """The case's dimension (1, 2 or 3) as its runs stored it (1 for records without tags)."""
         return int((self.records[-1].get("case_tags") or {}).get("dim") or 1)

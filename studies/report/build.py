@@ -1,8 +1,9 @@
 """Build the report: collect the study from the store, render its sections into the page
 template, and write ``<study>.html``, ``.pdf`` and ``<study>.claims.json``.
 
-The sections are ``SECTIONS`` in order: the main part (the summary, one section per claim, one per
-case), then the appendix (``APPENDIX``, every section titled "Appendix …"); the table of contents
+The sections are ``SECTIONS`` in order: the main part (the summary, one section per claim, the
+extensions (nonlinear cases, when the study has them), one per case), then the appendix
+(``APPENDIX``, every section titled "Appendix …"); the table of contents
 is their list. ``write_summary`` writes the summary alone. The PDF is rendered by WeasyPrint with a
 URL fetcher that only accepts ``data:`` URLs (figures are SVG or PNG data URIs, the CSS is inline,
 nothing is fetched). docs/report.md describes the structure.
@@ -19,6 +20,7 @@ from ..claims_json import claim_objects
 from .cases import CasesSection, LevelsSection
 from .collect import ReportError, StudyData, load_study
 from .domains import DomainsSection
+from .extensions import ExtensionsSection
 from .options import OptionsSection
 from .runs import FailuresSection, RunSection
 from .sections import Section, StudyView, study_view, toc
@@ -27,7 +29,7 @@ from .template import page
 from .verdicts import ClaimsSection, EvidenceSection
 
 FORMATS = ("html", "pdf")
-MAIN: tuple[Section, ...] = (SummarySection(), ClaimsSection(), CasesSection())
+MAIN: tuple[Section, ...] = (SummarySection(), ClaimsSection(), ExtensionsSection(), CasesSection())
 APPENDIX: tuple[Section, ...] = (EvidenceSection(), LevelsSection(), DomainsSection(), OptionsSection(), RunSection(),
                                  FailuresSection())
 SECTIONS: tuple[Section, ...] = MAIN + APPENDIX
