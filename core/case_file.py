@@ -49,11 +49,11 @@ from typing import Any
 import numpy as np
 
 from .domain_input import field_points, read_geometry, region, wall_points
-from .expressions import Expression, ExpressionError, parse_expression
+from .expressions import TEMPERATURE, Expression, ExpressionError, parse_expression
 from .inputs import InputError, parse_toml, read_text_file
 from .domain import Domain
-from .problem import (Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError, Radiation,
-                      Robin, Target, TemperatureLaw)
+from .problem import (SIGMA, Dirichlet, Field, Interface, Material, Neumann, PhaseChange, Problem, ProblemError,
+                      Radiation, Robin, Target, TemperatureLaw)
 
 TOP_KEYS = {"name", "dim", "extent", "t_end", "t_start", "material", "boundary", "initial", "source",
             "exact", "materials", "interface", "phase_change", "manufactured", "target", "domain", "steady"}
@@ -68,7 +68,7 @@ SAMPLES = 17
 MANUFACTURED_SAMPLES = 65  # per axis: the manufactured field is checked finite on a denser grid
 H_SAMPLES = 257  # along an edge (per axis of a 3D face): a manufactured Robin h is checked for zeros
 # and sign changes
-DERIVED_KEYS = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}
+DERIVED_KEYS = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf", "radiation": "T_inf"}
 
 
 class CaseFileError(ValueError):
@@ -323,6 +323,9 @@ def manufacture_report(path: str | Path) -> str:
     _build(reader, data, made)  # every check of a hand-written case (finite values, Robin h, ...)
     lines = [f"manufactured case {data.get('name', Path(str(path)).stem)} ({path})"]
     lines += [f"  {key} = {text}" for key, text in made.fields.items()]
+    material = data.get("material", {})
+    laws = [name for name in ("k", "rho_c") if isinstance(material.get(name), str) and not _is_number(material[name])]
+    lines += [f"  {name}(T) = {material[name]} (the field substituted for T)" for name in laws]
     for what, residual in made.derived.checks:
         lines.append(f"  interface check {what}: residual {residual} (holds)")
     coordinates = "x, y, z" if data.get("dim") == 3 else "x, y"
@@ -330,15 +333,18 @@ def manufacture_report(path: str | Path) -> str:
         lines.append(f"initial T({coordinates}, t_start = {made.t_start!r}) = {data['initial']['T']}")
     else:
         lines.append("steady: no initial field, no time derivative")
-    lines.append(f"source  q = rho_c dT/dt - k lap(T) = {data['source']['q']}")
+    rule = "rho_c(T) dT/dt - div(k(T) grad T)" if laws else "rho_c dT/dt - k lap(T)"
+    lines.append(f"source  q = {rule} = {data['source']['q']}")
     lines.append(f"exact   T = {data['exact']['T']}")
     if "T_right" in data["exact"]:
         lines.append(f"exact   T_right (right-side limit at the interface) = {data['exact']['T_right']}")
     for edge, spec in data["boundary"].items():
         kind = spec["type"]
         key = DERIVED_KEYS[kind]
-        rule = {"dirichlet": "T", "neumann": "k dT/dn (into the body)", "robin": "T + (k/h) dT/dn"}[kind]
-        extra = f"h = {spec['h']}, " if kind == "robin" else ""
+        rule = {"dirichlet": "T", "neumann": "k dT/dn (into the body)", "robin": "T + (k/h) dT/dn",
+                "radiation": "(T^4 + k dT/dn / (emissivity sigma))^(1/4)"}[kind]
+        extra = {"robin": f"h = {spec.get('h')}, ",
+                 "radiation": f"emissivity = {spec.get('emissivity')!r}, "}.get(kind, "")
         lines.append(f"boundary.{edge:<6} {kind:<9} {extra}{key} = {rule} = {spec[key]}")
     return "\n".join(lines) + "\n"
 
@@ -486,9 +492,12 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
             raise reader.fail(key, f"conflicts with [manufactured], which derives [{key}] (give one of them)")
     dim, extent, domain, t_start, t_end = _geometry(reader, data)
     material, interface, _ = _materials(reader, data, extent)
+    if interface is not None and (material.variable or interface.right.variable):
+        raise reader.fail("materials", "a temperature-dependent material is supported with one medium only "
+                                       "(no [interface]): give numbers for k and rho_c")
     edges = region(extent, domain).names
     btable = reader.table(data, "boundary", set(edges))
-    kinds: dict[str, tuple[str, Any]] = {}
+    kinds: dict[str, tuple[str, Any, float]] = {}
     for edge in edges:
         spec, kind = _edge_spec(reader, btable, edge)
         derived_key = DERIVED_KEYS[kind]
@@ -496,7 +505,8 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
             raise reader.fail(f"boundary.{edge}.{derived_key}",
                               f"conflicts with [manufactured], which derives the {kind} {derived_key} (give one)")
         h = _expression_of(reader, spec.get("h"), f"boundary.{edge}.h") if kind == "robin" else None
-        kinds[edge] = (kind, h)
+        emissivity = _emissivity(reader, spec, f"boundary.{edge}") if "emissivity" in spec else 0.0
+        kinds[edge] = (kind, h, emissivity * SIGMA)  # e sigma, W/(m^2 K^4)
     wanted = ("T_left", "T_right") if interface is not None else ("T",)
     table = data.get("manufactured")
     if not isinstance(table, dict):
@@ -524,13 +534,16 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
         if hasattr(f, "text"):
             points = _dense_points(extent, domain, *ranges[key])
             _check_finite(reader, Field.expression(f.text), f"manufactured.{key}", points, times)
+            if material.variable:
+                _check_laws(reader, material, Field.expression(f.text), points, times)
     iface = None if interface is None else (interface.x, (interface.right.k, interface.right.rho_c), interface.h_c)
-    edge_key = tuple((edge, kind, None if h is None else (h.text if hasattr(h, "text") else h))
-                     for edge, (kind, h) in kinds.items())
+    edge_key = tuple((edge, kind, None if h is None else (h.text if hasattr(h, "text") else h), radiated)
+                     for edge, (kind, h, radiated) in kinds.items())
     normals = None if domain is None else tuple((edge, domain.normal_expression(edge)) for edge in edges)
+    laws = tuple(value.text if isinstance(value, TemperatureLaw) else value
+                 for value in (material.k, material.rho_c))
     try:
-        derived = _derived(tuple(sorted(texts.items())), dim, extent, t_start, (material.k, material.rho_c),
-                           edge_key, iface, normals)
+        derived = _derived(tuple(sorted(texts.items())), dim, extent, t_start, laws, edge_key, iface, normals)
     except manufactured.ManufactureError as err:
         raise reader.fail(err.key, err.message) from None
     out = {key: value for key, value in data.items() if key != "manufactured"}
@@ -549,11 +562,20 @@ def _manufacture(reader: _Reader, data: dict) -> tuple[dict, _Manufactured]:
     if derived.exact_right is not None:
         out["exact"]["T_right"] = derived.exact_right
         keys.add("exact.T_right")
-    for edge, (kind, h) in kinds.items():
+    for edge, (kind, h, _) in kinds.items():
         if kind == "robin":
             _check_h_nonzero(reader, Field.coerce(out["boundary"][edge]["h"]), edge, extent, domain,
                              (t_start, t_end))
     return out, _Manufactured(texts, derived, t_start, keys)
+
+
+def _check_laws(reader: _Reader, material: Material, T: Field, points: tuple[np.ndarray, ...], times) -> None:
+    """k(T) and rho_c(T) positive at the manufactured field T (sampled as for finiteness)."""
+    for t in times:
+        try:
+            material.check_positive(T(points[0], points[1], t, *points[2:]), f"(the manufactured T at t = {t:.4g})")
+        except ProblemError as err:
+            raise reader.fail("material", str(err)) from None
 
 
 @lru_cache(maxsize=64)
@@ -561,13 +583,16 @@ def _derived(texts: tuple, dim: int, extent: tuple, t_start: float, material: tu
              normals: tuple | None = None):
     """``manufactured.derive_bounded`` (the derivation within its time and memory limits) of the
     (hashable) inputs; the user text is parsed again here by the whitelist parser (never given to
-    sympy as text). ``normals``: (edge, (nx, ny) texts) of a domain that is not the box."""
+    sympy as text). ``material``: (k, rho_c), each a number or the text of a law in T; ``edges``:
+    (edge, type, Robin h or None, e sigma of a radiating wall or 0);
+    ``normals``: (edge, (nx, ny) texts) of a domain that is not the box."""
     from . import manufactured
 
     fields = {key: parse_expression(text) if isinstance(text, str) and not _is_number(text) else float(text)
               for key, text in texts}
-    edge_map = {edge: (kind, None if h is None else (parse_expression(h) if isinstance(h, str) else h))
-                for edge, kind, h in edges}
+    material = tuple(parse_expression(v, TEMPERATURE) if isinstance(v, str) else v for v in material)
+    edge_map = {edge: (kind, None if h is None else (parse_expression(h) if isinstance(h, str) else h), radiated)
+                for edge, kind, h, radiated in edges}
     normal_map = None if normals is None else {edge: tuple(parse_expression(c) for c in n) for edge, n in normals}
     return manufactured.derive_bounded(fields, dim, extent, t_start, material, edge_map, iface, normal_map)
 

@@ -9,7 +9,16 @@ With the sign conventions of ``solver.problem`` (n the outward normal):
 * source         q = rho_c dT/dt - k lap(T)          (per material);
 * Dirichlet      value = T;
 * Neumann        flux  = k dT/dn                     (the heat flux into the body);
-* Robin          T_inf = T + (k/h) dT/dn             (from -k dT/dn = h (T - T_inf)).
+* Robin          T_inf = T + (k/h) dT/dn             (from -k dT/dn = h (T - T_inf));
+* radiation      T_inf = (T^4 + k dT/dn / (e sigma))^(1/4)   (from -k dT/dn = e sigma (T^4 - T_inf^4)).
+
+A material law k(T) or rho_c(T) (``core.problem.TemperatureLaw``, one medium only) is taken at
+the field: the manufactured T is substituted for T in the law, so q = rho_c(T) dT/dt -
+div(k(T) grad T) and the walls use k(T) at the wall (a constant k keeps q = rho_c dT/dt - k
+lap(T), the arithmetic of the linear cases). A Robin wall with an emissivity is refused: its
+T_inf is the positive root of h T_inf + e sigma T_inf^4 = h T + e sigma T^4 + k dT/dn, a
+quartic whose closed form (Ferrari's) cancels badly where convection dominates, so it is not
+derived (``references.cases.nonlinear.CombinedAmbient`` solves it per point by Newton's method).
 
 On the box, the edge data are T and dT/dn restricted to the edge line (x = 0, x = Lx, ...; in 3D
 the face planes, front z = 0 and back z = Lz with the normals -z and +z). On
@@ -44,7 +53,6 @@ import sympy as sp
 
 from .bounded import LimitExceeded, run_bounded
 from .expressions import Call, Expression, Negate, Number, Operation, Variable
-from .lattice import INWARD
 
 X, Y, Z, TT = sp.symbols("x y z t", real=True)
 TEMP = sp.Symbol("T", real=True)
@@ -55,8 +63,10 @@ LIMITS = {"time": ("SPHFDM_MANUFACTURE_TIMEOUT", 30.0, "seconds"),
           "memory": ("SPHFDM_MANUFACTURE_MEMORY", 1024.0, "MiB")}
 """The bounds of one derivation (``derive_bounded``): limit -> (environment variable, default, unit)."""
 INTERFACE_TOLERANCE = "1e-12"  # m: the interface column stays on the left (see the module doc)
-EDGE_AXIS = {edge: (axis, -inward) for edge, (axis, inward) in INWARD.items()}
-"""An edge or face of the box: (axis, sign of its outward normal along the axis)."""
+EDGE_AXIS = {"left": (0, -1), "right": (0, 1), "bottom": (1, -1), "top": (1, 1), "front": (2, -1), "back": (2, 1)}
+"""An edge or face of the box: (axis, sign of its outward normal along the axis); the opposite of
+``core.lattice.INWARD`` (tested), written out so that this module imports no other of the core:
+``core.problem`` imports it for the slope of a material law."""
 
 
 class ManufactureError(ValueError):
@@ -462,16 +472,34 @@ class _NormalWall:
         return nx * _differentiate(T, X, where) + ny * _differentiate(T, Y, where)
 
 
+def _law(value: Expression | float, T: sp.Expr) -> sp.Expr:
+    """A material property at the manufactured field: a number, or a law in T (``Expression``
+    in the one variable T, K) with the field ``T`` substituted."""
+    return to_sympy(value).subs(TEMP, T) if isinstance(value, Expression) else number(value)
+
+
+def _conduction(side: Side, dim: int, key: str) -> sp.Expr:
+    """div(k grad T) of a side: k lap(T) for a constant k (the arithmetic of linear cases, kept
+    as it was), sum_i d/dx_i (k(T) dT/dx_i) for a k that depends on T."""
+    if not side.k.free_symbols:
+        return side.k * _laplacian(side.T, dim, key)
+    return sp.Add(*(_differentiate(side.k * _differentiate(side.T, v, key), v, key) for v in AXES[:dim]))
+
+
 def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_start: float,
-           material: tuple[float, float], edges: Mapping[str, tuple[str, Expression | float | None]],
+           material: tuple[Expression | float, Expression | float],
+           edges: Mapping[str, tuple[str, Expression | float | None, float]],
            interface: tuple[float, tuple[float, float], float | None] | None = None,
            normals: Mapping[str, tuple[Expression | float, Expression | float]] | None = None) -> Derived:
     """The case data of a manufactured field.
 
     ``T``: ``{"T": expr}``, or with an interface ``{"T_left": expr, "T_right": expr}``;
-    ``dim`` 1, 2 or 3 (z only in 3D); ``material`` (k, rho_c) of the single or the left medium;
-    ``edges`` maps each edge (each face of a 3D box) to
-    (type, h) with h the Robin film coefficient (None for other types); ``interface`` is
+    ``dim`` 1, 2 or 3 (z only in 3D); ``material`` (k, rho_c) of the single or the left medium,
+    each a number or a law in T (an ``Expression`` in T, one medium only: the field is
+    substituted for T); ``edges`` maps each edge (each face of a 3D box) to (type, h,
+    radiated) with h the Robin film coefficient (None for other types) and ``radiated`` = e sigma
+    (W/(m^2 K^4)) of a radiation wall (0 for other types; a Robin wall that radiates is refused:
+    its T_inf is the root of a quartic); ``interface`` is
     (a, (k2, rho_c2), h_c or None); ``normals`` (None on the box, whose edges are the lines of
     ``EDGE_AXIS``) maps each boundary segment of another domain to its outward normal (nx, ny)
     as expressions (``Domain.normal_expression``). Raises ``ManufactureError`` naming the key.
@@ -484,7 +512,7 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
         if dim < 3 and expr.has(Z):
             raise ManufactureError(f"manufactured.{key}", f"unknown name 'z' in a {dim}D case (z is the third "
                                                           "coordinate of a dim = 3 case)")
-    k1, rc1 = (number(v) for v in material)
+    k1, rc1 = (_law(v, fields[keys[0]]) for v in material)
     sides = {"left": Side(fields[keys[0]], k1, rc1)}
     if interface is not None:
         a_value, (k2, rc2), h_c = interface
@@ -513,7 +541,7 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
             checks.append((what, text))
 
     def source(side: Side, where: str) -> str:
-        q = side.rho_c * _differentiate(side.T, TT, where) - side.k * _laplacian(side.T, dim, where)
+        q = side.rho_c * _differentiate(side.T, TT, where) - _conduction(side, dim, where)
         return _printed(q, where)
 
     def both(make, where_left: str, where_right: str, tolerance: bool = True) -> str:
@@ -533,23 +561,31 @@ def derive(T: Mapping[str, Expression], dim: int, extent: tuple[float, ...], t_s
         exact_right = _printed(R.T, f"manufactured.{rk}")
     lengths = [number(v) for v in extent]
     boundaries: dict[str, dict[str, str]] = {}
-    for edge, (kind, h) in edges.items():
+    for edge, (kind, h, radiated) in edges.items():
         wall = _BoxWall.of(edge, lengths) if normals is None else _NormalWall.of(normals[edge])
 
-        def edge_data(side: Side, where: str, kind=kind, h=h, wall=wall) -> str:
+        def edge_data(side: Side, where: str, kind=kind, h=h, radiated=radiated, wall=wall) -> str:
             T_edge = wall.restrict(side.T)
             if kind == "dirichlet":
                 return _printed(T_edge, where)
             dTdn = wall.normal_derivative(side.T, where)
+            k_edge = wall.restrict(side.k)
             if kind == "neumann":
-                return _printed(side.k * dTdn, where)
+                return _printed(k_edge * dTdn, where)
+            if kind == "radiation":  # -k dT/dn = e sigma (T^4 - T_inf^4): T_inf^4 = T^4 + k dT/dn / (e sigma)
+                return _printed(sp.Pow(T_edge ** 4 + k_edge * dTdn / number(radiated), sp.Rational(1, 4)), where)
+            if radiated:
+                raise ManufactureError(f"boundary.{edge}.emissivity", "a manufactured Robin wall that radiates is "
+                                       "not derived: its T_inf is the root of the quartic h T_inf + e sigma "
+                                       "T_inf^4 = h T + e sigma T^4 + k dT/dn (use type = \"radiation\", whose "
+                                       "T_inf is closed-form, or drop the emissivity)")
             h_sym = wall.restrict(to_sympy(h))
             if _residual(h_sym) == 0:
                 raise ManufactureError(f"boundary.{edge}.h", "Robin h is zero: T_inf = T + (k/h) dT/dn is "
                                                              "singular (use a Neumann edge)")
-            return _printed(T_edge + side.k * dTdn / h_sym, where)
+            return _printed(T_edge + k_edge * dTdn / h_sym, where)
 
-        key = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf"}[kind]
+        key = {"dirichlet": "value", "neumann": "flux", "robin": "T_inf", "radiation": "T_inf"}[kind]
         where = f"boundary.{edge}.{key}"
         if interface is None or edge == "left":
             text = edge_data(L, where)

@@ -10,6 +10,8 @@ Each family module holds its exact solution, its ``Problem`` builders and its ``
   from this package, where docs/manufactured.md points);
 * ``steady``: steady problems (``steady = true``), manufactured, for the spatial claims without a
   time error (``STEADY_TOML``);
+* ``nonlinear``: radiating walls and k(T), rho_c(T) (a radiating rod in closed form, manufactured
+  cases; ``NONLINEAR_TOML``), for no claim: the report's extensions;
 * ``nafems``: the published benchmark NAFEMS T3 with its target value;
 * ``curved``: disks, an annulus, a box with a hole and the L-shape (walls that are not lattice
   lines; the L-shape with its declared order below 2).
@@ -19,11 +21,11 @@ Each family module holds its exact solution, its ``Problem`` builders and its ``
 from __future__ import annotations
 
 from ...core.case import Case
-from . import curved, interface, manufactured, nafems, separable, stefan, steady
+from . import curved, interface, manufactured, nafems, nonlinear, separable, stefan, steady
 from .manufactured import MMS_TOML
 
 CASES: tuple[Case, ...] = (*separable.CASES, *interface.CASES, *stefan.CASES, *manufactured.CASES, *steady.CASES,
-                          *nafems.CASES,
+                          *nonlinear.CASES, *nafems.CASES,
                           *curved.CASES)
 
 __all__ = ["CASES", "MMS_TOML"]
