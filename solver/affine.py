@@ -174,7 +174,7 @@ def reduce_system(n_ext: int, free: np.ndarray, relations: dict[int, Affine],
         terms += [(r, w, f, point) for w, f, point in rel.data]
     P_bf = sp.csr_matrix((vals_f, (rows_f, cols_f)), shape=(nb, nf))
     P_bb = sp.csr_matrix((vals_b, (rows_b, cols_b)), shape=(nb, nb))
-    H = _neumann_series(P_bb)
+    H = neumann_series(P_bb)
     G = sp.csr_matrix(H @ P_bf)
     L = sp.csr_matrix(L)
     L_ff = L[:, free]
@@ -186,7 +186,7 @@ def reduce_system(n_ext: int, free: np.ndarray, relations: dict[int, Affine],
     return ReducedSystem(A, free, algebraic, G, H, K, DataVector(nb, terms), source)
 
 
-def _neumann_series(P_bb: sp.csr_matrix, max_depth: int = 64) -> sp.csr_matrix:
+def neumann_series(P_bb: sp.csr_matrix, max_depth: int = 64) -> sp.csr_matrix:
     """(I - P_bb)^-1 = I + P + P^2 + ... , finite because relations form a DAG (P nilpotent)."""
     nb = P_bb.shape[0]
     total = sp.identity(nb, format="csr")

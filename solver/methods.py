@@ -3,8 +3,10 @@
 Each is a particle variant (``solver.variants``) solved on a static lattice by ``solver.sph``
 (``fixed``, and ``steady``: the same assembly solved at rest, ``solver.steady``); ``sph-fdm`` tracks a moving front (``solver.stefan``) and ``sph`` solves it in
 enthalpy form (``solver.enthalpy``). Every strategy receives the method's options instance
-(``solver.options``). Adding a particle variant is one class in ``solver.variants`` and one
-``Method`` here.
+(``solver.options``). Nonlinear problems (radiating walls, k(T), rho_c(T)) on the box lattice go
+to ``solver.nonlinear`` (``sph-fdm``, ``sph`` and ``cspm`` declare ``nonlinear``; ``sph-ghost``'s
+mirror relations are linear only). Adding a particle variant is one class in ``solver.variants``
+and one ``Method`` here.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from ..core.solution import Solution
 from . import enthalpy, stefan
 from .options import DISCRETISATION, EnthalpyParticleOptions, ParticleOptions, RawParticleOptions
 from .curved import solve_curved
+from .nonlinear import nonlinear_reason, solve_nonlinear
 from .sph import solve_particles
 from .variants import VARIANTS
 
@@ -27,16 +30,19 @@ def _fixed(name: str):
             raise ProblemError("option 'mushy' applies to phase-change cases only")
         if not problem.domain.fits_lattice:
             return solve_curved(problem, n, variant, o)
+        if problem.nonlinear:
+            return solve_nonlinear(problem, n, variant, o)
         return solve_particles(problem, n, variant, o)
     return solve
 
 
 def _interface_check(name: str):
-    """Why the variant ``name`` cannot take a problem: its interface, then its domain."""
+    """Why the variant ``name`` cannot take a problem: its interface, its domain, then its
+    nonlinearity (``solver.nonlinear``; asked only of the methods that declare ``nonlinear``)."""
     variant = VARIANTS[name]
 
     def supports(problem: Problem) -> str | None:
-        return variant.interface_reason(problem) or variant.domain_reason(problem)
+        return variant.interface_reason(problem) or variant.domain_reason(problem) or nonlinear_reason(problem)
     return supports
 
 
@@ -64,11 +70,13 @@ METHODS = (
     Method("sph-fdm", "SPH interior + FDM boundary band + Eq. 7-8 closures (the paper's method)",
            ParticleOptions, _fixed("sph-fdm"), _front_tracking, _interface_check("sph-fdm"),
            style={"color": "#0072B2", "marker": "o", "linestyle": "-"},
-           discretisation=DISCRETISATION, front_discretisation=stefan.DISCRETISATION, steady=_fixed("sph-fdm")),
+           discretisation=DISCRETISATION, front_discretisation=stefan.DISCRETISATION, steady=_fixed("sph-fdm"),
+           nonlinear=True),
     Method("sph", "SPH with the kernel truncated at the boundary, two-point closures; enthalpy SPH for fronts",
            EnthalpyParticleOptions, _fixed("sph"), _enthalpy, _interface_check("sph"),
            style={"color": "#D55E00", "marker": "s", "linestyle": "--"},
-           discretisation=DISCRETISATION, front_discretisation=enthalpy.DISCRETISATION, steady=_fixed("sph")),
+           discretisation=DISCRETISATION, front_discretisation=enthalpy.DISCRETISATION, steady=_fixed("sph"),
+           nonlinear=True),
     Method("sph-ghost", "SPH with mirror (ghost) particles outside the boundary",
            RawParticleOptions, _fixed("sph-ghost"), None, _interface_check("sph-ghost"),
            style={"color": "#CC79A7", "marker": "^", "linestyle": "-."}, discretisation=DISCRETISATION,
@@ -76,6 +84,6 @@ METHODS = (
     Method("cspm", "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures",
            ParticleOptions, _fixed("cspm"), None, _interface_check("cspm"),
            style={"color": "#009E73", "marker": "D", "linestyle": ":"}, discretisation=DISCRETISATION,
-           steady=_fixed("cspm")),
+           steady=_fixed("cspm"), nonlinear=True),
 )
 """The particle methods, one per variant of ``solver.variants`` (its table says what each is)."""
