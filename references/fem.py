@@ -73,6 +73,13 @@ Steady problems (``Problem.steady``, ``steady_dofs``): K T = F with the Dirichle
 one solve by ``STEP_SOLVER`` (K alone is SPD once a wall is Dirichlet or Robin, which a steady
 problem has); the Solution has dt None, 0 steps and the options as given.
 
+Nonlinear problems (``Problem.nonlinear``: radiating walls, k(T), rho_c(T); ``fem_nonlinear``):
+the same steady solve and theta-steps (dt rule with ``Problem.alpha_max``, the CN + P2
+Richardson step) with the nonlinear terms solved by Newton's method, once (steady: the
+Solution's ``steps`` is the iteration count) or once per time step (from T^m). The Newton
+corrections use ``NEWTON_SOLVER``; ``Solution.diagnostics`` holds the counts and the first
+solve's correction history. Linear problems do not enter this code.
+
 Phase change (``Problem.phase_change``): ``fem-p1``'s moving-front strategy is ``references.fem_stefan``
 (enthalpy method, backward Euler only); ``fem-p2`` has none (``references.methods``).
 """
@@ -94,16 +101,19 @@ from ..core.problem import Problem, ProblemError, initial_values, lattice_spacin
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
 from .fem_assembly import HEX_INTORDER, Discretisation, InterfaceDofs, assemble, build_basis, evaluate
+from .fem_nonlinear import NonlinearSystem
 from .mesh import domain_length, wall_band
 from .options import FEM_DISCRETISATION, ReferenceOptions
 
 
 def richardson_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
-                     theta: float, order: int = 1) -> np.ndarray:
+                     theta: float, order: int = 1, advance=None) -> np.ndarray:
     """(4 T_{dt/2} - T_dt) / 3 from theta-scheme runs with ``steps`` steps of dt and 2 ``steps``
-    of dt/2 (module doc: fourth order for CN, whose error expands in even powers of dt)."""
-    coarse = theta_steps(disc, T0, t0, dt, steps, theta, order)
-    fine = theta_steps(disc, T0, t0, 0.5 * dt, 2 * steps, theta, order)
+    of dt/2 (module doc: fourth order for CN, whose error expands in even powers of dt);
+    ``advance(disc, T0, t0, dt, steps, theta, order)`` the run (default ``theta_steps``)."""
+    advance = theta_steps if advance is None else advance
+    coarse = advance(disc, T0, t0, dt, steps, theta, order)
+    fine = advance(disc, T0, t0, 0.5 * dt, 2 * steps, theta, order)
     return (4.0 * fine - coarse) / 3.0
 
 
@@ -118,6 +128,16 @@ STEP_SOLVER = {order: SizeRule(direct=Direct(permc_spec="MMD_AT_PLUS_A", diag_pi
 symmetric PSD), so SuperLU runs in symmetric mode on a minimum-degree ordering of A^T + A without
 pivoting (2-3x less fill and time than the default COLAMD at 1e5 dofs); in 3D from 16^3 free
 dofs, CG (below that both cost the same: docs/solvers.md; module doc)."""
+
+
+NEWTON_SOLVER = {order: SizeRule(direct=Direct(permc_spec="MMD_AT_PLUS_A"),
+                                 krylov=Krylov("gmres", "amg", rtol=rtol), krylov_from=KRYLOV_FROM_3D)
+                 for order, rtol in KRYLOV_RTOL.items()}
+"""The Newton corrections' solver per degree (``fem_nonlinear``): the Jacobian is not symmetric
+with k(T) or rho_c(T), so SuperLU with partial pivoting (scipy's threshold 1) on the step
+solver's ordering, and in 3D from 16^3 free dofs GMRES with pyamg's smoothed aggregation to the
+step solver's tolerances (a steady Jacobian is as ill-conditioned as K: BiCGSTAB with Jacobi
+broke down on it at n = 17, measured)."""
 
 
 def theta_steps(disc: Discretisation, T0: np.ndarray, t0: float, dt: float, steps: int,
@@ -309,9 +329,11 @@ def initial_dofs(problem: Problem, basis: CellBasis, dx: float) -> np.ndarray:
 
 
 def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values: np.ndarray,
-                  dt: float | None, steps: int, wall_s: float, options: ReferenceOptions) -> Solution:
+                  dt: float | None, steps: int, wall_s: float, options: ReferenceOptions,
+                  diagnostics: dict | None = None) -> Solution:
     """Wrap FEM dof values at t_end as a Solution (nodes = the dof locations, each once; module
-    doc for interfaces); ``options`` the resolved options instance."""
+    doc for interfaces); ``options`` the resolved options instance, ``diagnostics`` the Newton
+    counts of a nonlinear run."""
     dx = lattice_spacing(problem, n)
     primary, right, owner = node_layout(basis)
     nodes = np.ascontiguousarray(basis.doflocs[:, primary].T)
@@ -326,7 +348,7 @@ def make_solution(problem: Problem, n: int, order: int, basis: CellBasis, values
                     nodes=nodes, values=values[primary].copy(), t=problem.t_end, dx=dx, dt=dt,
                     steps=steps, dofs=int(basis.N), wall_s=wall_s, options=options,
                     band=band, volumes=volumes,
-                    interface=interface, interpolant=FemField(basis, values),
+                    interface=interface, interpolant=FemField(basis, values), diagnostics=diagnostics or {},
                     cells=None if problem.domain.fits_lattice else node_of_dof(primary, basis.N)[basis.element_dofs.T])
 
 
@@ -344,16 +366,29 @@ def solve_fem(problem: Problem, n: int, order: int,
     basis = build_basis(problem, n, order)
     disc = assemble(problem, basis)
     dx = lattice_spacing(problem, n)
+    nonlinear = NonlinearSystem(problem, disc, NEWTON_SOLVER[order]) if problem.nonlinear else None
     if problem.steady:
-        T = steady_dofs(disc, initial_dofs(problem, basis, dx), problem.t_start, order)
-        return make_solution(problem, n, order, basis, T, None, 0, time.perf_counter() - start, options)
+        guess = initial_dofs(problem, basis, dx)
+        if nonlinear is None:
+            T = steady_dofs(disc, guess, problem.t_start, order)
+            return make_solution(problem, n, order, basis, T, None, 0, time.perf_counter() - start, options)
+        T = nonlinear.steady(guess)
+        return make_solution(problem, n, order, basis, T, None, nonlinear.log.iterations[0],
+                             time.perf_counter() - start, options, nonlinear.log.summary())
     discretisation = FEM_DISCRETISATION[order]
     scheme = scheme_for(options.scheme, discretisation)
     length = max(problem.extent) if problem.domain.fits_lattice else domain_length(problem.domain)
     step = scheme.step(discretisation, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                        length=length, alpha_max=disc.alpha_max)
     T0 = initial_dofs(problem, basis, dx)
-    advance = richardson_steps if scheme.rule(discretisation).extrapolated else theta_steps
-    T = advance(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta, order)
+    run = theta_steps
+    if nonlinear is not None:
+        def run(_disc, T, t0, dt, steps, theta, _order):
+            return nonlinear.theta_steps(T, t0, dt, steps, theta)
+    if scheme.rule(discretisation).extrapolated:
+        T = richardson_steps(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta, order, advance=run)
+    else:
+        T = run(disc, T0, problem.t_start, step.dt, step.steps, scheme.theta, order)
     return make_solution(problem, n, order, basis, T, step.dt, step.steps, time.perf_counter() - start,
-                         dataclasses.replace(options, scheme=scheme.name, dt_factor=step.factor))
+                         dataclasses.replace(options, scheme=scheme.name, dt_factor=step.factor),
+                         {} if nonlinear is None else nonlinear.log.summary())

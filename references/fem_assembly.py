@@ -6,7 +6,10 @@ T_h = g on the Dirichlet edges such that for every test function v vanishing the
     d/dt ∫ rho_c T v  +  ∫ k ∇T·∇v  +  Σ_Robin ∫_Γ h T v
         =  ∫ q v  +  Σ_Neumann ∫_Γ q_in v  +  Σ_Robin ∫_Γ h T_inf v,
 
-i.e. ``M dT/dt + K T = F(t)``. The boundary terms come from integrating ∫ div(k∇T) v by parts:
+i.e. ``M dT/dt + K T = F(t)``. A radiating wall (``Robin.emissivity`` > 0) adds
+∫_Γ emissivity sigma (T^4 - T_inf^4) v to the left-hand side: its T_inf^4 part is a load term
+here, its T^4 part and a T-dependent k or rho_c (a ``TemperatureLaw``, 0 in M and K) are the
+nonlinear terms of ``references.fem_nonlinear``. The boundary terms come from integrating ∫ div(k∇T) v by parts:
 the boundary integral is ∫_Γ k dT/dn v with n outward, and the Problem's conventions give
 k dT/dn = q_in on a Neumann edge (q_in the flux *into* the body, W/m^2) and
 k dT/dn = -h (T - T_inf) on a Robin edge (h in W/(m^2 K)).
@@ -79,7 +82,7 @@ from skfem import (
 from skfem.helpers import dot, grad
 
 from ..core.lattice import INWARD
-from ..core.problem import Dirichlet, Field, Neumann, Problem, ProblemError, Robin, lattice_spacing
+from ..core.problem import SIGMA, Dirichlet, Field, Neumann, Problem, ProblemError, Robin, TemperatureLaw, lattice_spacing
 from .mesh import project_to_wall, triangulate
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2,
@@ -217,14 +220,20 @@ def build_basis(problem: Problem, n: int, order: int) -> CellBasis:
 
 def element_materials(problem: Problem, basis: CellBasis) -> tuple[np.ndarray, np.ndarray]:
     """Piecewise-constant (k, rho_c) per element, shape (elements,): ``problem.material`` left
-    of the interface (element centroid x < a), ``problem.interface.right`` right of it."""
+    of the interface (element centroid x < a), ``problem.interface.right`` right of it. A
+    property that depends on T (a ``TemperatureLaw``) is 0 here: its terms are the nonlinear
+    ones of ``references.fem_nonlinear``."""
     ones = np.ones(basis.nelems)
-    k, rho_c = problem.material.k * ones, problem.material.rho_c * ones
+    k, rho_c = (_constant_part(problem.material.k) * ones, _constant_part(problem.material.rho_c) * ones)
     if problem.interface is not None:
         right = _centroids_x(basis.mesh) > problem.interface.x
         k[right] = problem.interface.right.k
         rho_c[right] = problem.interface.right.rho_c
     return k, rho_c
+
+
+def _constant_part(value) -> float:
+    return 0.0 if isinstance(value, TemperatureLaw) else value
 
 
 @dataclass(frozen=True, eq=False)
@@ -367,6 +376,12 @@ def _robin_load(cond: Robin, t_start: float) -> QuadData:
     return lambda x, y, t, z=None: cond.h(x, y, t_start, z) * cond.T_inf(x, y, t, z)
 
 
+def _radiation_load(cond: Robin) -> QuadData:
+    """emissivity sigma T_inf^4 (W/m^2): the radiation received from the surroundings, the load
+    part of a radiating wall (the emitted part is ``fem_nonlinear``'s)."""
+    return lambda x, y, t, z=None: cond.emissivity * SIGMA * cond.T_inf(x, y, t, z) ** 4
+
+
 def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
     """Assemble M, K, the load terms and the Dirichlet data of ``problem`` on ``basis``."""
     mesh, elem = basis.mesh, basis.elem
@@ -394,6 +409,8 @@ def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
         elif isinstance(cond, Robin):
             stiffness = stiffness + _facet_mass(fb, cond.h, problem.t_start)
             terms.append(LoadTerm(fb, _robin_load(cond, problem.t_start), cond.T_inf.time_dependent))
+            if cond.radiates:
+                terms.append(LoadTerm(fb, _radiation_load(cond), cond.T_inf.time_dependent))
         else:
             raise ProblemError(f"FEM: unsupported condition {type(cond).__name__} on {edge}")
     constant = sum((term.assemble(problem.t_start) for term in terms if not term.time_dependent),
@@ -401,4 +418,12 @@ def assemble(problem: Problem, basis: CellBasis) -> Discretisation:
     return Discretisation(basis=basis, mass=sp.csr_matrix(mass), stiffness=sp.csr_matrix(stiffness),
                           dirichlet_dofs=taken, dirichlet_data=tuple(dirichlet),
                           load_terms=tuple(terms), load_constant=constant,
-                          alpha_max=float(np.max(k / rho_c)))
+                          alpha_max=_alpha_max(problem, k, rho_c))
+
+
+def _alpha_max(problem: Problem, k: np.ndarray, rho_c: np.ndarray) -> float:
+    """max k/rho_c over the elements; a variable material's bound over the problem's temperature
+    span (``Problem.alpha_max``), nan on a steady problem (no time step asks for it)."""
+    if not problem.material.variable:
+        return float(np.max(k / rho_c))
+    return float("nan") if problem.steady else problem.alpha_max()

@@ -119,6 +119,17 @@ values are then computed by the formula above from the (y-closed) columns at a -
 the y-edges included, except that a Dirichlet y-edge with perfect contact gives its datum at
 (a, y_edge) (the rule of the particle methods, ``solver.interface``).
 
+Nonlinear problems (``Problem.nonlinear``: radiating walls, k(T), rho_c(T)):
+``NonlinearEquation``, the same theta-scheme with the coefficients of ``fvm_nonlinear`` re-set
+before every FiPy sweep, swept per step (steady: once) to that module's residual rule, each sweep
+one ``CachedLU`` solve (assembled and factorised per sweep). The explicit diffusion of T^m is
+div(k_f grad T^m) from T.old's face gradient (``ExplicitDiffusionTerm`` multiplies the current
+iterate's cell values, which a sweep changes); forced through this code, a linear problem gives
+the linear code's answer to 1e-14 (tested). A steady Solution's ``steps`` is its sweep count;
+the reconstruction's wall closure at a radiating wall solves the nonlinear closure for T_b
+(``fvm_nonlinear.wall_temperature``), with k the wall cell's k(T). Linear problems do not enter
+this code.
+
 Phase change (``Problem.phase_change``): ``fvm``'s moving-front strategy is
 ``references.fvm_stefan`` (enthalpy method, backward Euler only; option ``mushy``). ``scheme``
 defaults to cn without and be with a phase change (the default schemes of the two rules);
@@ -151,9 +162,11 @@ from ..core.band import band_mask as nodes_in_band
 from ..core.band import near_line
 from ..core.lattice import Lattice, interface_column
 from ..core.linear_solve import KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError
-from ..core.problem import Dirichlet, Neumann, Problem, ProblemError, Robin, initial_values, lattice_spacing
+from ..core.problem import (SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin, TemperatureLaw, check_span,
+                            initial_values, lattice_spacing)
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
+from .fvm_nonlinear import Sweeps, wall_temperature
 from .mesh import domain_length, triangulate, wall_band
 from .options import FVM_DISCRETISATION, ReferenceOptions
 
@@ -270,6 +283,11 @@ class BoundaryData:
         if self.varies:
             self._set(t)
 
+    def reset(self, k_face: np.ndarray, t: float) -> None:
+        """The data at t with the face conductivity ``k_face`` (a k(T) changes it every sweep)."""
+        self.k_face = k_face
+        self._set(t)
+
     def _set(self, t: float) -> None:
         self.value.setValue(self.edge_data(Dirichlet, "value", t))
         self.grad.setValue(self.edge_data(Neumann, "flux_in", t) / self.k_face * self.normals)
@@ -282,12 +300,18 @@ def robin_terms(mesh, data: BoundaryData, k: CellVariable,
 
     The Robin face flux into a cell is then div(R g) - div(R h) T_P with g = h T_inf.
     """
+    return robin_coefficient(mesh, data.mask(Robin), k.harmonicFaceValue,
+                             FaceVariable(mesh=mesh, value=data.edge_data(Robin, "h", t0)))
+
+
+def robin_coefficient(mesh, faces: np.ndarray, k_f, h: FaceVariable) -> tuple[FaceVariable, CellVariable]:
+    """(R, div(R h)) of ``robin_terms`` on the faces ``faces`` for the face conductivity ``k_f``
+    and the Robin coefficient ``h`` (FaceVariables: a nonlinear problem re-sets them per sweep)."""
     n = FaceVariable(mesh=mesh, value=mesh.faceNormals, rank=1)
     d_pf = FaceVariable(mesh=mesh, rank=1,
                         value=mesh._faceToCellDistanceRatio * mesh.cellDistanceVectors)
-    a = FaceVariable(mesh=mesh, value=data.edge_data(Robin, "h", t0)) * n
-    k_f = k.harmonicFaceValue
-    coeff = FaceVariable(mesh=mesh, value=data.mask(Robin)) * k_f * n / (d_pf.dot(a) + k_f)
+    a = h * n
+    coeff = FaceVariable(mesh=mesh, value=faces) * k_f * n / (d_pf.dot(a) + k_f)
     return coeff, (coeff * n.dot(a)).divergence
 
 
@@ -340,6 +364,104 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
     return (rhs == 0) if steady else (TransientTerm(coeff=rho_c) == rhs), update
 
 
+class NonlinearLevel:
+    """The T-dependent coefficients of one time level (``fvm_nonlinear`` module doc): k(T) as
+    a CellVariable, the Robin (h, g) of every Robin face with the radiating ones linearised at
+    their wall temperature, and the boundary data."""
+
+    def __init__(self, problem: Problem, mesh, T_cells: np.ndarray, t: float, dx: float):
+        self.material = problem.material
+        self.k = CellVariable(mesh=mesh, value=self._k(T_cells, t))
+        self.k_face = self.k.harmonicFaceValue
+        self.data = BoundaryData(problem, mesh, np.asarray(self.k_face.value), t)
+        self.h = FaceVariable(mesh=mesh, value=0.0)
+        self.g = FaceVariable(mesh=mesh, value=0.0)
+        self.coeff, self.sink = robin_coefficient(mesh, self.data.mask(Robin), self.k_face, self.h)
+        self.cell = np.asarray(mesh.faceCellIDs[0])
+        self.emissivity = np.zeros(len(self.data.x))
+        for edge, cond in problem.boundaries.items():
+            if isinstance(cond, Robin) and cond.radiates:
+                self.emissivity[self.data.faces[edge]] = cond.emissivity
+        self.radiating = self.emissivity > 0
+        self.half = 0.5 * dx
+        self.set(T_cells, t)
+
+    def _k(self, T_cells: np.ndarray, t: float, where: str = "") -> np.ndarray | float:
+        if not isinstance(self.material.k, TemperatureLaw):
+            return self.material.k
+        self.material.check_positive(T_cells, where or f"(fvm, t = {t:.6g} s)")
+        return self.material.k_of(T_cells)
+
+    def set(self, T_cells: np.ndarray, t: float, where: str = "") -> None:
+        """The coefficients at the cell temperatures ``T_cells`` and the data at time t."""
+        if isinstance(self.material.k, TemperatureLaw):
+            self.k.setValue(self._k(T_cells, t, where))
+            self.data.reset(np.array(self.k_face.value, dtype=float), t)
+        else:
+            self.data.update(t)
+        h = self.data.edge_data(Robin, "h", t)
+        g = h * self.data.edge_data(Robin, "T_inf", t)
+        f = self.radiating
+        if f.any():
+            T_inf = self.data.edge_data(Robin, "T_inf", t)[f]
+            c = self.emissivity[f] * SIGMA
+            Tb = wall_temperature(np.asarray(self.k_face.value)[f] / self.half, T_cells[self.cell[f]], h[f], c, T_inf)
+            g[f] = h[f] * T_inf + c * (3.0 * Tb ** 4 + T_inf ** 4)
+            h[f] = h[f] + 4.0 * c * Tb ** 3
+        self.h.setValue(h)
+        self.g.setValue(g)
+
+
+class NonlinearEquation:
+    """``build_equation``'s theta-scheme for a nonlinear problem, its coefficients re-set per
+    sweep (``fvm_nonlinear``): the new level implicit with weight theta, the old level (T^m, set
+    once per step) explicit with 1 - theta, its diffusion as div(k_f grad T^m) from T.old's face
+    gradient (FiPy's ``ExplicitDiffusionTerm`` would take the current iterate's cell values),
+    and the TransientTerm with rho_c(theta T + (1 - theta) T^m)."""
+
+    def __init__(self, problem: Problem, mesh, T: CellVariable, theta: float, dx: float, steady: bool):
+        self.problem, self.T, self.theta = problem, T, theta
+        t0 = problem.t_start
+        cells = np.array(T.value, dtype=float)
+        self.new = NonlinearLevel(problem, mesh, cells, t0, dx)
+        self.old = NonlinearLevel(problem, mesh, cells, t0, dx) if theta < 1.0 else None
+        keep = FaceVariable(mesh=mesh, value=~self.new.data.mask(Robin))
+        rhs = DiffusionTerm(coeff=theta * self.new.k_face * keep) - ImplicitSourceTerm(coeff=theta * self.new.sink)
+        explicit = [theta * (self.new.coeff * self.new.g).divergence]
+        for var, level in [(T, self.new)] + ([(T.old, self.old)] if self.old is not None else []):
+            var.constrain(level.data.value, where=level.data.mask(Dirichlet))
+            var.faceGrad.constrain(level.data.grad, where=level.data.mask(Neumann))
+        if self.old is not None:
+            old = self.old
+            explicit += [(1.0 - theta) * (old.k_face * keep * T.old.faceGrad).divergence,
+                         (1.0 - theta) * (old.coeff * old.g).divergence, -(1.0 - theta) * old.sink * T.old]
+        self.q = problem.source
+        self.x, self.y = _xy(mesh.cellCenters.value, problem.dim)
+        self.z = _z(mesh.cellCenters.value, problem.dim)
+        self.source = CellVariable(mesh=mesh, value=0.0 if self.q is None else self.q(self.x, self.y, t0, self.z))
+        explicit.append(self.source)
+        rhs += sum(explicit[1:], explicit[0])
+        self.rho_c = CellVariable(mesh=mesh, value=problem.material.rho_c_of(cells))
+        self.eq = (rhs == 0) if steady else (TransientTerm(coeff=self.rho_c) == rhs)
+
+    def begin_step(self, t: float, t_new: float) -> None:
+        """The old level at T.old and t, the source at the step's levels."""
+        if self.old is not None:
+            self.old.set(np.array(self.T.old.value, dtype=float), t)
+        q, theta = self.q, self.theta
+        if q is not None and q.time_dependent:
+            self.source.setValue(theta * q(self.x, self.y, t_new, self.z) + (1.0 - theta) * q(self.x, self.y, t, self.z))
+
+    def before_sweep(self, t_new: float, where: str) -> None:
+        """The new level's coefficients at the current iterate T."""
+        cells = np.array(self.T.value, dtype=float)
+        self.new.set(cells, t_new, where)
+        if isinstance(self.problem.material.rho_c, TemperatureLaw):
+            W = self.theta * cells + (1.0 - self.theta) * np.array(self.T.old.value, dtype=float)
+            self.problem.material.check_positive(W, where)
+            self.rho_c.setValue(self.problem.material.rho_c_of(W))
+
+
 def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
     """Distance-2 colouring of the cells of a (nx,), (nx, ny) or (nx, ny, nz) grid (FiPy order,
     x fastest): (i + 2 j + 3 k) mod (2 d + 1), so that no two cells of one colour share a
@@ -356,6 +478,7 @@ class CachedLU:
                  data_varies: bool):
         self.eq, self.T, self.dt, self.solver = eq, T, dt, solver
         L, b = self._assemble()
+        self.b = b
         self.maxdiag = max(np.abs(L.diagonal()))
         self.scale = 1 / self.maxdiag
         self.L = (L * self.scale).tocsr()
@@ -401,9 +524,18 @@ class CachedLU:
             return self._assemble()[1]
         return self.R @ np.asarray(self.T.old.value, dtype=float) + self.c
 
-    def step(self, step: int) -> None:
-        """One solve of L T = b(T.old) into T, FiPy's refinement loop and stopping rule."""
-        b = self.rhs() * self.scale
+    def residual(self) -> float:
+        """|L T - b|_2 / |b|_2 of the current T with the system assembled at construction (FiPy's
+        sweep residual, relative: ``fvm_nonlinear``)."""
+        x = np.asarray(self.T.value, dtype=float)
+        return float(np.linalg.norm(self.L @ x - self.b * self.scale) / np.linalg.norm(self.b * self.scale))
+
+    def step(self, step: int, b: np.ndarray | None = None, refine: bool = False) -> None:
+        """One solve of L T = b(T.old) into T, FiPy's refinement loop and stopping rule (``b``:
+        the right-hand side already assembled, else it is assembled here; ``refine``: at least
+        one LU correction even when T already meets the rule, as a sweep needs, whose start is
+        the last iterate)."""
+        b = (self.rhs() if b is None else b) * self.scale
         x = np.array(self.T.value, dtype=float)
         if self.krylov:
             try:
@@ -416,7 +548,7 @@ class CachedLU:
         for iteration in range(iterations):
             r = self.L @ x - b
             residual = np.sqrt(np.sum(r ** 2))
-            if residual <= bound:
+            if residual <= bound and not (refine and iteration == 0):
                 break
             x -= self.solve(r, None)
         if iteration + 1 >= LU_ITERATIONS or not math.isfinite(residual):
@@ -436,6 +568,9 @@ def boundary_value(cond, T1: np.ndarray, T2: np.ndarray, k: np.ndarray, x, y, t:
     else:
         beta = cond.h(x, y, t, z)
         gamma = beta * cond.T_inf(x, y, t, z)
+        if cond.radiates:  # k dT/ds = flux out at T_b, nonlinear in T_b
+            return wall_temperature(8.0 * k / (3.0 * dx), (9.0 * T1 - T2) / 8.0, beta, cond.emissivity * SIGMA,
+                                    cond.T_inf(x, y, t, z))
     return (k * (9.0 * T1 - T2) + 3.0 * dx * gamma) / (8.0 * k + 3.0 * dx * beta)
 
 
@@ -655,6 +790,8 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     x, y = _xy(nodes.T, problem.dim)
     T0 = initial_values(problem, nodes)
     T = CellVariable(mesh=mesh, value=T0, hasOld=True)
+    if problem.nonlinear:
+        return _solve_nonlinear(problem, n, options, scheme, theta, mesh, dx, nodes, T, start)
     k_cells, rc_cells = cell_materials(problem, x)
     k = CellVariable(mesh=mesh, value=k_cells)
     rho_c = CellVariable(mesh=mesh, value=rc_cells)
@@ -679,6 +816,47 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
         cached.step(step)
     return _solution(problem, n, mesh, dx, nodes, T, k_cells, iface, dt, steps,
                      dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor), start)
+
+
+def _solve_nonlinear(problem: Problem, n: int, options: ReferenceOptions, scheme, theta: float, mesh, dx: float,
+                     nodes: np.ndarray, T: CellVariable, start: float) -> Solution:
+    """``solve_fvm`` for a nonlinear problem: FiPy sweeps (``fvm_nonlinear``) of the steady
+    equation, or of every theta-step; a steady Solution's ``steps`` is its sweep count."""
+    equation = NonlinearEquation(problem, mesh, T, theta, dx, problem.steady)
+    solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
+    shape = tuple(int(round(L / dx)) for L in problem.extent)
+    sweeps = Sweeps()
+
+    def solve(t_new: float, dt: float, step: int, where: str) -> None:
+        def sweep() -> float:
+            equation.before_sweep(t_new, f"({where})")
+            cached = CachedLU(equation.eq, T, dt, solver, shape, data_varies=True)
+            residual = cached.residual()
+            cached.step(step, cached.b, refine=True)
+            return residual
+        sweeps.run(sweep, where)
+
+    if problem.steady:
+        solve(problem.t_start, 1.0, 0, "steady solve")
+        dt, steps = None, sweeps.counts[0]
+    else:
+        material = problem.material
+        alpha_max = problem.alpha_max() if material.variable else material.alpha
+        time_step = scheme.step(FVM_DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
+                                length=max(problem.extent), alpha_max=alpha_max)
+        dt, steps = time_step.dt, time_step.steps
+        span = problem.temperature_span() if material.variable else None
+        for step in range(steps):
+            t = problem.t_start + step * dt
+            T.updateOld()
+            equation.begin_step(t, t + dt)
+            solve(t + dt, dt, step, f"step {step + 1}, t = {t + dt:.6g} s")
+            if span is not None:
+                check_span(np.asarray(T.value), span, t + dt)
+        options = dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor)
+    k_cells = problem.material.k_of(np.asarray(T.value, dtype=float))
+    solution = _solution(problem, n, mesh, dx, nodes, T, k_cells, None, dt, steps, options, start)
+    return dataclasses.replace(solution, diagnostics=sweeps.summary())
 
 
 def _solution(problem: Problem, n: int, mesh, dx: float, nodes: np.ndarray, T: CellVariable, k_cells: np.ndarray,

@@ -9,6 +9,11 @@ Steady problems: each method's own steady solve (``fem.steady_dofs``, ``fvm``'s 
 ``exact`` samples the steady exact solution.
 FiPy is imported only when ``fvm`` runs.
 
+Nonlinear problems (radiating walls, k(T), rho_c(T)): every method here declares ``nonlinear``;
+fem-p1/fem-p2 solve them by Newton's method (``references.fem_nonlinear``), fvm by FiPy sweeps
+(``references.fvm_nonlinear``), steady and transient, on every domain each method solves
+(fvm: boxes in 1D-3D); ``exact`` samples the exact solution.
+
 Curved and polygonal domains: ``fem-p1`` and ``fem-p2`` solve them on the body-fitted triangle
 mesh of ``references.mesh`` (P2 with curved, isoparametric wall elements) and ``exact`` samples
 the clipped lattice; ``fvm`` refuses them (``_fvm_domain``: FiPy's cell-centred fluxes do not
@@ -60,9 +65,16 @@ def _fvm(problem: Problem, n: int, o: EnthalpyReferenceOptions) -> Solution:
     return solve_fvm(problem, n, o)
 
 
+def _linear_fronts(problem: Problem) -> str | None:
+    """The enthalpy references (moving fronts) have no nonlinear terms: refused, not dropped."""
+    if problem.phase_change is None or not problem.nonlinear:
+        return None
+    return f"its phase-change strategy solves linear problems only (this one has {', '.join(problem.nonlinear)})"
+
+
 def _fvm_domain(problem: Problem) -> str | None:
     if problem.domain.fits_lattice:
-        return None
+        return _linear_fronts(problem)
     return ("FiPy's two-point fluxes have no non-orthogonality correction, so on the triangle mesh or Cartesian "
             f"cut cells of a {problem.domain.shape} domain fvm does not converge (measured orders < 1)")
 
@@ -82,18 +94,20 @@ def _exact(problem: Problem, n: int, o: ExactOptions) -> Solution:
 
 METHODS = (
     Method("fem-p1", "FEM reference: P1 (1D) / Q1 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
-           EnthalpyReferenceOptions, _fem(1), solve_fem_stefan, kind="reference",
+           EnthalpyReferenceOptions, _fem(1), solve_fem_stefan, _linear_fronts, kind="reference",
            style={"color": "#E69F00", "marker": "v", "linestyle": (0, (5, 1.5))},
-           discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION, steady=_fem(1)),
+           discretisation=FEM_DISCRETISATION[1], front_discretisation=ENTHALPY_DISCRETISATION, steady=_fem(1),
+           nonlinear=True),
     Method("fem-p2", "FEM reference: P2 (1D) / Q2 (2D, 3D hexahedra) Lagrange elements, theta-scheme (scikit-fem)",
            ReferenceOptions, _fem(2), None, kind="reference",
            style={"color": "#56B4E9", "marker": "P", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
-           discretisation=FEM_DISCRETISATION[2], steady=_fem(2)),
+           discretisation=FEM_DISCRETISATION[2], steady=_fem(2), nonlinear=True),
     Method("fvm", "FiPy cell-centred finite volumes, theta-scheme, LU (reference); enthalpy method for fronts",
            EnthalpyReferenceOptions, _fvm, _fvm_front, _fvm_domain, kind="reference",
            style={"color": "#000000", "marker": "X", "linestyle": (0, (1, 1))},
-           discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION, steady=_fvm),
+           discretisation=FVM_DISCRETISATION, front_discretisation=ENTHALPY_DISCRETISATION, steady=_fvm,
+           nonlinear=True),
     Method("exact", "the exact solution sampled on the lattice (no time stepping)",
-           ExactOptions, _exact, _exact, _has_exact, kind="exact", steady=_exact,
+           ExactOptions, _exact, _exact, _has_exact, kind="exact", steady=_exact, nonlinear=True,
            style={"color": "#777777", "marker": "*", "linestyle": "-"}),
 )
