@@ -451,12 +451,15 @@ class Problem:
         return max(m.alpha_range(*self.temperature_span())[1] if m.variable else m.alpha for m in materials)
 
     def _default_guess(self) -> float:
-        """The starting guess of a steady solve without [initial]: 0 K, or, with a radiating
-        wall, the largest T_inf of the radiating walls (a positive absolute temperature)."""
-        radiating = [edge for edge, c in self.boundaries.items() if isinstance(c, Robin) and c.radiates]
-        if not radiating:
+        """The starting guess of a steady solve without [initial]: 0 K for a linear problem (one
+        solve, the guess is not used), and for a nonlinear one the mean of the wall temperatures
+        the data give (Dirichlet values and T_inf, sampled on each wall), a positive absolute
+        temperature near the solution where a radiating wall or k(T) needs one."""
+        if not self.nonlinear:
             return 0.0
-        return float(max(self.boundaries[e].T_inf.at(self._wall_points(e), self.t_start).max() for e in radiating))
+        values = [getattr(c, name).at(self._wall_points(e), self.t_start) for e, c in self.boundaries.items()
+                  for name in ("value", "T_inf") if hasattr(c, name)]
+        return float(np.mean(np.concatenate(values))) if values else 0.0
 
     def _wall_points(self, edge: str, count: int = 17) -> np.ndarray:
         """Sample points of the boundary segment ``edge`` (a box face by a count^(d-1) grid; a
@@ -571,6 +574,18 @@ class Problem:
         if self.steady:
             parts.append("steady")
         return " ".join(parts)
+
+
+def check_span(T: np.ndarray, span: tuple[float, float], t: float) -> None:
+    """A ProblemError when T leaves ``span`` (``Problem.temperature_span``, K) at time t (s): a
+    transient run with a T-dependent material took its time step's diffusivity bound
+    (``Problem.alpha_max``) over that span, so it holds only there."""
+    low, high = span
+    t_min, t_max = float(np.min(T)), float(np.max(T))
+    if t_min < low or t_max > high:
+        bad = t_min if t_min < low else t_max
+        raise ProblemError(f"T left the span {low:.6g}-{high:.6g} K the time step was chosen for (T = {bad:.6g} K "
+                           f"at t = {t:g} s): the material's diffusivity bound holds only there")
 
 
 def lattice_spacing(problem: Problem, n: int) -> float:

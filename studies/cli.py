@@ -494,8 +494,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         opts = " ".join(f"{k}={v}" for k, v in record["resolved_options"].items())
         print(f"case {record['case']}  method {record['method']}  n {record['n']}  ({opts})")
-        timing = ("steady (one solve, no time steps)" if problem.steady else
-                  f"dt {record['dt']:.4e}  steps {record['steps']}")
+        timing = (f"dt {record['dt']:.4e}  steps {record['steps']}" if not problem.steady else
+                  f"steady (Newton, {record['steps']} iterations, no time steps)" if problem.nonlinear else
+                  "steady (one solve, no time steps)")
         print(f"dx {record['dx']:.4e}  {timing}  dofs {record['dofs']}  wall {record['wall_s']:.3f} s")
         if problem.exact is None:
             print("no exact solution: errors not available")

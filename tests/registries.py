@@ -37,6 +37,13 @@ def phase_change_cases() -> dict:
 
 
 def steady_cases(dim: int | None = None) -> list[str]:
-    """The builtin steady cases (``Problem.steady``), of ``dim`` if given."""
-    tags = {"steady": True} if dim is None else {"steady": True, "dim": dim}
+    """The builtin linear steady cases (``Problem.steady``, not ``Problem.nonlinear``), of ``dim``
+    if given (the nonlinear ones are tested by tests/test_nonlinear_*.py)."""
+    tags = {"steady": True, "nonlinear": ()} if dim is None else {"steady": True, "nonlinear": (), "dim": dim}
     return builtin_cases(**tags)
+
+
+def nonlinear_cases(steady: bool | None = None) -> list[str]:
+    """The builtin nonlinear cases (radiating walls, k(T), rho_c(T)), steady or transient if given."""
+    return [c for c in builtin_cases(**({} if steady is None else {"steady": steady}))
+            if registry.cases()[c].tags.nonlinear]
