@@ -24,10 +24,10 @@ def _grow() -> list:
 
 def test_the_answer_comes_back_and_the_child_is_gone():
     before = os.getpid()
-    assert run_bounded(lambda a, b: (a + b, os.getpid()), 2, 3, seconds=10, megabytes=100)[0] == 5
-    assert os.getpid() == before
-    with pytest.raises(ChildProcessError):  # reaped: no zombie left
-        os.waitpid(-1, os.WNOHANG)
+    answer, child = run_bounded(lambda a, b: (a + b, os.getpid()), 2, 3, seconds=10, megabytes=100)
+    assert answer == 5 and os.getpid() == before and child != before
+    with pytest.raises(ChildProcessError):  # reaped: no zombie left (asked of this child alone: the test
+        os.waitpid(child, os.WNOHANG)       # process may have other children, e.g. under pytest-xdist)
 
 
 def test_an_exception_of_the_work_is_raised_again_with_its_fields():
