@@ -164,6 +164,11 @@ five levels, since three give a CI about ±0.2 wide). n = 129 (2.1e6 particles) 
 16x the n = 65 run (~40 s): past the 60 s a run may take in the paper suite."""
 
 
+LEVELS_NONLINEAR_2D = [17, 33, 65]
+"""The paper suite's 2D levels of the nonlinear cases (fem-p2: ``LEVELS_NONLINEAR_2D_P2``)."""
+LEVELS_NONLINEAR_2D_P2 = [9, 17, 33]
+
+
 def quick_suite() -> Study:
     """A subset for CI: the fixed-boundary 1D cases, two 2D cases, raw vs normalised sph-fdm,
     the interface and moving-front cases with sph-fdm and fem-p1, nafems-t3, jittered robin-2d,
@@ -200,8 +205,11 @@ def paper_suite() -> Study:
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
     methods = builtin_methods("particle", "reference")
     composite = ["composite-1d", "composite-2d"]
-    main = build_study("paper", [c for c in builtin_cases() if c not in composite + ["nafems-t3"]], methods,
-                       levels_1d, levels_2d)
+    nonlinear = [c for c in builtin_cases() if registry.cases()[c].tags.nonlinear]
+    main = build_study("paper", [c for c in builtin_cases() if c not in composite + ["nafems-t3"] + nonlinear],
+                       methods, levels_1d, levels_2d)
+    extensions = build_study("paper", nonlinear, [m for m in methods if m != "fem-p2"], levels_1d, LEVELS_NONLINEAR_2D)
+    extensions_p2 = build_study("paper", nonlinear, ["fem-p2"], levels_1d, LEVELS_NONLINEAR_2D_P2)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257])
@@ -229,7 +237,7 @@ def paper_suite() -> Study:
     three_d_p2 = build_study("paper", cases_3d, ["fem-p2"], [], [], levels_3d=LEVELS_3D_P2)
     three_d_cn = build_study("paper", cases_3d, ["sph-fdm"], [], [], {"scheme": ["cn"]}, levels_3d=LEVELS_3D_CN)
     return _merge("paper", [three_d_cn, curved_cn, curved_sph, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
-                            benchmark, benchmark_fine, disorder, three_d, three_d_p2], [
+                            benchmark, benchmark_fine, disorder, three_d, three_d_p2, extensions, extensions_p2], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
         "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 257) "
@@ -249,6 +257,9 @@ def paper_suite() -> Study:
         "17), and sph-fdm with Crank-Nicolson at n = 17, 25, 33, 49, 65 (274 625 particles), the time-accurate "
         "families that decide C2 and C3 in 3D; n = 129 (2.1e6 particles) is left out: about 16x the time of "
         "n = 65, past the 60 s per run of the paper's budget",
+        "nonlinear cases (radiating walls, k(T), rho_c(T); the report's extensions, no claim): every applicable "
+        "method at n = 21..321 in 1D and 17, 33, 65 in 2D (fem-p2: 9, 17, 33); n = 129 is left out in 2D: the "
+        "transient runs take 50-300 s there (sph-fdm's explicit steps, fem-p2's Newton steps)",
         "particle disorder (claim C6): sph-fdm on robin-2d and mixed-2d with interior particles jittered by "
         "0.05..0.3 dx, kappa 1.2 and 2.0, Laplacians eq5/eq4/fatehi, 3 seeds, n = 17..65 (the full grid to "
         "n = 129: sphfdm study --suite disorder)",

@@ -28,7 +28,7 @@ from sphfdm.studies.suites import DISORDER_GRID, SUITES, Study
 from sphfdm.studies.tables import families
 from report_store import synthetic_store
 
-CASES = ("robin-1d", "neumann-2d", "robin-2d", "dirichlet-3d", "stefan-1d", "disk-dirichlet-2d")
+CASES = ("robin-1d", "neumann-2d", "robin-2d", "dirichlet-3d", "stefan-1d", "disk-dirichlet-2d", "mms-kt-1d")
 MAIN_PAGES = 40
 HTML_LIMIT = 5 * 1024 * 1024
 
@@ -137,6 +137,16 @@ def test_anchors_for_every_claim_case_and_family(layout):
     assert set(hrefs) <= ids, sorted(set(hrefs) - ids)[:5]  # every internal link lands
 
 
+def test_the_extensions_judge_every_nonlinear_family(layout):
+    """The paper suite's nonlinear cases (no claim) are in the extensions section, one table row
+    per family, each with the verdict of C2's rule."""
+    nonlinear = [f for f in families(layout["store"].walk()[0]) if f.nonlinear]
+    section = layout["html"].split('id="extensions"')[1].split('id="cases"')[0]
+    assert nonlinear and section.count("<tr>") - 1 == len(nonlinear)
+    assert all(f'href="#{case_anchor(c)}"' in section for c in {f.case for f in nonlinear})
+    assert section.count('class="verdict ') == len(nonlinear)
+
+
 def test_no_script_and_every_details_has_a_summary(layout):
     doc = layout["doc"]
     assert not any(t == "script" for t, _ in doc.tags) and "<script" not in layout["html"].lower()
@@ -147,8 +157,8 @@ def test_no_script_and_every_details_has_a_summary(layout):
 
 def test_the_order_is_summary_claims_cases_appendix(layout):
     html_text = layout["html"]
-    at = [html_text.index(f'id="{a}"') for a in ("summary", "claims", "C1", "C7", "cases", "evidence", "levels",
-                                                 "run", "failures")]
+    at = [html_text.index(f'id="{a}"') for a in ("summary", "claims", "C1", "C7", "extensions", "cases", "evidence",
+                                                 "levels", "run", "failures")]
     assert at == sorted(at)
     assert html_text.index('class="verdicts"') < html_text.index('<nav class="toc"')  # the table before the contents
 
