@@ -4,8 +4,8 @@ Each is a particle variant (``solver.variants``) solved on a static lattice by `
 (``fixed``, and ``steady``: the same assembly solved at rest, ``solver.steady``); ``sph-fdm`` tracks a moving front (``solver.stefan``) and ``sph`` solves it in
 enthalpy form (``solver.enthalpy``). Every strategy receives the method's options instance
 (``solver.options``). Nonlinear problems (radiating walls, k(T), rho_c(T)) on the box lattice go
-to ``solver.nonlinear`` (``sph-fdm``, ``sph`` and ``cspm`` declare ``nonlinear``; ``sph-ghost``'s
-mirror relations are linear only). Adding a particle variant is one class in ``solver.variants``
+to ``solver.nonlinear`` (every variant declares ``nonlinear``; ``sph-ghost`` through its
+nonlinear mirror relations, ``solver.ghosts``). Adding a particle variant is one class in ``solver.variants``
 and one ``Method`` here.
 """
 from __future__ import annotations
@@ -80,7 +80,7 @@ METHODS = (
     Method("sph-ghost", "SPH with mirror (ghost) particles outside the boundary",
            RawParticleOptions, _fixed("sph-ghost"), None, _interface_check("sph-ghost"),
            style={"color": "#CC79A7", "marker": "^", "linestyle": "-."}, discretisation=DISCRETISATION,
-           steady=_fixed("sph-ghost")),
+           steady=_fixed("sph-ghost"), nonlinear=True),
     Method("cspm", "corrected (CSPM) Laplacian everywhere, Eq. 7-8 closures",
            ParticleOptions, _fixed("cspm"), None, _interface_check("cspm"),
            style={"color": "#009E73", "marker": "D", "linestyle": ":"}, discretisation=DISCRETISATION,

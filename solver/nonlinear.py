@@ -14,20 +14,13 @@ lattice neighbours) it is the face conductivity of the conservative flux differe
 (k_{i+1/2} (T_{i+1} - T_i) - k_{i-1/2} (T_i - T_{i-1})) / dx^2. For a constant k it is the
 linear operator (up to rounding; linear problems never come here).
 
-Wall particles. Along the inward normal s, dT/ds(0) = (a0 T0 + a1 T1 + a2 T2) / dx with
-a = (-3/2, 2, -1/2) (Eq. 7-8) or, for the ``sph`` baseline's two-point closure, (-1, 1, 0). The
-wall value T0 is the root of its condition, with k taken at the wall, k(T0)::
-
-    Neumann:            k(T0) dT/ds(0) + q = 0                       (q the flux into the body)
-    Robin, radiation:   k(T0) dT/ds(0) - h (T0 - T_inf) - e sigma (T0^4 - T_inf^4) = 0
-
-(-k dT/dn = k dT/ds: for e = 0 and a constant k this is the Robin closure of ``solver.boundary``).
-It is found per wall particle by Newton's method, vectorised over the particles of a face, from
-the particle's last value, until |dT0|_inf <= ``CLOSURE_RTOL`` max|T0|, in at most
-``CLOSURE_MAX`` iterations; a non-finite root, no convergence, or T0 <= 0 at a radiating wall
-is a ProblemError naming the wall. Dirichlet particles take their data; a particle on m faces
-is the mean of its m face closures, closed in the order faces, edges, corners (the corner rule
-of ``solver.boundary``).
+Wall relations: the variant's (``ParticleVariant.nonlinear_walls``). ``sph-fdm``, ``sph`` and
+``cspm``: the wall particles are algebraic, each the root of its Eq. 7-8 (or two-point) closure
+with k(T0) at the wall, found by Newton's method per wall particle (``solver.nonlinear_walls``).
+``sph-ghost``: the wall particles are free (integrated) and the mirror ghosts beyond the walls are
+the algebraic points, each set from its mirror and from the wall value at its foot
+(``solver.ghosts.MirrorClosures``); the pairs then run over the particles and the ghosts.
+Dirichlet particles take their data in both.
 
 Solving. Steady: Newton's method on R(T_F) = 0 over the free particles with the analytic
 Jacobian (pair terms with dk/dT; the walls by implicit differentiation of their closures,
@@ -36,9 +29,11 @@ closures), one sparse solve per iteration, until |dT|_inf <= ``NEWTON_RTOL`` max
 residual is rounding noise (``ROUNDING``); a step
 whose field is not physical (a wall T <= 0, k <= 0) is halved, at most ``BACKTRACKS`` times.
 Transient: forward Euler at C dt_stable, dt_stable that of the frozen operator (alpha_max over
-``Problem.temperature_span`` times the k = 1 rows, the walls linearised at the initial field),
-with T checked to stay in the span; or the theta-scheme (be, cn) with the same Newton iteration
-per step.
+``Problem.temperature_span`` times the k = 1 rows, the walls linearised at the initial field;
+for walls that stiffen as they heat, sph-ghost's radiating mirrors, the smaller of that and the
+same operator linearised at the uniform field at the span's top), with T checked to stay in the
+span (a variable material, or stiffening walls); or the theta-scheme (be, cn) with the same
+Newton iteration per step.
 """
 from __future__ import annotations
 
@@ -50,22 +45,18 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.lattice import INWARD, Lattice, check_resolution
+from ..core.lattice import Lattice, check_resolution
 from ..core.linear_solve import Direct
-from ..core.problem import SIGMA, Dirichlet, Field, Problem, ProblemError, Robin, check_span, initial_values
+from ..core.problem import Problem, ProblemError, check_span, initial_values
 from ..core.schemes import TimeScheme, scheme_for
 from ..core.solution import Solution
 from . import disorder, stepping
 from .affine import neumann_series
 from .operators import harmonic_mean
+from .nonlinear_walls import NonlinearWalls, PointData
 from .options import DISCRETISATION, ParticleOptions
 from .variants import ParticleVariant, RowContext, band_mask
 
-CLOSURE_RTOL = 1e-12
-"""Wall Newton: stop when |dT0|_inf <= CLOSURE_RTOL max|T0| over a face's particles (~5000
-rounding units of T0; the closure's own rounding is about eps |T0|)."""
-CLOSURE_MAX = 50
-"""Wall Newton iterations before the closure is a ProblemError (measured: 2-9 from the last value)."""
 NEWTON_RTOL = 1e-10
 """Steady and implicit Newton: stop when |dT|_inf <= NEWTON_RTOL max|T| (with quadratic
 convergence the error left is about the square of that, far below rounding)."""
@@ -76,9 +67,6 @@ BACKTRACKS = 8
 ROUNDING = 64
 """Newton also stops when |G|_inf <= ROUNDING eps max|diag dG/dT| max|T|, the rounding of G
 itself (in 3D the last update's BiCGSTAB solve breaks down on such a right-hand side)."""
-
-STENCILS = {"quadratic": (-1.5, 2.0, -0.5), "two-point": (-1.0, 1.0, 0.0)}
-"""(a0, a1, a2) of dT/ds(0) = (a0 T0 + a1 T1 + a2 T2) / dx for each closure order."""
 
 
 def nonlinear_reason(problem: Problem) -> str | None:
@@ -96,157 +84,6 @@ def nonlinear_reason(problem: Problem) -> str | None:
     return None
 
 
-class _Data:
-    """A boundary or source field at fixed points: evaluated once if constant in time."""
-
-    def __init__(self, f: Field, points: np.ndarray):
-        self.f, self.points = f, points
-        self.static = None if f.time_dependent else f.at(points, 0.0)
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.static if self.static is not None else self.f.at(self.points, t)
-
-
-@dataclass(frozen=True, eq=False)
-class LevelClosure:
-    """The face closures of the wall particles on ``level`` faces (1: a face, 2: an edge or a 2D
-    corner, 3: a 3D corner), one entry per (particle, face) pair: the particle ``nodes``, the
-    particles ``inner`` (2, m) at s = dx, 2dx along the face's inward normal, the film
-    coefficient ``h`` and ``emissivity`` (0 for Neumann), ``neumann`` (the entries whose datum is
-    a flux), the data (q or T_inf) per face, and ``members``/``where``: the distinct particles and
-    each entry's place among them (a particle is the mean of its ``level`` entries)."""
-
-    level: int
-    faces: tuple[str, ...]
-    face_of: np.ndarray
-    nodes: np.ndarray
-    inner: np.ndarray
-    h: np.ndarray
-    emissivity: np.ndarray
-    neumann: np.ndarray
-    data: tuple[_Data, ...]
-    members: np.ndarray
-    where: np.ndarray
-
-    def datum(self, t: float) -> np.ndarray:
-        return np.concatenate([d(t) for d in self.data])
-
-    def balance(self, material, T0, known, datum, a0, dx):
-        """(F, dF/dT0, k(T0)) of the wall balances of the module doc; ``known`` is (a1 T1 + a2 T2)/dx."""
-        k = material.k_of(T0)
-        S = a0 * T0 / dx + known
-        F = k * S
-        dF = k * (a0 / dx)
-        if material.variable:
-            dF = dF + material.dk_dT(T0) * S
-        robin = ~self.neumann
-        e_sigma = self.emissivity * SIGMA
-        F = F + np.where(self.neumann, datum, -(self.h * (T0 - datum) + e_sigma * (T0 ** 4 - datum ** 4)))
-        dF = dF - robin * (self.h + 4.0 * e_sigma * T0 ** 3)
-        return F, dF, k
-
-    def face(self, entry: int) -> str:
-        return self.faces[self.face_of[entry]]
-
-
-class WallClosures:
-    """Every wall particle's value from the free particles (module doc), with its sensitivities."""
-
-    def __init__(self, problem: Problem, lattice: Lattice, order: str):
-        self.problem, self.dx = problem, lattice.dx
-        self.stencil = STENCILS[order]
-        N = lattice.size
-        on = {face: lattice.edge_nodes(face) for face in problem.edges}
-        count = np.zeros(N, dtype=np.int64)
-        dirichlet = np.zeros(N, dtype=np.int64)
-        for face, nodes in on.items():
-            count[nodes] += 1
-            if isinstance(problem.boundaries[face], Dirichlet):
-                dirichlet[nodes] += 1
-        self.dirichlet = []  # (nodes, weights, data) per Dirichlet face
-        for face, nodes in on.items():
-            cond = problem.boundaries[face]
-            if isinstance(cond, Dirichlet):
-                self.dirichlet.append((nodes, 1.0 / dirichlet[nodes], _Data(cond.value, lattice.nodes[nodes])))
-        self.levels: list[LevelClosure] = []
-        for level in range(1, lattice.dim + 1):
-            parts = []
-            for f, (face, nodes) in enumerate(on.items()):
-                cond = problem.boundaries[face]
-                nodes = nodes[(dirichlet[nodes] == 0) & (count[nodes] == level)]
-                if isinstance(cond, Dirichlet) or nodes.size == 0:
-                    continue
-                axis, sign = INWARD[face]
-                step = sign * int(np.prod(lattice.shape[:axis]))
-                points = lattice.nodes[nodes]
-                robin = isinstance(cond, Robin)
-                h = cond.h.at(points, problem.t_start) if robin else np.zeros(nodes.size)
-                e = np.full(nodes.size, cond.emissivity if robin else 0.0)
-                data = _Data(cond.T_inf if robin else cond.flux_in, points)
-                parts.append((f, nodes, np.stack([nodes + step, nodes + 2 * step]), h, e, not robin, data))
-            if not parts:
-                continue
-            nodes = np.concatenate([p[1] for p in parts])
-            members = np.unique(nodes)
-            self.levels.append(LevelClosure(
-                level, tuple(on), np.concatenate([np.full(p[1].size, p[0]) for p in parts]), nodes,
-                np.concatenate([p[2] for p in parts], axis=1), np.concatenate([p[3] for p in parts]),
-                np.concatenate([p[4] for p in parts]), np.concatenate([np.full(p[1].size, p[5]) for p in parts]),
-                tuple(p[6] for p in parts), members, np.searchsorted(members, nodes)))
-        self.algebraic = np.flatnonzero(count > 0)
-        self.max_iterations = 0
-
-    def fill(self, T: np.ndarray, t: float, sensitivities: bool = False):
-        """Set the wall values of the full field ``T`` (free values given; the wall entries are
-        the Newton starts) at time t; with ``sensitivities`` return the triplets (particle, inner
-        particle, dT_particle/dT_inner) of the linearised closures."""
-        for nodes, weights, data in self.dirichlet:
-            T[nodes] = 0.0
-        for nodes, weights, data in self.dirichlet:
-            T[nodes] += weights * data(t)
-        a0, a1, a2 = self.stencil
-        rows, cols, vals = [], [], []
-        for g in self.levels:
-            known = (a1 * T[g.inner[0]] + a2 * T[g.inner[1]]) / self.dx
-            T0, dF, k = self._root(g, T[g.nodes], known, g.datum(t), t)
-            T[g.members] = np.bincount(g.where, T0, minlength=g.members.size) / g.level
-            if sensitivities:
-                for m, a in ((0, a1), (1, a2)):
-                    if a != 0.0:
-                        rows.append(g.nodes)
-                        cols.append(g.inner[m])
-                        vals.append(-(k * (a / self.dx)) / dF / g.level)
-        if sensitivities:
-            return (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)) if rows else None
-        return None
-
-    def _root(self, g: LevelClosure, T0: np.ndarray, known: np.ndarray, datum: np.ndarray, t: float):
-        """(T0, dF/dT0, k(T0)) of the entries of ``g`` by Newton (module doc)."""
-        a0 = self.stencil[0]
-        material = self.problem.material
-        for iteration in range(1, CLOSURE_MAX + 1):
-            F, dF, k = g.balance(material, T0, known, datum, a0, self.dx)
-            step = F / dF
-            T0 = T0 - step
-            finite = np.isfinite(T0)
-            if not finite.all():
-                raise ProblemError(f"boundary {g.face(int(np.argmin(finite)))}: the wall temperature is not finite "
-                                   f"at t = {t:g} s (its closure has no root)")
-            if np.max(np.abs(step)) <= CLOSURE_RTOL * np.max(np.abs(T0)):
-                break
-        else:
-            raise ProblemError(f"boundary {g.face(int(np.argmax(np.abs(step))))}: the wall temperature did not "
-                               f"converge in {CLOSURE_MAX} Newton iterations at t = {t:g} s "
-                               f"(last |dT0| = {np.max(np.abs(step)):.3g} K)")
-        self.max_iterations = max(self.max_iterations, iteration)
-        cold = (g.emissivity > 0) & (T0 <= 0)
-        if cold.any():
-            entry = int(np.argmax(cold))
-            raise ProblemError(f"boundary {g.face(entry)} radiates, but its wall temperature fell to "
-                               f"{T0[entry]:.6g} K at t = {t:g} s: radiation needs absolute temperatures (K) above 0")
-        return T0, dF, k
-
-
 def _checked(material, law, T: np.ndarray, t: float) -> np.ndarray:
     """law(T) (k_of or rho_c_of), or the ProblemError of ``Material.check_positive`` naming the
     first temperature where it is not positive."""
@@ -262,12 +99,12 @@ class NonlinearSystem:
 
     problem: Problem
     free: np.ndarray
-    walls: WallClosures
+    walls: NonlinearWalls
     row: np.ndarray  # the pairs' row particle as a position in ``free``
     i: np.ndarray    # the row particle (node index)
     j: np.ndarray    # its neighbour (node index)
     c: np.ndarray    # the k = 1 weight, 1/m^2
-    source: _Data | None
+    source: PointData | None
     T: np.ndarray    # the last full field: the wall Newton's start
     pos: np.ndarray = field(init=False)   # node -> position in ``free`` (-1: a wall particle)
     bpos: np.ndarray = field(init=False)  # node -> position in ``walls.algebraic`` (-1: free)
@@ -353,11 +190,11 @@ def build_system(problem: Problem, lattice: Lattice, variant: ParticleVariant, o
                  T_start: np.ndarray) -> NonlinearSystem:
     """The variant's k = 1 rows as pairs, its closures and the source (module doc); ``T_start``
     (all particles) starts the wall Newton."""
-    walls = WallClosures(problem, lattice, variant.closure)
+    walls, points = variant.nonlinear_walls(problem, lattice, options.kappa * lattice.dx)
     is_free = np.ones(lattice.size, dtype=bool)
-    is_free[walls.algebraic] = False
+    is_free[walls.algebraic[walls.algebraic < lattice.size]] = False
     free = np.flatnonzero(is_free).astype(np.int64)
-    ctx = RowContext(problem, lattice, lattice.nodes, free, options.kappa, np.ones(lattice.size), options.normalize,
+    ctx = RowContext(problem, lattice, points, free, options.kappa, np.ones(len(points)), options.normalize,
                      options.laplacian)
     parts = variant.rows(ctx)
     i = np.concatenate([p[0] for p in parts])
@@ -365,10 +202,12 @@ def build_system(problem: Problem, lattice: Lattice, variant: ParticleVariant, o
     c = np.concatenate([p[2] for p in parts])
     pair = i != j  # difference form: the diagonal is minus the row's pair sum
     i, j, c = i[pair], j[pair], c[pair]
-    pos = -np.ones(lattice.size, dtype=np.int64)
+    pos = -np.ones(len(points), dtype=np.int64)
     pos[free] = np.arange(len(free))
-    source = None if problem.source is None else _Data(problem.source, lattice.nodes[free])
-    return NonlinearSystem(problem, free, walls, pos[i], i, j, c, source, np.array(T_start, dtype=float))
+    source = None if problem.source is None else PointData(problem.source, lattice.nodes[free])
+    T = np.zeros(len(points))  # the ghosts (points beyond the particles) are set before they are read
+    T[: lattice.size] = T_start
+    return NonlinearSystem(problem, free, walls, pos[i], i, j, c, source, T)
 
 
 def _solver(matrix: sp.csr_matrix, krylov: bool):
@@ -407,6 +246,17 @@ def newton(system: NonlinearSystem, T_F: np.ndarray, t: float, krylov: bool,
             return X, history
     raise ProblemError(f"Newton's method did not converge in {NEWTON_MAX} iterations at t = {t:g} s "
                        f"(last |dT| = {history[-1][0]:.3g} K)")
+
+
+def _stable_dt(system: NonlinearSystem, alpha_max: float, T_F: np.ndarray, t: float,
+               span: tuple[float, float] | None) -> float:
+    """The forward-Euler limit of the frozen operator at the initial field T_F, and, for walls
+    that stiffen as they heat (``stiffening``: sph-ghost's radiating mirrors), also at the uniform
+    field at the top of ``span`` (module doc)."""
+    dt = stepping.stable_dt(system.frozen_operator(alpha_max, T_F, t))
+    if system.walls.stiffening:
+        dt = min(dt, stepping.stable_dt(system.frozen_operator(alpha_max, np.full_like(T_F, span[1]), t)))
+    return dt
 
 
 def _explicit(system: NonlinearSystem, T: np.ndarray, t0: float, dt: float, steps: int,
@@ -464,10 +314,10 @@ def solve_nonlinear(problem: Problem, n: int, variant: ParticleVariant, options:
     else:
         scheme: TimeScheme = scheme_for(options.scheme, DISCRETISATION)
         alpha_max = problem.alpha_max()
-        span = problem.temperature_span() if problem.material.variable else None
+        span = problem.temperature_span() if problem.material.variable or system.walls.stiffening else None
         step = scheme.step(DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=lattice.dx,
                            length=max(problem.extent), alpha_max=alpha_max,
-                           stable=lambda: stepping.stable_dt(system.frozen_operator(alpha_max, T, problem.t_start)))
+                           stable=lambda: _stable_dt(system, alpha_max, T, problem.t_start, span))
         if scheme.implicit:
             T, iterations = _theta(system, T, problem.t_start, step.dt, step.steps, scheme.step_theta(), krylov, span)
             diagnostics = {"newton_iterations": iterations}
@@ -476,7 +326,7 @@ def solve_nonlinear(problem: Problem, n: int, variant: ParticleVariant, options:
         dt, steps, factor = step.dt, step.steps, step.factor
     full, _ = system.field(T, problem.t_end)
     diagnostics["wall_newton_max"] = system.walls.max_iterations
-    return Solution(method=variant.name, case=problem.name, n=n, nodes=lattice.nodes, values=full.copy(),
+    return Solution(method=variant.name, case=problem.name, n=n, nodes=lattice.nodes, values=full[: lattice.size].copy(),
                     t=problem.t_end, dx=lattice.dx, dt=dt, steps=steps, dofs=lattice.size,
                     wall_s=time.perf_counter() - start, options=dataclasses.replace(options, dt_factor=factor),
                     band=band_mask(problem, lattice, options.kappa), volumes=lattice.volumes,

@@ -38,8 +38,9 @@ from ..core.lattice import Lattice, interface_column
 from ..core.problem import Problem
 from .affine import Affine
 from .boundary import ClosureOrder, boundary_relations
-from .ghosts import GhostValues, ghost_points
+from .ghosts import GhostValues, MirrorClosures, ghost_points
 from .interface import InterfaceLayout, interface_relations
+from .nonlinear_walls import NonlinearWalls, WallClosures
 from .operators import Triplets, fdm_rows, morris_rows
 
 
@@ -101,6 +102,11 @@ class ParticleVariant:
         """(relations, points): the affine relations of the algebraic particles by node index, and
         the points the operator runs over (the particles, then any extra ones)."""
         return boundary_relations(problem, lattice, order=self.closure), lattice.nodes
+
+    def nonlinear_walls(self, problem: Problem, lattice: Lattice, h: float) -> tuple[NonlinearWalls, np.ndarray]:
+        """(walls, points) of a nonlinear problem (``solver.nonlinear``): the relations of the
+        algebraic points, and the points the operator runs over, as ``boundary``."""
+        return WallClosures(problem, lattice, self.closure), lattice.nodes
 
     def interface(self, problem: Problem, lattice: Lattice) -> tuple[InterfaceLayout | None, dict[int, Affine]]:
         """(layout, relations) of the interface values (None, {} without an interface closure)."""
@@ -215,6 +221,10 @@ class SphGhost(ParticleVariant):
         for g, p in enumerate(ghosts):
             relations[lattice.size + g] = values.value(p)
         return relations, np.vstack([lattice.nodes, ghosts])
+
+    def nonlinear_walls(self, problem: Problem, lattice: Lattice, h: float) -> tuple[NonlinearWalls, np.ndarray]:
+        ghosts = ghost_points(lattice, SUPPORT * h)
+        return MirrorClosures(problem, lattice, ghosts), np.vstack([lattice.nodes, ghosts])
 
 
 @add_variant

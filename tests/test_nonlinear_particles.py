@@ -8,8 +8,8 @@ The problems are built here in Python (the builtin nonlinear cases live elsewher
   stops at |dT| <= 1e-10 max|T| = 1e-7 K or when the residual is rounding noise, with quadratic
   convergence (the error left is the square of the last update, times the ~2e-3 /K quotient
   measured below), and the LU's rounding is eps * cond * |T| <= 2e-16 * 7e3 * 1e3 = 1.5e-9 K at
-  n = 129 in the worst case; measured at most 3.4e-12 K (sph-fdm) and 3.8e-12 K (cspm) at
-  n = 9-129;
+  n = 129 in the worst case; measured at most 3.4e-12 K (sph-fdm), 3.8e-12 K (cspm) and
+  8.7e-11 K (sph-ghost, whose Newton stops on the rounding rule one update earlier) at n = 9-129;
 * orders: the issue's 1.8 for sph-fdm, fitted over n = 17-129 (1D) or 17-65 (2D);
 * quadratic convergence: the quotient e_{k+1}/e_k^2 of the Newton updates does not grow (a
   linearly converging iteration's quotient grows like 1/e_k: by 1e2-1e5 per iteration here);
@@ -29,6 +29,7 @@ from sphfdm.core.lattice import Lattice
 from sphfdm.core.problem import (SIGMA, Dirichlet, Field, Interface, Material, Neumann, Problem, ProblemError,
                                  Radiation, Robin, TemperatureLaw, initial_values)
 from sphfdm.core.registry import get_method
+from sphfdm.solver import stepping
 from sphfdm.solver.nonlinear import build_system
 from sphfdm.solver.variants import VARIANTS
 
@@ -76,11 +77,14 @@ def _rod(h: float) -> tuple[Problem, float]:
     return problem, T_L
 
 
+@pytest.mark.parametrize("name", ["sph-fdm", "sph-ghost"])
 @pytest.mark.parametrize("h", [0.0, 5.0], ids=["radiation", "robin-with-emissivity"])
 @pytest.mark.parametrize("n", [9, 17, 33, 65, 129])
-def test_radiation_closure_is_exact_on_a_linear_profile(h, n):
+def test_radiation_closure_is_exact_on_a_linear_profile(name, h, n):
+    """sph-fdm's Eq. 7-8 closure and sph-ghost's mirror relation (the ghost-mirror central
+    difference: exact on a line) reproduce the linear rod."""
     problem, T_L = _rod(h)
-    solution = SPH_FDM.solve(problem, n)
+    solution = get_method(name).solve(problem, n)
     exact = T_LEFT + (T_L - T_LEFT) * solution.x
     assert np.max(np.abs(solution.values - exact)) <= 1e-9
     assert solution.steps == solution.diagnostics["newton_iterations"] >= 2 and solution.dt is None
@@ -109,14 +113,16 @@ def _kirchhoff() -> tuple[Problem, object]:
     return problem, exact
 
 
-def test_newton_converges_quadratically():
+@pytest.mark.parametrize("name", ["sph-fdm", "sph-ghost"])
+def test_newton_converges_quadratically(name):
     """The updates e_k of the radiating rod (n = 17) and the Kirchhoff rod (n = 65): over the last
     three iterations whose update is above the rounding floor 1e-12 max|T|, the quotient
-    e_{k+1}/e_k^2 varies by less than a factor 2 (measured: 1.78e-3, 1.80e-3, 1.80e-3 /K with
-    updates 366, 23, 0.92, 1.5e-3, 4.1e-9 K; 4.6e-4, 5.05e-4, 5.07e-4 /K with updates 391, 93,
-    4.0, 7.9e-3, 3.2e-8 K), while e_{k+1}/e_k falls by 1e2-1e5 per iteration."""
+    e_{k+1}/e_k^2 varies by less than a factor 2 (measured, sph-fdm: 1.78e-3, 1.80e-3, 1.80e-3 /K
+    with updates 366, 23, 0.92, 1.5e-3, 4.1e-9 K; 4.6e-4, 5.05e-4, 5.07e-4 /K with updates 391, 93,
+    4.0, 7.9e-3, 3.2e-8 K; sph-ghost: 3.1e-3, 3.2e-3, 3.0e-3 /K with updates 370, 49, 8.6, 0.23,
+    1.7e-4, 8.6e-11 K on the radiating rod), while e_{k+1}/e_k falls by 1e2-1e5 per iteration."""
     for problem, n in ((_rod(0.0)[0], 17), (_kirchhoff()[0], 65)):
-        solution = SPH_FDM.solve(problem, n)
+        solution = get_method(name).solve(problem, n)
         q = _quotients(solution.diagnostics["newton_updates"], 1e-12 * np.max(np.abs(solution.values)))[-3:]
         assert len(q) == 3
         assert q.max() <= 2.0 * q.min()
@@ -124,12 +130,12 @@ def test_newton_converges_quadratically():
         assert residuals[-1] < 1e-6 * residuals[0]
 
 
-@pytest.mark.parametrize("name", ["sph-fdm", "sph", "cspm"])
+@pytest.mark.parametrize("name", list(VARIANTS))
 def test_the_jacobian_is_the_derivative_of_the_residual(name):
-    """The analytic Jacobian (pair terms with dk/dT, walls by implicit differentiation, corners
-    folded) against central differences with dT = 1e-4 K on the 2D case at n = 9 from a wavy
-    field: within 1e-7 of max|J| (measured 3e-10 for each variant; the differences' own
-    truncation and rounding are about 1e-10)."""
+    """The analytic Jacobian (pair terms with dk/dT, walls by implicit differentiation or, for
+    sph-ghost, the mirror relations' derivatives, corners folded) against central differences
+    with dT = 1e-4 K on the 2D case at n = 9 from a wavy field: within 1e-7 of max|J| (measured
+    3e-10 for each variant; the differences' own truncation and rounding are about 1e-10)."""
     problem = _steady_2d()
     lattice = Lattice.for_problem(problem, 9)
     T = initial_values(problem, lattice.nodes) + 50 * np.sin(7 * lattice.nodes[:, 0] + 3 * lattice.nodes[:, 1])
@@ -292,18 +298,59 @@ def test_refusals_are_one_line():
         for name in ("sph-fdm", "sph", "cspm"):
             reason = get_method(name).supports(problem)
             assert reason is not None and phrase in reason and "\n" not in reason
-    assert "linear problems only" in get_method("sph-ghost").supports(_rod(0.0)[0])
+    ghost = get_method("sph-ghost")
+    assert "interface counterpart" in ghost.supports(interface) and "straight walls" in ghost.supports(disk)
+    assert ghost.supports(_rod(0.0)[0]) is None
 
 
-@pytest.mark.parametrize("name", ["sph", "cspm"])
+@pytest.mark.parametrize("name", [name for name in VARIANTS if name != "sph-fdm"])
 def test_baselines_solve_nonlinear_problems(name):
-    """The baselines take the same machinery (their own rows and closures with k_ij and k(T0)):
-    cspm's Eq. 7-8 closures are exact on the radiating rod (1e-9 K, as sph-fdm); sph's two-point
-    closure is first order (measured 6-8 K at n = 9-129) and only finite is asked of it."""
+    """The baselines take the same machinery (their own rows and closures with k_ij and k(T0), or
+    sph-ghost's mirror relations): cspm's Eq. 7-8 closures and sph-ghost's mirrors are exact on
+    the radiating rod (1e-9 K, as sph-fdm); sph's two-point closure is first order (measured
+    6-8 K at n = 9-129) and only finite is asked of it."""
     problem, T_L = _rod(0.0)
     solution = get_method(name).solve(problem, 33)
     error = np.max(np.abs(solution.values - (T_LEFT + (T_L - T_LEFT) * solution.x)))
-    assert error <= 1e-9 if name == "cspm" else np.isfinite(error)
+    assert error <= 1e-9 if name != "sph" else np.isfinite(error)
+
+
+def test_sph_ghost_normalised_converges_and_raw_stalls():
+    """sph-ghost on the 2D case (k(T), radiating, Neumann, convecting + radiating walls) over
+    n = 17, 33, 65. Normalised, its fitted L-inf order is >= 1.5 (measured 1.68, errors 0.450,
+    0.143, 0.0438 K, pairs 1.65, 1.71, and 1.75 to n = 129): below sph-fdm's 1.8 because a corner
+    ghost's radiating wall value is the nearest wall particle's, not the foot's (solver.ghosts),
+    asked at 1.5 so that a loss of a quarter order fails. Raw (its default), it stalls as on
+    linear 2D problems (measured 0.08, errors 1.03, 0.947, 0.926 K), asked below 1 so that the
+    finding is held."""
+    problem = _steady_2d()
+    levels = (17, 33, 65)
+    ghost = get_method("sph-ghost")
+    for normalize, holds in ((True, lambda order: order >= 1.5), (False, lambda order: order < 1.0)):
+        errors = [np.max(np.abs((s := ghost.solve(problem, n, {"normalize": normalize})).values
+                                - problem.exact(s.x, s.y, 0.0))) for n in levels]
+        assert holds(_fitted_order(levels, errors))
+
+
+def test_sph_ghost_explicit_step_is_bounded_where_its_radiating_mirrors_are_stiffest():
+    """A rod at 300 K whose walls radiate from 3000 K surroundings (e = 1, k = rho_c = 1): a
+    radiating mirror's weight on its wall particle, -2 d (h + 4 e sigma T_w^3)/k, grows with T_w,
+    so the explicit step is the frozen operator's limit at the span's top (measured
+    0.0024 dx^2/alpha at n = 17, against 0.46 at the initial field); at C = 1 the run stays in
+    the span, bounded by T_inf (measured 386-2998 K)."""
+    problem = Problem("heated-by-radiation", (1.0,), Material(1.0, 1.0),
+                      {"left": Radiation.of(1.0, 3000.0), "right": Radiation.of(1.0, 3000.0)},
+                      initial=Field.constant(300.0), t_end=0.02)
+    lattice = Lattice.for_problem(problem, 17)
+    ghost = get_method("sph-ghost")
+    system = build_system(problem, lattice, VARIANTS["sph-ghost"], ghost.make_options(),
+                          initial_values(problem, lattice.nodes))
+    alpha = problem.alpha_max()
+    hot = stepping.stable_dt(system.frozen_operator(alpha, np.full(system.size, problem.temperature_span()[1]), 0.0))
+    cold = stepping.stable_dt(system.frozen_operator(alpha, np.full(system.size, 300.0), 0.0))
+    solution = ghost.solve(problem, 17, {"dt_factor": 1.0})
+    assert hot < 0.1 * cold and solution.dt <= hot
+    assert 300.0 < solution.values.min() and solution.values.max() < 3000.0
 
 
 def test_three_dimensional_box_solves():
