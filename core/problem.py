@@ -578,14 +578,15 @@ class Problem:
 
 def check_span(T: np.ndarray, span: tuple[float, float], t: float) -> None:
     """A ProblemError when T leaves ``span`` (``Problem.temperature_span``, K) at time t (s): a
-    transient run with a T-dependent material took its time step's diffusivity bound
-    (``Problem.alpha_max``) over that span, so it holds only there."""
+    transient nonlinear run took its time step's stability bound over that span (a T-dependent
+    material's ``Problem.alpha_max``; a radiating ghost's stiffness at the span's top), so it
+    holds only there."""
     low, high = span
     t_min, t_max = float(np.min(T)), float(np.max(T))
     if t_min < low or t_max > high:
         bad = t_min if t_min < low else t_max
         raise ProblemError(f"T left the span {low:.6g}-{high:.6g} K the time step was chosen for (T = {bad:.6g} K "
-                           f"at t = {t:g} s): the material's diffusivity bound holds only there")
+                           f"at t = {t:g} s): the time step's stability bound holds only there")
 
 
 def lattice_spacing(problem: Problem, n: int) -> float:

@@ -214,6 +214,8 @@ def paper_suite() -> Study:
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
     comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257])
     neumann_cn = build_study("paper", ["neumann-2d"], ["sph-fdm"], [], levels_2d + [257, 513], {"scheme": ["cn"]})
+    steady_2d = [c for c in builtin_cases(dim=2, steady=True, shape="box", nonlinear=())]
+    steady_fine = build_study("paper", steady_2d, ["sph-fdm"], [], levels_2d + [257, 513])
     eigen_2d = [c for c in builtin_cases(dim=2, fixed_boundary=True, shape="box") if "C1" in registry.cases()[c].claims]
     fine_2d = build_study("paper", eigen_2d, ["sph-fdm"], [],
                           [17, 33, 65, 129, 257])
@@ -236,7 +238,7 @@ def paper_suite() -> Study:
     three_d = build_study("paper", cases_3d, [m for m in methods if m != "fem-p2"], [], [], levels_3d=LEVELS_3D)
     three_d_p2 = build_study("paper", cases_3d, ["fem-p2"], [], [], levels_3d=LEVELS_3D_P2)
     three_d_cn = build_study("paper", cases_3d, ["sph-fdm"], [], [], {"scheme": ["cn"]}, levels_3d=LEVELS_3D_CN)
-    return _merge("paper", [three_d_cn, curved_cn, curved_sph, comp_fine, neumann_cn, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+    return _merge("paper", [three_d_cn, curved_cn, curved_sph, comp_fine, neumann_cn, steady_fine, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
                             benchmark, benchmark_fine, disorder, three_d, three_d_p2, extensions, extensions_p2], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
@@ -257,6 +259,9 @@ def paper_suite() -> Study:
         "17), and sph-fdm with Crank-Nicolson at n = 17, 25, 33, 49, 65 (274 625 particles), the time-accurate "
         "families that decide C2 and C3 in 3D; n = 129 (2.1e6 particles) is left out: about 16x the time of "
         "n = 65, past the 60 s per run of the paper's budget",
+        "steady cases (claims C2, C3): every applicable method at the main levels, and sph-fdm on the 2D "
+        "steady boxes also at n = 257 and 513 (one sparse solve, 46 s at 513): on steady-dirichlet-2d its "
+        "pairwise orders fall from 3.4 to 2.0 over n = 17..513, and n = 17..129 leave C2's rule undecided",
         "nonlinear cases (radiating walls, k(T), rho_c(T); the report's extensions, no claim): every applicable "
         "method at n = 21..321 in 1D and 17, 33, 65 in 2D (fem-p2: 9, 17, 33); n = 129 is left out in 2D: the "
         "transient runs take 50-300 s there (sph-fdm's explicit steps, fem-p2's Newton steps)",
