@@ -16,6 +16,7 @@ stops the workers at once (``_stop_workers``); the runs already written are kept
 """
 from __future__ import annotations
 
+import gc
 import math
 import os
 import signal
@@ -413,7 +414,11 @@ def _connect(client_class, address, timeout: float):
         try:
             result["client"] = client_class(address, timeout=timeout)
         except Exception as err:  # noqa: BLE001 - reported by the caller as one line
-            result["error"] = err
+            # without its traceback, the half-built Client is freed here and now: kept alive by
+            # the frames, it was finalised by a later garbage collection, which may fall inside
+            # a LocalCluster's start, where Client.__del__ -> close() waits for the loop lock
+            # that the start holds (a hang, seen under pytest-xdist)
+            result["error"] = err.with_traceback(None)
 
     thread = threading.Thread(target=connect, name="sphfdm-dask-connect", daemon=True)
     thread.start()
@@ -438,6 +443,7 @@ def _dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     with dask.config.set({"distributed.scheduler.allowed-failures": WORKER_ATTEMPTS - 1}):
         try:
             if scheduler is None:
+                gc.collect()  # finalise any Client left unreferenced before the start takes the loop lock
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        host="127.0.0.1", dashboard_address=None)
             client = _connect(Client, scheduler or cluster, SCHEDULER_TIMEOUT)
