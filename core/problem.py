@@ -275,6 +275,14 @@ class Radiation(Robin):
 Condition = Union[Dirichlet, Neumann, Robin]
 
 
+def robin_flux_in(h, T_inf, emissivity, T) -> tuple[np.ndarray, np.ndarray]:
+    """(q, dq/dT) at a Robin or radiating wall at temperature T (K): the heat flux into the body
+    q = -(h (T - T_inf) + emissivity sigma (T^4 - T_inf^4)) in W/m^2, and its slope in W/(m^2 K)
+    (Newton's method on a wall balance needs both)."""
+    e_sigma = emissivity * SIGMA
+    return -(h * (T - T_inf) + e_sigma * (T ** 4 - T_inf ** 4)), -(h + 4.0 * e_sigma * T ** 3)
+
+
 @dataclass(frozen=True)
 class Interface:
     """A straight interface x = ``x`` (m; a vertical line in 2D) between ``Problem.material``

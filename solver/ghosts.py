@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.lattice import Lattice
-from ..core.problem import SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin
+from ..core.problem import SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin, robin_flux_in
 from .affine import Affine
 from .nonlinear_walls import DirichletParticles, PointData, dirichlet_counts, wall_nodes
 
@@ -198,8 +198,7 @@ class MirrorClosures:
                 if g.kind == "neumann":
                     q, dq = datum, 0.0
                 else:
-                    q = -(g.h * (T_w - datum) + e_sigma * (T_w ** 4 - datum ** 4))
-                    dq = -(g.h + 4.0 * e_sigma * T_w ** 3)
+                    q, dq = robin_flux_in(g.h, datum, g.emissivity, T_w)
                 k = material.k_of(T_w)
                 T[g.ghosts] = T[g.mirror] + 2.0 * g.d * q / k
                 dk = material.dk_dT(T_w)

@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..core.lattice import INWARD, Lattice
-from ..core.problem import SIGMA, Dirichlet, Field, Problem, ProblemError, Robin
+from ..core.problem import Dirichlet, Field, Problem, ProblemError, Robin, robin_flux_in
 
 CLOSURE_RTOL = 1e-12
 """Wall Newton: stop when |dT0|_inf <= CLOSURE_RTOL max|T0| over a face's particles (~5000
@@ -114,10 +114,9 @@ class LevelClosure:
         dF = k * (a0 / dx)
         if material.variable:
             dF = dF + material.dk_dT(T0) * S
-        robin = ~self.neumann
-        e_sigma = self.emissivity * SIGMA
-        F = F + np.where(self.neumann, datum, -(self.h * (T0 - datum) + e_sigma * (T0 ** 4 - datum ** 4)))
-        dF = dF - robin * (self.h + 4.0 * e_sigma * T0 ** 3)
+        q, dq = robin_flux_in(self.h, datum, self.emissivity, T0)
+        F = F + np.where(self.neumann, datum, q)
+        dF = dF + ~self.neumann * dq
         return F, dF, k
 
     def face(self, entry: int) -> str:
