@@ -11,8 +11,16 @@ solve ignores it).
 * ``Krylov``: preconditioned CG (``cg``, symmetric positive definite M: the FEM and FVM steps)
   or BiCGSTAB / GMRES (``bicgstab``, ``gmres``: the non-symmetric sph-fdm step), with a Jacobi
   (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``) or algebraic-multigrid (``amg``,
-  pyamg's smoothed aggregation, one V-cycle) preconditioner. Which one each method uses, per
-  dimension and size, was measured: ``docs/solvers.md``.
+  pyamg's smoothed aggregation, one V-cycle) preconditioner (``drop_tol``, ``fill_factor``: the
+  ILU's). Which one each method uses, per dimension and size, was measured: ``docs/solvers.md``.
+* ``SizeRule`` (direct, or Krylov in 3D from a size: FEM, FVM) and ``DimensionRule`` (a default
+  and thresholds per dimension: the particle methods, ``solver.linear_rule``) are those choices.
+
+Time steppers start a Krylov solve where the solver's ``start_order`` says (``extrapolated``): the
+previous step's field (order 0, the 3D steps), or the polynomial through the last
+``start_order + 1`` fields (order 2, 3T^n - 3T^{n-1} + T^{n-2}: the large 2D particle steps, where
+it cut BiCGSTAB's iterations from 41 to 11 per step with Jacobi, from 7 to 1.6 with ILU, at 2.6e5
+unknowns; docs/solvers.md).
 
 Stopping rule (``Krylov``): the true residual |rhs - M x|_2 <= rtol |rhs|_2 (rtol = ``RTOL`` =
 1e-10 unless the caller sets its own), checked after the Krylov method stops (its own test is on
@@ -100,8 +108,8 @@ def _jacobi(M: sp.csr_matrix) -> spla.LinearOperator:
     return spla.LinearOperator(M.shape, matvec=lambda v: inverse * v)
 
 
-def _ilu(M: sp.csr_matrix) -> spla.LinearOperator:
-    factors = spla.spilu(sp.csc_matrix(M), drop_tol=1e-3, fill_factor=1)
+def _ilu(M: sp.csr_matrix, drop_tol: float, fill_factor: float) -> spla.LinearOperator:
+    factors = spla.spilu(sp.csc_matrix(M), drop_tol=drop_tol, fill_factor=fill_factor)
     return spla.LinearOperator(M.shape, matvec=factors.solve)
 
 
@@ -120,6 +128,12 @@ class Krylov:
     method: Literal["cg", "bicgstab", "gmres"]
     preconditioner: Literal["jacobi", "ilu", "amg"] = "jacobi"
     rtol: float = RTOL
+    start_order: int = 0
+    """Order of the start a time stepper gives (``extrapolated``): 0 the previous field."""
+    drop_tol: float = 1e-3
+    """``ilu``: spilu's drop tolerance."""
+    fill_factor: float = 1.0
+    """``ilu``: spilu's bound on the fill, relative to nnz(M)."""
 
     def __post_init__(self):
         if self.method == "cg" and self.preconditioner == "ilu":
@@ -134,7 +148,7 @@ class Krylov:
         if self.preconditioner == "jacobi":
             P = _jacobi(M)
         elif self.preconditioner == "ilu":
-            P = _ilu(M)
+            P = _ilu(M, self.drop_tol, self.fill_factor)
         else:
             P = _amg(M, symmetric=self.method == "cg")
         method = METHODS[self.method]
@@ -159,6 +173,19 @@ class Krylov:
 LinearSolver = Direct | Krylov
 """A choice of how to solve a fixed matrix many times."""
 
+EXTRAPOLATION = {0: (1.0,), 1: (2.0, -1.0), 2: (3.0, -3.0, 1.0)}
+"""Weights of T^n, T^{n-1}, ... in the polynomial extrapolation to T^{n+1}, by order."""
+
+
+def extrapolated(solver: LinearSolver, history: list[np.ndarray]) -> np.ndarray:
+    """The start of the next step's solve from the last fields (newest first, at least one):
+    ``solver.start_order``'s extrapolation where enough fields are known, the newest field
+    otherwise (and always for a direct solve, which ignores its start)."""
+    order = min(getattr(solver, "start_order", 0), len(history) - 1)
+    if order == 0:
+        return history[0]
+    return sum(w * T for w, T in zip(EXTRAPOLATION[order], history))
+
 
 @dataclass(frozen=True)
 class SizeRule:
@@ -172,3 +199,25 @@ class SizeRule:
 
     def pick(self, dim: int, unknowns: int) -> LinearSolver:
         return self.krylov if dim == 3 and unknowns >= self.krylov_from else self.direct
+
+
+@dataclass(frozen=True)
+class From:
+    """``solver`` for the systems of ``dim`` dimensions with at least ``unknowns`` unknowns."""
+
+    dim: int
+    unknowns: int
+    solver: LinearSolver
+
+
+@dataclass(frozen=True)
+class DimensionRule:
+    """A choice by dimension and size: ``default``, unless entries of ``larger`` match (then the
+    matching one of the largest threshold). The particle methods' rules: ``solver.linear_rule``."""
+
+    default: LinearSolver
+    larger: tuple[From, ...] = ()
+
+    def pick(self, dim: int, unknowns: int) -> LinearSolver:
+        matching = [entry for entry in self.larger if entry.dim == dim and unknowns >= entry.unknowns]
+        return max(matching, key=lambda entry: entry.unknowns).solver if matching else self.default

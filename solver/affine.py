@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -96,11 +97,15 @@ class DataVector:
 
     def block(self, times: np.ndarray) -> np.ndarray:
         """d(t) for every time of ``times`` at once: (len(times), size); each field is evaluated
-        once on (points x times). TypeError/ValueError if a field takes scalar t only."""
+        once on (points x times), or, if it takes scalar t only (TypeError/ValueError), once per
+        time as ``__call__`` does, so the rows equal ``__call__``'s bit for bit either way."""
         out = np.tile(self._static, (len(times), 1))
         for f, r, w, points in self._dynamic:
             z = points[:, 2, None] if points.shape[1] == 3 else None
-            values = w[:, None] * f(points[:, 0, None], points[:, 1, None], times[None, :], z)
+            try:
+                values = w[:, None] * f(points[:, 0, None], points[:, 1, None], times[None, :], z)
+            except (TypeError, ValueError):
+                values = np.stack([w * f.at(points, t) for t in times], axis=1)
             for k in range(len(times)):
                 out[k] += np.bincount(r, values[:, k], minlength=self.size)
         return out
@@ -125,12 +130,23 @@ class ReducedSystem:
             b = b + self.source(t)
         return b
 
+    @cached_property
+    def _forced_rows(self) -> tuple[np.ndarray, sp.csr_matrix]:
+        """(rows, K[rows]): the rows of K with entries (the band near data walls)."""
+        rows = np.flatnonzero(np.diff(self.K.indptr))
+        return rows, sp.csr_matrix(self.K[rows])
+
     def forcing_block(self, times: np.ndarray) -> np.ndarray:
-        """b(t) for every time of ``times``: (len(times), n_free) (``DataVector.block``)."""
-        d = self.data.block(times)
-        b = (self.K @ d.T).T if self.K.nnz else np.zeros((len(times), len(self.free)))
+        """b(t) for every time of ``times``: (len(times), n_free), C-ordered, row k = b(times[k])
+        (``DataVector.block``). K is applied to its rows with entries only and the product
+        scattered into the rows, so no dense (n_free, len(times)) array is built or transposed;
+        each row's sum runs over the same entries in the same order as ``forcing``'s."""
+        b = np.zeros((len(times), len(self.free)))
+        if self.K.nnz:
+            rows, K = self._forced_rows
+            b[:, rows] = (K @ self.data.block(times).T).T
         if self.source is not None:
-            b = b + self.source.block(times)
+            b += self.source.block(times)
         return b
 
     @property

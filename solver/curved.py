@@ -41,7 +41,7 @@ from ..core.cut_lattice import DROP, CutLattice
 from ..core.problem import Dirichlet, Problem, ProblemError, initial_values, lattice_spacing
 from ..core.schemes import scheme_for
 from ..core.solution import Solution
-from . import disorder, stepping
+from . import disorder, linear_rule, stepping
 from .affine import Affine, reduce_system
 from .boundary import ClosureOrder, closure
 from .interpolation import quadratic_weights
@@ -250,7 +250,7 @@ def solve_curved(problem: Problem, n: int, variant: ParticleVariant, options: Pa
     system, positions, _ = assemble_curved(problem, cut, variant, options)
     T0 = initial_values(problem, positions)
     if problem.steady:
-        T = steady_state(system, T0, problem.t_start)
+        T = steady_state(system, T0, problem.t_start, dim=problem.dim)
         dt, steps, factor = None, 0, None
     else:
         scheme = scheme_for(options.scheme, DISCRETISATION)
@@ -258,7 +258,8 @@ def solve_curved(problem: Problem, n: int, variant: ParticleVariant, options: Pa
                            length=max(problem.extent), alpha_max=problem.material.alpha,
                            stable=lambda: stepping.stable_dt(system.A))
         T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
-                               problem.t_start, step.dt, step.steps, scheme)
+                               problem.t_start, step.dt, step.steps, scheme,
+                               solver=linear_rule.STEP.pick(problem.dim, system.A.shape[0]))
         dt, steps, factor = step.dt, step.steps, step.factor
     values = system.full_field(T, problem.t_end, cut.size)
     return Solution(method=variant.name, case=problem.name, n=n, nodes=positions, values=values,

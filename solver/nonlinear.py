@@ -46,11 +46,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.lattice import Lattice, check_resolution
-from ..core.linear_solve import Direct
+from ..core.linear_solve import LinearSolver
 from ..core.problem import Problem, ProblemError, check_span, initial_values
 from ..core.schemes import TimeScheme, scheme_for
 from ..core.solution import Solution
-from . import disorder, stepping
+from . import disorder, linear_rule, stepping
 from .affine import neumann_series
 from .operators import harmonic_mean
 from .nonlinear_walls import NonlinearWalls, PointData
@@ -210,15 +210,12 @@ def build_system(problem: Problem, lattice: Lattice, variant: ParticleVariant, o
     return NonlinearSystem(problem, free, walls, pos[i], i, j, c, source, T)
 
 
-def _solver(matrix: sp.csr_matrix, krylov: bool):
-    return (stepping.KRYLOV if krylov else Direct()).factor(matrix)
-
-
-def newton(system: NonlinearSystem, T_F: np.ndarray, t: float, krylov: bool,
+def newton(system: NonlinearSystem, T_F: np.ndarray, t: float, solver: LinearSolver,
            equation: Callable | None = None) -> tuple[np.ndarray, list[tuple[float, float]]]:
     """Newton's method on ``equation``(T_F) -> (G, dG/dT_F), R = 0 of the steady problem by
     default, from T_F (module doc); returns T_F and the history of (|dT|_inf, |G|_inf) per
-    iteration (the residual before the step)."""
+    iteration (the residual before the step). ``solver`` solves each Newton matrix (a
+    ``solver.linear_rule`` choice)."""
     if equation is None:
         def equation(X):
             R, J, _ = system.residual(X, t, jacobian=True)
@@ -229,7 +226,7 @@ def newton(system: NonlinearSystem, T_F: np.ndarray, t: float, krylov: bool,
     for _ in range(NEWTON_MAX):
         if np.max(np.abs(G)) <= ROUNDING * np.finfo(float).eps * np.max(np.abs(J.diagonal())) * np.max(np.abs(X)):
             return X, history  # G is rounding noise: no solve can reduce it (a Krylov solve breaks down)
-        dX = _solver(J, krylov)(-G, np.zeros_like(X))
+        dX = solver.factor(J)(-G, np.zeros_like(X))
         scale = 1.0
         for attempt in range(BACKTRACKS + 1):
             trial = X + scale * dX
@@ -270,7 +267,7 @@ def _explicit(system: NonlinearSystem, T: np.ndarray, t0: float, dt: float, step
 
 
 def _theta(system: NonlinearSystem, T: np.ndarray, t0: float, dt: float, steps: int, theta: float,
-           krylov: bool, span: tuple[float, float] | None) -> tuple[np.ndarray, int]:
+           solver: LinearSolver, span: tuple[float, float] | None) -> tuple[np.ndarray, int]:
     """``steps`` theta-scheme steps, each solved by ``newton``; returns T and the iterations."""
     material = system.problem.material
     identity = sp.identity(system.size, format="csr")
@@ -286,7 +283,7 @@ def _theta(system: NonlinearSystem, T: np.ndarray, t0: float, dt: float, steps: 
             df = sp.diags(1.0 / rc) @ J - sp.diags(R * material.drho_c_dT(X) / rc ** 2)
             return X - T - dt * (theta * f + (1.0 - theta) * old), sp.csr_matrix(identity - theta * dt * df)
 
-        T, history = newton(system, T, t, krylov, equation)
+        T, history = newton(system, T, t, solver, equation)
         iterations += len(history)
         old = system.rate(T, t)
         if span is not None:
@@ -304,10 +301,9 @@ def solve_nonlinear(problem: Problem, n: int, variant: ParticleVariant, options:
     T_start = initial_values(problem, lattice.nodes)
     system = build_system(problem, lattice, variant, options, T_start)
     T = T_start[system.free]
-    krylov = lattice.dim == 3
     diagnostics = {}
     if problem.steady:
-        T, history = newton(system, T, problem.t_start, krylov)
+        T, history = newton(system, T, problem.t_start, linear_rule.STEADY.pick(lattice.dim, len(T)))
         dt, steps, factor = None, len(history), None
         diagnostics = {"newton_iterations": steps, "newton_updates": [h[0] for h in history],
                        "newton_residuals": [h[1] for h in history]}
@@ -319,7 +315,8 @@ def solve_nonlinear(problem: Problem, n: int, variant: ParticleVariant, options:
                            length=max(problem.extent), alpha_max=alpha_max,
                            stable=lambda: _stable_dt(system, alpha_max, T, problem.t_start, span))
         if scheme.implicit:
-            T, iterations = _theta(system, T, problem.t_start, step.dt, step.steps, scheme.step_theta(), krylov, span)
+            T, iterations = _theta(system, T, problem.t_start, step.dt, step.steps, scheme.step_theta(),
+                                   linear_rule.STEP.pick(lattice.dim, len(T)), span)
             diagnostics = {"newton_iterations": iterations}
         else:
             T = _explicit(system, T, problem.t_start, step.dt, step.steps, span)

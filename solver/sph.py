@@ -27,7 +27,7 @@ from ..core.lattice import Lattice, check_resolution
 from ..core.problem import Problem, ProblemError, initial_values
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
-from . import disorder, stepping
+from . import disorder, linear_rule, stepping
 from .affine import ReducedSystem, reduce_system
 from .interface import InterfaceLayout, node_materials
 from .operators import LAPLACIANS
@@ -126,7 +126,7 @@ def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options:
     system = built.system
     T0 = initial_values(problem, lattice.nodes)[system.free]
     if problem.steady:
-        T = steady_state(system, T0, problem.t_start, krylov=lattice.dim == 3)
+        T = steady_state(system, T0, problem.t_start, dim=lattice.dim)
         dt, steps, factor = None, 0, None
     else:
         scheme = scheme_for(options.scheme, DISCRETISATION)
@@ -137,7 +137,8 @@ def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options:
                            length=max(problem.extent), alpha_max=alpha_max,
                            stable=lambda: stepping.stable_dt(system.A))
         T = stepping.integrate(system.A, system.forcing, system.forcing_time_dependent, T0,
-                               problem.t_start, step.dt, step.steps, scheme, krylov=lattice.dim == 3)
+                               problem.t_start, step.dt, step.steps, scheme,
+                               solver=linear_rule.STEP.pick(lattice.dim, system.A.shape[0]))
         dt, steps, factor = step.dt, step.steps, step.factor
     full = system.full_field(T, problem.t_end, built.size)
     values = full[: lattice.size]

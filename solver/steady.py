@@ -2,9 +2,10 @@
 
 The semi-discrete system dT_F/dt = A T_F + b (closures, ghosts and Dirichlet particles folded
 into A and b) has the steady state A T_F + b = 0, i.e. the free values solve -A T_F = b by one
-sparse solve, with the linear-solver policy of the implicit steps (``solver.stepping``): SuperLU
-in 1D and 2D, BiCGSTAB with a Jacobi preconditioner from the starting guess on the 3D lattice
-(``core.linear_solve``, true relative residual 1e-10). The data are constant in time
+sparse solve, chosen by ``solver.linear_rule.STEADY``: SuperLU in 1D and 2D (from
+``linear_rule.ORDERED_FROM_2D`` unknowns with the ``MMD_AT_PLUS_A`` ordering), BiCGSTAB with a
+Jacobi preconditioner from the starting guess on the 3D lattice (``core.linear_solve``, true
+relative residual 1e-10). The data are constant in time
 (``Problem.steady``), so b is evaluated once, at t_start. A nonlinear steady problem can wrap
 this solve in a Newton iteration (the guess is its start).
 """
@@ -12,13 +13,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.linear_solve import Direct
+from ..core.linear_solve import Direct, LinearSolver
+from . import linear_rule
 from .affine import ReducedSystem
 from .stepping import KRYLOV
 
 
-def steady_state(system: ReducedSystem, guess: np.ndarray, t: float, krylov: bool = False) -> np.ndarray:
+def steady_state(system: ReducedSystem, guess: np.ndarray, t: float, krylov: bool = False,
+                 dim: int | None = None) -> np.ndarray:
     """The free values T_F with A T_F + b(t) = 0 (module doc); ``guess`` (the initial field, K)
-    starts a Krylov solve and is ignored by the direct one."""
-    solve = (KRYLOV if krylov else Direct()).factor(-system.A)
+    starts a Krylov solve and is ignored by the direct one. With ``dim`` the solver is
+    ``linear_rule.STEADY``'s for (dim, unknowns); without it LU, or with ``krylov`` ``KRYLOV``."""
+    solver: LinearSolver = (linear_rule.STEADY.pick(dim, system.A.shape[0]) if dim is not None
+                            else KRYLOV if krylov else Direct())
+    solve = solver.factor(-system.A)
     return solve(system.forcing(t), np.asarray(guess, dtype=float))

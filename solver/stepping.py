@@ -3,14 +3,15 @@
 The scheme (``core.schemes``) sets dt and the number of steps; here it is applied:
 
 * forward Euler (no theta), T += dt (A T + b(t_n)), stepped through a stencil split of A
-  (``StencilSplit``, ``euler_steps``); its stability limit is computed from the assembled A
-  (``stable_dt``);
+  (``StencilSplit``, ``euler_steps``; ``explicit_steps``: a whole run, with time-dependent
+  forcing evaluated and stepped in blocks of steps); its stability limit is computed from the
+  assembled A (``stable_dt``);
 * the theta-scheme (``be``: theta = 1, ``cn``: theta = 1/2),
   (I - theta dt A) T+ = (I + (1-theta) dt A) T + dt (theta b+ + (1-theta) b), its matrix set up
-  once by ``core.linear_solve``: factorised by SuperLU (default options) or, with
-  ``krylov=True`` (the 3D lattice), solved each step by ``KRYLOV``, BiCGSTAB with a Jacobi
-  preconditioner from the previous T, to the true relative residual ``core.linear_solve.RTOL``
-  = 1e-10.
+  once by ``core.linear_solve``, by the solver its caller picks from ``solver.linear_rule.STEP``
+  (SuperLU in 1D and in 2D below 10 000 unknowns; BiCGSTAB + ILU from an extrapolated start
+  above; BiCGSTAB + Jacobi from the previous T in 3D), a Krylov solve to the true relative
+  residual ``core.linear_solve.RTOL`` = 1e-10.
 
 Why Krylov in 3D: the LU of the 57-point 3D operator fills in to ~2100 entries per row (n = 33:
 55 s and 1.3 GB for a CN run of sph-fdm), while I - theta dt A is well conditioned at the
@@ -27,14 +28,16 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Callable
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..core.linear_solve import Direct, Krylov
+from ..core.linear_solve import Direct, LinearSolver, extrapolated
 from ..core.problem import ProblemError
 from ..core.schemes import TimeScheme
 from ._jit import jit
+from .linear_rule import KRYLOV_3D
 
 
 def stable_dt(A: sp.csr_matrix) -> float:
@@ -73,14 +76,28 @@ def stencil_rtol(rows: int) -> float:
     return max(STENCIL_RTOL, 4.0 * np.finfo(float).eps * rows)
 
 
+MIN_RUN = 8
+"""A stencil beyond the first is kept only on its runs of at least MIN_RUN consecutive rows: a
+shorter run costs its sweeps' setup per row, and such rows stay in CSR (measured in
+docs/performance.md)."""
+
+
 @dataclass(frozen=True)
 class StencilSplit:
-    """A split into rows that share one stencil (the interior of a static lattice: same column
-    offsets, ignoring entries below 1e-12 max|A|, and weights equal to ``stencil_rtol``
-    relative) and the remaining rows in CSR. Stepping the stencil
-    rows reads no matrix data. The stencil rows use the weights of one reference row, so they
-    differ from their assembled values by rounding only (the pair distances of different
-    particles differ in the last bits)."""
+    """A split into rows stepped by stencils and the remaining rows in CSR. A stencil is one row
+    of ``offsets`` and ``weights`` (stencils x K: column offsets and weights, ignoring entries
+    below 1e-12 max|A|); ``stencil_rows`` are the rows it steps and ``row_stencil`` the stencil of
+    each. Stepping the stencil rows reads no matrix data.
+
+    The stencils come from the rows of full support (the modal entry count K; rows whose support
+    a wall cuts are an O(1/n) band and stay in CSR). The first is that of the middle such row and
+    takes every full row with its offsets and weights equal to ``stencil_rtol`` relative (the
+    interior of a box lattice: its only stencil). The others group the remaining full rows by
+    their offsets (another material's weights in composite-2d; on a cut lattice, the offsets to
+    the lattice rows above and below change from row to row), each the weights of the middle row
+    of the longest run left in its group, kept on its runs of at least ``MIN_RUN`` rows. Rows use
+    the weights of their stencil's reference row, so they differ from their assembled values by
+    rounding only (the pair distances of different particles differ in the last bits)."""
 
     stencil_rows: np.ndarray
     offsets: np.ndarray
@@ -89,18 +106,22 @@ class StencilSplit:
     indptr: np.ndarray
     indices: np.ndarray
     data: np.ndarray
+    row_stencil: np.ndarray
 
     @cached_property
-    def runs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The stencil rows as runs of consecutive indices (``stencil_runs``)."""
-        return stencil_runs(self.stencil_rows)
+    def runs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(starts, ends, stencil): the stencil rows as runs of consecutive indices with one
+        stencil (``stencil_runs``), and the stencil of each run."""
+        starts, ends = stencil_runs(self.stencil_rows, self.row_stencil)
+        first = np.searchsorted(self.stencil_rows, starts)
+        return starts, ends, self.row_stencil[first].astype(np.int64)
 
     @classmethod
     def of(cls, A: sp.csr_matrix) -> "StencilSplit":
         A = sp.csr_matrix(A)
         A.sort_indices()
-        is_stencil = np.zeros(A.shape[0], dtype=bool)
-        offsets = weights = np.zeros(0)
+        label = np.full(A.shape[0], -1, dtype=np.int64)  # each row's stencil; -1: CSR
+        offsets, weights = np.zeros((0, 0), dtype=np.int64), np.zeros((0, 0))
         if A.nnz:
             # classify on the entries above STENCIL_RTOL max|A| (the pairs at exactly 2h have
             # weights ~1e-27 max|A| or none, depending on the rounding of their distance)
@@ -114,23 +135,74 @@ class StencilSplit:
             pos = P.indptr[cand][:, None] + np.arange(modal)[None, :]
             offs = P.indices[pos] - cand[:, None]
             vals = P.data[pos]
+            rtol = stencil_rtol(A.shape[0])
             ref = len(cand) // 2
-            tol = stencil_rtol(A.shape[0]) * np.max(np.abs(vals[ref]))
-            same = np.all(offs == offs[ref], axis=1) & np.all(np.abs(vals - vals[ref]) <= tol, axis=1)
-            is_stencil[cand[same]] = True
-            offsets, weights = offs[ref], vals[ref]
-        rest = np.flatnonzero(~is_stencil)
+            same = np.all(offs == offs[ref], axis=1) & _same_weights(vals, ref, rtol)
+            label[cand[same]] = 0
+            refs = [ref] + _further_stencils(cand, offs, vals, ref, np.flatnonzero(~same), rtol, label)
+            offsets, weights = offs[refs], vals[refs]
+        stencil, rest = np.flatnonzero(label >= 0), np.flatnonzero(label < 0)
         R = A[rest]
-        return cls(np.flatnonzero(is_stencil).astype(np.int64), offsets.astype(np.int64),
-                   weights.astype(float), rest.astype(np.int64), R.indptr.astype(np.int64),
-                   R.indices.astype(np.int64), R.data.astype(float))
+        return cls(stencil.astype(np.int64), offsets.astype(np.int64), weights.astype(float),
+                   rest.astype(np.int64), R.indptr.astype(np.int64), R.indices.astype(np.int64),
+                   R.data.astype(float), label[stencil])
 
 
-def stencil_runs(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(starts, ends): the sorted ``rows`` as maximal runs [start, end) of consecutive indices."""
+def _same_weights(vals: np.ndarray, ref: int, rtol: float) -> np.ndarray:
+    """Rows of ``vals`` equal to row ``ref`` to ``rtol`` of its largest magnitude."""
+    return np.all(np.abs(vals - vals[ref]) <= rtol * np.max(np.abs(vals[ref])), axis=1)
+
+
+def _further_stencils(cand: np.ndarray, offs: np.ndarray, vals: np.ndarray, first: int, left: np.ndarray,
+                      rtol: float, label: np.ndarray) -> list[int]:
+    """The stencils after the first (``StencilSplit`` doc) among the full rows ``cand[left]``
+    (their offsets ``offs``, weights ``vals``; ``first`` the first stencil's reference row):
+    labels their rows in ``label`` (in place) and returns the index into ``cand`` of each one's
+    reference row. Rows are grouped by a hash of their offsets (a fixed random linear form,
+    wrapping in int64; a collision only puts rows with other offsets in one group, where the
+    offset comparison separates them). A class is a stencil if it has the first's offsets
+    (another material) or its weights (the same operator, rows numbered otherwise: a cut
+    lattice); a box lattice's truncated rows of the modal count near a wall (3D at small n) have
+    neither and stay in CSR, as before. A group stops when its longest run left is shorter than
+    MIN_RUN or its reference row's class has no such run."""
+    refs: list[int] = []
+    if left.size == 0:
+        return refs
+    form = np.random.default_rng(0).integers(1, 2**62, size=offs.shape[1], dtype=np.int64)
+    key = offs[left] @ form
+    order = np.argsort(key, kind="stable")
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    for members in np.split(left[order], bounds):
+        while members.size >= MIN_RUN:
+            rows = cand[members]
+            brk = np.concatenate([[0], np.flatnonzero(np.diff(rows) != 1) + 1, [rows.size]])
+            r = int(np.argmax(np.diff(brk)))
+            if brk[r + 1] - brk[r] < MIN_RUN:
+                break
+            ref = int(members[(brk[r] + brk[r + 1] - 1) // 2])
+            same = np.all(offs[members] == offs[ref], axis=1) & _same_weights(
+                vals[members], int(np.searchsorted(members, ref)), rtol)
+            starts, ends = stencil_runs(rows[same])
+            keep = [np.arange(a, b) for a, b in zip(starts, ends) if b - a >= MIN_RUN]
+            if not keep:
+                break
+            pair = vals[[first, ref]]
+            if np.array_equal(offs[ref], offs[first]) or _same_weights(pair, 0, rtol)[1]:
+                label[np.concatenate(keep)] = len(refs) + 1
+                refs.append(ref)
+            members = members[~same]
+    return refs
+
+
+def stencil_runs(rows: np.ndarray, labels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends): the sorted ``rows`` as maximal runs [start, end) of consecutive indices
+    (with ``labels``, one per row: of consecutive indices and one label)."""
     if rows.size == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    step = np.diff(rows) != 1
+    if labels is not None:
+        step |= np.diff(labels) != 0
+    breaks = np.flatnonzero(step) + 1
     starts = rows[np.concatenate([[0], breaks])]
     ends = rows[np.concatenate([breaks - 1, [rows.size - 1]])] + 1
     return starts.astype(np.int64), ends.astype(np.int64)
@@ -141,115 +213,174 @@ CHUNK = 1024
 and the rows of T the stencil reads stay in L1/L2 while the k loop sweeps the block."""
 
 
-@jit
-def _euler_steps_runs(starts, ends, offsets, weights, rest_rows, indptr, indices, data, T, b, dt,
-                      steps):
-    """``steps`` forward-Euler steps with constant forcing b; returns the new T.
+contracted_jit = numba.njit(cache=True, fastmath={"contract"}, nogil=True)
+"""``solver._jit.jit`` with FMA contraction allowed and no other fastmath flag (no reassociation,
+no finite-math or signed-zero assumptions), for the forward-Euler kernel only: a multiply and the
+add that consumes it become one ``vfmadd``, rounded once. Each row still sums its terms in the
+order of the row-by-row loop; each term differs from mul + add by at most the product's rounding
+(half an ulp of |w_k T_k|), so a step differs from the uncontracted one by at most about
+(K + 2) eps (|T_i| + dt (|b_i| + sum_k |w_k| |T_{i+o_k}|)) (tests/test_stepping_kernel.py).
+Measured at 2D kappa = 1.2 against the uncontracted kernel: 1.6x at a load average of 6.5 on the
+2 cores (fewer floating-point instructions per update), 1.00-1.03x at 2-3, where the loads bound
+the loop (docs/performance.md)."""
 
-    The stencil rows come as runs [starts[r], ends[r]) of consecutive indices. Within a block of
+
+@jit
+def _rest_rows_step(rest_rows, indptr, indices, data, cur, nxt, b, dt):
+    """nxt_i = cur_i + dt (b_i + sum_q data_q cur_{indices_q}) for the CSR rows ``rest_rows``
+    (row p of indptr/indices/data), compiled without contraction (``jit``): bitwise equal to the
+    row-by-row twin's CSR pass."""
+    for p in range(rest_rows.size):
+        i = rest_rows[p]
+        s = b[i]
+        for q in range(indptr[p], indptr[p + 1]):
+            s += data[q] * cur[indices[q]]
+        nxt[i] = cur[i] + dt * s
+
+
+@contracted_jit
+def _euler_steps_runs(starts, ends, run_stencil, offsets, weights, rest_rows, indptr, indices, data,
+                      T, B, dt, steps):
+    """``steps`` forward-Euler steps; step s adds the forcing row B[s % len(B)] (one row: constant
+    forcing; a block of rows: one per step). Returns the new T.
+
+    The stencil rows come as runs [starts[r], ends[r]) of consecutive indices, run r stepped by
+    stencil run_stencil[r] (a row of ``offsets``, ``weights``). Within a block of
     a run the update is a constant-coefficient convolution, written with the k loop outside and
-    the row loop inside, four stencil entries per sweep, over unit-stride views indexed from 0
-    (so numba emits no negative-index wraparound) and LLVM vectorises it (AVX2 vmulpd/vaddpd,
-    checked). The arithmetic per row is that of a row-by-row loop in the same order (acc = b_i,
-    acc += w_k T_{i+o_k} for k = 0, 1, ..., then T_i + dt acc; no fastmath, so no reassociation
-    and no FMA contraction): for the same split the results are bitwise equal."""
+    the row loop inside, eight stencil entries per sweep (then four, then one: each sweep loads
+    and stores the accumulator once, so wider sweeps move less through L1), over unit-stride
+    views indexed from 0 (so numba emits no negative-index wraparound) and LLVM vectorises it
+    (AVX2 vfmadd231pd/vfmadd213pd, checked). The arithmetic per row is that of a row-by-row
+    loop in the same order (acc = b_i, acc += w_k T_{i+o_k} for k = 0, 1, ..., then
+    T_i + dt acc), each multiply-add fused (``contracted_jit``: contraction only, no
+    reassociation: half the floating-point instructions, 1.6x under load in 2D); the results
+    differ from the uncontracted row-by-row twin by rounding within ``contracted_jit``'s bound.
+    The CSR rows (``_rest_rows_step``) are not contracted: bitwise equal to the twin's."""
     nxt = np.empty_like(T)
     cur = T.copy()
     acc = np.empty(CHUNK)
-    K = offsets.size
-    for _ in range(steps):
+    K = offsets.shape[1]
+    for step in range(steps):
+        b = B[step % B.shape[0]]
         for r in range(starts.size):
+            off = offsets[run_stencil[r]]
+            w = weights[run_stencil[r]]
             i0 = starts[r]
             while i0 < ends[r]:
                 m = min(CHUNK, ends[r] - i0)
+                a = acc[:m]
                 bb = b[i0:i0 + m]
                 for j in range(m):
-                    acc[j] = bb[j]
+                    a[j] = bb[j]
                 k = 0
-                while k + 4 <= K:
-                    w0, w1, w2, w3 = weights[k], weights[k + 1], weights[k + 2], weights[k + 3]
-                    s0 = cur[i0 + offsets[k]:i0 + offsets[k] + m]
-                    s1 = cur[i0 + offsets[k + 1]:i0 + offsets[k + 1] + m]
-                    s2 = cur[i0 + offsets[k + 2]:i0 + offsets[k + 2] + m]
-                    s3 = cur[i0 + offsets[k + 3]:i0 + offsets[k + 3] + m]
+                while k + 8 <= K:
+                    w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
+                    w4, w5, w6, w7 = w[k + 4], w[k + 5], w[k + 6], w[k + 7]
+                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
+                    s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
+                    s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
+                    s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
+                    s4 = cur[i0 + off[k + 4]:i0 + off[k + 4] + m]
+                    s5 = cur[i0 + off[k + 5]:i0 + off[k + 5] + m]
+                    s6 = cur[i0 + off[k + 6]:i0 + off[k + 6] + m]
+                    s7 = cur[i0 + off[k + 7]:i0 + off[k + 7] + m]
                     for j in range(m):
-                        acc[j] = (((acc[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j]
+                        a[j] = (((((((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j])
+                                  + w4 * s4[j]) + w5 * s5[j]) + w6 * s6[j]) + w7 * s7[j]
+                    k += 8
+                while k + 4 <= K:
+                    w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
+                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
+                    s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
+                    s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
+                    s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
+                    for j in range(m):
+                        a[j] = (((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j]
                     k += 4
                 while k < K:
-                    w0 = weights[k]
-                    s0 = cur[i0 + offsets[k]:i0 + offsets[k] + m]
+                    w0 = w[k]
+                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
                     for j in range(m):
-                        acc[j] = acc[j] + w0 * s0[j]
+                        a[j] = a[j] + w0 * s0[j]
                     k += 1
                 c = cur[i0:i0 + m]
                 o = nxt[i0:i0 + m]
                 for j in range(m):
-                    o[j] = c[j] + dt * acc[j]
+                    o[j] = c[j] + dt * a[j]
                 i0 += m
-        for p in range(rest_rows.size):
-            i = rest_rows[p]
-            s = b[i]
-            for q in range(indptr[p], indptr[p + 1]):
-                s += data[q] * cur[indices[q]]
-            nxt[i] = cur[i] + dt * s
+        _rest_rows_step(rest_rows, indptr, indices, data, cur, nxt, b, dt)
         cur, nxt = nxt, cur
     return cur
 
 
 def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, steps: int) -> np.ndarray:
-    """Forward Euler T <- T + dt (A T + b), ``steps`` times, A given by its stencil split."""
-    starts, ends = split.runs
-    return _euler_steps_runs(starts, ends, split.offsets, split.weights, split.rest_rows,
+    """Forward Euler T <- T + dt (A T + b), ``steps`` times, A given by its stencil split; b is
+    one forcing vector (constant), or a block of rows (steps, len(T)), row s for step s."""
+    starts, ends, stencil = split.runs
+    return _euler_steps_runs(starts, ends, stencil, split.offsets, split.weights, split.rest_rows,
                              split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
-                             np.asarray(b, dtype=float), float(dt), int(steps))
+                             np.ascontiguousarray(np.atleast_2d(b), dtype=float), float(dt), int(steps))
 
 
 FORCING_CHUNK = 64
 """Time-dependent forcing is evaluated for this many step times at once (``_forcings``)."""
 
 
-def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, first: int, count: int):
-    """b(t0 + k dt) for k = first .. first + count - 1, as rows: through ``forcing.block`` (one
-    evaluation of every data field on points x times) when the fields take array times, else one
-    call per step. Both compute the same times t0 + k dt."""
+def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, first: int,
+              count: int) -> np.ndarray:
+    """b(t0 + k dt) for k = first .. first + count - 1, as the rows of one array: through
+    ``forcing.block`` (one evaluation of every data field on points x times) when the forcing is
+    a ``ReducedSystem``'s, else one call per step. Both compute the same times t0 + k dt."""
     block = getattr(getattr(forcing, "__self__", None), "forcing_block", None)
     if block is not None:
         try:
             return block(t0 + np.arange(first, first + count) * dt)
         except (TypeError, ValueError):
             pass
-    return [forcing(t0 + k * dt) for k in range(first, first + count)]
+    return np.array([forcing(t0 + k * dt) for k in range(first, first + count)], dtype=float)
 
 
-KRYLOV = Krylov("bicgstab", "jacobi")
+def explicit_steps(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
+                   T: np.ndarray, t0: float, dt: float, steps: int) -> np.ndarray:
+    """Forward Euler from T at t0, ``steps`` steps of dt (s), of dT/dt = A T + b(t): one kernel
+    call in all with constant forcing, else one per FORCING_CHUNK steps with the block of their
+    forcing rows (no Python, copy or allocation per step)."""
+    split = StencilSplit.of(A)
+    if not forcing_varies:
+        return euler_steps(split, T, forcing(t0), dt, steps)
+    for first in range(0, steps, FORCING_CHUNK):
+        count = min(FORCING_CHUNK, steps - first)
+        T = euler_steps(split, T, _forcings(forcing, t0, dt, first, count), dt, count)
+    return T
+
+
+KRYLOV = KRYLOV_3D
 """The theta-scheme step of the 3D lattice (module doc; measured against ILU and AMG in
-docs/solvers.md)."""
+docs/solvers.md); every size's choice is ``solver.linear_rule.STEP``."""
 
 
 def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
               T0: np.ndarray, t0: float, dt: float, steps: int, scheme: TimeScheme,
-              krylov: bool = False) -> np.ndarray:
+              krylov: bool = False, solver: LinearSolver | None = None) -> np.ndarray:
     """Advance T0 from t0 by ``steps`` steps of size dt with ``scheme`` (forward Euler, or the
-    theta-scheme at ``scheme.step_theta()``, by LU or with ``krylov`` by ``KRYLOV``); returns T
-    at t0 + steps*dt. A Krylov step that misses its tolerance raises ``core.linear_solve.SolveError``
+    theta-scheme at ``scheme.step_theta()``, by ``solver``, else by LU or with ``krylov`` by
+    ``KRYLOV``; a Krylov solve starts from ``core.linear_solve.extrapolated``); returns T at
+    t0 + steps*dt. A Krylov step that misses its tolerance raises ``core.linear_solve.SolveError``
     (a RuntimeError)."""
     T = np.array(T0, dtype=float)
     A = sp.csr_matrix(A)
     if not scheme.implicit:
-        split = StencilSplit.of(A)
-        if not forcing_varies:
-            return euler_steps(split, T, forcing(t0), dt, steps)
-        for first in range(0, steps, FORCING_CHUNK):
-            for b in _forcings(forcing, t0, dt, first, min(FORCING_CHUNK, steps - first)):
-                T = euler_steps(split, T, b, dt, 1)
-        return T
+        return explicit_steps(A, forcing, forcing_varies, T, t0, dt, steps)
     theta = scheme.step_theta()
     I = sp.identity(A.shape[0], format="csc")
-    solve = (KRYLOV if krylov else Direct()).factor(I - theta * dt * A)
+    solver = solver or (KRYLOV if krylov else Direct())
+    solve = solver.factor(I - theta * dt * A)
     B = sp.csr_matrix(I + (1.0 - theta) * dt * A)
     b_old = forcing(t0)
+    history = [T]  # the last fields, newest first: the Krylov start
     for k in range(steps):
         b_new = forcing(t0 + (k + 1) * dt) if forcing_varies else b_old
-        T = solve(B @ T + dt * (theta * b_new + (1.0 - theta) * b_old), T)
+        T = solve(B @ T + dt * (theta * b_new + (1.0 - theta) * b_old), extrapolated(solver, history))
+        history = [T, *history[:2]]
         b_old = b_new
     return T

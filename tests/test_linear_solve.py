@@ -1,5 +1,6 @@
-"""``core.linear_solve``: the direct and Krylov solvers of the implicit steps, and the 3D rule
-that the Krylov result is the LU result to within 1 % of the discretisation error.
+"""``core.linear_solve``: the direct and Krylov solvers of the implicit steps, and the rule that
+the Krylov result is the LU result to within 1 % of the discretisation error, in 3D and where the
+2D particle rule (``solver.linear_rule``) switches.
 
 The 1 % bound (issue 22): at a size where both run, |T_krylov - T_lu|_inf <= 0.01 |T_lu -
 T_exact|_inf at the nodes, for every method whose time steps solve a linear system (the
@@ -7,6 +8,10 @@ registry's methods with the particle, FEM or FVM discretisation) on the registry
 with an exact solution, with CN (fem-p2: its Richardson-extrapolated CN). Measured: at most
 1.2e-5 of the discretisation error (fem-p2 at its tolerance 1e-13: 2e-6; docs/solvers.md); the
 test fails if a solver stops early (``test_the_bound_detects_a_loose_tolerance``).
+
+The 2D particle rule switches at ``KRYLOV_FROM_2D`` / ``ORDERED_FROM_2D`` unknowns (n = 101 on the
+box); the tests force its large-size solvers at n = 33 (thresholds 0) and hold the same 1 % bound
+against the LU of before on the time-stepping and steady 2D cases of the paper's long runs.
 """
 from __future__ import annotations
 
@@ -17,10 +22,11 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from sphfdm.core import linear_solve
-from sphfdm.core.linear_solve import Direct, Krylov, SizeRule, SolveError
+from sphfdm.core.linear_solve import (EXTRAPOLATION, DimensionRule, Direct, From, Krylov, SizeRule, SolveError,
+                                      extrapolated)
 from sphfdm.core.registry import cases, get_case, methods
 from sphfdm.references import fem, fvm
-from sphfdm.solver import stepping
+from sphfdm.solver import linear_rule
 
 STEP_DISCRETISATIONS = {"particle", "fem-p1", "fem-p2", "fvm"}
 """The discretisations whose implicit steps go through ``core.linear_solve``."""
@@ -40,7 +46,9 @@ def force(monkeypatch, method: str, krylov: bool, solver: Krylov | None = None) 
     (or ``solver``) at every size."""
     discretisation = methods()[method].discretisation
     if discretisation == "particle":
-        monkeypatch.setattr(stepping, "KRYLOV", (solver or stepping.KRYLOV) if krylov else Direct())
+        rule = DimensionRule(Direct(), (From(3, 0, solver or linear_rule.KRYLOV_3D),) if krylov else ())
+        monkeypatch.setattr(linear_rule, "STEP", rule)
+        monkeypatch.setattr(linear_rule, "STEADY", rule)
         return
     def forced(rule: SizeRule) -> SizeRule:
         return dataclasses.replace(rule, krylov=solver or rule.krylov, krylov_from=0 if krylov else 10 ** 12)
@@ -155,3 +163,72 @@ def test_the_size_rule_keeps_1d_and_2d_direct():
     rule = SizeRule(direct=Direct(), krylov=Krylov("cg"), krylov_from=1000)
     assert rule.pick(1, 10 ** 6) is rule.direct and rule.pick(2, 10 ** 6) is rule.direct
     assert rule.pick(3, 999) is rule.direct and rule.pick(3, 1000) is rule.krylov
+
+
+def test_the_particle_rules_switch_in_2d_and_3d():
+    """1D and small 2D systems keep SuperLU's defaults (the quick suite bit for bit); large 2D steps
+    go to BiCGSTAB from the extrapolated start, large 2D steady solves to the MMD ordering."""
+    step, steady = linear_rule.STEP, linear_rule.STEADY
+    assert step.pick(1, 10 ** 6) == Direct() and steady.pick(1, 10 ** 6) == Direct()
+    assert step.pick(2, linear_rule.KRYLOV_FROM_2D - 1) == Direct() == steady.pick(2, linear_rule.ORDERED_FROM_2D - 1)
+    assert step.pick(2, linear_rule.KRYLOV_FROM_2D) is linear_rule.KRYLOV_2D
+    assert linear_rule.KRYLOV_2D.start_order == 2 and linear_rule.KRYLOV_2D.rtol == linear_solve.RTOL
+    assert (linear_rule.KRYLOV_2D.preconditioner, linear_rule.KRYLOV_2D.drop_tol) == ("ilu", 1e-2)
+    assert steady.pick(2, linear_rule.ORDERED_FROM_2D) == Direct(permc_spec="MMD_AT_PLUS_A")
+    assert step.pick(3, 1) is linear_rule.KRYLOV_3D is steady.pick(3, 1) and linear_rule.KRYLOV_3D.start_order == 0
+    assert 65 ** 2 < linear_rule.KRYLOV_FROM_2D < 129 ** 2 and 65 ** 2 < linear_rule.ORDERED_FROM_2D < 129 ** 2
+
+
+def test_a_dimension_rule_takes_the_largest_matching_threshold():
+    small, middle, large = Direct(), Direct(permc_spec="MMD_AT_PLUS_A"), Krylov("bicgstab")
+    rule = DimensionRule(small, (From(2, 1000, large), From(2, 10, middle)))
+    assert [rule.pick(2, u) for u in (9, 10, 999, 1000)] == [small, middle, middle, large]
+    assert rule.pick(3, 10 ** 6) is small
+
+
+def test_the_extrapolated_start_is_exact_on_polynomials_of_its_order():
+    """3T^n - 3T^{n-1} + T^{n-2} reproduces a quadratic in the step index; fewer fields known, the
+    order drops (the first steps), and a direct solve (no start_order) gets the newest field."""
+    fields = [np.full(3, 1.0 + 2.0 * k + 0.5 * k * k) for k in (4, 3, 2)]  # newest first
+    np.testing.assert_allclose(extrapolated(Krylov("bicgstab", start_order=2), fields), 1.0 + 10.0 + 12.5, rtol=1e-14)
+    np.testing.assert_allclose(extrapolated(Krylov("bicgstab", start_order=2), fields[:2]), 2 * fields[0] - fields[1])
+    assert extrapolated(Direct(), fields) is fields[0]
+    assert all(abs(sum(w) - 1.0) < 1e-15 for w in EXTRAPOLATION.values())
+
+
+RUNS_2D = [("neumann-2d", "cn"), ("disk-dirichlet-2d", "cn"), ("robin-2d", "cn"), ("steady-dirichlet-2d", None),
+           ("steady-mixed-2d", None)]
+"""The 2D runs the rule changes in the paper suite (CN to n = 513, the curved CN family, the steady
+boxes to n = 513), compared at n = 33 with the large-size solvers forced."""
+
+
+def run_2d(monkeypatch, case: str, scheme: str | None, forced: bool, step_solver=None):
+    """sph-fdm on ``case`` at n = 33: with ``forced`` the 2D rule's large-size solvers (or
+    ``step_solver``) at every size, else the LU of before (SuperLU's defaults)."""
+    with monkeypatch.context() as patch:
+        if forced:
+            patch.setattr(linear_rule, "STEP", DimensionRule(Direct(), (From(2, 0, step_solver or linear_rule.KRYLOV_2D),)))
+            patch.setattr(linear_rule, "STEADY", DimensionRule(Direct(), (From(2, 0, Direct(permc_spec="MMD_AT_PLUS_A")),)))
+        else:
+            patch.setattr(linear_rule, "STEP", DimensionRule(Direct()))
+            patch.setattr(linear_rule, "STEADY", DimensionRule(Direct()))
+        return methods()["sph-fdm"].solve(get_case(case), 33, {"scheme": scheme} if scheme else {})
+
+
+def nodal_error_2d(solution, problem) -> float:
+    x = solution.nodes
+    return float(np.max(np.abs(solution.values - problem.exact(x[:, 0], x[:, 1], solution.t))))
+
+
+@pytest.mark.parametrize("case, scheme", RUNS_2D)
+def test_the_2d_rule_is_the_lu_result_within_one_percent_of_the_discretisation_error(monkeypatch, case, scheme):
+    """|T_rule - T_LU|_inf <= 0.01 |T_LU - T_exact|_inf (docs/solvers.md: measured up to n = 513)."""
+    lu, ours = (run_2d(monkeypatch, case, scheme, forced) for forced in (False, True))
+    assert np.max(np.abs(ours.values - lu.values)) <= 0.01 * nodal_error_2d(lu, get_case(case))
+
+
+def test_the_2d_bound_detects_a_loose_tolerance(monkeypatch):
+    """The 2D bound can fail: BiCGSTAB stopped at a relative residual of LOOSE misses it."""
+    loose = dataclasses.replace(linear_rule.KRYLOV_2D, rtol=LOOSE)
+    lu, ours = (run_2d(monkeypatch, "neumann-2d", "cn", forced, loose) for forced in (False, True))
+    assert np.max(np.abs(ours.values - lu.values)) > 0.01 * nodal_error_2d(lu, get_case("neumann-2d"))

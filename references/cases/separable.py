@@ -60,6 +60,15 @@ def _trig(kind: Trig, w: float, s: Array) -> tuple[Array, Array]:
     return np.cos(w * s), -w * np.sin(w * s)
 
 
+def _decay(rate: float, t: ArrayLike) -> float | Array:
+    """exp(-rate t) by ``math.exp`` for a scalar t or elementwise over an array of times (the same
+    bits per time either way: a time block of the forcing equals its scalar calls)."""
+    if np.ndim(t) == 0:
+        return math.exp(-rate * t)
+    arg = -rate * np.asarray(t, dtype=float)
+    return np.array([math.exp(a) for a in arg.ravel()]).reshape(arg.shape)
+
+
 @dataclass(frozen=True)
 class SeparableSolution:
     """T = offset + slope_x x + slope_y y + X(x) Y(y) Z(z) exp(-alpha (wx^2 + wy^2 + wz^2) t).
@@ -101,14 +110,14 @@ class SeparableSolution:
         fy, _ = _trig(self.y_kind, self.wy, y)
         fz, _ = self._z_factor(z)
         return np.asarray(self.offset + self.slope_x * x + self.slope_y * y
-                          + fx * fy * fz * math.exp(-self.decay_rate * t))
+                          + fx * fy * fz * _decay(self.decay_rate, t))
 
     def grad(self, x: ArrayLike, y: ArrayLike, t: float, z: ArrayLike | None = None) -> tuple[Array, ...]:
         x, y = xy(x, y)
         fx, dfx = _trig(self.x_kind, self.wx, x)
         fy, dfy = _trig(self.y_kind, self.wy, y)
         fz, dfz = self._z_factor(z)
-        decay = math.exp(-self.decay_rate * t)
+        decay = _decay(self.decay_rate, t)
         planar = (np.asarray(self.slope_x + dfx * fy * fz * decay),
                   np.asarray(self.slope_y + fx * dfy * fz * decay))
         return planar if z is None else planar + (np.asarray(fx * fy * dfz * decay),)

@@ -1,0 +1,42 @@
+"""Which linear solver the particle methods' implicit solves use, by dimension and unknowns.
+
+Two kinds of matrix, one rule each (``core.linear_solve.DimensionRule``), asked by every caller
+(``solver.sph``, ``solver.curved``, ``solver.steady``, ``solver.nonlinear``) with (dim, unknowns):
+
+* ``STEP``: the theta-scheme step I - theta dt A (and the Newton matrices of a nonlinear step).
+  It is well conditioned at the schemes' dt (theta dt lambda_max ~ 1/dx), so BiCGSTAB converges
+  in a few iterations. SuperLU with its default ordering (COLAMD) in 1D and in 2D below
+  ``KRYLOV_FROM_2D`` unknowns (the quick suite's n <= 65, bit for bit as before); from there
+  BiCGSTAB with an incomplete LU (drop 1e-2, fill 2) from the quadratic extrapolation of the last
+  three steps (``KRYLOV_2D``: 1.6-2.4 iterations per step at 2e5-2.6e5 unknowns): the 2D LU fills
+  in like N^1.3 (166e6 entries, 3.8 GB at 2.6e5 unknowns; over 8 GB at 1e6). In 3D BiCGSTAB +
+  Jacobi from the previous step (``KRYLOV_3D``) on every lattice.
+* ``STEADY``: the steady -A, whose condition number grows like n^2 (Jacobi-preconditioned
+  iterations would need thousands of steps, pyamg's AMG preconditioners missed the accuracy of
+  the superconvergent steady boxes at 1e-10). SuperLU as the step below ``ORDERED_FROM_2D``,
+  from there with the ``MMD_AT_PLUS_A`` ordering (half of COLAMD's factor time and 0.7 of its
+  memory at 2.6e5 unknowns); the 3D lattice as its step.
+
+Measured (tables, and the Krylov result against the LU result relative to the discretisation
+error): docs/solvers.md.
+"""
+from __future__ import annotations
+
+from ..core.linear_solve import DimensionRule, Direct, From, Krylov
+
+KRYLOV_3D = Krylov("bicgstab", "jacobi")
+"""The 3D lattice's steps and steady solves (docs/solvers.md)."""
+KRYLOV_2D = Krylov("bicgstab", "ilu", drop_tol=1e-2, fill_factor=2.0, start_order=2)
+"""The large 2D steps: incomplete LU (drop 1e-2, fill <= 2 nnz(M)), started from
+3T^n - 3T^{n-1} + T^{n-2} (``core.linear_solve.extrapolated``)."""
+KRYLOV_FROM_2D = 10_000
+"""Unknowns from which the 2D steps use ``KRYLOV_2D``: above the quick suite's 2D lattices (n = 65,
+4225 nodes), below the paper suite's n = 129 (16 641), where BiCGSTAB already beats the LU."""
+ORDERED_FROM_2D = 10_000
+"""Unknowns from which the 2D steady solve orders SuperLU's columns by ``MMD_AT_PLUS_A``."""
+
+STEP = DimensionRule(Direct(), (From(2, KRYLOV_FROM_2D, KRYLOV_2D), From(3, 0, KRYLOV_3D)))
+"""The rule of the theta-scheme step matrices (module doc)."""
+STEADY = DimensionRule(Direct(), (From(2, ORDERED_FROM_2D, Direct(permc_spec="MMD_AT_PLUS_A")),
+                                  From(3, 0, KRYLOV_3D)))
+"""The rule of the steady matrices (module doc)."""
