@@ -11,7 +11,11 @@ with the library versions they were made with. The restructuring moves code, not
   (``code_identity``), so runs are matched by (case, method, options, n), not by key;
 * each norm agrees to 1e-12 relative (rounding of reordered sums only), or to 1e-12 K absolute
   where the value is below that scale (``ATOL``: fvm's norms of 1e-7..1e-5 K move by up to 8e-7
-  relative under FiPy's matrix factorised once, but by < 1e-12 K).
+  relative under FiPy's matrix factorised once, but by < 1e-12 K);
+* except where the linear solver changed on purpose (issue 26): a 2D particle run with an
+  implicit step or a steady solve of at least 10 000 unknowns agrees to ``SOLVER_RTOL`` = 1e-2
+  relative, the solver's bound against the discretisation error (docs/solvers.md). In the paper
+  suite these are neumann-2d and robin-2d with CN from n = 129 (moved by 4e-5..1.5e-3).
 
 The quick suite runs whole. Of the paper suite, every key is checked without running, and the
 cheapest runs (``PAPER_BUDGET_S`` seconds of snapshot wall time: 798 of its 1038 runs) are run
@@ -31,6 +35,8 @@ import pytest
 
 from helpers import QuietProgress
 from sphfdm import load_case
+from sphfdm.core.registry import get_method
+from sphfdm.solver import linear_rule
 from sphfdm.studies.store import ResultStore, make_key
 from sphfdm.studies.suites import SUITES, Study
 from sphfdm.studies.sweep import run_study
@@ -57,15 +63,33 @@ def _run_key(run: dict) -> tuple:
     return run["case"], run["method"], tuple(sorted(run["options"].items())), run["n"]
 
 
+SOLVER_RTOL = 1e-2
+"""The runs whose linear solver changed on purpose (issue 26: the 2D particle steps and steady
+solves from ``linear_rule.KRYLOV_FROM_2D`` unknowns, BiCGSTAB + ILU or MMD-ordered SuperLU): their
+solver error is at most 1e-2 of the discretisation error (docs/solvers.md, measured <= 2.4e-3 on
+the paper's runs), so an error norm moves by at most 1e-2 of itself."""
+
+
+def _rtol(run: dict) -> float:
+    """``SOLVER_RTOL`` for a run of a 2D particle method with an implicit or steady solve of at
+    least ``KRYLOV_FROM_2D`` unknowns, else ``RTOL``."""
+    problem = load_case(run["case"])
+    implicit = problem.steady or run["options"].get("scheme") in ("be", "cn")
+    particle = get_method(run["method"]).kind == "particle"
+    large = run["n"] ** 2 >= min(linear_rule.KRYLOV_FROM_2D, linear_rule.ORDERED_FROM_2D)
+    return SOLVER_RTOL if particle and problem.dim == 2 and implicit and large else RTOL
+
+
 def _compare(expected: list[dict], store: ResultStore, snapshot: dict) -> None:
     records = {_run_key(r): r for r in store.records()}
     for run in expected:
         rec = records.get(_run_key(run))
         assert rec is not None, f"no run with the key of {_run_key(run)}"
         assert rec["status"] == "ok", rec.get("reason")
+        rtol = _rtol(run)
         for metric in METRICS:
             if metric in run:
-                assert math.isclose(rec[metric], run[metric], rel_tol=RTOL, abs_tol=ATOL), \
+                assert math.isclose(rec[metric], run[metric], rel_tol=rtol, abs_tol=ATOL), \
                     (_run_key(run), metric, rec[metric], run[metric], _versions(snapshot))
             else:
                 assert rec.get(metric) is None, (_run_key(run), metric)
