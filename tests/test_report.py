@@ -386,3 +386,16 @@ def test_kappa_scheme_front_and_reference_sections_from_put_records(tmp_path):
     scheme = html_text.split('id="scheme"')[1].split('id="work"')[0]
     assert ">cn<" in scheme and ">explicit<" in scheme and "<img" in scheme
     assert parse(html_text).errors == []
+
+
+def test_each_field_is_read_once_and_the_html_is_deterministic(tiny, tmp_path, monkeypatch):
+    """The case sections and Appendix B share one collection: every stored field is read from the
+    store once per report; the same store gives the same HTML, byte for byte, but for the time
+    the report was built (Appendix E)."""
+    reads = []
+    load = ResultStore.load_field
+    monkeypatch.setattr(ResultStore, "load_field", lambda self, key: reads.append(key) or load(self, key))
+    (path, _) = build_report(tiny["store"].path, tmp_path, "html")
+    assert reads and len(reads) == len(set(reads)), sorted(reads)
+    built = re.compile(r"report built [0-9T:-]+")
+    assert built.sub("", path.read_text("utf-8")) == built.sub("", tiny["html"])

@@ -21,6 +21,7 @@ from .cases import CasesSection, LevelsSection
 from .collect import ReportError, StudyData, load_study
 from .domains import DomainsSection
 from .extensions import ExtensionsSection
+from .figure_pool import WORKERS, rendering
 from .options import OptionsSection
 from .runs import FailuresSection, RunSection
 from .sections import Section, StudyView, study_view, toc
@@ -35,12 +36,15 @@ APPENDIX: tuple[Section, ...] = (EvidenceSection(), LevelsSection(), DomainsSect
 SECTIONS: tuple[Section, ...] = MAIN + APPENDIX
 
 
-def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS) -> str:
+def render_html(view: StudyView, sections: tuple[Section, ...] = SECTIONS, workers: int = WORKERS) -> str:
     """The whole report as one HTML string: the first section (the summary), the table of
-    contents, the other sections; with one section (the summary alone) no contents."""
+    contents, the other sections; with one section (the summary alone) no contents. Its figures
+    are encoded by ``workers`` processes while the sections are written (``figure_pool``; 0: serial)."""
     shown = [s for s in sections if s.shown(view)]
-    body = [shown[0].html(view), *([toc(shown, view)] if len(shown) > 1 else []), *(s.html(view) for s in shown[1:])]
-    return page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body))
+    with rendering(workers) as figures:
+        body = [shown[0].html(view), *([toc(shown, view)] if len(shown) > 1 else []),
+                *(s.html(view) for s in shown[1:])]
+        return figures.resolve(page(f"SPH-FDM verification report — {view.data.name}", "\n".join(body)))
 
 
 def report_formats(formats) -> tuple[str, ...]:

@@ -94,16 +94,7 @@ class CasesSection(Section):
         return case_order({f.case for f in view.families if is_lattice_eq5(f)} | {r["case"] for r in view.failures})
 
     def collect(self, view: StudyView) -> list[CaseData]:
-        case_fams: dict[str, list[Family]] = defaultdict(list)
-        others: dict[str, list[Family]] = defaultdict(list)
-        for f in view.families:  # disordered runs and other Laplacians: the disorder study, and their tables
-            (case_fams if is_lattice_eq5(f) else others)[f.case].append(f)
-        case_bad: dict[str, list[dict]] = defaultdict(list)
-        for r in view.failures:
-            case_bad[r["case"]].append(r)
-        return [replace(_collect_case(i, case, case_fams.get(case, []), case_bad.get(case, []), view),
-                        others=tuple(others.get(case, ())))
-                for i, case in enumerate(case_order(list(case_fams) + list(case_bad)), 1)]
+        return view.once("cases", lambda: _collect_cases(view))
 
     def render(self, cases: list[CaseData], book: StyleBook) -> list[str]:
         return ['<p class="note">One page or less per case: every method\'s default-options family against dx, the '
@@ -121,6 +112,20 @@ class LevelsSection(CasesSection):
 
     def render(self, cases: list[CaseData], book: StyleBook) -> list[str]:
         return [_render_levels(c, book) for c in cases]
+
+
+def _collect_cases(view: StudyView) -> list[CaseData]:
+    """Every case of the study, in report order (what the case sections and Appendix B show)."""
+    case_fams: dict[str, list[Family]] = defaultdict(list)
+    others: dict[str, list[Family]] = defaultdict(list)
+    for f in view.families:  # disordered runs and other Laplacians: the disorder study, and their tables
+        (case_fams if is_lattice_eq5(f) else others)[f.case].append(f)
+    case_bad: dict[str, list[dict]] = defaultdict(list)
+    for r in view.failures:
+        case_bad[r["case"]].append(r)
+    return [replace(_collect_case(i, case, case_fams.get(case, []), case_bad.get(case, []), view),
+                    others=tuple(others.get(case, ())))
+            for i, case in enumerate(case_order(list(case_fams) + list(case_bad)), 1)]
 
 
 def _collect_case(idx: int, case: str, fams: list[Family], bad: list[dict], view: StudyView) -> CaseData:
@@ -142,13 +147,12 @@ def _collect_case(idx: int, case: str, fams: list[Family], bad: list[dict], view
     opinions = [(f, o) for f in fams if (o := gci_opinion(f)) is not None] \
         if (first.get("case_tags") or {}).get("exact") is False else []
     shown, omitted = _pick_profiles(fams)
-    store = view.data.store
-    profiles = [(f, field) for f in shown if (field := store.load_field(f.records[-1]["key"])) is not None]
+    profiles = [(f, field) for f in shown if (field := view.field(f.records[-1]["key"])) is not None]
     maps, widths, bands = [], [], []
     if profiles:
         bands = _band_intervals(profiles[0][0], profiles[0][1], first)
         if d != 1:
-            maps = profiles + [(f, fd) for f in omitted if (fd := store.load_field(f.records[-1]["key"])) is not None]
+            maps = profiles + [(f, fd) for f in omitted if (fd := view.field(f.records[-1]["key"])) is not None]
             widths = [band_radius(float(f.dx[-1]), float(f.option("kappa", DEFAULT_KAPPA))) for f, _ in maps]
     exact_front = getattr(builtin, "exact_front", None) if builtin is not None else None
     domain = anchor(curved_cases(view.records).index(case) + 1) if curved(first) else None

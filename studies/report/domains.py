@@ -133,7 +133,7 @@ def _collect(index: int, case: str, fams: list[Family], view: StudyView) -> Doma
         band = lattice.band(kappa)
         walls = wall_points(lattice)
         mesh = fem_mesh(domain, dx)
-    fields = [(f, view.data.store.load_field(f.records[-1]["key"]))
+    fields = [(f, view.field(f.records[-1]["key"]))
               for f in sorted(fams, key=lambda f: (f.method != PARTICLE_METHOD, f.method, f.label))]
     maps = [(f, fd) for f, fd in fields if fd is not None and fd.get("exact") is not None and fd["nodes"].shape[1] == 2]
     return DomainCase(index, case, shape, domain, dx, kappa, lattice, band, walls, mesh, maps)

@@ -9,21 +9,28 @@ further variants keep the colour and marker, with open markers and their own das
 """
 from __future__ import annotations
 
+import base64
 import io
 import json
 import math
 import re
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
 from matplotlib import rc_context
+from matplotlib.axis import Axis
 from PIL import Image
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import Collection, TriMesh
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from matplotlib.image import AxesImage
+from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
-from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullFormatter, NullLocator
+from matplotlib.ticker import (FixedLocator, FuncFormatter, LogFormatterSciNotation, LogLocator, NullFormatter,
+                               NullLocator)
 from matplotlib.text import Text
 from matplotlib.tri import Triangulation
 
@@ -93,6 +100,13 @@ class Picture:
     width_in: float
     text_pt: float
 
+    def data_uri(self) -> str:
+        return f"data:{self.mime};base64," + base64.b64encode(self.data).decode("ascii")
+
+    def text_attr(self) -> str:
+        """The smallest text as the page writes it (``data-text-pt``)."""
+        return f"{self.text_pt:.1f}"
+
 
 def smallest_text(fig: Figure) -> float:
     """The size (pt) of the smallest visible, non-empty text of ``fig`` (ticks, labels, legends, titles)."""
@@ -124,20 +138,101 @@ def _lean_png(data: bytes) -> bytes:
     return out.getvalue()
 
 
-def picture(fig: Figure) -> Picture:
-    """The figure as SVG (text kept as text, so it stays small and sharp) or as PNG at ``DPI``,
+SVG_BYTES = (900, 100)
+"""About the fewest bytes of ``_lean_svg``'s output: the header, style and clip paths of any
+figure, and each drawn artist (a path, a marker ``<use>`` (every tick mark is one) or a text);
+measured 114–170 per artist on line plots."""
+
+
+def svg_estimate(fig: Figure) -> float:
+    """About the fewest bytes of the figure's SVG, from its visible lines, markers (thinned by
+    ``markevery``), collection paths and texts, without drawing it (``SVG_BYTES``); infinite for
+    a figure with an image or a triangle mesh, whose SVG holds the same pixels base64-encoded or
+    a path per triangle. The SVG is encoded only when it might be smaller than the PNG."""
+    def drawn(artist):
+        if not artist.get_visible() or (isinstance(artist, Axis) and not artist.axes.axison):
+            return
+        yield artist
+        for child in artist.get_children():
+            yield from drawn(child)
+
+    count = 0
+    for artist in drawn(fig):
+        if isinstance(artist, (AxesImage, TriMesh)):
+            return math.inf
+        if isinstance(artist, Text):
+            count += bool(artist.get_text().strip())
+        elif isinstance(artist, Collection):
+            count += len(artist.get_paths())
+        elif isinstance(artist, Line2D) and (n := len(artist.get_xdata(orig=False))):
+            count += artist.get_linestyle() not in ("None", "", " ", "none")
+            if artist.get_marker() not in ("None", "", " ", "none", None):
+                every = artist.get_markevery()
+                count += math.ceil(n / every) if isinstance(every, int) and every > 0 else n
+    return SVG_BYTES[0] + SVG_BYTES[1] * count
+
+
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+_MATHTEXT = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)(?:\^\{(-?[0-9]+)\})?\}\$")
+
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """Matplotlib's log-axis labels ('10^{-3}', '2×10^{-3}') written as plain text with Unicode
+    superscripts ('10⁻³', '2×10⁻³'; DejaVu Sans has the glyphs), so that drawing them needs no
+    mathtext parser (a quarter of the report's figure time went to parsing tick labels). A label
+    of another form is kept as it is."""
+
+    def __call__(self, x, pos=None):
+        text = super().__call__(x, pos)
+        m = _MATHTEXT.fullmatch(text)
+        if m is None:
+            return text
+        sign, coeff, base, exponent = m.groups()
+        return ("−" if sign else "") + (f"{coeff}×" if coeff else "") + base + (exponent or "").translate(_SUPERSCRIPT)
+
+
+def plain_log_labels(fig: Figure) -> None:
+    """Replace matplotlib's default log-axis formatter by ``PlainLogFormatter`` on every axis of
+    ``fig`` (colour bars included); formatters a figure chose itself stay."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in ((axis.get_major_formatter, axis.set_major_formatter),
+                             (axis.get_minor_formatter, axis.set_minor_formatter)):
+                f = get()
+                if type(f) is LogFormatterSciNotation:
+                    put(PlainLogFormatter(f._base, f.labelOnlyBase, f.minor_thresholds, f._linthresh))
+
+
+POOL: ContextVar = ContextVar("figure_pool", default=None)
+"""The ``figure_pool.FigurePool`` that ``picture`` hands figures to while a report is written
+(``figure_pool.rendering``); None: each figure is encoded at once."""
+
+
+def picture(fig: Figure):
+    """The figure encoded (``encode``), or, while a figure pool is active, a placeholder for it
+    that the pool fills in when the page is complete (``figure_pool``)."""
+    pool = POOL.get()
+    return encode(fig) if pool is None else pool.submit(fig)
+
+
+def encode(fig: Figure) -> Picture:
+    """The figure as PNG at ``DPI`` or as SVG (text kept as text, so it stays small and sharp),
     whichever is smaller: line plots with few points are smaller as vectors, images and dense
-    curves as pixels."""
+    curves as pixels. The figure is drawn as PNG, and as SVG too only where ``svg_estimate`` is
+    below the PNG's size (a report of the paper's size draws each figure once)."""
     FigureCanvasAgg(fig)
+    plain_log_labels(fig)
     width = float(fig.get_figwidth())
     with rc_context(SVG_RC):
         buf = io.BytesIO()
-        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
-        text = smallest_text(fig)  # after drawing: the tick labels exist
-        svg = Picture(_lean_svg(buf.getvalue().decode("utf-8")), "image/svg+xml", width, text)
-        buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+        text = smallest_text(fig)  # after drawing: the tick labels exist
         raster = Picture(_lean_png(buf.getvalue()), "image/png", width, text)
+        if svg_estimate(fig) > len(raster.data):
+            return raster
+        buf = io.BytesIO()
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+        svg = Picture(_lean_svg(buf.getvalue().decode("utf-8")), "image/svg+xml", width, text)
     return min((svg, raster), key=lambda p: len(p.data))
 
 

@@ -8,9 +8,9 @@ top-level sections.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from html import escape
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from ...core import registry
 from ..claims import ClaimResult, ClaimSpec, evaluate_claims
@@ -31,10 +31,22 @@ class StudyView:
     claims: list[ClaimResult]
     book: StyleBook
     href: str = ""  # what links to the report's anchors start with: "" in the report, "paper.html" in its summary
+    _memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def records(self) -> list[dict]:
         return self.data.records
+
+    def once(self, key: str, make: Callable[[], Any]) -> Any:
+        """``make()`` the first time ``key`` is asked for, its stored result after: what two sections
+        collect alike (the case sections and Appendix B) is read from the store once."""
+        if key not in self._memo:
+            self._memo[key] = make()
+        return self._memo[key]
+
+    def field(self, key: str) -> dict | None:
+        """The stored field of the record ``key`` (``ResultStore.load_field``), read once per report."""
+        return self.once(f"field:{key}", lambda: self.data.store.load_field(key))
 
 
 def study_view(data: StudyData, claims: tuple[ClaimSpec, ...], href: str = "") -> StudyView:

@@ -9,7 +9,6 @@ Verdicts carry a word and a symbol, not only a colour, so grey print keeps them 
 """
 from __future__ import annotations
 
-import base64
 from html import escape
 from string import Template
 from typing import Iterable, Sequence
@@ -129,13 +128,12 @@ def verdict_badge(v: str, claim: str | None = None, deciding: bool = True) -> st
 
 
 def figure(pic, alt: str, caption: str, empty: str = "nothing to plot (no stored values)") -> str:
-    """A ``figures.Picture`` as a data-URI <figure> at its own width (so its text prints at the size
+    """A ``figures.Picture`` (or a ``figure_pool`` placeholder) as a data-URI <figure> at its own width (so its text prints at the size
     it was drawn, never wider than the page; ``caption`` is HTML), or a note saying why there is none."""
     if pic is None:
         return f'<p class="note">{escape(alt)}: {escape(empty)}.</p>'
-    uri = f"data:{pic.mime};base64," + base64.b64encode(pic.data).decode("ascii")
-    return (f'<figure><img src="{uri}" alt="{escape(alt)}" style="width:{pic.width_in:.2f}in" '
-            f'data-text-pt="{pic.text_pt:.1f}">'
+    return (f'<figure><img src="{pic.data_uri()}" alt="{escape(alt)}" style="width:{pic.width_in:.2f}in" '
+            f'data-text-pt="{pic.text_attr()}">'
             f"<figcaption>{caption}</figcaption></figure>")
 
 

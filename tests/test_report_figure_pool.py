@@ -1,0 +1,63 @@
+"""The report's figures encoded in worker processes (studies/report/figure_pool.py): the page is
+the same byte for byte as one encoded serially, no placeholder survives, and where no pool can
+start the figures are encoded in the main process."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from sphfdm.studies.claims import CLAIMS
+from sphfdm.studies.report import build, figure_pool, figures
+from sphfdm.studies.report.collect import load_study
+from sphfdm.studies.report.sections import study_view
+
+from test_report_figures import _image, _sparse
+
+BUILT = re.compile(r"report built [0-9T:-]+")
+
+
+@pytest.fixture(scope="module")
+def view(tiny_store):
+    return study_view(load_study(Path(tiny_store), None), CLAIMS)
+
+
+@pytest.fixture(scope="module")
+def tiny_store(tmp_path_factory):
+    from sphfdm.studies.manifest import write_manifest
+    from sphfdm.studies.store import ResultStore
+    from sphfdm.studies.suites import Study, build_study
+    from sphfdm.studies.sweep import run_study
+    from helpers import QuietProgress
+    part = build_study("pool", ["dirichlet-1d", "robin-2d"], ["sph-fdm"], [21, 41, 81], [9, 17, 33])
+    study = Study("pool", part.runs, ())
+    store = ResultStore(tmp_path_factory.mktemp("pool") / "store")
+    write_manifest(store, study, run_study(study, store, progress=QuietProgress()))
+    return store.path
+
+
+def test_pooled_page_is_the_serial_page(view):
+    pooled, serial = build.render_html(view, workers=2), build.render_html(view, workers=0)
+    assert "\x00" not in pooled and pooled.count("<img") >= 3
+    assert BUILT.sub("", pooled) == BUILT.sub("", serial)
+
+
+def test_no_pool_falls_back_to_serial(view, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise OSError("no semaphores here")
+    monkeypatch.setattr(figure_pool, "ProcessPoolExecutor", refuse)
+    assert BUILT.sub("", build.render_html(view, workers=2)) == BUILT.sub("", build.render_html(view, workers=0))
+
+
+def test_a_pool_returns_placeholders_that_resolve_to_the_encoded_figures():
+    with figure_pool.rendering(2) as pool:
+        pending = [figures.picture(_sparse()), figures.picture(_image())]
+        page = "".join(f"{p.data_uri()}|{p.text_attr()};" for p in pending)
+        done = pool.resolve(page)
+    if pool._workers >= 2:  # a machine of one core encodes at once
+        assert all(isinstance(p, figure_pool.Pending) for p in pending)
+    expected = "".join(f"{p.data_uri()}|{p.text_attr()};" for p in (figures.encode(_sparse()), figures.encode(_image())))
+    assert done == expected
+    assert figures.POOL.get() is None  # outside the context: encoded at once
+    assert isinstance(figures.picture(_sparse()), figures.Picture)

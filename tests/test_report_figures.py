@@ -1,0 +1,95 @@
+"""The report's figure encoding (studies/report/figures.py ``picture``): each figure is drawn once
+as PNG and as SVG only when the SVG might be smaller, and the smaller of the two is kept, as if
+both had been encoded."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from matplotlib import rc_context
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+
+from sphfdm.studies.report import figures
+
+
+def _both(fig: Figure) -> dict[str, int]:
+    """Sizes (bytes) of the figure's lean SVG and lean PNG, both encoded (the rule before the shortcut)."""
+    FigureCanvasAgg(fig)
+    with rc_context(figures.SVG_RC):
+        svg, png = io.BytesIO(), io.BytesIO()
+        fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+        fig.savefig(png, format="png", dpi=figures.DPI, metadata={"Software": None})
+    return {"image/svg+xml": len(figures._lean_svg(svg.getvalue().decode("utf-8"))),
+            "image/png": len(figures._lean_png(png.getvalue()))}
+
+
+def _sparse() -> Figure:
+    fig = Figure(figsize=(3.0, 2.0), layout="constrained")
+    fig.subplots().loglog([0.1, 0.05, 0.025], [1e-2, 2.5e-3, 6e-4], marker="o")
+    return fig
+
+
+def _dense() -> Figure:
+    fig = Figure(figsize=(7.0, 3.0), layout="constrained")
+    ax = fig.subplots()
+    x = np.linspace(0.0, 1.0, 4000)
+    for k in range(6):
+        ax.plot(x, np.sin((k + 1) * 7 * x) + 0.01 * np.cos(900 * x), marker=".", markevery=7)
+    return fig
+
+
+def _image() -> Figure:
+    fig = Figure(figsize=(4.0, 3.0))
+    fig.subplots().imshow(np.random.default_rng(0).random((65, 65)), interpolation="nearest")
+    return fig
+
+
+def _empty() -> Figure:
+    """A large figure with three long lines and nothing else: the kind whose SVG is smaller
+    (antialiased diagonals cost PNG bytes, a vector line a path)."""
+    fig = Figure(figsize=(7.0, 3.0))
+    ax = fig.subplots()
+    for k in range(3):
+        ax.plot([0.0, 1.0], [0.1 * k, 1.0 - 0.05 * k])
+    ax.set_axis_off()
+    return fig
+
+
+@pytest.mark.parametrize("make", [_sparse, _dense, _image, _empty])
+def test_picture_keeps_the_smaller_encoding(make):
+    sizes = _both(make())
+    pic = figures.picture(make())
+    assert pic.mime == min(sizes, key=sizes.get), sizes
+    assert pic.data.startswith(b"\x89PNG" if pic.mime == "image/png" else b"<?xml")
+
+
+@pytest.mark.parametrize("make", [_sparse, _dense, _empty])
+def test_the_svg_estimate_is_below_the_svg(make):
+    fig = make()
+    sizes = _both(fig)  # drawn: the tick labels exist, as when picture asks
+    assert figures.svg_estimate(fig) <= sizes["image/svg+xml"], sizes
+
+
+def test_an_almost_empty_figure_is_vector_and_an_image_is_pixels():
+    sizes = _both(_empty())
+    assert sizes["image/svg+xml"] < sizes["image/png"], sizes
+    assert figures.picture(_empty()).mime == "image/svg+xml"
+    assert figures.picture(_image()).mime == "image/png"
+
+
+def test_log_axis_labels_are_plain_text_with_superscripts():
+    """Log-axis tick labels (axes and colour bars) are drawn without mathtext: '10⁻³', '2×10⁻³'."""
+    fig = Figure(figsize=(4.0, 3.0), layout="constrained")
+    ax = fig.subplots()
+    ax.loglog([1e-3, 1e-1], [2e-3, 4e-3])  # y within one decade: labelled minor ticks
+    image = ax.inset_axes((0.6, 0.6, 0.3, 0.3)).imshow([[1e-6, 1e-3]], norm=LogNorm())
+    fig.colorbar(image, ax=ax)
+    figures.picture(fig)
+    labels = [t.get_text() for a in fig.axes for axis in (a.xaxis, a.yaxis)
+              for t in axis.get_ticklabels(which="both") if t.get_text()]
+    assert labels and not any("$" in t for t in labels), labels
+    assert {"10⁻³", "10⁻¹"} <= set(labels) and any("×10⁻³" in t for t in labels), labels
+    assert figures.PlainLogFormatter()(1e5) == "10⁵" and figures.PlainLogFormatter()(-1e-2) == "−10⁻²"
