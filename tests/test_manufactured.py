@@ -282,15 +282,27 @@ def test_a_bad_limit_is_one_line(tmp_path, monkeypatch, env, value):
         load_case_file(path)
 
 
-def test_long_sums_convert_to_sympy_in_linear_time():
-    """A chain of + (or *) is one n-ary Add (Mul): adding the issue's 2 000 terms one at a time
-    took 20 to 28 s (each addition re-sorts the sum); as one Add, about 2 s (building the terms)."""
+def test_long_sums_convert_to_one_nary_add():
+    """A chain of + (or *) is one n-ary Add (Mul), built in one call: adding 2 000 terms one at a
+    time took 20 to 28 s (each addition re-sorts the sum). The time is measured by
+    tests/benchmarks/test_bench_manufactured.py; here, the result and that one call builds the whole sum."""
     import sympy as sp
 
     terms = " + ".join(f"sin({i}*x)*t" for i in range(1, 2001))
-    start = time.monotonic()
-    sym = to_sympy(parse_expression(terms))
-    assert time.monotonic() - start < 10
+    calls = []
+    original = sp.Add.__new__
+
+    def counting(cls, *args, **kwargs):
+        calls.append(len(args))
+        return original(cls, *args, **kwargs)
+
+    sp.Add.__new__ = counting
+    try:
+        sym = to_sympy(parse_expression(terms))
+    finally:
+        sp.Add.__new__ = original
+    sums = [count for count in calls if count > 1]  # adding one term at a time: 1 999 calls of 2
+    assert sums == [2000], sums[:20]
     x, t = sp.symbols("x t", real=True)
     assert sym == sp.Add(*(sp.sin(i * x) * t for i in range(1, 2001)))
     assert to_sympy(parse_expression("x/2*y - 3*x/t + 1/3")) == sp.sympify("x/2*y - 3*x/t + 1/3",
