@@ -164,6 +164,12 @@ five levels, since three give a CI about ±0.2 wide). n = 129 (2.1e6 particles) 
 16x the n = 65 run (~40 s): past the 60 s a run may take in the paper suite."""
 
 
+LEVELS_3D_SPH_FINE = 65
+"""sph on the 3D cases of claim C1 also at n = 65: over n = 9, 17, 33 its families on dirichlet-3d and
+mixed-3d were undecided (CIs [-0.98, 2.07] and [-0.08, 3.31] straddle 1.5); at 65 every one shows its
+error floor (6.0e-3 to 6.8e-3 K), about 18 s per run. Added after seeing those errors, as the
+rule's "to settle" hint asked (docs/claims.md)."""
+
 LEVELS_NONLINEAR_2D = [17, 33, 65]
 """The paper suite's 2D levels of the nonlinear cases (fem-p2: ``LEVELS_NONLINEAR_2D_P2``)."""
 LEVELS_NONLINEAR_2D_P2 = [9, 17, 33]
@@ -198,8 +204,8 @@ def paper_suite() -> Study:
 
     FiPy on the composite cases (alpha = 10 makes its CN step small and each FiPy step costs
     ~10 ms) stops at n = 161 in 1D; composite-2d (measured against a FEM P2 reference) stops at
-    n = 65 for every method but sph-fdm (257: 196 s), to keep the suite within its time budget.
-    neumann-2d also runs sph-fdm with Crank-Nicolson to n = 513 (140 s): claim C3's
+    n = 65 for every method but sph-fdm (257: 55 s), to keep the suite within its time budget.
+    neumann-2d also runs sph-fdm with Crank-Nicolson to n = 513 (70 s): claim C3's
     time-accurate evidence (docs/claims.md). The long families come first, so that their finest
     runs start early on a pool of workers."""
     levels_1d, levels_2d = [21, 41, 81, 161, 321], [17, 33, 65, 129]
@@ -238,7 +244,9 @@ def paper_suite() -> Study:
     three_d = build_study("paper", cases_3d, [m for m in methods if m != "fem-p2"], [], [], levels_3d=LEVELS_3D)
     three_d_p2 = build_study("paper", cases_3d, ["fem-p2"], [], [], levels_3d=LEVELS_3D_P2)
     three_d_cn = build_study("paper", cases_3d, ["sph-fdm"], [], [], {"scheme": ["cn"]}, levels_3d=LEVELS_3D_CN)
-    return _merge("paper", [three_d_cn, curved_cn, curved_sph, comp_fine, neumann_cn, steady_fine, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+    three_d_sph = build_study("paper", [c for c in cases_3d if "C1" in registry.cases()[c].claims], ["sph"], [], [],
+                              levels_3d=[LEVELS_3D_SPH_FINE])
+    return _merge("paper", [three_d_cn, three_d_sph, curved_cn, curved_sph, comp_fine, neumann_cn, steady_fine, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
                             benchmark, benchmark_fine, disorder, three_d, three_d_p2, extensions, extensions_p2], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
@@ -258,9 +266,9 @@ def paper_suite() -> Study:
         "3D boxes (claims C1-C3 in 3D): every applicable method on the 3D cases at n = 9, 17, 33 (fem-p2: 5, 9, "
         "17), and sph-fdm with Crank-Nicolson at n = 17, 25, 33, 49, 65 (274 625 particles), the time-accurate "
         "families that decide C2 and C3 in 3D; n = 129 (2.1e6 particles) is left out: about 16x the time of "
-        "n = 65, past the 60 s per run of the paper's budget",
+        "n = 65, past the 60 s per run of the paper's budget; sph (claim C1) also at n = 65 on the 3D cases of C1",
         "steady cases (claims C2, C3): every applicable method at the main levels, and sph-fdm on the 2D "
-        "steady boxes also at n = 257 and 513 (one sparse solve, 46 s at 513): on steady-dirichlet-2d its "
+        "steady boxes also at n = 257 and 513 (one sparse solve, 19 s at 513): on steady-dirichlet-2d its "
         "pairwise orders fall from 3.4 to 2.0 over n = 17..513, and n = 17..129 leave C2's rule undecided",
         "nonlinear cases (radiating walls, k(T), rho_c(T); the report's extensions, no claim): every applicable "
         "method at n = 21..321 in 1D and 17, 33, 65 in 2D (fem-p2: 9, 17, 33); n = 129 is left out in 2D: the "
