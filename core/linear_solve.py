@@ -13,14 +13,19 @@ solve ignores it).
   (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``) or algebraic-multigrid (``amg``,
   pyamg's smoothed aggregation, one V-cycle) preconditioner (``drop_tol``, ``fill_factor``: the
   ILU's). Which one each method uses, per dimension and size, was measured: ``docs/solvers.md``.
+* ``Krylov.factor(M, apply)``: a caller may give its own product x -> M x for the matrix it
+  passes (the particle steps: their stencil split, ``solver.stepping.shifted_product``, which
+  reads shared stencil weights instead of 57 CSR entries per row in 3D); the iterations and the
+  true residual then use it, the preconditioner is still built from M. This module imports no
+  caller: the caller passes the callable. ``Direct.factor`` accepts and ignores it.
 * ``SizeRule`` (direct, or Krylov in 3D from a size: FEM, FVM) and ``DimensionRule`` (a default
   and thresholds per dimension: the particle methods, ``solver.linear_rule``) are those choices.
 
 Time steppers start a Krylov solve where the solver's ``start_order`` says (``extrapolated``): the
-previous step's field (order 0, the 3D steps), or the polynomial through the last
-``start_order + 1`` fields (order 2, 3T^n - 3T^{n-1} + T^{n-2}: the large 2D particle steps, where
-it cut BiCGSTAB's iterations from 41 to 11 per step with Jacobi, from 7 to 1.6 with ILU, at 2.6e5
-unknowns; docs/solvers.md).
+previous step's field (order 0), or the polynomial through the last ``start_order + 1`` fields
+(order 2, 3T^n - 3T^{n-1} + T^{n-2}: the large 2D and the 3D particle steps, where it cut
+BiCGSTAB's iterations from 41 to 11 per step with Jacobi, from 7 to 1.6 with ILU, at 2.6e5
+unknowns in 2D, and from 20 to 8.4 with Jacobi at 3D n = 65; docs/solvers.md).
 
 Stopping rule (``Krylov``): the true residual |rhs - M x|_2 <= rtol |rhs|_2 (rtol = ``RTOL`` =
 1e-10 unless the caller sets its own), checked after the Krylov method stops (its own test is on
@@ -59,6 +64,8 @@ import scipy.sparse.linalg as spla
 
 Solve = Callable[[np.ndarray, "np.ndarray | None"], np.ndarray]
 """x = M^-1 rhs, from the start x0 (ignored by a direct solve; None: start from 0)."""
+Product = Callable[[np.ndarray], np.ndarray]
+"""x -> M x: a caller's own product with the matrix it factors (``Krylov.factor``'s ``apply``)."""
 
 RTOL = 1e-10
 """Relative true residual of a Krylov solve (module doc)."""
@@ -87,8 +94,8 @@ class Direct:
     relax: int | None = None
     panel_size: int | None = None
 
-    def factor(self, M: sp.spmatrix) -> Solve:
-        """Factorise M once; the solve ignores its start."""
+    def factor(self, M: sp.spmatrix, apply: Product | None = None) -> Solve:
+        """Factorise M once; the solve ignores its start (and ``apply``: the factors are M's)."""
         options = {name: value for name, value in (("permc_spec", self.permc_spec),
                                                     ("diag_pivot_thresh", self.diag_pivot_thresh),
                                                     ("relax", self.relax), ("panel_size", self.panel_size))
@@ -139,8 +146,11 @@ class Krylov:
         if self.method == "cg" and self.preconditioner == "ilu":
             raise ValueError("cg needs a symmetric preconditioner (jacobi or amg), not ilu")
 
-    def factor(self, M: sp.spmatrix) -> Solve:
-        """Build the preconditioner of M once; the solve iterates from x0."""
+    def factor(self, M: sp.spmatrix, apply: Product | None = None) -> Solve:
+        """Build the preconditioner of M once; the solve iterates from x0. ``apply``: the
+        caller's product x -> M x (the same matrix up to rounding, faster than the CSR one: the
+        particle steps' stencil split, ``solver.stepping.shifted_product``), used for the
+        iterations and the true residual; M itself builds the preconditioner."""
         from threadpoolctl import ThreadpoolController
 
         blas = ThreadpoolController()
@@ -152,14 +162,15 @@ class Krylov:
         else:
             P = _amg(M, symmetric=self.method == "cg")
         method = METHODS[self.method]
+        op = M if apply is None else spla.LinearOperator(M.shape, matvec=apply, dtype=float)
 
         def solve(rhs: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
             x = np.zeros_like(rhs) if x0 is None else np.array(x0, dtype=float)
             with blas.limit(limits=1, user_api="blas"):
                 size = np.linalg.norm(rhs)
                 for _ in range(RESTARTS):
-                    x, info = method(M, rhs, x0=x, rtol=self.rtol, atol=0.0, maxiter=MAX_ITERATIONS, M=P)
-                    residual = np.linalg.norm(rhs - M @ x)
+                    x, info = method(op, rhs, x0=x, rtol=self.rtol, atol=0.0, maxiter=MAX_ITERATIONS, M=P)
+                    residual = np.linalg.norm(rhs - op @ x)
                     if residual <= self.rtol * size:
                         return x
                     if info != 0 or not np.isfinite(residual):

@@ -11,7 +11,11 @@ The scheme (``core.schemes``) sets dt and the number of steps; here it is applie
   once by ``core.linear_solve``, by the solver its caller picks from ``solver.linear_rule.STEP``
   (SuperLU in 1D and in 2D below 10 000 unknowns; BiCGSTAB + ILU from an extrapolated start
   above; BiCGSTAB + Jacobi from the previous T in 3D), a Krylov solve to the true relative
-  residual ``core.linear_solve.RTOL`` = 1e-10.
+  residual ``core.linear_solve.RTOL`` = 1e-10. A Krylov step's products (each iteration's
+  (I - theta dt A) x, the true residual's, and the explicit half (I + (1-theta) dt A) T) go
+  through the stencil split as the explicit step does (``shifted_product``: one pass of the
+  forward-Euler kernel's row loops, without forcing), not through CSR; the direct solves keep
+  the CSR product (1D and small 2D bit for bit).
 
 Why Krylov in 3D: the LU of the 57-point 3D operator fills in to ~2100 entries per row (n = 33:
 55 s and 1.3 GB for a CN run of sph-fdm), while I - theta dt A is well conditioned at the
@@ -33,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..core.linear_solve import Direct, LinearSolver, extrapolated
+from ..core.linear_solve import Direct, Krylov, LinearSolver, extrapolated
 from ..core.problem import ProblemError
 from ..core.schemes import TimeScheme
 from ._jit import jit
@@ -228,89 +232,115 @@ the loop (docs/performance.md)."""
 @jit
 def _rest_rows_step(rest_rows, indptr, indices, data, cur, nxt, b, dt):
     """nxt_i = cur_i + dt (b_i + sum_q data_q cur_{indices_q}) for the CSR rows ``rest_rows``
-    (row p of indptr/indices/data), compiled without contraction (``jit``): bitwise equal to the
-    row-by-row twin's CSR pass."""
+    (row p of indptr/indices/data; b empty: b_i = 0), compiled without contraction (``jit``):
+    bitwise equal to the row-by-row twin's CSR pass."""
+    forced = b.size > 0
     for p in range(rest_rows.size):
         i = rest_rows[p]
-        s = b[i]
+        s = b[i] if forced else 0.0
         for q in range(indptr[p], indptr[p + 1]):
             s += data[q] * cur[indices[q]]
         nxt[i] = cur[i] + dt * s
 
 
 @contracted_jit
-def _euler_steps_runs(starts, ends, run_stencil, offsets, weights, rest_rows, indptr, indices, data,
-                      T, B, dt, steps):
-    """``steps`` forward-Euler steps; step s adds the forcing row B[s % len(B)] (one row: constant
-    forcing; a block of rows: one per step). Returns the new T.
+def _stencil_rows_step(starts, ends, run_stencil, offsets, weights, cur, nxt, b, dt, acc):
+    """nxt_i = cur_i + dt (b_i + sum_k w_k cur_{i+o_k}) for the stencil rows (b empty: b_i = 0),
+    the runs [starts[r], ends[r]) of consecutive indices, run r by stencil run_stencil[r] (a row
+    of ``offsets``, ``weights``); ``acc`` a scratch of CHUNK entries.
 
-    The stencil rows come as runs [starts[r], ends[r]) of consecutive indices, run r stepped by
-    stencil run_stencil[r] (a row of ``offsets``, ``weights``). Within a block of
-    a run the update is a constant-coefficient convolution, written with the k loop outside and
-    the row loop inside, eight stencil entries per sweep (then four, then one: each sweep loads
-    and stores the accumulator once, so wider sweeps move less through L1), over unit-stride
-    views indexed from 0 (so numba emits no negative-index wraparound) and LLVM vectorises it
-    (AVX2 vfmadd231pd/vfmadd213pd, checked). The arithmetic per row is that of a row-by-row
-    loop in the same order (acc = b_i, acc += w_k T_{i+o_k} for k = 0, 1, ..., then
+    Within a block of a run the update is a constant-coefficient convolution, written with the k
+    loop outside and the row loop inside, eight stencil entries per sweep (then four, then one:
+    each sweep loads and stores the accumulator once, so wider sweeps move less through L1), over
+    unit-stride views indexed from 0 (so numba emits no negative-index wraparound) and LLVM
+    vectorises it (AVX2 vfmadd231pd/vfmadd213pd, checked). The arithmetic per row is that of a
+    row-by-row loop in the same order (acc = b_i, acc += w_k T_{i+o_k} for k = 0, 1, ..., then
     T_i + dt acc), each multiply-add fused (``contracted_jit``: contraction only, no
     reassociation: half the floating-point instructions, 1.6x under load in 2D); the results
-    differ from the uncontracted row-by-row twin by rounding within ``contracted_jit``'s bound.
-    The CSR rows (``_rest_rows_step``) are not contracted: bitwise equal to the twin's."""
-    nxt = np.empty_like(T)
-    cur = T.copy()
-    acc = np.empty(CHUNK)
+    differ from the uncontracted row-by-row twin by rounding within ``contracted_jit``'s bound."""
+    forced = b.size > 0
     K = offsets.shape[1]
-    for step in range(steps):
-        b = B[step % B.shape[0]]
-        for r in range(starts.size):
-            off = offsets[run_stencil[r]]
-            w = weights[run_stencil[r]]
-            i0 = starts[r]
-            while i0 < ends[r]:
-                m = min(CHUNK, ends[r] - i0)
-                a = acc[:m]
+    for r in range(starts.size):
+        off = offsets[run_stencil[r]]
+        w = weights[run_stencil[r]]
+        i0 = starts[r]
+        while i0 < ends[r]:
+            m = min(CHUNK, ends[r] - i0)
+            a = acc[:m]
+            if forced:
                 bb = b[i0:i0 + m]
                 for j in range(m):
                     a[j] = bb[j]
-                k = 0
-                while k + 8 <= K:
-                    w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
-                    w4, w5, w6, w7 = w[k + 4], w[k + 5], w[k + 6], w[k + 7]
-                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
-                    s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
-                    s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
-                    s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
-                    s4 = cur[i0 + off[k + 4]:i0 + off[k + 4] + m]
-                    s5 = cur[i0 + off[k + 5]:i0 + off[k + 5] + m]
-                    s6 = cur[i0 + off[k + 6]:i0 + off[k + 6] + m]
-                    s7 = cur[i0 + off[k + 7]:i0 + off[k + 7] + m]
-                    for j in range(m):
-                        a[j] = (((((((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j])
-                                  + w4 * s4[j]) + w5 * s5[j]) + w6 * s6[j]) + w7 * s7[j]
-                    k += 8
-                while k + 4 <= K:
-                    w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
-                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
-                    s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
-                    s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
-                    s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
-                    for j in range(m):
-                        a[j] = (((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j]
-                    k += 4
-                while k < K:
-                    w0 = w[k]
-                    s0 = cur[i0 + off[k]:i0 + off[k] + m]
-                    for j in range(m):
-                        a[j] = a[j] + w0 * s0[j]
-                    k += 1
-                c = cur[i0:i0 + m]
-                o = nxt[i0:i0 + m]
+            else:
                 for j in range(m):
-                    o[j] = c[j] + dt * a[j]
-                i0 += m
+                    a[j] = 0.0
+            k = 0
+            while k + 8 <= K:
+                w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
+                w4, w5, w6, w7 = w[k + 4], w[k + 5], w[k + 6], w[k + 7]
+                s0 = cur[i0 + off[k]:i0 + off[k] + m]
+                s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
+                s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
+                s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
+                s4 = cur[i0 + off[k + 4]:i0 + off[k + 4] + m]
+                s5 = cur[i0 + off[k + 5]:i0 + off[k + 5] + m]
+                s6 = cur[i0 + off[k + 6]:i0 + off[k + 6] + m]
+                s7 = cur[i0 + off[k + 7]:i0 + off[k + 7] + m]
+                for j in range(m):
+                    a[j] = (((((((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j])
+                              + w4 * s4[j]) + w5 * s5[j]) + w6 * s6[j]) + w7 * s7[j]
+                k += 8
+            while k + 4 <= K:
+                w0, w1, w2, w3 = w[k], w[k + 1], w[k + 2], w[k + 3]
+                s0 = cur[i0 + off[k]:i0 + off[k] + m]
+                s1 = cur[i0 + off[k + 1]:i0 + off[k + 1] + m]
+                s2 = cur[i0 + off[k + 2]:i0 + off[k + 2] + m]
+                s3 = cur[i0 + off[k + 3]:i0 + off[k + 3] + m]
+                for j in range(m):
+                    a[j] = (((a[j] + w0 * s0[j]) + w1 * s1[j]) + w2 * s2[j]) + w3 * s3[j]
+                k += 4
+            while k < K:
+                w0 = w[k]
+                s0 = cur[i0 + off[k]:i0 + off[k] + m]
+                for j in range(m):
+                    a[j] = a[j] + w0 * s0[j]
+                k += 1
+            c = cur[i0:i0 + m]
+            o = nxt[i0:i0 + m]
+            for j in range(m):
+                o[j] = c[j] + dt * a[j]
+            i0 += m
+
+
+@contracted_jit
+def _euler_steps_runs(starts, ends, run_stencil, offsets, weights, rest_rows, indptr, indices, data,
+                      T, B, dt, steps):
+    """``steps`` forward-Euler steps; step s adds the forcing row B[s % len(B)] (one row: constant
+    forcing; a block of rows: one per step). Returns the new T. The stencil rows (runs
+    [starts[r], ends[r]) by stencil run_stencil[r]) by ``_stencil_rows_step`` (FMA-contracted,
+    within ``contracted_jit``'s bound of the uncontracted row-by-row twin); the CSR rows by
+    ``_rest_rows_step`` (not contracted: bitwise equal to the twin's)."""
+    nxt = np.empty_like(T)
+    cur = T.copy()
+    acc = np.empty(CHUNK)
+    for step in range(steps):
+        b = B[step % B.shape[0]]
+        _stencil_rows_step(starts, ends, run_stencil, offsets, weights, cur, nxt, b, dt, acc)
         _rest_rows_step(rest_rows, indptr, indices, data, cur, nxt, b, dt)
         cur, nxt = nxt, cur
     return cur
+
+
+@contracted_jit
+def _shifted_product_runs(starts, ends, run_stencil, offsets, weights, rest_rows, indptr, indices, data, x, c):
+    """y = x + c (A x), A by its split (the arguments of ``_euler_steps_runs``): one forward-Euler
+    step of size c without forcing, by the same two passes."""
+    y = np.empty_like(x)
+    acc = np.empty(CHUNK)
+    none = np.empty(0)
+    _stencil_rows_step(starts, ends, run_stencil, offsets, weights, x, y, none, c, acc)
+    _rest_rows_step(rest_rows, indptr, indices, data, x, y, none, c)
+    return y
 
 
 def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, steps: int) -> np.ndarray:
@@ -320,6 +350,19 @@ def euler_steps(split: StencilSplit, T: np.ndarray, b: np.ndarray, dt: float, st
     return _euler_steps_runs(starts, ends, stencil, split.offsets, split.weights, split.rest_rows,
                              split.indptr, split.indices, split.data, np.asarray(T, dtype=float),
                              np.ascontiguousarray(np.atleast_2d(b), dtype=float), float(dt), int(steps))
+
+
+def shifted_product(split: StencilSplit, c: float) -> Callable[[np.ndarray], np.ndarray]:
+    """x -> x + c (A x), A given by its stencil split: the implicit step's matrix I - theta dt A
+    (c = -theta dt) and its explicit half I + (1 - theta) dt A as products that read the shared
+    stencil weights instead of A's CSR entries (57 per row in 3D: ~700 B per row and product
+    against ~24 B). Equal to the CSR product of the assembled matrix to rounding
+    (tests/test_stepping_kernel.py states the bound)."""
+    starts, ends, stencil = split.runs
+    arrays = (starts, ends, stencil, split.offsets, split.weights, split.rest_rows, split.indptr,
+              split.indices, split.data)
+    c = float(c)
+    return lambda x: _shifted_product_runs(*arrays, np.ascontiguousarray(x, dtype=float), c)
 
 
 FORCING_CHUNK = 64
@@ -374,13 +417,18 @@ def integrate(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_
     theta = scheme.step_theta()
     I = sp.identity(A.shape[0], format="csc")
     solver = solver or (KRYLOV if krylov else Direct())
-    solve = solver.factor(I - theta * dt * A)
-    B = sp.csr_matrix(I + (1.0 - theta) * dt * A)
+    if isinstance(solver, Krylov):
+        split = StencilSplit.of(A)
+        solve = solver.factor(I - theta * dt * A, apply=shifted_product(split, -theta * dt))
+        explicit_half = shifted_product(split, (1.0 - theta) * dt)
+    else:
+        solve = solver.factor(I - theta * dt * A)
+        explicit_half = sp.csr_matrix(I + (1.0 - theta) * dt * A).__matmul__
     b_old = forcing(t0)
     history = [T]  # the last fields, newest first: the Krylov start
     for k in range(steps):
         b_new = forcing(t0 + (k + 1) * dt) if forcing_varies else b_old
-        T = solve(B @ T + dt * (theta * b_new + (1.0 - theta) * b_old), extrapolated(solver, history))
+        T = solve(explicit_half(T) + dt * (theta * b_new + (1.0 - theta) * b_old), extrapolated(solver, history))
         history = [T, *history[:2]]
         b_old = b_new
     return T

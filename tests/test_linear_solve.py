@@ -137,6 +137,25 @@ def test_krylov_meets_its_true_residual(method, symmetric, preconditioner):
     assert np.linalg.norm(rhs - M @ x) <= linear_solve.RTOL * np.linalg.norm(rhs)
 
 
+def test_the_callers_product_drives_the_iterations_and_the_true_residual():
+    """``factor(M, apply)``: the iterations and the residual check use ``apply``, the
+    preconditioner M. Given the product of another matrix M2 (shift 0.6 against 0.5), the solve
+    meets the true-residual rule of M2, not of M (|rhs - M x| is then ~0.1 |x|, far above it)."""
+    M, M2 = poisson_3d(10, 0.5, drift=0.3), poisson_3d(10, 0.6, drift=0.3)
+    rhs = np.random.default_rng(3).standard_normal(M.shape[0])
+    calls = []
+
+    def apply(x):
+        calls.append(1)
+        return M2 @ x
+
+    x = Krylov("bicgstab", "jacobi").factor(M, apply=apply)(rhs, None)
+    assert calls
+    assert np.linalg.norm(rhs - M2 @ x) <= linear_solve.RTOL * np.linalg.norm(rhs)
+    assert np.linalg.norm(rhs - M @ x) > 1e3 * linear_solve.RTOL * np.linalg.norm(rhs)
+    assert np.array_equal(Direct().factor(M, apply=apply)(rhs, None), Direct().factor(M)(rhs, None))
+
+
 def test_cg_refuses_the_nonsymmetric_ilu():
     with pytest.raises(ValueError, match="symmetric preconditioner"):
         Krylov("cg", "ilu")
@@ -175,7 +194,7 @@ def test_the_particle_rules_switch_in_2d_and_3d():
     assert linear_rule.KRYLOV_2D.start_order == 2 and linear_rule.KRYLOV_2D.rtol == linear_solve.RTOL
     assert (linear_rule.KRYLOV_2D.preconditioner, linear_rule.KRYLOV_2D.drop_tol) == ("ilu", 1e-2)
     assert steady.pick(2, linear_rule.ORDERED_FROM_2D) == Direct(permc_spec="MMD_AT_PLUS_A")
-    assert step.pick(3, 1) is linear_rule.KRYLOV_3D is steady.pick(3, 1) and linear_rule.KRYLOV_3D.start_order == 0
+    assert step.pick(3, 1) is linear_rule.KRYLOV_3D is steady.pick(3, 1) and linear_rule.KRYLOV_3D.start_order == 2
     assert 65 ** 2 < linear_rule.KRYLOV_FROM_2D < 129 ** 2 and 65 ** 2 < linear_rule.ORDERED_FROM_2D < 129 ** 2
 
 

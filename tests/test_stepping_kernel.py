@@ -25,6 +25,15 @@ Tolerances, and why:
     for constant forcing (the same kernel, the same operations), and each row of
     ``ReducedSystem.forcing_block`` bitwise equal to ``forcing`` at its time (the same entries
     summed in the same order);
+  * the implicit step's product x -> x + c A x through the split (``stepping.shifted_product``,
+    the Krylov iterations' matvec): equal to the CSR product (I + c A) x of the assembled matrix
+    within ``product_tolerance``, row by row: the split's own weights differ from the assembled
+    ones by rounding (|c| sum_j |a_ij - a'_ij| |x_j|, a' the split's), and each side rounds each
+    of its at most K + 2 terms once or twice (the product c a_ij and 1 + c a_ii formed in the
+    assembled matrix, the sums both ways, FMA or not), at most (2K + 6) eps (|x_i| + |c| sum_j
+    |a_ij| |x_j|); on 3D boxes (one stencil, 57 entries) and on the 2D lattices with several
+    stencils, c = -theta dt (CN) and c = (1 - theta) dt. A wrong weight (1e-6 relative) exceeds
+    it by orders (checked);
   * against stepping every row from the assembled CSR matrix (what the kernel did for the rows
     whose weights differ by more than 1e-12 before ``stencil_rtol``): max relative difference
     <= 1e-13 after 1000 steps on a 1D lattice of 1e5 particles (weights spread 1.2e-11, measured
@@ -246,3 +255,51 @@ def test_forcing_block_rows_equal_the_forcing_at_each_time(case, n):
     assert block.flags.c_contiguous and block.shape == (9, system.A.shape[0])
     for k, t in enumerate(times):
         assert np.array_equal(block[k], system.forcing(t))
+
+
+
+def split_matrix(split: stepping.StencilSplit, shape) -> sp.csr_matrix:
+    """The matrix the split applies: its stencils' weights on the stencil rows, its CSR rows."""
+    K = split.offsets.shape[1]
+    rows = np.concatenate([np.repeat(split.stencil_rows, K), np.repeat(split.rest_rows, np.diff(split.indptr))])
+    cols = np.concatenate([(split.stencil_rows[:, None] + split.offsets[split.row_stencil]).ravel(), split.indices])
+    vals = np.concatenate([split.weights[split.row_stencil].ravel(), split.data])
+    return sp.csr_matrix((vals, (rows, cols)), shape=shape)
+
+
+def product_tolerance(A, split: stepping.StencilSplit, x: np.ndarray, c: float) -> np.ndarray:
+    """Bound on |(x + c A x)_split - ((I + c A) x)_CSR| per row (module doc)."""
+    A = sp.csr_matrix(A)
+    K = int(np.diff(A.indptr).max())
+    ax = np.abs(x)
+    deviation = abs(c) * (abs(A - split_matrix(split, A.shape)) @ ax)
+    return deviation + (2 * K + 6) * np.finfo(float).eps * (ax + abs(c) * (abs(A) @ ax))
+
+
+PRODUCT_CASES = [("robin-3d", 25, "sph-fdm"), ("mixed-3d", 17, "sph-fdm"), ("composite-2d", 41, "sph-fdm"),
+                 ("annulus-robin-2d", 33, "sph-fdm"), ("disk-dirichlet-2d", 33, "sph")]
+
+
+@pytest.mark.parametrize("case, n, method", PRODUCT_CASES)
+def test_the_shifted_product_equals_the_csr_product_within_rounding(case, n, method):
+    system, T0, dt = setup(case, n, 1.2) if get_case(case).dim == 3 else several_setup(case, n, method)
+    A = sp.csr_matrix(system.A)
+    split = stepping.StencilSplit.of(A)
+    assert split.stencil_rows.size >= 0.3 * A.shape[0]  # the rest: the band a wall cuts (3D: wide at small n)
+    I = sp.identity(A.shape[0], format="csc")
+    x = T0 + np.random.default_rng(4).standard_normal(A.shape[0])
+    for c in (-0.5 * 20 * dt, 0.5 * 20 * dt):  # -theta dt, (1 - theta) dt of a CN step at 20x Euler's dt
+        csr = sp.csr_matrix(I + c * A) @ x
+        ours = stepping.shifted_product(split, c)(x)
+        assert np.all(np.abs(ours - csr) <= product_tolerance(A, split, x, c))
+
+
+def test_a_wrong_weight_exceeds_the_product_tolerance_by_orders():
+    system, T0, dt = setup("mixed-3d", 17, 1.2)
+    A = sp.csr_matrix(system.A)
+    split = stepping.StencilSplit.of(A)
+    x, c = T0 + 1.0, -10 * dt
+    tol = product_tolerance(A, split, x, c)
+    csr = sp.csr_matrix(sp.identity(A.shape[0]) + c * A) @ x
+    _wrong_weight(split)
+    assert np.max(np.abs(stepping.shifted_product(split, c)(x) - csr) / tol) >= 1e3
