@@ -179,11 +179,12 @@ def _further_stencils(cand: np.ndarray, offs: np.ndarray, vals: np.ndarray, firs
     for members in np.split(left[order], bounds):
         while members.size >= MIN_RUN:
             rows = cand[members]
-            brk = np.concatenate([[0], np.flatnonzero(np.diff(rows) != 1) + 1, [rows.size]])
-            r = int(np.argmax(np.diff(brk)))
-            if brk[r + 1] - brk[r] < MIN_RUN:
+            run_starts, run_ends = stencil_runs(rows)
+            r = int(np.argmax(run_ends - run_starts))
+            if run_ends[r] - run_starts[r] < MIN_RUN:
                 break
-            ref = int(members[(brk[r] + brk[r + 1] - 1) // 2])
+            first_of_run = int(np.searchsorted(rows, run_starts[r]))
+            ref = int(members[first_of_run + (run_ends[r] - run_starts[r] - 1) // 2])
             same = np.all(offs[members] == offs[ref], axis=1) & _same_weights(
                 vals[members], int(np.searchsorted(members, ref)), rtol)
             starts, ends = stencil_runs(rows[same])
