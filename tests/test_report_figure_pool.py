@@ -1,6 +1,7 @@
 """The report's figures encoded in worker processes (studies/report/figure_pool.py): the page is
-the same byte for byte as one encoded serially, no placeholder survives, and where no pool can
-start the figures are encoded in the main process."""
+the same byte for byte as one encoded serially, no placeholder survives, where no pool can
+start the figures are encoded in the main process, and an unpickled figure's transforms are linked
+as if it had been built where it is drawn."""
 from __future__ import annotations
 
 import re
@@ -61,3 +62,41 @@ def test_a_pool_returns_placeholders_that_resolve_to_the_encoded_figures():
     assert done == expected
     assert figures.POOL.get() is None  # outside the context: encoded at once
     assert isinstance(figures.picture(_sparse()), figures.Picture)
+
+
+def _transforms(fig) -> list:
+    """The matplotlib transforms reachable from ``fig`` (through matplotlib objects and containers)."""
+    import gc
+    from matplotlib.transforms import TransformNode
+    seen, stack, found = set(), [fig], []
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, TransformNode):
+            found.append(obj)
+        if isinstance(obj, (dict, list, tuple, set)) or type(obj).__module__.startswith("matplotlib"):
+            stack.extend(gc.get_referents(obj))
+    return found
+
+
+def _misfiled_links(fig) -> int:
+    """Parent links not keyed by their parent's id here, the key ``set_children`` writes and a new
+    transform of the same id overwrites (leaving the old parent stale)."""
+    return sum(ref() is not None and key != id(ref()) for node in _transforms(fig) for key, ref in node._parents.items())
+
+
+def _labelled():
+    fig = _sparse()
+    fig.axes[0].set_xlabel("dx (m)")
+    return fig
+
+
+def test_an_unpickled_figure_links_its_transforms_by_their_ids_here():
+    import pickle
+    blob = pickle.dumps(_labelled())
+    assert _misfiled_links(pickle.loads(blob)) > 0  # matplotlib's own unpickling: the pickler's ids
+    loaded = figure_pool.load_figure(blob)
+    assert len(_transforms(loaded)) > 20 and _misfiled_links(loaded) == 0
+    assert figures.encode(loaded) == figures.encode(_labelled())

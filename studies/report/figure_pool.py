@@ -7,6 +7,11 @@ placeholder; ``FigurePool.resolve`` replaces the placeholders in the finished pa
 encoded figures. A worker encodes exactly what the main process would (``figures.encode`` on
 the same figure), so the page is the same byte for byte as a serial one. Where a pool cannot
 start or breaks (no semaphores, a worker killed), the figures are encoded in the main process.
+
+A figure is unpickled with ``transforms_keyed_by_id``: matplotlib's own unpickling keeps the
+transforms' parent links keyed by the ids their parents had in the pickling process, so a
+transform created while drawing can take such an id, replace the link, and leave an unpickled
+transform stale (seen as an axis label drawn 37 px off, in a build now and then).
 """
 from __future__ import annotations
 
@@ -14,11 +19,13 @@ import contextlib
 import os
 import pickle
 import re
+import weakref
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from matplotlib.figure import Figure
+from matplotlib.transforms import TransformNode
 
 from .figures import POOL, Picture, encode
 
@@ -42,8 +49,37 @@ class Pending:
         return f"\x00figure {self.index} text\x00"
 
 
+def _state_keyed_by_id(node: TransformNode, state: dict) -> None:
+    """``TransformNode.__setstate__`` with each parent link keyed by the id its parent has in this
+    process (the invalidation system's key, as ``set_children`` writes it), not in the pickler's."""
+    node.__dict__ = state
+    parents: dict[int, weakref.ref] = {}
+    for parent in state["_parents"].values():
+        if parent is not None:
+            parents[id(parent)] = weakref.ref(parent, lambda _, pop=parents.pop, key=id(parent): pop(key, None))
+    node._parents = parents
+
+
+@contextlib.contextmanager
+def transforms_keyed_by_id():
+    """While active, unpickled matplotlib transforms link to their parents by their ids in this
+    process (``_state_keyed_by_id``)."""
+    original = TransformNode.__setstate__
+    TransformNode.__setstate__ = _state_keyed_by_id
+    try:
+        yield
+    finally:
+        TransformNode.__setstate__ = original
+
+
+def load_figure(blob: bytes) -> Figure:
+    """The pickled figure, its transforms linked as if it had been built in this process."""
+    with transforms_keyed_by_id():
+        return pickle.loads(blob)
+
+
 def _encode(blob: bytes) -> Picture:
-    return encode(pickle.loads(blob))
+    return encode(load_figure(blob))
 
 
 class FigurePool:
