@@ -61,17 +61,19 @@ most ``core.linear_solve.MAX_ITERATIONS`` per start, three starts) instead of at
 refinement sweeps. A solve that misses the rule raises ``FVMSolveError``, as before.
 Measurements: docs/solvers.md.
 
-The right-hand side b is affine in
-T^m (FiPy's explicit diffusion takes T's cell values, equal to T.old = T^m when a step
-starts, and T.old's face constraints): b = R T^m + c. R (FiPy's transient, explicit-diffusion and explicit Robin-sink parts) is
-read from FiPy by probing: T.old set to the indicator of each class of a distance-2 colouring
-of the grid (3 classes in 1D, 5 in 2D: (i + 2 j) mod 5), so each probe gives the columns of
-its class, restricted to the sparsity pattern of L (7 classes in 3D: (i + 2 j + 3 k) mod 7); c is b at T.old = 0. The probed R + c is
-checked against FiPy's b for a random T.old (1e-12 relative, else FiPy assembles b each step).
-With time-dependent boundary data or source FiPy assembles b every step (the data enter b
-only), still with the one factorisation. Measured against the per-step FiPy solve: max
-relative difference <= 1e-13 on all builtin fixed-domain cases and the manufactured problems of
-``tests/test_fvm.py`` (``tests/test_reference_speed_equivalence.py``).
+The right-hand side b is affine in T^m (FiPy's explicit diffusion takes T's cell values, equal
+to T.old = T^m when a step starts, and T.old's face constraints) and in the data a step re-sets:
+b = R T^m + sum_v D_v v + c (``fvm_rhs``). R (FiPy's transient, explicit-diffusion and explicit
+Robin-sink parts), each D_v and c are read from FiPy's own assembly by probing, and the map is
+checked against FiPy's b for random T.old and data (1e-12 relative, else FiPy assembles b each
+step). With static data nothing but T^m is probed. With time-dependent boundary data or source
+the data are probed too where that takes fewer assemblies than the run has steps
+(``fvm_rhs.probe_count``: 12 in 1D, 20 in 2D, 28 in 3D with CN), else FiPy assembles b every
+step, still with the one factorisation. Off the box grid (the triangle meshes of curved
+domains) b is assembled every step. Measured against the per-step FiPy solve: max relative
+difference <= 1e-13 on all builtin fixed-domain cases and the manufactured problems of
+``tests/test_fvm.py``, 2.2e-13 on mms-robin-1d at n = 321 (640 steps)
+(``tests/test_reference_speed_equivalence.py``).
 
 Reconstruction (``Solution.interpolant``, points (m, d) -> values (m,)): the cell
 values are extended by values on the boundary lines x = 0, Lx (and y = 0, Ly): the Dirichlet
@@ -167,6 +169,7 @@ from ..core.problem import (SIGMA, Dirichlet, Neumann, Problem, ProblemError, Ro
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
 from .fvm_nonlinear import Sweeps, wall_temperature
+from .fvm_rhs import WallFaces, probe_colours, probe_count, probe_rhs
 from .mesh import domain_length, triangulate, wall_band
 from .options import FVM_DISCRETISATION, ReferenceOptions
 
@@ -360,7 +363,9 @@ def build_equation(problem: Problem, mesh, T: CellVariable, k: CellVariable,
         if q is not None and q.time_dependent:
             source.setValue(theta * q(x, y, t_new, z) + (1.0 - theta) * q(x, y, t, z))
 
-    update.varies = bool(new.varies or (q is not None and q.time_dependent))
+    update.data = tuple(v for data in (new, old) if data is not None and data.varies
+                        for v in (data.value, data.grad, data.robin_g))
+    update.data += (source,) if q is not None and q.time_dependent else ()
     return (rhs == 0) if steady else (TransientTerm(coeff=rho_c) == rhs), update
 
 
@@ -462,20 +467,15 @@ class NonlinearEquation:
             self.rho_c.setValue(self.problem.material.rho_c_of(W))
 
 
-def _probe_colours(shape: tuple[int, ...]) -> np.ndarray:
-    """Distance-2 colouring of the cells of a (nx,), (nx, ny) or (nx, ny, nz) grid (FiPy order,
-    x fastest): (i + 2 j + 3 k) mod (2 d + 1), so that no two cells of one colour share a
-    neighbour of the 3- / 5- / 7-point stencil (the offsets within one stencil, +-e_a, +-2 e_a,
-    +-e_a +- e_b, give i + 2 j + 3 k in +-{1, ..., 6}, never 0 mod 2 d + 1)."""
-    index = np.unravel_index(np.arange(int(np.prod(shape))), shape, order="F")
-    return sum((axis + 1) * i for axis, i in enumerate(index)) % (2 * len(shape) + 1)
-
-
 class CachedLU:
-    """FiPy's ``LinearLUSolver`` on a matrix assembled and factorised once (module doc)."""
+    """FiPy's ``LinearLUSolver`` on a matrix assembled and factorised once (module doc).
+
+    ``affine_in``: None, b is assembled by FiPy every step; else the FiPy variables besides
+    T.old whose values b is probed in (``fvm_rhs``; () with static data), then b comes from the
+    probed map where it passes its check. ``mesh``: the grid, whose wall faces hold the data."""
 
     def __init__(self, eq, T: CellVariable, dt: float, solver: LinearLUSolver, shape: tuple[int, ...],
-                 data_varies: bool):
+                 affine_in: tuple | None, mesh=None):
         self.eq, self.T, self.dt, self.solver = eq, T, dt, solver
         L, b = self._assemble()
         self.b = b
@@ -487,9 +487,10 @@ class CachedLU:
             choice = dataclasses.replace(choice, diag_pivot_thresh=self.maxdiag)
         self.krylov = isinstance(choice, Krylov)
         self.solve = choice.factor(self.L)
-        self.R = self.c = None
-        if not data_varies:
-            self._probe(L, shape)
+        self.affine = None
+        if affine_in is not None:
+            self.affine = probe_rhs(self._rhs_at, np.array(self.T.old.value, dtype=float), L,
+                                    probe_colours(shape), affine_in, WallFaces.of(mesh) if affine_in else None)
 
     def _assemble(self) -> tuple[sp.csr_matrix, np.ndarray]:
         """FiPy's (L, b) for the current T.old and data, unscaled."""
@@ -498,31 +499,21 @@ class CachedLU:
 
     def _rhs_at(self, old: np.ndarray) -> np.ndarray:
         """FiPy's b with T = T.old = ``old`` (FiPy's explicit diffusion reads T.old's face
-        constraints but multiplies T's cell values, equal to T.old's at a step's start)."""
+        constraints but multiplies T's cell values, equal to T.old's at a step's start); T and
+        T.old are left as they were."""
+        saved = np.array(self.T.old.value, dtype=float)
         self.T.setValue(old)
         self.T.old.setValue(old)
-        return self._assemble()[1]
-
-    def _probe(self, L: sp.csr_matrix, shape: tuple[int, ...]) -> None:
-        saved = np.array(self.T.old.value, dtype=float)
-        colours = _probe_colours(shape)
-        c = self._rhs_at(np.zeros_like(saved))
-        probes = np.column_stack([self._rhs_at((colours == k).astype(float)) - c
-                                  for k in range(colours.max() + 1)])
-        P = L.tocoo()
-        R = sp.csr_matrix((probes[P.row, colours[P.col]], (P.row, P.col)), shape=L.shape)
-        test = np.random.default_rng(0).uniform(0.5, 1.5, len(saved)) * (1.0 + np.abs(saved).max())
-        b = self._rhs_at(test)
-        if np.linalg.norm(R @ test + c - b) <= 1e-12 * np.linalg.norm(b):
-            self.R, self.c = R, c
+        b = self._assemble()[1]
         self.T.setValue(saved)
         self.T.old.setValue(saved)
+        return b
 
     def rhs(self) -> np.ndarray:
         """FiPy's b at the current T.old and data."""
-        if self.R is None:
+        if self.affine is None:
             return self._assemble()[1]
-        return self.R @ np.asarray(self.T.old.value, dtype=float) + self.c
+        return self.affine(np.asarray(self.T.old.value, dtype=float))
 
     def residual(self) -> float:
         """|L T - b|_2 / |b|_2 of the current T with the system assembled at construction (FiPy's
@@ -778,6 +769,17 @@ def make_interpolator(problem: Problem, values: np.ndarray, k_cells: np.ndarray,
     return interpolate
 
 
+def _affine_in(data: tuple, box: bool, dim: int, steps: int) -> tuple | None:
+    """What ``CachedLU`` probes b in: nothing off the box grid (the colourings are the grid's);
+    T.old alone with static data; the data too where that costs fewer FiPy assemblies than the
+    steps (``fvm_rhs.probe_count``), else b is assembled every step."""
+    if not box:
+        return None
+    if not data:
+        return ()
+    return data if probe_count(dim, data) < steps else None
+
+
 def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOptions()) -> Solution:
     """Solve ``problem`` (fixed domain) on (n - 1) cells per unit length to t_end (module doc)
     with the time scheme and dt factor of ``options`` (the Solution carries them resolved)."""
@@ -800,7 +802,7 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
     solver = LinearLUSolver(tolerance=LU_TOLERANCE, criterion="RHS", iterations=LU_ITERATIONS)
     shape = tuple(int(round(L / dx)) for L in problem.extent)
     if problem.steady:  # one solve of the steady equation, no probing (there is no T.old)
-        CachedLU(eq, T, 1.0, solver, shape, data_varies=True).step(0)
+        CachedLU(eq, T, 1.0, solver, shape, None).step(0)
         return _solution(problem, n, mesh, dx, nodes, T, k_cells, iface, None, 0, options, start)
     time_step = scheme.step(FVM_DISCRETISATION, options.dt_factor, span=problem.t_end - problem.t_start, dx=dx,
                             length=max(problem.extent) if box else domain_length(problem.domain),
@@ -812,7 +814,7 @@ def solve_fvm(problem: Problem, n: int, options: ReferenceOptions = ReferenceOpt
         update(t, t + dt)
         T.updateOld()
         if cached is None:
-            cached = CachedLU(eq, T, dt, solver, shape, update.varies or not box)
+            cached = CachedLU(eq, T, dt, solver, shape, _affine_in(update.data, box, problem.dim, steps), mesh)
         cached.step(step)
     return _solution(problem, n, mesh, dx, nodes, T, k_cells, iface, dt, steps,
                      dataclasses.replace(options, scheme=scheme.name, dt_factor=time_step.factor), start)
@@ -830,7 +832,7 @@ def _solve_nonlinear(problem: Problem, n: int, options: ReferenceOptions, scheme
     def solve(t_new: float, dt: float, step: int, where: str) -> None:
         def sweep() -> float:
             equation.before_sweep(t_new, f"({where})")
-            cached = CachedLU(equation.eq, T, dt, solver, shape, data_varies=True)
+            cached = CachedLU(equation.eq, T, dt, solver, shape, None)
             residual = cached.residual()
             cached.step(step, cached.b, refine=True)
             return residual

@@ -17,7 +17,7 @@ import pytest
 from box3d_problems import linf_at_nodes, mixed_box, orders, sine_cube
 from sphfdm.core.band import band_mask
 from sphfdm.core.registry import get_method
-from sphfdm.references import fvm
+from sphfdm.references import fvm, fvm_rhs
 
 PROBLEMS = {"sine-cube": sine_cube, "mixed-box": mixed_box, "mixed-box-source": lambda: mixed_box(source=True)}
 ORDER_BOUND = {"sine-cube": 1.9, "mixed-box": 1.9, "mixed-box-source": 1.85}
@@ -36,7 +36,7 @@ def test_fvm_3d_orders_at_the_cell_centres(case):
 def test_fvm_3d_probe_colouring_separates_every_stencil():
     """No two cells of one 7-point stencil (a cell and its six neighbours) share a colour."""
     shape = (6, 5, 7)
-    colours = fvm._probe_colours(shape).reshape(shape[::-1])  # (z, y, x)
+    colours = fvm_rhs.probe_colours(shape).reshape(shape[::-1])  # (z, y, x)
     assert colours.max() == 6
     pad = np.pad(colours, 1, constant_values=-1)
     centre = pad[1:-1, 1:-1, 1:-1]

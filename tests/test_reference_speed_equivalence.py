@@ -1,10 +1,12 @@
 """The fast reference paths against their slow twins.
 
-* fvm: ``CachedLU`` (FiPy's matrix assembled and factorised once, b = R T^m + c probed from
-  FiPy, or FiPy's b each step with time-dependent data) against FiPy's own per-step
-  assemble + ``LinearLUSolver`` solve (rebuilt here from ``build_equation`` and ``checked_solve``
-  below): max relative difference <= 1e-10 (the issue's bound; measured <= 2.4e-14 on every
-  builtin fixed-domain case, cn and be).
+* fvm: ``CachedLU`` (FiPy's matrix assembled and factorised once, b = R T^m + sum D_v v + c
+  probed from FiPy (``fvm_rhs``), or FiPy's b each step where probing the time-dependent data
+  would cost more assemblies than the steps) against FiPy's own per-step assemble +
+  ``LinearLUSolver`` solve (rebuilt here from ``build_equation`` and ``checked_solve`` below):
+  max relative difference <= 1e-10 (the issue's bound; measured <= 2.4e-14 on every builtin
+  fixed-domain case, cn and be; 2.2e-13 on mms-robin-1d at n = 321, 640 steps, against the
+  per-step assembly).
 * fem-p2: Richardson-extrapolated CN keeps the temporal / spatial L2 ratio <= 0.3 at the
   default step (measured 0.012 on dirichlet-2d, module doc of ``references.fem``).
 """
@@ -65,7 +67,9 @@ CASES = [("robin-1d", 41, "cn"), ("neumann-1d", 41, "be"), ("robin-dirichlet-1d"
          ("mixed-2d", 17, "cn"), ("robin-2d", 17, "be"), ("neumann-2d", 17, "cn"),
          ("composite-1d", 21, "cn"), ("contact-1d", 41, "cn"), ("composite-2d", 17, "cn"),
          ("manufactured-1d", 21, "cn"), ("manufactured-2d", 9, "cn"), ("manufactured-2d", 9, "be"),
-         ("dirichlet-3d", 5, "cn"), ("mixed-3d", 5, "cn"), ("mms-3d", 5, "be")]
+         ("dirichlet-3d", 5, "cn"), ("mixed-3d", 5, "cn"), ("mms-3d", 5, "be"),
+         ("mms-robin-1d", 41, "cn"), ("mms-interface-2d", 33, "cn"), ("mms-robin-corners-2d", 17, "be"),
+         ("mms-neumann-2d", 33, "cn")]
 MANUFACTURED = {"manufactured-1d": manufactured_1d, "manufactured-2d": manufactured_2d}
 
 
@@ -78,19 +82,34 @@ def test_fvm_cached_factorisation_equals_fipy_per_step(case, n, scheme):
     assert np.max(np.abs(new.values - old)) <= 1e-10 * np.max(np.abs(old))
 
 
-def test_fvm_static_data_use_the_probed_rhs(monkeypatch):
+def test_fvm_probes_b_where_it_pays(monkeypatch):
+    """Static data: b = R T^m + c always; time-dependent data: probed too where that costs fewer
+    FiPy assemblies than the steps (mms-robin-1d: 12 probes, 80 steps at n = 41, 4 at n = 3)."""
     seen = []
     original = fvm.CachedLU.__init__
 
     def spy(self, *args, **kwargs):
         original(self, *args, **kwargs)
-        seen.append(self.R is not None)
+        seen.append(None if self.affine is None else len(self.affine.terms))
 
     monkeypatch.setattr(fvm.CachedLU, "__init__", spy)
     fvm.solve_fvm(get_case("mixed-2d"), 9)
-    fvm.solve_fvm(manufactured_1d(), 11)
     fvm.solve_fvm(get_case("dirichlet-3d"), 5)
-    assert seen == [True, False, True]
+    fvm.solve_fvm(get_case("mms-robin-1d"), 41)
+    fvm.solve_fvm(get_case("mms-robin-1d"), 3)
+    assert seen == [0, 0, 7, None]
+
+
+def test_fvm_probed_data_equal_fipy_assembly_in_3d(monkeypatch):
+    """mms-3d at n = 17 (be, 26 steps, its data probed in 19 assemblies) against FiPy's b
+    assembled every step, both through the 3D grid's CG (so the bound is the probe's rounding,
+    not the solvers' 1e-10 stopping rules): 1e-12 relative."""
+    problem, options = get_case("mms-3d"), ReferenceOptions("be")
+    probed = fvm.solve_fvm(problem, 17, options)
+    monkeypatch.setattr(fvm, "_affine_in", lambda data, box, dim, steps: None)
+    assembled = fvm.solve_fvm(problem, 17, options)
+    assert probed.steps == assembled.steps == 26
+    assert np.max(np.abs(probed.values - assembled.values)) <= 1e-12 * np.max(np.abs(assembled.values))
 
 
 def test_fem_p2_richardson_keeps_the_temporal_error_below_the_spatial():
