@@ -148,14 +148,27 @@ error. 1e-5 K: composite-2d's sph-fdm error at n = 257 is 2e-5 K (its reference 
 n = 129, estimated 1e-7 K)."""
 
 
+REFERENCES_KEPT = 4
+"""FEM references a process keeps in memory (``_reference``), by case definition: a worker runs
+every level and method of a case, and reading a reference from its disk cache took 2 s per run
+(composite-2d, 20 runs in the paper suite)."""
+_references: dict[str, tuple[Callable, dict]] = {}
+
+
 def _reference(problem) -> tuple[Callable | None, dict]:
+    """(T_ref(x, y, t), its record fields) of a case without an exact solution, else (None, {})."""
     if problem.exact is not None:
         return None, {}
-    from ..references.reference import reference_solution
+    key = problem.describe()
+    if key not in _references:
+        from ..references.reference import reference_solution
 
-    ref = reference_solution(problem, REFERENCE_FOR_ERROR, best_effort=True)
-    return ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,
-                               "reference_error_estimate": ref.error_estimate}
+        ref = reference_solution(problem, REFERENCE_FOR_ERROR, best_effort=True)
+        while len(_references) >= REFERENCES_KEPT:
+            _references.pop(next(iter(_references)))
+        _references[key] = (ref.as_callable(), {"reference": "fem-p2", "reference_n": ref.n,
+                                                "reference_error_estimate": ref.error_estimate})
+    return _references[key]
 
 
 def _prepare_references(problems: Iterable) -> None:

@@ -290,3 +290,31 @@ def test_pool_workers_record_the_defects_they_ran_with(tmp_path, monkeypatch):
     store = ResultStore(tmp_path / "store")
     records = study_records(study, store, run_study(study, store, workers=2, progress=QuietProgress()))
     assert [r["defects"] for r in records] == ["robin-sign", "robin-sign"]
+
+
+def test_a_process_reads_a_case_reference_once(monkeypatch):
+    """A worker runs every level of a case: its FEM reference is read (or solved) once per
+    process and case definition, and kept for at most ``REFERENCES_KEPT`` cases."""
+    import dataclasses
+    from types import SimpleNamespace
+    from sphfdm.core.registry import get_case
+    from sphfdm.references import reference
+
+    asked = []
+
+    def fake(problem, error, best_effort):
+        asked.append(problem.name)
+        return SimpleNamespace(as_callable=lambda: (lambda x, y, t: 0.0 * x), n=9, error_estimate=1e-9)
+
+    monkeypatch.setattr(reference, "reference_solution", fake)
+    monkeypatch.setattr(sweep, "_references", {})
+    blind = [dataclasses.replace(get_case(name), exact=None) for name in ("robin-1d", "neumann-1d")]
+    for problem in blind + blind:
+        assert sweep._reference(problem)[1] == {"reference": "fem-p2", "reference_n": 9, "reference_error_estimate": 1e-9}
+    assert asked == ["robin-1d", "neumann-1d"]
+    assert sweep._reference(get_case("robin-1d")) == (None, {})
+    more = [dataclasses.replace(get_case("robin-1d"), exact=None, name=f"robin-{k}", t_end=0.1 + k / 100)
+            for k in range(sweep.REFERENCES_KEPT)]
+    for problem in more:
+        sweep._reference(problem)
+    assert len(sweep._references) == sweep.REFERENCES_KEPT
