@@ -24,6 +24,7 @@ import sys
 import threading
 import time
 import traceback
+from collections import Counter
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -285,8 +286,8 @@ def run_study(study: Study, store: ResultStore, executor: str = "local", workers
             _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
             _run_dask(client, todo, keys, store, progress, cases)
         return out_keys
-    _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
     if workers == 1:
+        _prepare_references(cases[c].problem for c in dict.fromkeys(spec.case for spec in todo))
         for spec in todo:
             out = run_one(spec, cases[spec.case])
             _write(store, keys[spec], out)
@@ -385,23 +386,50 @@ def _results_or_lost(inflight: dict, keys, store, progress) -> list[RunSpec]:
     return lost
 
 
+def first_alone(spec: RunSpec, cases: dict[str, CaseInput]) -> tuple[tuple, ...]:
+    """What a run's first use makes ready for the runs after it, so that two workers do not both
+    make it at once: the compiled kernels of its method, dimension, scheme and lattice kind
+    (numba's cache: the two first 3D CN runs each compiled 8.5 s of kernels for a 0.1 s solve),
+    and a case's FEM reference where it has no exact solution (17 s, cached on disk)."""
+    problem = cases[spec.case].problem
+    kernels = ("kernels", spec.method, problem.dim, spec.options_dict.get("scheme"), problem.domain.fits_lattice)
+    return (kernels, ("reference", spec.case)) if problem.exact is None else (kernels,)
+
+
 def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, progress,
                 window: int, cases: dict[str, CaseInput]) -> tuple[list[RunSpec], list[RunSpec]]:
-    """Run ``queue`` with at most ``window`` runs in flight. Returns ([], []) when all are done,
-    or, when a worker died (the pool is then broken), (the runs in flight, the runs not yet
+    """Run ``queue`` with at most ``window`` runs in flight, in order, except that a run waits
+    while another run that shares one of its ``first_alone`` groups is in flight and no run of
+    that group has finished yet (the next runs go first). Returns ([], []) when all are done, or,
+    when a worker died (the pool is then broken), (the runs in flight, the runs not yet
     submitted)."""
     pending = list(reversed(queue))
     inflight: dict = {}
+    groups = {spec: first_alone(spec, cases) for spec in queue}
+    ready: set = set()
+    running: Counter = Counter()
+
+    def startable() -> int | None:
+        return next((i for i in range(len(pending) - 1, -1, -1)
+                     if all(g in ready or not running[g] for g in groups[pending[i]])), None)
+
     while pending or inflight:
-        while pending and len(inflight) < window:
+        while len(inflight) < window and (index := startable()) is not None:
+            spec = pending[index]
             try:
                 with _stop_signals_held():
-                    future = pool.submit(run_one, pending[-1], cases[pending[-1].case])
+                    future = pool.submit(run_one, spec, cases[spec.case])
             except BrokenProcessPool:  # a worker died before this run could be submitted
                 return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
-            inflight[future] = pending.pop()
+            inflight[future] = pending.pop(index)
+            running.update(groups[spec])
         done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-        broken = _results_or_lost({future: inflight.pop(future) for future in done}, keys, store, progress)
+        finished = {future: inflight.pop(future) for future in done}
+        broken = _results_or_lost(finished, keys, store, progress)
+        for future, spec in finished.items():
+            running.subtract(groups[spec])
+            if spec not in broken:
+                ready.update(groups[spec])
         if broken:
             return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
     return [], []

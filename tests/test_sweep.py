@@ -318,3 +318,40 @@ def test_a_process_reads_a_case_reference_once(monkeypatch):
     for problem in more:
         sweep._reference(problem)
     assert len(sweep._references) == sweep.REFERENCES_KEPT
+
+
+def test_the_first_run_of_a_kernel_family_or_a_reference_goes_alone(monkeypatch):
+    """Two workers would both compile a family's kernels (or both solve a case's FEM reference)
+    when its first two runs start together: the second waits for the first to finish, and the
+    next runs of other families go first; the order is otherwise the queue's."""
+    import threading
+    from concurrent.futures import Future
+
+    study = build_study("s", ["robin-1d", "composite-2d"], ["sph-fdm"], [21, 41], [9, 17])
+    cases = read_cases(study)
+    robin = [s for s in study.runs if s.case == "robin-1d"]
+    composite = [s for s in study.runs if s.case == "composite-2d"]
+    events, lock = [], threading.Lock()
+
+    class Pool:
+        def submit(self, fn, spec, case):
+            future = Future()
+            with lock:
+                events.append(("start", spec))
+
+            def finish():
+                with lock:
+                    events.append(("finish", spec))
+                future.set_result(None)
+            threading.Timer(0.05, finish).start()
+            return future
+
+    monkeypatch.setattr(sweep, "_results_or_lost", lambda inflight, *args: [])
+    assert sweep._drain_pool(Pool(), robin + composite, {}, None, None, 2, cases) == ([], [])
+    assert sweep.first_alone(robin[0], cases) == sweep.first_alone(robin[1], cases)
+    assert ("reference", "composite-2d") in sweep.first_alone(composite[0], cases)
+    starts = [spec for kind, spec in events if kind == "start"]
+    assert starts[:2] == [robin[0], composite[0]]  # robin n = 41 waits while robin n = 21 compiles
+    for first, second in (robin, composite):
+        assert events.index(("start", second)) > events.index(("finish", first))
+    assert sorted(starts, key=(robin + composite).index) == robin + composite
