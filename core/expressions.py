@@ -2,9 +2,9 @@
 
 Case files give temperatures and boundary values as text such as
 ``"0.3 + cos(1.1*x)"`` or ``"where(x < 0.5, 1, 0) * exp(-t)"``.  The text is
-tokenised and parsed by a small recursive-descent parser into a tree that is
-evaluated with numpy ufuncs; user text never reaches ``eval``, ``exec`` or
-``compile``.
+tokenised and parsed by a small recursive-descent parser into a tree, which is
+turned once into nested closures that call numpy ufuncs (``Evaluator``); user text
+never reaches ``eval``, ``exec`` or ``compile``.
 
 Grammar, lowest precedence first (the same precedence as Python)::
 
@@ -96,6 +96,9 @@ class ExpressionError(ValueError):
 # --- syntax tree -------------------------------------------------------------------
 
 Env = Mapping[str, NDArray[np.float64]]
+Evaluator = Callable[[Env], Any]
+"""A node's value as a function of the variables: the tree turned, once, into nested closures
+(no node dispatch per evaluation: a manufactured source of 2 000 terms is evaluated every step)."""
 
 
 @dataclass(frozen=True)
@@ -103,24 +106,27 @@ class _Number:
     value: float
     name: str | None = None  # "pi" or "e" for the named constants (kept for symbolic use)
 
-    def evaluate(self, env: Env) -> Any:
-        return self.value
+    def evaluator(self) -> Evaluator:
+        value = self.value
+        return lambda env: value
 
 
 @dataclass(frozen=True)
 class _Variable:
     name: str
 
-    def evaluate(self, env: Env) -> Any:
-        return env[self.name]
+    def evaluator(self) -> Evaluator:
+        name = self.name
+        return lambda env: env[name]
 
 
 @dataclass(frozen=True)
 class _Negate:
     operand: _Node
 
-    def evaluate(self, env: Env) -> Any:
-        return np.negative(self.operand.evaluate(env))
+    def evaluator(self) -> Evaluator:
+        operand = self.operand.evaluator()
+        return lambda env: np.negative(operand(env))
 
 
 @dataclass(frozen=True)
@@ -130,11 +136,19 @@ class _Operation:
     first: _Node
     rest: tuple[tuple[str, _Node], ...]
 
-    def evaluate(self, env: Env) -> Any:
-        value = self.first.evaluate(env)
-        for op, operand in self.rest:
-            value = _OPERATORS[op](value, operand.evaluate(env))
-        return value
+    def evaluator(self) -> Evaluator:
+        first = self.first.evaluator()
+        steps = tuple((_OPERATORS[op], operand.evaluator()) for op, operand in self.rest)
+        if len(steps) == 1:
+            ((op, second),) = steps
+            return lambda env: op(first(env), second(env))
+
+        def chain(env: Env) -> Any:
+            value = first(env)
+            for op, operand in steps:
+                value = op(value, operand(env))
+            return value
+        return chain
 
 
 @dataclass(frozen=True)
@@ -142,8 +156,13 @@ class _Call:
     name: str
     args: tuple[_Node, ...]
 
-    def evaluate(self, env: Env) -> Any:
-        return _FUNCTIONS[self.name][0](*(arg.evaluate(env) for arg in self.args))
+    def evaluator(self) -> Evaluator:
+        function = _FUNCTIONS[self.name][0]
+        args = tuple(arg.evaluator() for arg in self.args)
+        if len(args) == 1:
+            (arg,) = args
+            return lambda env: function(arg(env))
+        return lambda env: function(*(arg(env) for arg in args))
 
 
 _Node = _Number | _Variable | _Negate | _Operation | _Call
@@ -324,6 +343,14 @@ class Expression:
     text: str  # the source text, unchanged
     names: frozenset[str]  # variables used, a subset of VARIABLES (or of TEMPERATURE)
     _tree: _Node = field(repr=False, compare=False)
+    _evaluate: Evaluator = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_evaluate", self._tree.evaluator())
+
+    def __reduce__(self):
+        """Pickled as its text, names and tree; the closures are rebuilt when it is read."""
+        return Expression, (self.text, self.names, self._tree)
 
     def of(self, **values: ArrayLike) -> NDArray[np.float64]:
         """Evaluate with the named variables (e.g. ``of(T=...)`` for a material law), as a new
@@ -331,7 +358,7 @@ class Expression:
         env = {name: np.asarray(v, dtype=np.float64) for name, v in values.items()}
         shape = np.broadcast_shapes(*(v.shape for v in env.values()))
         with np.errstate(all="ignore"):
-            out = self._tree.evaluate(env)
+            out = self._evaluate(env)
         return np.array(np.broadcast_to(out, shape), dtype=np.float64)
 
     def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike, z: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -341,7 +368,7 @@ class Expression:
         env = {name: np.asarray(v, dtype=np.float64) for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))}
         shape = np.broadcast_shapes(*(v.shape for v in env.values()))
         with np.errstate(all="ignore"):
-            values = self._tree.evaluate(env)
+            values = self._evaluate(env)
         return np.array(np.broadcast_to(values, shape), dtype=np.float64)
 
     @property

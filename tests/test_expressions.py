@@ -367,3 +367,13 @@ def test_z_is_a_variable_everywhere() -> None:
     np.testing.assert_allclose(result, X * 3.0 + np.sin(z) * np.exp(-0.7), rtol=1e-14, atol=1e-15)
     np.testing.assert_array_equal(expr(X, 3.0, 0.7), X * 3.0)
     assert "z" not in parse_expression("x + y").names
+
+
+def test_an_expression_pickles_and_evaluates_the_same_after():
+    """The tree is turned into closures once (``Expression._evaluate``); a pickled expression
+    (a plugin's or a Dask worker's) rebuilds them and gives the same bits."""
+    import pickle
+    e = parse_expression("where(x < 0.5, sin(3*x) + t**2, -exp(-y)) * max(x, y, 0.2) / (1 + hypot(x, y))")
+    x, y = np.linspace(0, 1, 7), np.linspace(1, 0, 7)
+    again = pickle.loads(pickle.dumps(e))
+    assert again == e and np.array_equal(again(x, y, 0.3), e(x, y, 0.3))
