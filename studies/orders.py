@@ -280,9 +280,15 @@ def fit_two_term(dx, errors, levels=None, confidence: float = 0.95) -> TwoTermFi
         c, p, D = theta
         return c + p * x + np.log(np.maximum(1.0 + D * h, 1e-300)) - y
 
+    def jacobian(theta):
+        """d residual / d (c, p, D), exact: a 2-point difference cost 2.5x the solve's time."""
+        one_plus = 1.0 + theta[2] * h
+        return np.column_stack([np.ones_like(x), x, np.where(one_plus > 1e-300, h / np.maximum(one_plus, 1e-300), 0.0)])
+
     best = None
     for start in TWO_TERM_STARTS:
-        res = optimize.least_squares(residual, [one.log_constant, one.order, start / h.max()], method="lm")
+        res = optimize.least_squares(residual, [one.log_constant, one.order, start / h.max()], jac=jacobian,
+                                     method="lm")
         if np.all(1.0 + res.x[2] * h > 0) and (best is None or res.cost < best.cost):
             best = res
     if best is None:

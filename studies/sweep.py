@@ -108,7 +108,7 @@ def _run_one(spec: RunSpec, case_input: CaseInput) -> RunOutput:
     try:
         problem = case = case_input.load()
         solution = registry.solve(problem, spec.n, spec.method, **spec.options_dict)
-        reference, reference_info = _reference(problem)
+        reference, reference_info = norm_reference(problem)
         point = monitor_point(problem)
         targets = target_records(problem, solution)
         record = {**run_record(problem, spec.method, spec.n, spec.options_dict, solution,
@@ -150,13 +150,13 @@ n = 129, estimated 1e-7 K)."""
 
 
 REFERENCES_KEPT = 4
-"""FEM references a process keeps in memory (``_reference``), by case definition: a worker runs
+"""FEM references a process keeps in memory (``norm_reference``), by case definition: a worker runs
 every level and method of a case, and reading a reference from its disk cache took 2 s per run
 (composite-2d, 20 runs in the paper suite)."""
 _references: dict[str, tuple[Callable, dict]] = {}
 
 
-def _reference(problem) -> tuple[Callable | None, dict]:
+def norm_reference(problem) -> tuple[Callable | None, dict]:
     """(T_ref(x, y, t), its record fields) of a case without an exact solution, else (None, {})."""
     if problem.exact is not None:
         return None, {}
@@ -178,7 +178,7 @@ def _prepare_references(problems: Iterable) -> None:
     for problem in problems:
         if problem.exact is None:
             print(f"sphfdm: computing the FEM P2 reference of {problem.name} (cached)", file=sys.stderr)
-            _reference(problem)
+            norm_reference(problem)
 
 
 def check_budgets(study: Study, cases: dict[str, CaseInput], max_memory: float, max_steps: float | None) -> None:

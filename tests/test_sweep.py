@@ -310,13 +310,13 @@ def test_a_process_reads_a_case_reference_once(monkeypatch):
     monkeypatch.setattr(sweep, "_references", {})
     blind = [dataclasses.replace(get_case(name), exact=None) for name in ("robin-1d", "neumann-1d")]
     for problem in blind + blind:
-        assert sweep._reference(problem)[1] == {"reference": "fem-p2", "reference_n": 9, "reference_error_estimate": 1e-9}
+        assert sweep.norm_reference(problem)[1] == {"reference": "fem-p2", "reference_n": 9, "reference_error_estimate": 1e-9}
     assert asked == ["robin-1d", "neumann-1d"]
-    assert sweep._reference(get_case("robin-1d")) == (None, {})
+    assert sweep.norm_reference(get_case("robin-1d")) == (None, {})
     more = [dataclasses.replace(get_case("robin-1d"), exact=None, name=f"robin-{k}", t_end=0.1 + k / 100)
             for k in range(sweep.REFERENCES_KEPT)]
     for problem in more:
-        sweep._reference(problem)
+        sweep.norm_reference(problem)
     assert len(sweep._references) == sweep.REFERENCES_KEPT
 
 
