@@ -57,7 +57,7 @@ from .report import ReportError
 from . import strict_json
 from .store import STORE_ENV, ResultStore, StoreError, default_store, store_location
 from .suites import MAX_RUNS, SUITES, Study, StudyError, load_study_file
-from .sweep import check_budgets, read_cases, run_study, study_records
+from .sweep import check_budgets, norm_reference, read_cases, run_study, study_records
 from .tables import family_key, format_study
 
 USAGE_ERRORS = (ProblemError, CaseFileError, UnknownCase, ExpressionError, StudyError, GateUsageError, ReportError,
@@ -441,16 +441,22 @@ def cmd_decompose(args: argparse.Namespace) -> int:
             check_budget(estimate_run(method, problem, n, opts), _max_memory(args),
                          max_steps_for(method, args.max_steps),
                          f"{problem.name} {method.name} n={n}")
+    truth, reference = None, {}
+    if problem.exact is None:
+        print(f"sphfdm: computing the FEM P2 reference of {problem.name} (cached)", file=sys.stderr)
+        truth, reference = norm_reference(problem)
     rows = []
     for n in levels:
-        rows.append(decompose(method, problem, n, options))
+        rows.append(decompose(method, problem, n, options, truth))
         if not args.json:
             print(f"sphfdm: n = {n} done", file=sys.stderr)
     if args.json:
-        print(strict_json.dumps([r.as_json() for r in rows]))
+        print(strict_json.dumps([{**r.as_json(), **reference} for r in rows]))
     else:
+        against = (f" against the FEM P2 reference (n = {reference['reference_n']}, estimated error "
+                   f"{reference['reference_error_estimate']:.2e} K)" if reference else "")
         print(f"case {problem.name}  method {method.name}  options {options or 'defaults'}; spatial = the error of "
-              f"CN at dt factor {TINY_DT_FACTOR}, temporal = T - T(tiny step); L∞ in K")
+              f"CN at dt factor {TINY_DT_FACTOR}{against}, temporal = T - T(tiny step); L∞ in K")
         print(format_table(rows))
     return 0
 

@@ -11,12 +11,16 @@ For one (case, method, options) at level n:
   regions of ``studies.norms.region_masks`` (2h = 2 κ dx), and the signed e, e_s, e_t at the node of
   the largest |e|: opposite signs there mean the time error cancels part of the spatial one.
 
-Needs an exact solution and a method with fixed nodes that takes ``scheme`` (the particle
-methods, fem-p1/p2, fvm); the answer of docs/cases.md on neumann-2d came from this.
+Needs a method with fixed nodes that takes ``scheme`` (the particle methods, fem-p1/p2, fvm);
+the answer of docs/cases.md on neumann-2d came from this. A case without an exact solution
+(composite-2d) is measured against the FEM P2 reference its study runs are measured against
+(``studies.sweep.norm_reference``, its estimated error printed beside): e_s is then the tiny-step
+run's error against that reference, and e_t, which needs no reference, is exact as before.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -50,8 +54,6 @@ class Decomposition:
 
 def check_decomposable(method: Method, problem: Problem) -> None:
     """A ProblemError when the decomposition cannot be made (module doc)."""
-    if problem.exact is None:
-        raise ProblemError(f"case {problem.name!r} has no exact solution: the error cannot be taken apart")
     if problem.phase_change is not None:
         raise ProblemError(f"case {problem.name!r} has a moving front: the tiny-step CN run needs fixed nodes")
     if "scheme" not in method.defaults:
@@ -70,12 +72,17 @@ def _masks(problem: Problem, solution: Solution) -> dict[str, np.ndarray]:
     return {"all": np.ones(len(solution.values), dtype=bool), **region_masks(problem, solution)}
 
 
-def decompose(method: Method, problem: Problem, n: int, options: dict) -> Decomposition:
-    """The decomposition at level n of ``method`` with ``options`` on ``problem`` (module doc)."""
+def decompose(method: Method, problem: Problem, n: int, options: dict,
+              truth: Callable | None = None) -> Decomposition:
+    """The decomposition at level n of ``method`` with ``options`` on ``problem`` (module doc);
+    ``truth``: T(x, y, t) to measure against, default the exact solution (a ProblemError without one)."""
     check_decomposable(method, problem)
+    truth = problem.exact if truth is None else truth
+    if truth is None:
+        raise ProblemError(f"case {problem.name!r} has no exact solution: pass its reference to take the error apart")
     run = method.solve(problem, n, options)
     tiny = method.solve(problem, n, tiny_step_options(options))
-    exact = reference_values(run, problem.exact)
+    exact = reference_values(run, truth)
     total, spatial = run.values - exact, tiny.values - exact
     temporal = run.values - tiny.values
     masks = _masks(problem, run)

@@ -164,6 +164,14 @@ five levels, since three give a CI about ±0.2 wide). n = 129 (2.1e6 particles) 
 16x the n = 65 run (~40 s): past the 60 s a run may take in the paper suite."""
 
 
+COMPOSITE_CN_DT_FACTOR = 0.5
+"""composite-2d's Crank-Nicolson family steps at dt = 0.5 dx L/alpha, not the default 0.05: its
+alpha = 10 makes the default step 10x smaller in diffusion time than on the unit-diffusivity
+cases (2560 steps at n = 257, slower than explicit Euler). At 0.5 its time error is 0.094 and
+0.083 of the spatial error at n = 33 and 65 (``sphfdm decompose``, against the FEM P2 reference),
+below the 0.3 that time-accurate evidence allows; at 1.0 it is 0.33 at n = 129."""
+
+
 LEVELS_3D_SPH_FINE = 65
 """sph on the 3D cases of claim C1 also at n = 65: over n = 9, 17, 33 its families on dirichlet-3d and
 mixed-3d were undecided (CIs [-0.98, 2.07] and [-0.08, 3.31] straddle 1.5); at 65 every one shows its
@@ -204,7 +212,10 @@ def paper_suite() -> Study:
 
     FiPy on the composite cases (alpha = 10 makes its CN step small and each FiPy step costs
     ~10 ms) stops at n = 161 in 1D; composite-2d (measured against a FEM P2 reference) stops at
-    n = 65 for every method but sph-fdm (257: 55 s), to keep the suite within its time budget.
+    n = 65 for every method but sph-fdm, to keep the suite within its time budget. sph-fdm runs
+    composite-2d explicitly to n = 129 and with Crank-Nicolson at dt factor 0.5 to n = 257 (13 s
+    against 55 s explicit): the time-accurate family that decides C4 in 2D (its time error is
+    0.08-0.09 of the spatial one, ``sphfdm decompose``; docs/claims.md).
     neumann-2d also runs sph-fdm with Crank-Nicolson to n = 513 (70 s): claim C3's
     time-accurate evidence (docs/claims.md). The long families come first, so that their finest
     runs start early on a pool of workers."""
@@ -218,7 +229,9 @@ def paper_suite() -> Study:
     extensions_p2 = build_study("paper", nonlinear, ["fem-p2"], levels_1d, LEVELS_NONLINEAR_2D_P2)
     comp = build_study("paper", composite, [m for m in methods if m != "fvm"], levels_1d, levels_2d[:-1])
     comp_fvm = build_study("paper", composite, ["fvm"], levels_1d[:-1], levels_2d[:-1])
-    comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257])
+    comp_fine = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d)
+    comp_cn = build_study("paper", ["composite-2d"], ["sph-fdm"], [], levels_2d + [257],
+                          {"scheme": ["cn"], "dt_factor": [COMPOSITE_CN_DT_FACTOR]})
     neumann_cn = build_study("paper", ["neumann-2d"], ["sph-fdm"], [], levels_2d + [257, 513], {"scheme": ["cn"]})
     steady_2d = [c for c in builtin_cases(dim=2, steady=True, shape="box", nonlinear=())]
     steady_fine = build_study("paper", steady_2d, ["sph-fdm"], [], levels_2d + [257, 513])
@@ -246,12 +259,12 @@ def paper_suite() -> Study:
     three_d_cn = build_study("paper", cases_3d, ["sph-fdm"], [], [], {"scheme": ["cn"]}, levels_3d=LEVELS_3D_CN)
     three_d_sph = build_study("paper", [c for c in cases_3d if "C1" in registry.cases()[c].claims], ["sph"], [], [],
                               levels_3d=[LEVELS_3D_SPH_FINE])
-    return _merge("paper", [three_d_cn, three_d_sph, curved_cn, curved_sph, comp_fine, neumann_cn, steady_fine, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
+    return _merge("paper", [three_d_cn, three_d_sph, curved_cn, curved_sph, comp_cn, comp_fine, neumann_cn, steady_fine, fine_2d, main, comp, comp_fvm, kappa, schemes, enthalpy,
                             benchmark, benchmark_fine, disorder, three_d, three_d_p2, extensions, extensions_p2], [
         "particle methods: explicit Euler at 0.5 x the stable step of the assembled operator (dt ~ dx^2)",
         "levels: n = 21..321 in 1D, 17..129 in 2D; sph-fdm (default options) also at n = 257 on the 2D "
-        "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 (sph-fdm: 257) "
-        "for every method; nafems-t3 (a 0.1 m bar) at dx = 0.005..0.000625 m, sph-fdm to 7.8e-6 m (n = 12801)",
+        "eigenfunction cases; fvm on composite-1d up to n = 161; composite-2d up to n = 65 for every method "
+        "(sph-fdm: 129 explicit, and Crank-Nicolson at dt = 0.5 dx L/alpha to 257, the family that decides C4); nafems-t3 (a 0.1 m bar) at dx = 0.005..0.000625 m, sph-fdm to 7.8e-6 m (n = 12801)",
         "time-scheme comparison: sph-fdm with Crank-Nicolson at dt = 0.05 dx L/alpha on robin-1d, robin-2d "
         "and neumann-2d (to n = 513: the time-accurate evidence of claim C3)",
         "FEM/FVM references: their default Crank-Nicolson steps; moving fronts: backward Euler with the "

@@ -6,7 +6,8 @@ import pytest
 
 from sphfdm import registry
 from sphfdm.studies import cli
-from sphfdm.studies.decomposition import decompose
+from sphfdm.core.problem import ProblemError
+from sphfdm.studies.decomposition import decompose, tiny_step_options
 from sphfdm.studies.norms import problem_norms
 
 SPH_FDM = registry.get_method("sph-fdm")
@@ -64,7 +65,7 @@ def test_cli_json_and_refusals(capsys):
     rows = json.loads(capsys.readouterr().out)
     assert [r["n"] for r in rows] == [9, 17]
     assert {"total", "spatial", "temporal", "worst_node", "worst_signed", "dt_tiny"} <= set(rows[0])
-    for argv in (["decompose", "composite-2d", "--levels", "17"], ["decompose", "stefan-1d", "--levels", "21"],
+    for argv in (["decompose", "stefan-1d", "--levels", "21"],
                  ["decompose", "robin-2d", "--levels", "17,x"], ["decompose", "robin-2d", "--levels", "2"],
                  ["decompose", "no-such-case", "--levels", "17"], ["decompose", "--case-file", "/no/such.toml",
                                                                    "--levels", "17"],
@@ -72,3 +73,20 @@ def test_cli_json_and_refusals(capsys):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("sphfdm: error:") and err.count("\n") == 1
+
+
+def test_a_case_without_an_exact_solution_is_measured_against_its_reference(monkeypatch, capsys):
+    """composite-2d: decompose needs a reference (a ProblemError without one); the CLI passes the
+    study's FEM P2 reference (here a stand-in T = 0, so the spatial L∞ is max |T_tiny|) and names it."""
+    problem = registry.load_case("composite-2d")
+    with pytest.raises(ProblemError, match="no exact solution"):
+        decompose(SPH_FDM, problem, 9, {"scheme": "cn"})
+    info = {"reference": "fem-p2", "reference_n": 9, "reference_error_estimate": 1e-9}
+    monkeypatch.setattr(cli, "norm_reference", lambda p: (lambda x, y, t: 0.0 * x, info))
+    assert cli.main(["decompose", "composite-2d", "--levels", "9", "--scheme", "cn", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert {k: row[k] for k in info} == info
+    tiny = SPH_FDM.solve(problem, 9, tiny_step_options({"scheme": "cn"}))
+    assert row["spatial"]["all"] == pytest.approx(np.max(np.abs(tiny.values)), rel=1e-12)
+    assert cli.main(["decompose", "composite-2d", "--levels", "9", "--scheme", "cn"]) == 0
+    assert "against the FEM P2 reference (n = 9, estimated error 1.00e-09 K)" in capsys.readouterr().out

@@ -17,6 +17,10 @@ with the library versions they were made with. The restructuring moves code, not
   relative, the solver's bound against the discretisation error (docs/solvers.md). In the paper
   suite these are neumann-2d and robin-2d with CN from n = 129 (moved by 4e-5..1.5e-3).
 
+The suites only grow, with one exception made on purpose (``RETIRED``): composite-2d's explicit
+sph-fdm run at n = 257 (55 s), whose evidence for C4 moved to a Crank-Nicolson family (issue 26,
+docs/claims.md).
+
 The quick suite runs whole. Of the paper suite, every key is checked without running, and the
 cheapest runs (``PAPER_BUDGET_S`` seconds of snapshot wall time: 798 of its 1038 runs) are run
 and compared; ``SPHFDM_SNAPSHOT=full`` runs all 1038 (about 8 minutes on 2 cores).
@@ -61,6 +65,11 @@ def _versions(snapshot: dict) -> str:
 
 def _run_key(run: dict) -> tuple:
     return run["case"], run["method"], tuple(sorted(run["options"].items())), run["n"]
+
+
+RETIRED = {("composite-2d", "sph-fdm", (), 257)}
+"""Snapshot runs the paper suite no longer has (module doc): the key test checks that each is
+absent, and the snapshot comparison skips them."""
 
 
 SOLVER_RTOL = 1e-2
@@ -116,6 +125,9 @@ def test_every_store_key_of_the_suite_is_unchanged(tmp_path, suite):
     texts = {case: load_case(case).describe() for case in {s.case for s in specs.values()}}
     for run in snapshot["runs"]:
         spec = specs.get(_run_key(run))
+        if _run_key(run) in RETIRED:
+            assert spec is None, f"{_run_key(run)} is retired but still in the {suite} suite"
+            continue
         assert spec is not None, f"{_run_key(run)} is no longer in the {suite} suite"
         legacy = make_key(texts[spec.case], spec.method, spec.options_dict, spec.n, store.version)
         assert legacy == run["key"], _run_key(run)
@@ -123,7 +135,7 @@ def test_every_store_key_of_the_suite_is_unchanged(tmp_path, suite):
 
 def test_paper_suite_matches_the_snapshot(tmp_path):
     snapshot = _snapshot("paper")
-    runs = sorted(snapshot["runs"], key=lambda r: r["wall_s"])
+    runs = sorted((r for r in snapshot["runs"] if _run_key(r) not in RETIRED), key=lambda r: r["wall_s"])
     if os.environ.get("SPHFDM_SNAPSHOT") != "full":
         cumulative, chosen = 0.0, []
         for run in runs:
