@@ -30,11 +30,12 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..core import registry
 from ..core.budget import check_budget, estimate_run, max_steps_for
@@ -99,8 +100,17 @@ def run_one(spec: RunSpec, case: CaseInput) -> RunOutput:
     """Solve one run of ``case`` (as read at study start) with one BLAS thread (studies
     parallelise over runs: BLAS threads of two workers on two cores only compete; measured 18 %
     faster on a 96-run study) and compute its norms; any exception becomes a 'failed' record."""
-    with threadpool_limits(limits=1):
+    with _thread_pools(len(sys.modules)).limit(limits=1):
         return _run_one(spec, case)
+
+
+@lru_cache(maxsize=1)
+def _thread_pools(modules: int) -> ThreadpoolController:
+    """The native thread pools (BLAS, OpenMP) loaded in this process, found again only when the
+    number of imported modules ``modules`` has changed (an import may load another library):
+    finding them reads /proc/self/maps, 2-4 ms, which every run paid (threadpoolctl 3.8's
+    ``get_cached_controller`` does the same; the project takes threadpoolctl from 3.1 on)."""
+    return ThreadpoolController()
 
 
 def _run_one(spec: RunSpec, case_input: CaseInput) -> RunOutput:
@@ -372,17 +382,29 @@ def _run_pool(todo: list[RunSpec], keys, store, progress, workers: int, cases: d
             progress.update(spec.label(), "failed")
 
 
-def _results_or_lost(inflight: dict, keys, store, progress) -> list[RunSpec]:
-    """Write the in-flight runs that finished before the pool broke; return the others (lost)."""
-    lost = []
-    for future, spec in inflight.items():
+def _outputs_or_lost(futures: dict) -> tuple[list[tuple[RunSpec, RunOutput]], list[RunSpec]]:
+    """(the outputs of the runs of ``futures`` {future: run} that finished, the runs lost with the
+    pool when it broke)."""
+    outputs, lost = [], []
+    for future, spec in futures.items():
         try:
-            out = future.result()
+            outputs.append((spec, future.result()))
         except BrokenProcessPool:
             lost.append(spec)
-            continue
+    return outputs, lost
+
+
+def _write_outputs(outputs: list[tuple[RunSpec, RunOutput]], keys, store, progress) -> None:
+    """Write each finished run to the store, in order, and report it."""
+    for spec, out in outputs:
         _write(store, keys[spec], out)
         progress.update(spec.label(), out.record["status"])
+
+
+def _results_or_lost(inflight: dict, keys, store, progress) -> list[RunSpec]:
+    """Write the in-flight runs that finished before the pool broke; return the others (lost)."""
+    outputs, lost = _outputs_or_lost(inflight)
+    _write_outputs(outputs, keys, store, progress)
     return lost
 
 
@@ -400,9 +422,10 @@ def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, pr
                 window: int, cases: dict[str, CaseInput]) -> tuple[list[RunSpec], list[RunSpec]]:
     """Run ``queue`` with at most ``window`` runs in flight, in order, except that a run waits
     while another run that shares one of its ``first_alone`` groups is in flight and no run of
-    that group has finished yet (the next runs go first). Returns ([], []) when all are done, or,
-    when a worker died (the pool is then broken), (the runs in flight, the runs not yet
-    submitted)."""
+    that group has finished yet (the next runs go first). The runs a finish lets start are
+    submitted before the finished run is written: its record's write (two fsyncs, ~10 ms) kept a
+    worker idle on every run. Returns ([], []) when all are done, or, when a worker died (the pool
+    is then broken), (the runs in flight, the runs not yet submitted)."""
     pending = list(reversed(queue))
     inflight: dict = {}
     groups = {spec: first_alone(spec, cases) for spec in queue}
@@ -413,25 +436,37 @@ def _drain_pool(pool: ProcessPoolExecutor, queue: list[RunSpec], keys, store, pr
         return next((i for i in range(len(pending) - 1, -1, -1)
                      if all(g in ready or not running[g] for g in groups[pending[i]])), None)
 
-    while pending or inflight:
+    def submit() -> bool:
+        """Submit runs while fewer than ``window`` are in flight and one may start; False when the
+        pool is broken (a worker died before a run could be submitted)."""
         while len(inflight) < window and (index := startable()) is not None:
             spec = pending[index]
             try:
                 with _stop_signals_held():
                     future = pool.submit(run_one, spec, cases[spec.case])
-            except BrokenProcessPool:  # a worker died before this run could be submitted
-                return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
+            except BrokenProcessPool:
+                return False
             inflight[future] = pending.pop(index)
             running.update(groups[spec])
+        return True
+
+    submitted = submit()
+    while submitted and inflight:
         done, _ = wait(inflight, return_when=FIRST_COMPLETED)
         finished = {future: inflight.pop(future) for future in done}
-        broken = _results_or_lost(finished, keys, store, progress)
-        for future, spec in finished.items():
-            running.subtract(groups[spec])
-            if spec not in broken:
-                ready.update(groups[spec])
+        outputs, broken = _outputs_or_lost(finished)
+        try:  # written even when the submission is interrupted
+            for spec in finished.values():
+                running.subtract(groups[spec])
+                if spec not in broken:
+                    ready.update(groups[spec])
+            submitted = not broken and submit()
+        finally:
+            _write_outputs(outputs, keys, store, progress)
         if broken:
             return broken + _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
+    if not submitted:
+        return _results_or_lost(inflight, keys, store, progress), list(reversed(pending))
     return [], []
 
 

@@ -323,7 +323,8 @@ def test_a_process_reads_a_case_reference_once(monkeypatch):
 def test_the_first_run_of_a_kernel_family_or_a_reference_goes_alone(monkeypatch):
     """Two workers would both compile a family's kernels (or both solve a case's FEM reference)
     when its first two runs start together: the second waits for the first to finish, and the
-    next runs of other families go first; the order is otherwise the queue's."""
+    next runs of other families go first; the order is otherwise the queue's. A finished run is
+    written after the runs it lets start are submitted (no worker waits for the store's writes)."""
     import threading
     from concurrent.futures import Future
 
@@ -346,7 +347,11 @@ def test_the_first_run_of_a_kernel_family_or_a_reference_goes_alone(monkeypatch)
             threading.Timer(0.05, finish).start()
             return future
 
-    monkeypatch.setattr(sweep, "_results_or_lost", lambda inflight, *args: [])
+    def write(outputs, *args):
+        with lock:
+            events.extend(("write", spec) for spec, _ in outputs)
+
+    monkeypatch.setattr(sweep, "_write_outputs", write)
     assert sweep._drain_pool(Pool(), robin + composite, {}, None, None, 2, cases) == ([], [])
     assert sweep.first_alone(robin[0], cases) == sweep.first_alone(robin[1], cases)
     assert ("reference", "composite-2d") in sweep.first_alone(composite[0], cases)
@@ -355,3 +360,24 @@ def test_the_first_run_of_a_kernel_family_or_a_reference_goes_alone(monkeypatch)
     for first, second in (robin, composite):
         assert events.index(("start", second)) > events.index(("finish", first))
     assert sorted(starts, key=(robin + composite).index) == robin + composite
+    assert events.index(("finish", robin[0])) < events.index(("start", robin[1])) < events.index(("write", robin[0]))
+    written = [spec for kind, spec in events if kind == "write"]
+    assert sorted(written, key=(robin + composite).index) == robin + composite
+
+
+def test_a_run_has_one_blas_thread_and_the_thread_pools_are_found_once(monkeypatch):
+    """Finding the thread pools reads /proc/self/maps (2-4 ms): a process finds them again only
+    after an import, and every run still has one BLAS thread, restored after it."""
+    from threadpoolctl import threadpool_info
+
+    def threads():
+        return [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+
+    inside = []
+    monkeypatch.setattr(sweep, "_run_one", lambda spec, case: inside.append(threads()))
+    before = threads()
+    sweep.run_one(None, None)
+    found = sweep._thread_pools.cache_info().misses
+    sweep.run_one(None, None)
+    assert sweep._thread_pools.cache_info().misses == found
+    assert inside == [[1] * len(before)] * 2 and threads() == before
