@@ -4,7 +4,7 @@
 * FVM: the second-order reconstruction of ``references.fvm`` (cell values extended to the walls);
 * particle methods and ``exact`` (no interpolant of their own): piecewise-linear interpolation of
   the node values (``np.interp`` in 1D; in 2D bilinear on the lattice, or linear on a Delaunay
-  triangulation of the nodes when they are not a tensor lattice). Linear interpolation is
+  triangulation of the nodes when they are not a tensor lattice, ``_scattered_interpolant``). Linear interpolation is
   second-order accurate, the order of the methods it serves. At an interface with a temperature
   jump (contact conductance) each side is interpolated from its own values, so a probe right of
   x = a reads the right limit T^+, a probe on x = a the left value (as ``Problem.exact``).
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import LinearNDInterpolator, RegularGridInterpolator
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..core.problem import Problem, ProblemError
 from ..core.solution import Solution
@@ -72,8 +73,70 @@ def _node_interpolant(solution: Solution, values: np.ndarray):
         grid[tuple(np.searchsorted(a, nodes[:, i]) for i, a in enumerate(axes))] = values
         interp = RegularGridInterpolator(tuple(axes), grid)
         return lambda pts: interp(pts)
-    interp = LinearNDInterpolator(nodes, values)
-    return lambda pts: interp(pts)
+    return _scattered_interpolant(nodes, values)
+
+
+LOCAL_NODES = 32
+"""The nodes nearest a probe whose Delaunay triangulation stands in for the whole set's
+(``_scattered_interpolant``)."""
+
+
+def _scattered_interpolant(nodes: np.ndarray, values: np.ndarray):
+    """``LinearNDInterpolator(nodes, values)`` without triangulating every node for a few probes
+    (a run probes one monitor point; the whole triangulation took 1.7 s at 51 245 nodes and
+    6.3 s at 205 453, a fifth of the solve). Per point:
+
+    * on a node: the node's value (the whole triangulation gives it up to a few ulp, and bit for
+      bit at the monitor points of the curved cases, which are nodes, in every set measured);
+    * else the simplex containing it in the Delaunay triangulation of its ``LOCAL_NODES`` nearest
+      nodes, when no other node lies in or on that simplex's circumsphere: the simplex is then one
+      of the whole set's Delaunay triangulation whatever the tie-breaking, and the value is the
+      same barycentric sum (equal up to the rounding of the vertex order: 1 ulp in 4 of 27
+      jittered sets measured);
+    * else (a tie on the sphere, a point beyond the local hull) the whole set's interpolant."""
+    tree = cKDTree(nodes)
+    whole: list[LinearNDInterpolator] = []
+
+    def evaluate(pts: np.ndarray) -> np.ndarray:
+        out = np.empty(len(pts))
+        for k, point in enumerate(pts):
+            value = _local_value(tree, nodes, values, point)
+            if value is None:
+                if not whole:
+                    whole.append(LinearNDInterpolator(nodes, values))
+                value = float(whole[0](point[None])[0])
+            out[k] = value
+        return out
+    return evaluate
+
+
+def _local_value(tree: cKDTree, nodes: np.ndarray, values: np.ndarray, point: np.ndarray) -> float | None:
+    """The interpolant at ``point`` from its nearest nodes, or None where they cannot decide it
+    (``_scattered_interpolant``)."""
+    distances, near = tree.query(point, k=min(LOCAL_NODES, len(nodes)))
+    if distances[0] == 0.0:
+        return float(values[near[0]])
+    try:
+        local = Delaunay(nodes[near])
+    except QhullError:
+        return None
+    simplex = int(local.find_simplex(point))
+    if simplex < 0:
+        return None
+    corners = near[local.simplices[simplex]]
+    centre = _circumcentre(nodes[corners])
+    radius = float(np.linalg.norm(nodes[corners[0]] - centre))
+    if len(tree.query_ball_point(centre, radius * (1.0 + 1e-9))) > len(corners):
+        return None
+    transform = local.transform[simplex]
+    weights = transform[:-1] @ (point - transform[-1])
+    return float(np.dot(np.append(weights, 1.0 - weights.sum()), values[corners]))
+
+
+def _circumcentre(corners: np.ndarray) -> np.ndarray:
+    """The centre of the sphere through a simplex's d + 1 corners (d = 2, 3)."""
+    edges = corners[1:] - corners[0]
+    return corners[0] + np.linalg.solve(2.0 * edges, np.sum(edges * edges, axis=1))
 
 
 def probe(problem: Problem, solution: Solution, points: list[tuple[float, ...]]) -> list[Probe]:

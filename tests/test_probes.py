@@ -76,3 +76,41 @@ def test_bad_probe_and_dx_exit_2(capsys, argv, needle):
     code = cli.main(["run", *argv])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("sphfdm: error:") and needle in err[0], err
+
+
+def _scattered_sets():
+    """Node sets that are not a tensor lattice: a jittered lattice (general position), the
+    lattice of a curved domain (many cocircular quadruples), and a lattice with a hole of one node."""
+    rng = np.random.default_rng(7)
+    g = np.linspace(0.0, 1.0, 41)
+    lattice = np.array([(x, y) for x in g for y in g])
+    jittered = lattice + rng.uniform(-0.3, 0.3, lattice.shape) / 40 * ((lattice > 0) & (lattice < 1)).all(axis=1)[:, None]
+    disk = lattice[np.hypot(lattice[:, 0] - 0.5, lattice[:, 1] - 0.5) <= 0.45]
+    holed = np.delete(lattice, 20 * 41 + 20, axis=0)
+    return {"jittered": jittered, "disk lattice": disk, "lattice less one node": holed}
+
+
+@pytest.mark.parametrize("name", list(_scattered_sets()))
+def test_scattered_interpolant_is_the_whole_triangulations(name):
+    """``_scattered_interpolant`` against ``LinearNDInterpolator`` over every node, at 300 random
+    points inside the nodes' hull and at 50 nodes: within 4 ulp (1e-15 relative of max |T|: only
+    the vertex order of a simplex may differ); at a node it is the node's value exactly, which the
+    whole triangulation gives up to the same rounding. A piecewise-linear field
+    that is not one plane shows a wrong simplex at once (its error is O(1) there)."""
+    from scipy.interpolate import LinearNDInterpolator
+    from scipy.spatial import Delaunay
+
+    from sphfdm.studies.probes import _scattered_interpolant
+
+    nodes = _scattered_sets()[name]
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=len(nodes))
+    whole = LinearNDInterpolator(nodes, values)
+    hull = Delaunay(nodes)
+    pts = rng.uniform(0.0, 1.0, (2000, 2))
+    pts = pts[hull.find_simplex(pts) >= 0][:300]
+    mine = _scattered_interpolant(nodes, values)
+    assert np.allclose(mine(pts), whole(pts), rtol=0, atol=1e-15 * np.abs(values).max())
+    chosen = rng.choice(len(nodes), 50, replace=False)
+    assert np.array_equal(mine(nodes[chosen]), values[chosen])
+    assert np.allclose(whole(nodes[chosen]), values[chosen], rtol=0, atol=1e-15 * np.abs(values).max())
