@@ -91,8 +91,8 @@ def _scattered_interpolant(nodes: np.ndarray, values: np.ndarray):
     * else the simplex containing it in the Delaunay triangulation of its ``LOCAL_NODES`` nearest
       nodes, when no other node lies in or on that simplex's circumsphere: the simplex is then one
       of the whole set's Delaunay triangulation whatever the tie-breaking, and the value is the
-      same barycentric sum (equal up to the rounding of the vertex order: 1 ulp in 4 of 27
-      jittered sets measured);
+      same barycentric sum (equal up to the rounding of the vertex order: within 2 ulp, 22 of the
+      72 jittered monitor values measured differ);
     * else (a tie on the sphere, a point beyond the local hull) the whole set's interpolant."""
     tree = cKDTree(nodes)
     whole: list[LinearNDInterpolator] = []
