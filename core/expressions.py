@@ -36,7 +36,8 @@ frames). Both give an ExpressionError.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Mapping
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import reduce
 from typing import Any
@@ -95,7 +96,9 @@ class ExpressionError(ValueError):
 
 # --- syntax tree -------------------------------------------------------------------
 
-Env = Mapping[str, NDArray[np.float64]]
+Env = dict
+"""The variables by name (float64 arrays), and the values of the shared subtrees computed so far
+in this evaluation, by their integer ids (``_closures``)."""
 Evaluator = Callable[[Env], Any]
 """A node's value as a function of the variables: the tree turned, once, into nested closures
 (no node dispatch per evaluation: a manufactured source of 2 000 terms is evaluated every step)."""
@@ -106,27 +109,15 @@ class _Number:
     value: float
     name: str | None = None  # "pi" or "e" for the named constants (kept for symbolic use)
 
-    def evaluator(self) -> Evaluator:
-        value = self.value
-        return lambda env: value
-
 
 @dataclass(frozen=True)
 class _Variable:
     name: str
 
-    def evaluator(self) -> Evaluator:
-        name = self.name
-        return lambda env: env[name]
-
 
 @dataclass(frozen=True)
 class _Negate:
     operand: _Node
-
-    def evaluator(self) -> Evaluator:
-        operand = self.operand.evaluator()
-        return lambda env: np.negative(operand(env))
 
 
 @dataclass(frozen=True)
@@ -136,9 +127,112 @@ class _Operation:
     first: _Node
     rest: tuple[tuple[str, _Node], ...]
 
-    def evaluator(self) -> Evaluator:
-        first = self.first.evaluator()
-        steps = tuple((_OPERATORS[op], operand.evaluator()) for op, operand in self.rest)
+
+@dataclass(frozen=True)
+class _Call:
+    name: str
+    args: tuple[_Node, ...]
+
+
+_Node = _Number | _Variable | _Negate | _Operation | _Call
+
+# Public names of the tree nodes (read-only use: walking a parsed tree).
+Number, Variable, Negate, Operation, Call = _Number, _Variable, _Negate, _Operation, _Call
+
+
+def _children(node: _Node) -> tuple[_Node, ...]:
+    if isinstance(node, _Negate):
+        return (node.operand,)
+    if isinstance(node, _Operation):
+        return (node.first, *(operand for _, operand in node.rest))
+    if isinstance(node, _Call):
+        return node.args
+    return ()
+
+
+def _key(node: _Node, ids: tuple[int, ...]) -> tuple:
+    """What makes two subtrees the same computation, given their children's ids."""
+    if isinstance(node, _Number):
+        return ("number", node.value)
+    if isinstance(node, _Variable):
+        return ("variable", node.name)
+    if isinstance(node, _Negate):
+        return ("negate", *ids)
+    if isinstance(node, _Operation):
+        return ("operation", tuple(op for op, _ in node.rest), ids)
+    return ("call", node.name, ids)
+
+
+def _closures(tree: _Node) -> Evaluator:
+    """The tree as nested closures, each subtree written once:
+
+    * a subtree without variables is computed here, once (constant folding);
+    * a subtree that occurs more than once (a manufactured source repeats ``exp(-t/8000)`` and
+      ``sin(5*x/2 + 2/5)``) in more than one distinct subtree is computed once per evaluation,
+      its value kept in the evaluation's env under the subtree's id (common subexpressions).
+
+    Either way every operation takes the same operands in the same order as the tree's own
+    left-to-right evaluation, so the values are the same to the bit. The pass is linear in the
+    tree's size: a subtree's identity is its kind and its children's ids (hash-consing)."""
+    ids: dict[int, int] = {}        # id(node) -> subtree id
+    table: dict[tuple, int] = {}    # key -> subtree id
+    uses: Counter = Counter()       # subtree id -> its uses by the distinct subtrees over it
+    constant: dict[int, bool] = {}  # subtree id -> has no variables
+    order: list[_Node] = []         # post-order, so children come first
+    stack: list[tuple[_Node, bool]] = [(tree, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if id(node) in ids:
+            continue
+        if not expanded:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(_children(node)))
+            continue
+        child_ids = tuple(ids[id(child)] for child in _children(node))
+        uid = table.setdefault(_key(node, child_ids), len(table))
+        ids[id(node)] = uid
+        if uid not in constant:
+            constant[uid] = (not isinstance(node, _Variable)) and all(constant[c] for c in child_ids)
+            uses.update(child_ids)
+            order.append(node)
+    built: dict[int, Evaluator] = {}
+    with np.errstate(all="ignore"):
+        for node in order:
+            uid = ids[id(node)]
+            evaluate = _node_closure(node, tuple(built[ids[id(child)]] for child in _children(node)))
+            if constant[uid] and not isinstance(node, _Number):
+                value = evaluate({})
+                evaluate = (lambda value: lambda env: value)(value)
+            elif uses[uid] > 1 and _children(node) and not constant[uid]:
+                evaluate = _shared(uid, evaluate)
+            built[uid] = evaluate
+    return built[ids[id(tree)]]
+
+
+def _shared(uid: int, evaluate: Evaluator) -> Evaluator:
+    """``evaluate``, computed once per evaluation (its value kept in the env under ``uid``)."""
+    def shared(env: Env) -> Any:
+        value = env.get(uid)
+        if value is None:
+            value = env[uid] = evaluate(env)
+        return value
+    return shared
+
+
+def _node_closure(node: _Node, children: tuple[Evaluator, ...]) -> Evaluator:
+    """The closure of one node over its children's closures."""
+    if isinstance(node, _Number):
+        value = node.value
+        return lambda env: value
+    if isinstance(node, _Variable):
+        name = node.name
+        return lambda env: env[name]
+    if isinstance(node, _Negate):
+        (operand,) = children
+        return lambda env: np.negative(operand(env))
+    if isinstance(node, _Operation):
+        first = children[0]
+        steps = tuple((_OPERATORS[op], operand) for (op, _), operand in zip(node.rest, children[1:]))
         if len(steps) == 1:
             ((op, second),) = steps
             return lambda env: op(first(env), second(env))
@@ -149,26 +243,11 @@ class _Operation:
                 value = op(value, operand(env))
             return value
         return chain
-
-
-@dataclass(frozen=True)
-class _Call:
-    name: str
-    args: tuple[_Node, ...]
-
-    def evaluator(self) -> Evaluator:
-        function = _FUNCTIONS[self.name][0]
-        args = tuple(arg.evaluator() for arg in self.args)
-        if len(args) == 1:
-            (arg,) = args
-            return lambda env: function(arg(env))
-        return lambda env: function(*(arg(env) for arg in args))
-
-
-_Node = _Number | _Variable | _Negate | _Operation | _Call
-
-# Public names of the tree nodes (read-only use: walking a parsed tree).
-Number, Variable, Negate, Operation, Call = _Number, _Variable, _Negate, _Operation, _Call
+    function = _FUNCTIONS[node.name][0]
+    if len(children) == 1:
+        (arg,) = children
+        return lambda env: function(arg(env))
+    return lambda env: function(*(arg(env) for arg in children))
 
 
 # --- tokenizer and parser ----------------------------------------------------------
@@ -346,7 +425,7 @@ class Expression:
     _evaluate: Evaluator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_evaluate", self._tree.evaluator())
+        object.__setattr__(self, "_evaluate", _closures(self._tree))
 
     def __reduce__(self):
         """Pickled as its text, names and tree; the closures are rebuilt when it is read."""
@@ -355,20 +434,24 @@ class Expression:
     def of(self, **values: ArrayLike) -> NDArray[np.float64]:
         """Evaluate with the named variables (e.g. ``of(T=...)`` for a material law), as a new
         float64 array of their broadcast shape."""
-        env = {name: np.asarray(v, dtype=np.float64) for name, v in values.items()}
-        shape = np.broadcast_shapes(*(v.shape for v in env.values()))
-        with np.errstate(all="ignore"):
-            out = self._evaluate(env)
-        return np.array(np.broadcast_to(out, shape), dtype=np.float64)
+        return self._values({name: np.asarray(v, dtype=np.float64) for name, v in values.items()})
 
     def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike, z: ArrayLike | None = None) -> NDArray[np.float64]:
         """Evaluate elementwise; returns a new float64 array of the broadcast shape of
         ``(x, y, t[, z])`` (z = 0 when not given).  Domain errors give nan/inf silently (see
         :func:`check_finite`)."""
-        env = {name: np.asarray(v, dtype=np.float64) for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))}
-        shape = np.broadcast_shapes(*(v.shape for v in env.values()))
+        return self._values({name: np.asarray(v, dtype=np.float64)
+                             for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))})
+
+    def _values(self, env: Env) -> NDArray[np.float64]:
+        """The value at the variables of ``env``, as a new float64 array of their broadcast shape."""
+        shapes = {v.shape for v in env.values()}
+        shapes.discard(())
+        shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
         with np.errstate(all="ignore"):
             values = self._evaluate(env)
+        if np.shape(values) == shape:
+            return np.array(values, dtype=np.float64)
         return np.array(np.broadcast_to(values, shape), dtype=np.float64)
 
     @property

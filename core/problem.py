@@ -58,6 +58,8 @@ class Field:
         """f at the points (x, y[, z]) and time t; t may be an array that broadcasts with the
         coordinates (a field whose function takes scalar t only then raises TypeError or
         ValueError). ``z`` is given in 3D only, and passed on as a keyword."""
+        if isinstance(self.fn, Expression):  # already a new float64 array of the broadcast shape
+            return self.fn(x, y, t, z)
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         if z is None:

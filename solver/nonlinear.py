@@ -52,7 +52,7 @@ from ..core.schemes import TimeScheme, scheme_for
 from ..core.solution import Solution
 from . import disorder, linear_rule, stepping
 from .affine import neumann_series
-from .operators import harmonic_mean
+from .operators import harmonic_mean, pair_balance
 from .nonlinear_walls import NonlinearWalls, PointData
 from .options import DISCRETISATION, ParticleOptions
 from .variants import ParticleVariant, RowContext, band_mask
@@ -148,14 +148,14 @@ class NonlinearSystem:
         T, G = self.field(T_F, t, jacobian)
         material = self.problem.material
         k = _checked(material, material.k_of, T, t)
-        ki, kj = k[self.i], k[self.j]
-        K = harmonic_mean(ki, kj)
-        dT = T[self.j] - T[self.i]
-        R = np.bincount(self.row, self.c * K * dT, minlength=self.size)
+        R = pair_balance(self.row, self.i, self.j, self.c, k, T, self.size)
         if self.source is not None:
             R = R + self.source(t)
         if not jacobian:
             return R, None, T
+        ki, kj = k[self.i], k[self.j]
+        K = harmonic_mean(ki, kj)
+        dT = T[self.j] - T[self.i]
         dk = material.dk_dT(T)
         total = (ki + kj) ** 2
         dK_i = 2.0 * kj * kj / total * dk[self.i]

@@ -263,6 +263,25 @@ def harmonic_mean(k_i: np.ndarray, k_j: np.ndarray) -> np.ndarray:
     return 2.0 * k_i * k_j / (k_i + k_j)
 
 
+@jit
+def _pair_balance(row, i, j, c, k, T, out):
+    for p in range(row.size):
+        k_i, k_j = k[i[p]], k[j[p]]
+        out[row[p]] += c[p] * (2.0 * k_i * k_j / (k_i + k_j)) * (T[j[p]] - T[i[p]])
+
+
+def pair_balance(row: np.ndarray, i: np.ndarray, j: np.ndarray, c: np.ndarray, k: np.ndarray, T: np.ndarray,
+                 size: int) -> np.ndarray:
+    """sum over the pairs p of row[p] of c_p k_ij (T_j - T_i), k_ij the ``harmonic_mean`` of k at
+    the pair's particles i[p], j[p] (W/m^3 for c in 1/m^2): a nonlinear problem's heat balance
+    (``solver.nonlinear``). The pairs are summed in order with the operations of
+    ``np.bincount(row, c * harmonic_mean(k[i], k[j]) * (T[j] - T[i]), size)``, so the sums are the
+    same to the bit, without that expression's five temporaries of the pairs' length."""
+    out = np.zeros(size)
+    _pair_balance(row, i, j, c, k, T, out)
+    return out
+
+
 def morris_rows(points: np.ndarray, rows: np.ndarray, h: float, volume: float, alpha: np.ndarray,
                 normalize: bool, corrected: bool = False, conductivity: np.ndarray | None = None,
                 rho_c: np.ndarray | None = None, laplacian: str = "eq5") -> Triplets:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import builtins
+import functools
 import warnings
 
 import numpy as np
@@ -377,3 +378,96 @@ def test_an_expression_pickles_and_evaluates_the_same_after():
     x, y = np.linspace(0, 1, 7), np.linspace(1, 0, 7)
     again = pickle.loads(pickle.dumps(e))
     assert again == e and np.array_equal(again(x, y, 0.3), e(x, y, 0.3))
+
+
+# --- shared subexpressions and constant folding --------------------------------------
+
+_WALK_OPERATORS = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.true_divide, "**": np.power,
+                   "<": lambda a, b: np.less(a, b).astype(float), "<=": lambda a, b: np.less_equal(a, b).astype(float),
+                   ">=": lambda a, b: np.greater_equal(a, b).astype(float)}
+_WALK_FUNCTIONS = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt, "erf": special.erf,
+                   "hypot": np.hypot, "atan2": np.arctan2, "min": lambda *a: functools.reduce(np.minimum, a),
+                   "max": lambda *a: functools.reduce(np.maximum, a),
+                   "where": lambda c, a, b: np.where(np.not_equal(c, 0), a, b)}
+
+
+def _walk(node, env):
+    """The tree's value by a plain recursive walk, each occurrence of a subtree computed anew: the
+    reference for the evaluator's folded constants and shared subtrees."""
+    from sphfdm.core.expressions import Call, Negate, Number, Operation, Variable
+    if isinstance(node, Number):
+        return node.value
+    if isinstance(node, Variable):
+        return env[node.name]
+    if isinstance(node, Negate):
+        return np.negative(_walk(node.operand, env))
+    if isinstance(node, Operation):
+        value = _walk(node.first, env)
+        for op, operand in node.rest:
+            value = _WALK_OPERATORS[op](value, _walk(operand, env))
+        return value
+    assert isinstance(node, Call)
+    return _WALK_FUNCTIONS[node.name](*(_walk(arg, env) for arg in node.args))
+
+
+def _random_text(rng, pool: list[str], depth: int) -> str:
+    """A random expression over x, y, t and constants that reuses the subexpressions of ``pool``
+    (so that the same subtree occurs in several places, as in a manufactured source)."""
+    if depth == 0 or rng.random() < 0.2:
+        leaves = ["x", "y", "t", "2/5", "3", "0.5", "pi", *pool]
+        return str(rng.choice(leaves))
+    kind = rng.integers(6)
+    a, b = _random_text(rng, pool, depth - 1), _random_text(rng, pool, depth - 1)
+    if kind == 0:
+        text = f"({a} {rng.choice(['+', '-', '*', '/'])} {b} {rng.choice(['+', '-', '*', '/'])} {a})"
+    elif kind == 1:
+        text = f"{rng.choice(['sin', 'exp', 'erf'])}({a} / 7)"
+    elif kind == 2:
+        text = f"hypot({a}, {b})"
+    elif kind == 3:
+        text = f"where({a} < {b}, {a}, -{b})"
+    elif kind == 4:
+        text = f"max({a}, {b}, 0.25) ** 2"
+    else:
+        text = f"(({a}) >= 0.3) * sqrt({b} * {b} + 1)"
+    if rng.random() < 0.5:
+        pool.append(text)
+    return text
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_shared_subtrees_and_folded_constants_give_the_tree_walk_bits(seed):
+    """The evaluator computes a subtree without variables once, when the expression is parsed,
+    and a subtree that occurs in several places once per evaluation (``_closures``); both must
+    give the bits of the plain walk that computes every occurrence anew (40 random expressions
+    that reuse their own subexpressions, over 50 points; exact equality, since the operations
+    and their order are the same)."""
+    rng = np.random.default_rng(seed)
+    text = _random_text(rng, ["sin(2/5)", "exp(-t/8000)", "(x*x + 1)"], depth=5)
+    expr = parse_expression(text)
+    x, y = rng.uniform(-1.0, 2.0, 50), rng.uniform(0.0, 1.0, 50)
+    with np.errstate(all="ignore"):
+        walked = np.broadcast_to(_walk(expr.tree, {"x": x, "y": y, "t": 1234.5, "z": 0.0}), x.shape)
+    got = expr(x, y, 1234.5)
+    assert got.view(np.int64).tolist() == np.asarray(walked, dtype=float).view(np.int64).tolist(), text
+
+
+def test_a_shared_subtree_is_recomputed_for_each_evaluation():
+    """A shared subtree's value is kept for one evaluation only: the next call, at another t or
+    other points, computes it again."""
+    e = parse_expression("exp(-t) * x + exp(-t) * y + sin(x) * sin(x)")
+    x, y = np.linspace(0, 1, 5), np.linspace(1, 2, 5)
+    for t in (0.0, 0.5, 2.0):
+        np.testing.assert_array_equal(e(x, y, t), np.exp(-t) * x + np.exp(-t) * y + np.sin(x) * np.sin(x))
+    np.testing.assert_array_equal(e(x[:2], y[:2], 1.0), np.exp(-1.0) * x[:2] + np.exp(-1.0) * y[:2] + np.sin(x[:2]) * np.sin(x[:2]))
+
+
+@pytest.mark.parametrize("text", ["(x + y) * (x - y)", "x/2 + x*2 - 2/x", "sin(x) + cos(x) * tan(x)",
+                                  "hypot(x, y) - hypot(y, x) + atan2(x, y)", "-x * x + (x < y) + (x <= y)",
+                                  "max(x, y) - min(x, y) + max(y, x)", "(2**3) + 3**2 + 2*3 + 2/3 - sin(2/3)"])
+def test_near_twin_subtrees_are_not_merged(text):
+    """Subtrees with the same operands but another operator, function or order are different
+    computations (the evaluator's subtree identity; constants folded): each keeps its own value."""
+    x, y = np.linspace(0.1, 1.9, 9), np.linspace(1.7, 0.2, 9)
+    expected = np.broadcast_to(_walk(parse_expression(text).tree, {"x": x, "y": y, "t": 0.0, "z": 0.0}), x.shape)
+    assert parse_expression(text)(x, y, 0.0).view(np.int64).tolist() == np.asarray(expected, float).view(np.int64).tolist()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from sphfdm.solver.operators import fdm_rows, morris_pairs, morris_rows, second_moment
+from sphfdm.solver.operators import fdm_rows, harmonic_mean, morris_pairs, morris_rows, pair_balance, second_moment
 from sphfdm.core.lattice import Lattice
 from sphfdm.core.registry import get_case
 
@@ -94,3 +94,18 @@ def test_fdm_rows_exact_on_quadratics(dim):
     x = lat.nodes[:, 0]
     T = x ** 2 + (lat.nodes[:, 1] ** 2 if dim == 2 else 0)
     np.testing.assert_allclose((L @ T)[rows], 2.0 * 2.0 * dim, rtol=1e-9)  # alpha = 2
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pair_balance_has_the_bits_of_the_bincount_it_replaces(seed):
+    """``pair_balance`` (the nonlinear heat balance's jitted pair sum) sums in pair order with the
+    operations of np.bincount(row, c * harmonic_mean(k_i, k_j) * (T_j - T_i)): the same bits
+    (exact equality; 5000 random pairs over 300 particles, rows repeated and out of order)."""
+    rng = np.random.default_rng(seed)
+    n, pairs = 300, 5000
+    i = rng.integers(0, n, pairs)
+    j = rng.integers(0, n, pairs)
+    row = rng.integers(0, 250, pairs)
+    c, k, T = rng.uniform(1e2, 1e4, pairs), rng.uniform(0.5, 60.0, n), rng.uniform(250.0, 900.0, n)
+    expected = np.bincount(row, c * harmonic_mean(k[i], k[j]) * (T[j] - T[i]), minlength=250)
+    assert pair_balance(row, i, j, c, k, T, 250).view(np.int64).tolist() == expected.view(np.int64).tolist()
