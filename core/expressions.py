@@ -3,8 +3,9 @@
 Case files give temperatures and boundary values as text such as
 ``"0.3 + cos(1.1*x)"`` or ``"where(x < 0.5, 1, 0) * exp(-t)"``.  The text is
 tokenised and parsed by a small recursive-descent parser into a tree, which is
-turned once into nested closures that call numpy ufuncs (``Evaluator``); user text
-never reaches ``eval``, ``exec`` or ``compile``.
+turned once into nested closures that call numpy ufuncs (``Evaluator``), its constant
+subtrees computed once and its repeated subtrees once per evaluation (``_closures``: the
+same bits as the plain tree); user text never reaches ``eval``, ``exec`` or ``compile``.
 
 Grammar, lowest precedence first (the same precedence as Python)::
 

@@ -1,16 +1,22 @@
-"""The report's figures encoded in worker processes (studies/report/figure_pool.py): the page is
-the same byte for byte as one encoded serially, no placeholder survives, where no pool can
-start the figures are encoded in the main process, and an unpickled figure's transforms are linked
-as if it had been built where it is drawn."""
+"""The report's figures drawn and encoded in worker processes (studies/report/figure_pool.py): the
+page is the same byte for byte as one drawn serially, no placeholder survives, where no pool can
+start, a call cannot be pickled or a worker dies the work is done in the main process, and an
+unpickled figure's transforms are linked as if it had been built where it is drawn."""
 from __future__ import annotations
 
+import os
 import re
+import signal
 from pathlib import Path
+
+import numpy as np
 
 import pytest
 
 from sphfdm.studies.claims import CLAIMS
-from sphfdm.studies.report import build, figure_pool, figures
+from matplotlib.figure import Figure
+
+from sphfdm.studies.report import build, figure_pool, figures, template
 from sphfdm.studies.report.collect import load_study
 from sphfdm.studies.report.sections import study_view
 
@@ -51,17 +57,67 @@ def test_no_pool_falls_back_to_serial(view, monkeypatch):
     assert BUILT.sub("", build.render_html(view, workers=2)) == BUILT.sub("", build.render_html(view, workers=0))
 
 
-def test_a_pool_returns_placeholders_that_resolve_to_the_encoded_figures():
+def _write(pics) -> str:
+    return "".join(template.figure(p, f"figure {i}", "caption") for i, p in enumerate(pics))
+
+
+@figures.drawn_in_pool
+def _slopes(points: int, title: str | None = None):
+    """A figure function of this module (workers find it by reference): None without points."""
+    if points == 0:
+        return None
+    fig = Figure(figsize=(3.0, 2.0), layout="constrained")
+    x = np.geomspace(0.1, 0.01, points)
+    fig.subplots().loglog(x, x ** 2, marker="o")
+    if title:
+        fig.axes[0].set_title(title() if callable(title) else title)
+    return figures.picture(fig)
+
+
+def test_a_pool_returns_placeholders_that_resolve_to_the_figures_elements():
+    """Figures built here (``picture``) and figure functions (``drawn_in_pool``, run by a worker)
+    give placeholders; the page they write resolves to the serial page's elements, the note of a
+    function that had nothing to plot included."""
     with figure_pool.rendering(2) as pool:
-        pending = [figures.picture(_sparse()), figures.picture(_image())]
-        page = "".join(f"{p.data_uri()}|{p.text_attr()};" for p in pending)
-        done = pool.resolve(page)
-    if pool._workers >= 2:  # a machine of one core encodes at once
+        pending = [figures.picture(_sparse()), figures.picture(_image()), _slopes(4, title="four"), _slopes(0)]
+        done = pool.resolve(_write(pending))
+    if pool._workers >= 2:  # a machine of one core draws at once
         assert all(isinstance(p, figure_pool.Pending) for p in pending)
-    expected = "".join(f"{p.data_uri()}|{p.text_attr()};" for p in (figures.encode(_sparse()), figures.encode(_image())))
-    assert done == expected
-    assert figures.POOL.get() is None  # outside the context: encoded at once
-    assert isinstance(figures.picture(_sparse()), figures.Picture)
+    serial = [figures.encode(_sparse()), figures.encode(_image()), _slopes(4, title="four"), _slopes(0)]
+    assert serial[3] is None and "nothing to plot" in _write(serial[3:])
+    assert done == _write(serial) and "\x00" not in done
+    assert figures.POOL.get() is None  # outside the context: drawn at once
+    assert isinstance(figures.picture(_sparse()), figures.Picture) and isinstance(_slopes(3), figures.Picture)
+
+
+def test_a_call_whose_arguments_cannot_be_pickled_runs_here():
+    """A figure function given a closure (which pickle refuses) runs in the main process, its
+    figure still encoded through the pool: the same element."""
+    label = (lambda: "closure")  # noqa: E731
+    with figure_pool.rendering(2) as pool:
+        pic = _slopes(3, title=label)
+        done = pool.resolve(_write([pic]))
+    assert done == _write([figures.encode(_titled(3, "closure"))])
+
+
+def _titled(points: int, title: str) -> Figure:
+    fig = Figure(figsize=(3.0, 2.0), layout="constrained")
+    x = np.geomspace(0.1, 0.01, points)
+    fig.subplots().loglog(x, x ** 2, marker="o")
+    fig.axes[0].set_title(title)
+    return fig
+
+
+def test_a_job_of_a_dead_worker_runs_here(monkeypatch):
+    """When a worker dies (the pool is broken), its jobs run in the main process."""
+    with figure_pool.rendering(2) as pool:
+        pic = _slopes(5)
+        if pool._workers < 2:
+            pytest.skip("one core: no pool")
+        for worker in list(pool._executor._processes.values()):
+            os.kill(worker.pid, signal.SIGKILL)
+        done = pool.resolve(_write([pic]))
+    assert done == _write([_slopes(5)])
 
 
 def _transforms(fig) -> list:

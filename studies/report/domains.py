@@ -28,7 +28,7 @@ from ...core.domain import Domain
 from ..disorder import is_lattice_eq5
 from ..tables import Family
 from .collect import builtin_problem
-from .figures import MIN_PT, WIDTH, Picture, StyleBook, picture
+from .figures import MIN_PT, WIDTH, Picture, StyleBook, drawn_in_pool, picture
 from .sections import Section, StudyView, case_order
 from .template import figure
 
@@ -185,6 +185,7 @@ def _marker_area(ax, fig: Figure, side: float) -> float:
     return float((side * width_in * 72.0 / (x1 - x0)) ** 2)
 
 
+@drawn_in_pool
 def domain_figure(c: DomainCase) -> Picture:
     """The particles (grey; band orange), the wall points (black: crossings filled, dropped nodes
     open), the outline, and the FEM mesh."""
@@ -237,6 +238,7 @@ def _spacing(nodes: np.ndarray) -> float:
     return float(np.median(cKDTree(nodes).query(nodes, k=2)[0][:, 1]))
 
 
+@drawn_in_pool
 def curved_error_maps(entries: list[tuple[Family, dict]], domain: Domain | None, per_row: int = 3) -> Picture | None:
     """The error maps of ``error_maps_figure`` (``picture``), or None without entries."""
     return picture(error_maps_figure(entries, domain, per_row)) if entries else None

@@ -1,12 +1,16 @@
-"""Encode the report's figures in worker processes while its sections are written.
+"""Draw and encode the report's figures in worker processes while its sections are written.
 
-Drawing a figure (matplotlib's layout, rasterising, PNG) is most of the report's figure time,
-and each figure is independent of the others. While ``rendering`` is active, ``figures.picture``
-hands each figure, pickled, to a pool of ``WORKERS`` processes and returns a ``Pending``
-placeholder; ``FigurePool.resolve`` replaces the placeholders in the finished page by the
-encoded figures. A worker encodes exactly what the main process would (``figures.encode`` on
-the same figure), so the page is the same byte for byte as a serial one. Where a pool cannot
-start or breaks (no semaphores, a worker killed), the figures are encoded in the main process.
+Drawing a figure (building it, matplotlib's layout, rasterising, PNG) is most of the report's
+time, and each figure is independent of the others. While ``rendering`` is active, a figure
+function (``figures.drawn_in_pool``) is sent, by reference with its arguments pickled, to a pool
+of ``WORKERS`` processes, which build and encode the figure; ``figures.picture`` of a figure built
+here hands the figure itself, pickled. Either returns a ``Pending`` placeholder, and
+``template.figure`` writes a token for the figure's element; ``FigurePool.resolve`` replaces the
+tokens in the finished page by the elements of the finished figures (or the note of a figure
+function that had nothing to plot). A worker runs exactly what the main process would, so the
+page is the same byte for byte as a serial one. Where a pool cannot start or breaks (no
+semaphores, a worker killed), or a call's arguments cannot be pickled, the work is done in the
+main process.
 
 A figure is unpickled with ``transforms_keyed_by_id``: matplotlib's own unpickling keeps the
 transforms' parent links keyed by the ids their parents had in the pickling process, so a
@@ -23,6 +27,7 @@ import weakref
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from typing import Callable
 
 from matplotlib.figure import Figure
 from matplotlib.transforms import TransformNode
@@ -31,22 +36,20 @@ from .figures import POOL, Picture, encode
 
 WORKERS = 2
 """Worker processes (the report runs after the study, so both cores of the reference machine are free)."""
-_TOKEN = re.compile("\x00figure ([0-9]+) (uri|text)\x00")
+_TOKEN = re.compile("\x00figure ([0-9]+) ([0-9]+)\x00")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Pending:
-    """A figure being encoded: what ``template.figure`` writes (its width now; its data URI and
-    smallest text as tokens that ``FigurePool.resolve`` replaces)."""
+    """A figure being drawn or encoded by ``pool`` (job ``index``): ``template.figure`` hands its
+    way of writing the figure to ``later``, and writes the token that returns."""
 
+    pool: "FigurePool"
     index: int
-    width_in: float
 
-    def data_uri(self) -> str:
-        return f"\x00figure {self.index} uri\x00"
-
-    def text_attr(self) -> str:
-        return f"\x00figure {self.index} text\x00"
+    def later(self, write: Callable[[Picture | None], str]) -> str:
+        """A token that ``FigurePool.resolve`` replaces by ``write`` of the finished figure."""
+        return self.pool.defer(self.index, write)
 
 
 def _state_keyed_by_id(node: TransformNode, state: dict) -> None:
@@ -82,45 +85,77 @@ def _encode(blob: bytes) -> Picture:
     return encode(load_figure(blob))
 
 
+def _draw(blob: bytes) -> Picture | None:
+    """Run a pickled figure-function call with no pool (it draws and encodes its figure here)."""
+    function, args, kwargs = pickle.loads(blob)
+    token = POOL.set(None)
+    try:
+        return function(*args, **kwargs)
+    finally:
+        POOL.reset(token)
+
+
 class FigurePool:
-    """Figures submitted in order, encoded by ``workers`` processes (serially with fewer than 2)."""
+    """Figure jobs submitted in order, run by ``workers`` processes (in the main process with
+    fewer than 2)."""
 
     def __init__(self, workers: int):
         self._workers = workers
         self._executor: ProcessPoolExecutor | None = None
-        self._jobs: list[tuple[bytes, Future | None]] = []
-        self._done: dict[int, Picture] = {}
+        self._jobs: list[tuple[Callable[[bytes], Picture | None], bytes, Future]] = []
+        self._done: dict[int, Picture | None] = {}
+        self._writers: list[Callable[[Picture | None], str]] = []
+
+    def _submit(self, run: Callable[[bytes], Picture | None], blob: bytes) -> Pending | None:
+        """Job ``run(blob)`` in a worker, or None when no pool can run (then from now on none is tried)."""
+        try:
+            if self._executor is None:
+                self._executor = ProcessPoolExecutor(max_workers=self._workers)
+            future = self._executor.submit(run, blob)
+        except (OSError, NotImplementedError, RuntimeError, BrokenProcessPool):  # no pool here: serial
+            self._workers = 0
+            return None
+        self._jobs.append((run, blob, future))
+        return Pending(self, len(self._jobs) - 1)
 
     def submit(self, fig: Figure) -> Pending | Picture:
         """A placeholder for ``fig``, being encoded by a worker; the encoded figure itself when no
         pool can run."""
         if self._workers < 2:
             return encode(fig)
-        blob = pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL)
-        try:
-            if self._executor is None:
-                self._executor = ProcessPoolExecutor(max_workers=self._workers)
-            future = self._executor.submit(_encode, blob)
-        except (OSError, NotImplementedError, RuntimeError, BrokenProcessPool):  # no pool here: serial
-            self._workers = 0
-            return encode(fig)
-        self._jobs.append((blob, future))
-        return Pending(len(self._jobs) - 1, float(fig.get_figwidth()))
+        return self._submit(_encode, pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL)) or encode(fig)
 
-    def _picture(self, index: int) -> Picture:
+    def call(self, function: Callable[..., Picture | None], args: tuple, kwargs: dict) -> Pending | Picture | None:
+        """A placeholder for ``function(*args, **kwargs)`` (a module-level ``figures.drawn_in_pool``
+        function), run by a worker; its undecorated body runs here when no pool can run or the
+        arguments cannot be pickled (its figure is then encoded by ``submit``)."""
+        if self._workers >= 2:
+            try:
+                blob = pickle.dumps((function, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL)
+            except (pickle.PicklingError, TypeError, AttributeError):  # e.g. a closure among the arguments
+                blob = None
+            if blob is not None and (pending := self._submit(_draw, blob)) is not None:
+                return pending
+        return function.__wrapped__(*args, **kwargs)
+
+    def defer(self, index: int, write: Callable[[Picture | None], str]) -> str:
+        """A token for ``write`` of job ``index``'s figure (``Pending.later``)."""
+        self._writers.append(write)
+        return f"\x00figure {index} {len(self._writers) - 1}\x00"
+
+    def _result(self, index: int) -> Picture | None:
         if index not in self._done:
-            blob, future = self._jobs[index]
+            run, blob, future = self._jobs[index]
             try:
                 self._done[index] = future.result()
-            except BrokenProcessPool:  # a worker died: this figure in the main process
-                self._done[index] = _encode(blob)
+            except BrokenProcessPool:  # a worker died: this job in the main process
+                self._done[index] = run(blob)
         return self._done[index]
 
     def resolve(self, html: str) -> str:
-        """``html`` with every placeholder replaced by its figure's data URI and smallest text."""
+        """``html`` with every token replaced by its finished figure's element."""
         def fill(m: re.Match) -> str:
-            pic = self._picture(int(m.group(1)))
-            return pic.data_uri() if m.group(2) == "uri" else pic.text_attr()
+            return self._writers[int(m.group(2))](self._result(int(m.group(1))))
         return _TOKEN.sub(fill, html)
 
     def close(self) -> None:
@@ -130,9 +165,9 @@ class FigurePool:
 
 @contextlib.contextmanager
 def rendering(workers: int = WORKERS):
-    """While active, ``figures.picture`` hands figures to a ``FigurePool`` of ``workers``
-    processes (at most the machine's cores; 0 or 1: serial); yields the pool, whose ``resolve``
-    completes the page."""
+    """While active, figure functions and ``figures.picture`` hand their work to a ``FigurePool``
+    of ``workers`` processes (at most the machine's cores; 0 or 1: serial); yields the pool, whose
+    ``resolve`` completes the page."""
     pool = FigurePool(min(workers, os.cpu_count() or 1))
     token = POOL.set(pool)
     try:

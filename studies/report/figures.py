@@ -10,6 +10,7 @@ further variants keep the colour and marker, with open markers and their own das
 from __future__ import annotations
 
 import base64
+import functools
 import io
 import json
 import math
@@ -70,11 +71,21 @@ class StyleBook:
             for i, k in enumerate(keys):
                 self._variant[(method, k)] = i
         self._spare: dict[str, dict] = {}
+        for method in variants:  # fixed here, in the families' order: figures drawn apart agree
+            if self._declared(method) is None:
+                self._spare[method] = _SPARE[len(self._spare) % len(_SPARE)]
 
-    def method_style(self, method: str) -> dict:
+    @staticmethod
+    def _declared(method: str) -> dict | None:
         declared = registry.methods().get(method)
         if declared is not None and {"color", "marker", "linestyle"} <= set(declared.style):
             return dict(declared.style)
+        return None
+
+    def method_style(self, method: str) -> dict:
+        declared = self._declared(method)
+        if declared is not None:
+            return declared
         if method not in self._spare:
             self._spare[method] = _SPARE[len(self._spare) % len(_SPARE)]
         return dict(self._spare[method])
@@ -208,6 +219,17 @@ POOL: ContextVar = ContextVar("figure_pool", default=None)
 (``figure_pool.rendering``); None: each figure is encoded at once."""
 
 
+def drawn_in_pool(function: Callable[..., "Picture | None"]) -> Callable[..., "Picture | None"]:
+    """A module-level figure function (returning ``picture(fig)`` or None) that, while a figure pool
+    is active, runs in the pool's workers: the call returns a placeholder (``figure_pool``), and the
+    main process neither builds nor pickles the figure. Its arguments must not be changed by it."""
+    @functools.wraps(function)
+    def call(*args, **kwargs):
+        pool = POOL.get()
+        return function(*args, **kwargs) if pool is None else pool.call(call, args, kwargs)
+    return call
+
+
 def picture(fig: Figure):
     """The figure encoded (``encode``), or, while a figure pool is active, a placeholder for it
     that the pool fills in when the page is complete (``figure_pool``)."""
@@ -295,6 +317,7 @@ def _reference_slopes(ax, xs: list[np.ndarray], ys: list[np.ndarray], x_is_dx: b
                     fontsize=MIN_PT, color="0.3", va="center")
 
 
+@drawn_in_pool
 def convergence_figure(fams: Sequence[Family], book: StyleBook,
                        extra_metric: tuple[str, str] | None = None, compact: bool = False) -> Picture | None:
     """Log-log error vs dx: L∞ and band L∞ (or ``extra_metric`` = (record key, title)) panels,
@@ -355,6 +378,7 @@ def _shade(ax, intervals: Sequence[tuple[float, float]], label: bool = True) -> 
                    label="boundary/interface band (2h)" if (label and i == 0) else None)
 
 
+@drawn_in_pool
 def profile_figure_1d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
                       bands: Sequence[tuple[float, float]] = ()) -> Picture:
     """T(x, t_end) numerical vs exact (left) and |T − T_exact| along x (log, right), finest level per family."""
@@ -426,6 +450,7 @@ def _midline(field: dict):
     return float(y0), x[on][order], values, exact
 
 
+@drawn_in_pool
 def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
                       bands: Sequence[tuple[float, float]] = ()) -> Picture:
     """Midline y ≈ Ly/2: T numerical vs exact, and |T − T_exact| along x (log)."""
@@ -462,6 +487,7 @@ def profile_figure_2d(entries: Sequence[tuple[Family, dict]], book: StyleBook,
     return picture(fig)
 
 
+@drawn_in_pool
 def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[float | None],
                   per_row: int = 4, interface_x: float | None = None) -> Picture | None:
     """|T − T_exact| maps at the finest level per family on one shared log colour scale (so the
@@ -518,6 +544,7 @@ def error_maps_2d(entries: Sequence[tuple[Family, dict]], band_widths: Sequence[
     return picture(fig)
 
 
+@drawn_in_pool
 def front_figure(entries: Sequence[tuple[Family, dict]], book: StyleBook,
                  exact_front: Callable[[np.ndarray], np.ndarray] | None) -> Picture | None:
     """Front position s(t) (m) vs t (s), numerical vs exact, and |s − s_exact| (log)."""
@@ -552,6 +579,7 @@ def front_figure(entries: Sequence[tuple[Family, dict]], book: StyleBook,
     return picture(fig)
 
 
+@drawn_in_pool
 def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, float, float, float]]]]) -> Picture:
     """Per series (label, style, [(κ, finest L∞, order, ci_low, ci_high)]): error and order vs κ."""
     fig = _figure(3.1)
@@ -581,6 +609,7 @@ def kappa_figure(series: Sequence[tuple[str, dict, list[tuple[float, float, floa
     return picture(fig)
 
 
+@drawn_in_pool
 def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> Picture | None:
     """L∞ error (K) vs stored wall time (s), log-log, one line per family."""
     fig = _figure(3.4 + 0.15 * len(fams), WIDTH * 0.75)
@@ -601,6 +630,7 @@ def work_precision_figure(fams: Sequence[Family], book: StyleBook) -> Picture | 
     return picture(fig)
 
 
+@drawn_in_pool
 def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -> Picture | None:
     """Wall time per run (s) against unknowns, log-log, one set of points per method (the 2D runs
     of a study at default options), with slope-1 and slope-2 guides: what a level costs."""
@@ -630,6 +660,7 @@ def cost_figure(points: dict[str, list[tuple[float, float]]], book: StyleBook) -
 LAPLACIAN_STYLE = {"eq5": ("#0072B2", "o", "-"), "eq4": ("#D55E00", "s", "--"), "fatehi": ("#009E73", "D", ":")}
 
 
+@drawn_in_pool
 def disorder_figure(points, fem_errors: dict) -> Picture | None:
     """Left: fitted L∞ order against jitter (median over seeds, bars min..max) per Laplacian and κ;
     right: finest-level L∞ error against jitter, with the FEM P1 error at the same n for scale
@@ -690,6 +721,7 @@ VERDICT_STYLE = {"holds": ("#0072B2", "o", "#0072B2"), "inconclusive": ("#E69F00
 ORDER_RANGE = (-0.5, 3.5)
 
 
+@drawn_in_pool
 def order_summary_figure(rows: Sequence[tuple[str, Sequence[float], Sequence[tuple[float, float, float, str]]]]
                          ) -> Picture | None:
     """One row per (claim, family group, dimension): each family's fitted order with its CI
@@ -727,6 +759,7 @@ def order_summary_figure(rows: Sequence[tuple[str, Sequence[float], Sequence[tup
     return picture(fig)
 
 
+@drawn_in_pool
 def claim_evidence_figure(entries: Sequence[tuple[Family, str, str, str]], book: StyleBook,
                           per_row: int = 4) -> Picture | None:
     """Small multiples, one panel per deciding family: its L∞ error (filled, solid) and its second

@@ -129,7 +129,11 @@ def verdict_badge(v: str, claim: str | None = None, deciding: bool = True) -> st
 
 def figure(pic, alt: str, caption: str, empty: str = "nothing to plot (no stored values)") -> str:
     """A ``figures.Picture`` (or a ``figure_pool`` placeholder) as a data-URI <figure> at its own width (so its text prints at the size
-    it was drawn, never wider than the page; ``caption`` is HTML), or a note saying why there is none."""
+    it was drawn, never wider than the page; ``caption`` is HTML), or a note saying why there is none.
+    A placeholder's element is written when its figure is done (``figure_pool.Pending.later``)."""
+    later = getattr(pic, "later", None)
+    if later is not None:
+        return later(lambda done: figure(done, alt, caption, empty))
     if pic is None:
         return f'<p class="note">{escape(alt)}: {escape(empty)}.</p>'
     return (f'<figure><img src="{pic.data_uri()}" alt="{escape(alt)}" style="width:{pic.width_in:.2f}in" '
