@@ -164,10 +164,13 @@ def _key(node: _Node, ids: tuple[int, ...]) -> tuple:
     return ("call", node.name, ids)
 
 
-def _closures(tree: _Node) -> Evaluator:
+def _closures(tree: _Node, fixed: Env | None = None) -> Evaluator:
     """The tree as nested closures, each subtree written once:
 
-    * a subtree without variables is computed here, once (constant folding);
+    * a subtree without variables, or with only the variables ``fixed`` gives values of (e.g. the
+      coordinates of points where the expression is evaluated at many times), is computed here,
+      once, and so are the leading operands of a chain that are (constant folding, partial
+      evaluation: ``Expression.bind``);
     * a subtree that occurs more than once (a manufactured source repeats ``exp(-t/8000)`` and
       ``sin(5*x/2 + 2/5)``) in more than one distinct subtree is computed once per evaluation,
       its value kept in the evaluation's env under the subtree's id (common subexpressions).
@@ -175,10 +178,11 @@ def _closures(tree: _Node) -> Evaluator:
     Either way every operation takes the same operands in the same order as the tree's own
     left-to-right evaluation, so the values are the same to the bit. The pass is linear in the
     tree's size: a subtree's identity is its kind and its children's ids (hash-consing)."""
+    fixed = {} if fixed is None else fixed
     ids: dict[int, int] = {}        # id(node) -> subtree id
     table: dict[tuple, int] = {}    # key -> subtree id
     uses: Counter = Counter()       # subtree id -> its uses by the distinct subtrees over it
-    constant: dict[int, bool] = {}  # subtree id -> has no variables
+    known: dict[int, bool] = {}     # subtree id -> computed here (no variable but fixed ones)
     order: list[_Node] = []         # post-order, so children come first
     stack: list[tuple[_Node, bool]] = [(tree, False)]
     while stack:
@@ -192,22 +196,27 @@ def _closures(tree: _Node) -> Evaluator:
         child_ids = tuple(ids[id(child)] for child in _children(node))
         uid = table.setdefault(_key(node, child_ids), len(table))
         ids[id(node)] = uid
-        if uid not in constant:
-            constant[uid] = (not isinstance(node, _Variable)) and all(constant[c] for c in child_ids)
+        if uid not in known:
+            known[uid] = node.name in fixed if isinstance(node, _Variable) else all(known[c] for c in child_ids)
             uses.update(child_ids)
             order.append(node)
     built: dict[int, Evaluator] = {}
     with np.errstate(all="ignore"):
         for node in order:
             uid = ids[id(node)]
-            evaluate = _node_closure(node, tuple(built[ids[id(child)]] for child in _children(node)))
-            if constant[uid] and not isinstance(node, _Number):
-                value = evaluate({})
-                evaluate = (lambda value: lambda env: value)(value)
-            elif uses[uid] > 1 and _children(node) and not constant[uid]:
+            children = _children(node)
+            evaluate = _node_closure(node, tuple(built[ids[id(child)]] for child in children),
+                                     tuple(known[ids[id(child)]] for child in children), fixed)
+            if known[uid] and not isinstance(node, _Number):
+                evaluate = _value(evaluate(dict(fixed)))
+            elif uses[uid] > 1 and children and not known[uid]:
                 evaluate = _shared(uid, evaluate)
             built[uid] = evaluate
     return built[ids[id(tree)]]
+
+
+def _value(value: Any) -> Evaluator:
+    return lambda env: value
 
 
 def _shared(uid: int, evaluate: Evaluator) -> Evaluator:
@@ -220,11 +229,24 @@ def _shared(uid: int, evaluate: Evaluator) -> Evaluator:
     return shared
 
 
-def _node_closure(node: _Node, children: tuple[Evaluator, ...]) -> Evaluator:
-    """The closure of one node over its children's closures."""
+def _values(evaluate: Evaluator, env: Env) -> NDArray[np.float64]:
+    """``evaluate`` at the variables of ``env``, as a new float64 array of their broadcast shape."""
+    shapes = {v.shape for v in env.values()}
+    shapes.discard(())
+    shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+    with np.errstate(all="ignore"):
+        values = evaluate(env)
+    if np.shape(values) == shape:
+        return np.array(values, dtype=np.float64)
+    return np.array(np.broadcast_to(values, shape), dtype=np.float64)
+
+
+def _node_closure(node: _Node, children: tuple[Evaluator, ...], known: tuple[bool, ...], fixed: Env) -> Evaluator:
+    """The closure of one node over its children's closures; ``known``: which children are
+    computed already (their closures return their value), whose leading run in a chain is
+    folded here with the values ``fixed``."""
     if isinstance(node, _Number):
-        value = node.value
-        return lambda env: value
+        return _value(node.value)
     if isinstance(node, _Variable):
         name = node.name
         return lambda env: env[name]
@@ -234,6 +256,14 @@ def _node_closure(node: _Node, children: tuple[Evaluator, ...]) -> Evaluator:
     if isinstance(node, _Operation):
         first = children[0]
         steps = tuple((_OPERATORS[op], operand) for (op, _), operand in zip(node.rest, children[1:]))
+        lead = 0
+        while known[0] and lead < len(steps) and known[lead + 1]:
+            lead += 1
+        if lead:  # the chain's first operations, on known operands only
+            value = first(fixed)
+            for op, operand in steps[:lead]:
+                value = op(value, operand(fixed))
+            first, steps = _value(value), steps[lead:]
         if len(steps) == 1:
             ((op, second),) = steps
             return lambda env: op(first(env), second(env))
@@ -435,25 +465,28 @@ class Expression:
     def of(self, **values: ArrayLike) -> NDArray[np.float64]:
         """Evaluate with the named variables (e.g. ``of(T=...)`` for a material law), as a new
         float64 array of their broadcast shape."""
-        return self._values({name: np.asarray(v, dtype=np.float64) for name, v in values.items()})
+        return _values(self._evaluate, {name: np.asarray(v, dtype=np.float64) for name, v in values.items()})
 
     def __call__(self, x: ArrayLike, y: ArrayLike, t: ArrayLike, z: ArrayLike | None = None) -> NDArray[np.float64]:
         """Evaluate elementwise; returns a new float64 array of the broadcast shape of
         ``(x, y, t[, z])`` (z = 0 when not given).  Domain errors give nan/inf silently (see
         :func:`check_finite`)."""
-        return self._values({name: np.asarray(v, dtype=np.float64)
-                             for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))})
+        return _values(self._evaluate, {name: np.asarray(v, dtype=np.float64)
+                                        for name, v in zip(VARIABLES, (x, y, t, 0.0 if z is None else z))})
 
-    def _values(self, env: Env) -> NDArray[np.float64]:
-        """The value at the variables of ``env``, as a new float64 array of their broadcast shape."""
-        shapes = {v.shape for v in env.values()}
-        shapes.discard(())
-        shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
-        with np.errstate(all="ignore"):
-            values = self._evaluate(env)
-        if np.shape(values) == shape:
-            return np.array(values, dtype=np.float64)
-        return np.array(np.broadcast_to(values, shape), dtype=np.float64)
+    def bind(self, **fixed: ArrayLike) -> Callable[..., NDArray[np.float64]]:
+        """The expression with the variables ``fixed`` given once, as a function of the others by
+        keyword, e.g. ``bind(x=..., y=..., z=0.0)(t=...)``: every subtree, and every chain's
+        leading operands, that uses fixed variables only is computed here (``_closures``), so an
+        expression evaluated at the same points at many times computes its spatial parts once.
+        A call returns a new float64 array of the broadcast shape of all the variables, with the
+        bits of ``of`` given every variable at once."""
+        arrays = {name: np.asarray(v, dtype=np.float64) for name, v in fixed.items()}
+        evaluate = _closures(self._tree, arrays)
+
+        def bound(**values: ArrayLike) -> NDArray[np.float64]:
+            return _values(evaluate, {**arrays, **{name: np.asarray(v, dtype=np.float64) for name, v in values.items()}})
+        return bound
 
     @property
     def tree(self) -> "_Node":

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Callable, Mapping, Union
 
 import numpy as np
@@ -47,12 +48,15 @@ class Field:
     """A scalar field f(x, y, t) (f(x, y, t, z) in 3D), vectorised over the coordinates.
 
     ``source`` is a stable text description (used to hash a case definition); ``time_dependent``
-    lets solvers evaluate constant-in-time data once.
+    lets solvers evaluate constant-in-time data once; ``at_points``, if given, takes points (m, d)
+    and returns t -> the field there, with the bits of ``at`` (a case's own way of computing its
+    parts that do not depend on t once: ``FieldAtPoints``).
     """
 
     fn: ArrayFn
     source: str
     time_dependent: bool = True
+    at_points: Callable[[np.ndarray], Callable[[float], np.ndarray]] | None = dataclass_field(default=None, kw_only=True)
 
     def __call__(self, x, y, t, z=None) -> np.ndarray:
         """f at the points (x, y[, z]) and time t; t may be an array that broadcasts with the
@@ -89,8 +93,9 @@ class Field:
         return cls(expr, expr.text, time_dependent=expr.depends_on_time)
 
     @classmethod
-    def function(cls, fn: ArrayFn, source: str, time_dependent: bool = True) -> "Field":
-        return cls(fn, source, time_dependent)
+    def function(cls, fn: ArrayFn, source: str, time_dependent: bool = True,
+                 at_points: Callable[[np.ndarray], Callable[[float], np.ndarray]] | None = None) -> "Field":
+        return cls(fn, source, time_dependent, at_points=at_points)
 
     @classmethod
     def coerce(cls, value: Union["Field", float, int, str]) -> "Field":
@@ -99,6 +104,53 @@ class Field:
         if isinstance(value, str):
             return cls.expression(value)
         return cls.constant(value)
+
+
+class FieldAtPoints:
+    """A Field at fixed ``points`` (m, d), evaluated at many times: ``__call__(t)`` gives its
+    values there (as ``Field.at``), ``block(times)`` those at every time, (m, len(times)). An
+    expression's parts that do not depend on t are computed once (``Expression.bind``), and a
+    field constant in time once; either way the values are the bits of ``Field.at``."""
+
+    def __init__(self, field: Field, points: np.ndarray):
+        self.field = field
+        self.points = points = np.asarray(points, dtype=float)
+        d = points.shape[1]
+        self._bound = self._own = None
+        if isinstance(field.fn, Expression):  # columns: t broadcasts along the second axis
+            self._bound = field.fn.bind(x=points[:, 0, None],
+                                        y=points[:, 1, None] if d >= 2 else np.zeros((len(points), 1)),
+                                        z=points[:, 2, None] if d == 3 else 0.0)
+        elif field.at_points is not None:
+            self._own = field.at_points(points)
+        self.static = None if field.time_dependent else self._at(0.0)
+
+    def _at(self, t: float) -> np.ndarray:
+        if self._bound is not None:
+            return np.broadcast_to(self._bound(t=t), (len(self.points), 1))[:, 0].copy()
+        if self._own is not None:
+            return np.array(np.broadcast_to(self._own(t), (len(self.points),)), dtype=float)
+        return self.field.at(self.points, t)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.static.copy() if self.static is not None else self._at(t)
+
+    def block(self, times: np.ndarray) -> np.ndarray:
+        """The values at every time of ``times``, (points, times) (a view of (times, points) where
+        the field is evaluated once per time: its own ``at_points``, or Python functions that take
+        a scalar t only, which raise TypeError or ValueError on an array)."""
+        times = np.asarray(times, dtype=float)
+        if self._bound is not None:
+            return np.broadcast_to(self._bound(t=times[None, :]), (len(self.points), len(times))).copy()
+        if self._own is not None:  # one row per time, seen as columns (no strided copy)
+            return np.stack([self._at(t) for t in times]).T
+        p = self.points
+        z = p[:, 2, None] if p.shape[1] == 3 else None
+        try:
+            return self.field(p[:, 0, None], p[:, 1, None] if p.shape[1] >= 2 else np.zeros((len(p), 1)),
+                              times[None, :], z)
+        except (TypeError, ValueError):
+            return np.stack([self.field.at(p, t) for t in times]).T
 
 
 @dataclass(frozen=True, eq=False)

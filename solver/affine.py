@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from ..core.problem import Field
+from ..core.problem import Field, FieldAtPoints
 
 
 Point = tuple[float, ...]
@@ -81,7 +81,7 @@ class DataVector:
             r, w, points = np.array(r, dtype=int), np.array(w), np.array(points, dtype=float)
             f = fields[key]
             if f.time_dependent:
-                self._dynamic.append((f, r, w, points))
+                self._dynamic.append((FieldAtPoints(f, points), r, w))
             else:
                 self._static += np.bincount(r, w * f.at(points, 0.0), minlength=size)
 
@@ -91,21 +91,17 @@ class DataVector:
 
     def __call__(self, t: float) -> np.ndarray:
         out = self._static.copy()
-        for f, r, w, points in self._dynamic:
-            out += np.bincount(r, w * f.at(points, t), minlength=self.size)
+        for at, r, w in self._dynamic:
+            out += np.bincount(r, w * at(t), minlength=self.size)
         return out
 
     def block(self, times: np.ndarray) -> np.ndarray:
         """d(t) for every time of ``times`` at once: (len(times), size); each field is evaluated
-        once on (points x times), or, if it takes scalar t only (TypeError/ValueError), once per
-        time as ``__call__`` does, so the rows equal ``__call__``'s bit for bit either way."""
+        once on (points x times) (``FieldAtPoints.block``), so the rows equal ``__call__``'s bit
+        for bit."""
         out = np.tile(self._static, (len(times), 1))
-        for f, r, w, points in self._dynamic:
-            z = points[:, 2, None] if points.shape[1] == 3 else None
-            try:
-                values = w[:, None] * f(points[:, 0, None], points[:, 1, None], times[None, :], z)
-            except (TypeError, ValueError):
-                values = np.stack([w * f.at(points, t) for t in times], axis=1)
+        for at, r, w in self._dynamic:
+            values = w[:, None] * at.block(times)
             for k in range(len(times)):
                 out[k] += np.bincount(r, values[:, k], minlength=self.size)
         return out

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.lattice import Lattice
-from ..core.problem import SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin, robin_flux_in
+from ..core.problem import SIGMA, Dirichlet, FieldAtPoints, Neumann, Problem, ProblemError, Robin, robin_flux_in
 from .affine import Affine
-from .nonlinear_walls import DirichletParticles, PointData, dirichlet_counts, wall_nodes
+from .nonlinear_walls import DirichletParticles, dirichlet_counts, wall_nodes
 
 FACES = (("left", "right"), ("bottom", "top"), ("front", "back"))
 """The (low, high) faces of each axis, in the order ghosts are reflected."""
@@ -125,7 +125,7 @@ class MirrorGroup:
     mirror: np.ndarray
     foot: np.ndarray
     d: np.ndarray
-    data: PointData
+    data: FieldAtPoints
     h: np.ndarray
     emissivity: float
 
@@ -168,7 +168,7 @@ class MirrorClosures:
                      "robin": getattr(cond, "T_inf", None)}[kind]
             robin = kind == "robin"
             self.groups.append(MirrorGroup(
-                level, face, kind, g, mirror, foot, d.astype(float), PointData(datum, feet),
+                level, face, kind, g, mirror, foot, d.astype(float), FieldAtPoints(datum, feet),
                 cond.h.at(feet, problem.t_start) if robin else np.zeros(len(g)), cond.emissivity if robin else 0.0))
         self.algebraic = np.concatenate([self.dirichlet.nodes, N + np.arange(len(ghosts))]).astype(np.int64)
         # a radiating ghost's weight on its wall particle, -2 d (h + 4 e sigma T_w^3) / k, grows

@@ -47,13 +47,13 @@ import scipy.sparse as sp
 
 from ..core.lattice import Lattice, check_resolution
 from ..core.linear_solve import LinearSolver
-from ..core.problem import Problem, ProblemError, check_span, initial_values
+from ..core.problem import FieldAtPoints, Problem, ProblemError, check_span, initial_values
 from ..core.schemes import TimeScheme, scheme_for
 from ..core.solution import Solution
 from . import disorder, linear_rule, stepping
 from .affine import neumann_series
 from .operators import harmonic_mean, pair_balance
-from .nonlinear_walls import NonlinearWalls, PointData
+from .nonlinear_walls import NonlinearWalls
 from .options import DISCRETISATION, ParticleOptions
 from .variants import ParticleVariant, RowContext, band_mask
 
@@ -104,7 +104,7 @@ class NonlinearSystem:
     i: np.ndarray    # the row particle (node index)
     j: np.ndarray    # its neighbour (node index)
     c: np.ndarray    # the k = 1 weight, 1/m^2
-    source: PointData | None
+    source: FieldAtPoints | None
     T: np.ndarray    # the last full field: the wall Newton's start
     pos: np.ndarray = field(init=False)   # node -> position in ``free`` (-1: a wall particle)
     bpos: np.ndarray = field(init=False)  # node -> position in ``walls.algebraic`` (-1: free)
@@ -204,7 +204,7 @@ def build_system(problem: Problem, lattice: Lattice, variant: ParticleVariant, o
     i, j, c = i[pair], j[pair], c[pair]
     pos = -np.ones(len(points), dtype=np.int64)
     pos[free] = np.arange(len(free))
-    source = None if problem.source is None else PointData(problem.source, lattice.nodes[free])
+    source = None if problem.source is None else FieldAtPoints(problem.source, lattice.nodes[free])
     T = np.zeros(len(points))  # the ghosts (points beyond the particles) are set before they are read
     T[: lattice.size] = T_start
     return NonlinearSystem(problem, free, walls, pos[i], i, j, c, source, T)

@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..core.lattice import INWARD, Lattice
-from ..core.problem import Dirichlet, Field, Problem, ProblemError, Robin, robin_flux_in
+from ..core.problem import Dirichlet, FieldAtPoints, Problem, ProblemError, Robin, robin_flux_in
 
 CLOSURE_RTOL = 1e-12
 """Wall Newton: stop when |dT0|_inf <= CLOSURE_RTOL max|T0| over a face's particles (~5000
@@ -35,17 +35,6 @@ class NonlinearWalls(Protocol):
     stiffening: bool
 
     def fill(self, T: np.ndarray, t: float, sensitivities: bool = False): ...
-
-
-class PointData:
-    """A boundary or source field at fixed points: evaluated once if constant in time."""
-
-    def __init__(self, f: Field, points: np.ndarray):
-        self.f, self.points = f, points
-        self.static = None if f.time_dependent else f.at(points, 0.0)
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.static if self.static is not None else self.f.at(self.points, t)
 
 
 def wall_nodes(problem: Problem, lattice: Lattice) -> dict[str, np.ndarray]:
@@ -71,7 +60,7 @@ class DirichletParticles:
         for face, nodes in on.items():
             cond = problem.boundaries[face]
             if isinstance(cond, Dirichlet):
-                self.faces.append((nodes, 1.0 / dirichlet[nodes], PointData(cond.value, lattice.nodes[nodes])))
+                self.faces.append((nodes, 1.0 / dirichlet[nodes], FieldAtPoints(cond.value, lattice.nodes[nodes])))
         self.nodes = np.flatnonzero(dirichlet > 0)
 
     def fill(self, T: np.ndarray, t: float) -> None:
@@ -99,7 +88,7 @@ class LevelClosure:
     h: np.ndarray
     emissivity: np.ndarray
     neumann: np.ndarray
-    data: tuple[PointData, ...]
+    data: tuple[FieldAtPoints, ...]
     members: np.ndarray
     where: np.ndarray
 
@@ -154,7 +143,7 @@ class WallClosures:
                 robin = isinstance(cond, Robin)
                 h = cond.h.at(points, problem.t_start) if robin else np.zeros(nodes.size)
                 e = np.full(nodes.size, cond.emissivity if robin else 0.0)
-                data = PointData(cond.T_inf if robin else cond.flux_in, points)
+                data = FieldAtPoints(cond.T_inf if robin else cond.flux_in, points)
                 parts.append((f, nodes, np.stack([nodes + step, nodes + 2 * step]), h, e, not robin, data))
             if not parts:
                 continue

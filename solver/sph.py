@@ -24,7 +24,7 @@ import numpy as np
 
 from ..core.band import near_line
 from ..core.lattice import Lattice, check_resolution
-from ..core.problem import Problem, ProblemError, initial_values
+from ..core.problem import FieldAtPoints, Problem, ProblemError, initial_values
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
 from . import disorder, linear_rule, stepping
@@ -92,18 +92,15 @@ def particle_source(problem: Problem, points: np.ndarray, rho_c: np.ndarray):
     t with a ``block`` of many times (None without a source)."""
     if problem.source is None:
         return None
-    x = points[:, 0]
-    y = points[:, 1] if points.shape[1] >= 2 else np.zeros(len(points))
-    z = points[:, 2] if points.shape[1] == 3 else None
-    q = problem.source
+    q = FieldAtPoints(problem.source, points)
 
     def source(t: float) -> np.ndarray:
-        return q(x, y, t, z) / rho_c
+        return q(t) / rho_c
 
     def block(times: np.ndarray) -> np.ndarray:
-        return (q(x[:, None], y[:, None], times[None, :], None if z is None else z[:, None]) / rho_c[:, None]).T
+        return (q.block(times) / rho_c[:, None]).T
 
-    source.time_dependent = q.time_dependent
+    source.time_dependent = problem.source.time_dependent
     source.block = block
     return source
 

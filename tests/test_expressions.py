@@ -471,3 +471,19 @@ def test_near_twin_subtrees_are_not_merged(text):
     x, y = np.linspace(0.1, 1.9, 9), np.linspace(1.7, 0.2, 9)
     expected = np.broadcast_to(_walk(parse_expression(text).tree, {"x": x, "y": y, "t": 0.0, "z": 0.0}), x.shape)
     assert parse_expression(text)(x, y, 0.0).view(np.int64).tolist() == np.asarray(expected, float).view(np.int64).tolist()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_bound_expression_has_the_bits_of_the_whole(seed):
+    """``bind`` computes the subtrees (and chains' leading operands) of the fixed variables once;
+    the bound expression at any t gives the bits of the whole expression (20 random expressions
+    over 30 points at three times; the mutation of folding a chain past a t operand fails this)."""
+    rng = np.random.default_rng(100 + seed)
+    text = _random_text(rng, ["sin(2/5)", "exp(-t/8000)", "(x*x + 1)", "(3*y*x*(t + 1)/10)"], depth=4)
+    expr = parse_expression(text)
+    x, y = rng.uniform(-1.0, 2.0, (30, 1)), rng.uniform(0.0, 1.0, (30, 1))
+    bound = expr.bind(x=x, y=y, z=0.0)
+    for t in (0.0, 0.7, 1234.5):
+        assert bound(t=t).view(np.int64).tolist() == expr(x, y, t).view(np.int64).tolist(), text
+    times = np.array([[0.0, 0.7, 1234.5]])
+    assert bound(t=times).view(np.int64).tolist() == expr(x, y, times).view(np.int64).tolist()

@@ -35,3 +35,67 @@ def test_separable_fields_take_array_times_bit_for_bit(case):
         assert block.shape == (7, 5)
         for k in range(5):
             assert np.array_equal(block[:, k], f(x[:, 0], y[:, 0], float(times[0, k])))
+
+
+def _points(dim: int) -> np.ndarray:
+    return np.random.default_rng(dim).uniform(0.0, 1.0, (40, dim))
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("text", ["3*y*x**2*(t + 1)/10 + 1 + exp(-t)*sin(2*x + y) + cos(2*x + y)*exp(-t)",
+                                  "450 + 120*exp(-t/8000)*sin(2/5)", "where(x < 0.5, z + t, -y*t) + 2"])
+def test_a_field_at_fixed_points_has_the_bits_of_field_at(dim, text):
+    """``FieldAtPoints`` computes an expression's parts that do not depend on t once; its value at
+    each time, and its block of times, are those of ``Field.at`` to the bit (exact equality; a
+    source with spatial parts, a field of t alone, and one with z, in 1D, 2D and 3D)."""
+    from sphfdm.core.problem import Field, FieldAtPoints
+    field, points = Field.expression(text), _points(dim)
+    at = FieldAtPoints(field, points)
+    times = np.array([0.0, 0.37, 2.5, 1e4])
+    block = at.block(times)
+    assert block.shape == (len(points), len(times))
+    for k, t in enumerate(times):
+        expected = field.at(points, t)
+        assert at(t).tolist() == expected.tolist() and block[:, k].tolist() == expected.tolist()
+
+
+def test_a_field_of_python_functions_at_fixed_points():
+    """A field of functions that take a scalar t only is evaluated once per time in a block, and a
+    field constant in time once (its value a fresh copy each time)."""
+    import math
+    from sphfdm.core.problem import Field, FieldAtPoints
+    scalar_t = Field.function(lambda x, y, t, z=None: x * math.exp(-t) + y, "scalar t")
+    points = _points(2)
+    at = FieldAtPoints(scalar_t, points)
+    assert at.block(np.array([0.0, 1.0])).tolist() == np.stack([scalar_t.at(points, 0.0), scalar_t.at(points, 1.0)],
+                                                               axis=1).tolist()
+    constant = FieldAtPoints(Field.expression("x + 2*y"), points)
+    first = constant(0.0)
+    first[:] = 0.0
+    assert constant(5.0).tolist() == Field.expression("x + 2*y").at(points, 5.0).tolist()
+
+
+def _fields_with_their_own_at_points():
+    """(case, field name, Field) of every registered case's source and wall data that gives its
+    own ``at_points``."""
+    out = []
+    for name in registry.cases():
+        problem = registry.get_case(name)
+        fields = {"source": problem.source, **{f"{edge}.{attr}": getattr(cond, attr, None)
+                                              for edge, cond in problem.boundaries.items()
+                                              for attr in ("value", "flux_in", "h", "T_inf")}}
+        out += [(name, key, f) for key, f in fields.items() if getattr(f, "at_points", None) is not None]
+    return out
+
+
+@pytest.mark.parametrize("case, key, field", _fields_with_their_own_at_points(), ids=lambda v: str(v)[:30])
+def test_a_fields_own_at_points_has_the_bits_of_field_at(case, key, field):
+    """A case's own ``at_points`` (its parts without t computed once) gives the bits of
+    ``Field.at`` at every time, alone and in a block (exact equality)."""
+    from sphfdm.core.problem import FieldAtPoints
+    lo, hi = np.array(registry.get_case(case).domain.bounds[:2]), np.array(registry.get_case(case).domain.bounds[2:])
+    points = lo + (hi - lo) * np.random.default_rng(3).uniform(0.05, 0.95, (60, 2))
+    at, times = FieldAtPoints(field, points), np.array([0.0, 0.01, 0.05])
+    block = at.block(times)
+    for k, t in enumerate(times):
+        assert at(t).tolist() == field.at(points, t).tolist() == block[:, k].tolist()

@@ -10,6 +10,7 @@ brackets derived in their docstrings. Units and sign conventions: ``common``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -175,6 +176,12 @@ class LShapeSolution:
         x, y = xy(x, y)
         return self._singular(x, y)[0] + 0.5 + math.exp(-2.0 * t) * np.cos(0.5 * x + y)
 
+    def at_points(self, points: np.ndarray) -> Callable[[float], Array]:
+        """t -> T at ``points`` (m, 2), the parts without t computed once: the bits of ``__call__``."""
+        x, y = xy(points[:, 0], points[:, 1])
+        steady, mode = self._singular(x, y)[0] + 0.5, np.cos(0.5 * x + y)
+        return lambda t: steady + math.exp(-2.0 * t) * mode
+
     def grad(self, x: ArrayLike, y: ArrayLike, t: float) -> tuple[Array, Array]:
         x, y = xy(x, y)
         _, Sx, Sy = self._singular(x, y)
@@ -185,6 +192,13 @@ class LShapeSolution:
     def source(x: ArrayLike, y: ArrayLike, t: float) -> Array:
         x, y = xy(x, y)
         return -0.75 * math.exp(-2.0 * t) * np.cos(0.5 * x + y)
+
+    @staticmethod
+    def source_at_points(points: np.ndarray) -> Callable[[float], Array]:
+        """t -> the source at ``points`` (m, 2), its cosine computed once: the bits of ``source``."""
+        x, y = xy(points[:, 0], points[:, 1])
+        mode = np.cos(0.5 * x + y)
+        return lambda t: -0.75 * math.exp(-2.0 * t) * mode
 
 
 L_SHAPE = ((0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (1.0, 1.0), (1.0, 2.0), (0.0, 2.0))
@@ -272,7 +286,8 @@ def lshape_2d(name: str) -> Problem:
     Dirichlet data from the exact solution on all six edges."""
     sol = LShapeSolution()
     domain = Polygon(L_SHAPE)
-    wall = Dirichlet(Field.function(sol, f"exact:{name}"))
+    wall = Dirichlet(Field.function(sol, f"exact:{name}", at_points=sol.at_points))
     return _problem(name, sol, domain, dict.fromkeys(domain.names, wall), 0.05,
                     "T from the exact r^(2/3) sin(2 phi/3) + 0.5 + e^{-2t} cos(x/2 + y) on every edge",
-                    source=Field.function(LShapeSolution.source, f"source:{name}"))
+                    source=Field.function(LShapeSolution.source, f"source:{name}",
+                                          at_points=LShapeSolution.source_at_points))
