@@ -82,7 +82,7 @@ from skfem import (
 from skfem.helpers import dot, grad
 
 from ..core.lattice import INWARD
-from ..core.problem import SIGMA, Dirichlet, Field, Neumann, Problem, ProblemError, Robin, TemperatureLaw, lattice_spacing
+from ..core.problem import SIGMA, Dirichlet, Field, FieldAtPoints, Neumann, Problem, ProblemError, Robin, TemperatureLaw, lattice_spacing
 from .mesh import project_to_wall, triangulate
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2,
@@ -299,7 +299,8 @@ class LoadTerm:
 
     Assembled as ``operator @ data(points, t)``: ``operator`` (dofs x quadrature points) holds
     phi_i(x_q) w_q |J_q| (what scikit-fem's LinearForm sums), so a time-dependent term costs one
-    data evaluation and one sparse product per step.
+    data evaluation and one sparse product per step; a ``Field``'s parts without t are computed
+    once at the quadrature points (``FieldAtPoints``, the same bits).
     """
 
     basis: object
@@ -307,7 +308,15 @@ class LoadTerm:
     time_dependent: bool
 
     def assemble(self, t: float) -> np.ndarray:
-        return self.operator @ np.ravel(evaluate(self.data, self.points, t))
+        at = self._field_at_points
+        return self.operator @ (at(t) if at is not None else np.ravel(evaluate(self.data, self.points, t)))
+
+    @cached_property
+    def _field_at_points(self) -> FieldAtPoints | None:
+        """The data at the quadrature points (raveled as ``assemble`` ravels them) if it is a Field."""
+        if not isinstance(self.data, Field):
+            return None
+        return FieldAtPoints(self.data, np.stack([np.ravel(c) for c in self.points], axis=1))
 
     @cached_property
     def points(self) -> np.ndarray:
