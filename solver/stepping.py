@@ -367,7 +367,17 @@ def shifted_product(split: StencilSplit, c: float) -> Callable[[np.ndarray], np.
 
 
 FORCING_CHUNK = 64
-"""Time-dependent forcing is evaluated for this many step times at once (``_forcings``)."""
+"""Time-dependent forcing is evaluated for at most this many step times at once (``_forcings``)."""
+FORCING_BLOCK_BYTES = 3 * 2 ** 20
+"""The size a block of forcing rows is kept near (``forcing_chunk``): a block that stays in cache
+while the kernel reads it. Measured on 2D runs of 16 641-66 049 unknowns: blocks of 8-16 rows
+(1-4 MB) took 0.70-0.96 of the time of 64 rows (hole-neumann-2d sph n=257: 12.3 against 17.6 s;
+4 rows 16.4 s), the same bits whatever the block."""
+
+
+def forcing_chunk(unknowns: int) -> int:
+    """Step times per forcing block: ``FORCING_BLOCK_BYTES`` of rows, 8 to ``FORCING_CHUNK``."""
+    return max(8, min(FORCING_CHUNK, FORCING_BLOCK_BYTES // (8 * max(unknowns, 1))))
 
 
 def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, first: int,
@@ -387,13 +397,14 @@ def _forcings(forcing: Callable[[float], np.ndarray], t0: float, dt: float, firs
 def explicit_steps(A: sp.csr_matrix, forcing: Callable[[float], np.ndarray], forcing_varies: bool,
                    T: np.ndarray, t0: float, dt: float, steps: int) -> np.ndarray:
     """Forward Euler from T at t0, ``steps`` steps of dt (s), of dT/dt = A T + b(t): one kernel
-    call in all with constant forcing, else one per FORCING_CHUNK steps with the block of their
+    call in all with constant forcing, else one per ``forcing_chunk`` steps with the block of their
     forcing rows (no Python, copy or allocation per step)."""
     split = StencilSplit.of(A)
     if not forcing_varies:
         return euler_steps(split, T, forcing(t0), dt, steps)
-    for first in range(0, steps, FORCING_CHUNK):
-        count = min(FORCING_CHUNK, steps - first)
+    chunk = forcing_chunk(len(T))
+    for first in range(0, steps, chunk):
+        count = min(chunk, steps - first)
         T = euler_steps(split, T, _forcings(forcing, t0, dt, first, count), dt, count)
     return T
 

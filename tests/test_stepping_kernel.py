@@ -203,7 +203,7 @@ def test_csr_rows_bitwise_equal_to_the_rowwise_kernel(case, n):
 def test_forcing_blocks_equal_one_rowwise_step_per_forcing(case, n):
     system, T0, dt = setup(case, n, 1.2)
     assert system.forcing_time_dependent
-    steps = stepping.FORCING_CHUNK + 13  # a whole block and a partial one
+    steps = stepping.forcing_chunk(len(T0)) + 13  # a whole block and a partial one
     fast = stepping.explicit_steps(system.A, system.forcing, True, T0, 0.0, dt, steps)
     split = stepping.StencilSplit.of(system.A)
     slow, bs = T0, np.array([system.forcing(k * dt) for k in range(steps)])
