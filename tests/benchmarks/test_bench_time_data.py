@@ -11,9 +11,6 @@ Skipped by default (``--benchmark-skip``); run with
 """
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 
 from sphfdm.core import registry
@@ -23,16 +20,9 @@ from sphfdm.solver import nonlinear
 from sphfdm.solver.options import ParticleOptions
 from sphfdm.solver.variants import VARIANTS
 
+from test_bench_bandwidth import median_time
+
 TIMES = 0.01 + np.arange(64) * 1.4e-5
-
-
-def _median(f, repeats: int = 7) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def test_bench_source_at_fixed_points(benchmark):
@@ -40,7 +30,7 @@ def test_bench_source_at_fixed_points(benchmark):
     points = np.random.default_rng(0).uniform(0.0, 1.0, (12848, 2))
     at = FieldAtPoints(problem.source, points)
     block = benchmark(at.block, TIMES)
-    whole = _median(lambda: [problem.source.at(points, t) for t in TIMES])
+    whole = median_time(lambda: [problem.source.at(points, t) for t in TIMES], reps=7)
     bound = benchmark.stats.stats.median
     benchmark.extra_info.update(field_at_s=whole, field_at_points_s=bound, ratio=whole / bound)
     assert np.array_equal(block[:, 5], problem.source.at(points, TIMES[5]))
