@@ -201,18 +201,44 @@ def _closures(tree: _Node, fixed: Env | None = None) -> Evaluator:
             uses.update(child_ids)
             order.append(node)
     built: dict[int, Evaluator] = {}
+    budget = _Budget(BIND_BYTES)
     with np.errstate(all="ignore"):
         for node in order:
             uid = ids[id(node)]
             children = _children(node)
             evaluate = _node_closure(node, tuple(built[ids[id(child)]] for child in children),
-                                     tuple(known[ids[id(child)]] for child in children), fixed)
+                                     tuple(known[ids[id(child)]] for child in children), fixed, budget)
             if known[uid] and not isinstance(node, _Number):
-                evaluate = _value(evaluate(dict(fixed)))
-            elif uses[uid] > 1 and children and not known[uid]:
+                value = evaluate(dict(fixed))
+                if isinstance(node, _Variable) or budget.take(value):
+                    evaluate = _value(value)
+                else:  # over the budget: computed at each evaluation, and so is every subtree over it
+                    known[uid] = False
+            if uses[uid] > 1 and children and not known[uid]:
                 evaluate = _shared(uid, evaluate)
             built[uid] = evaluate
     return built[ids[id(tree)]]
+
+
+BIND_BYTES = 64 * 2 ** 20
+"""The most memory the arrays that ``bind`` keeps may take, per bound expression (the subtrees of
+the fixed variables over many points: about one array per term of a long manufactured source).
+Past it, the other subtrees are computed at each evaluation, as without ``bind`` (the same bits)."""
+
+
+class _Budget:
+    """The bytes ``_closures`` may still keep in folded arrays."""
+
+    def __init__(self, left: int):
+        self.left = left
+
+    def take(self, value: Any) -> bool:
+        """Whether ``value`` may be kept (a scalar always), counting it if it is an array."""
+        size = value.nbytes if isinstance(value, np.ndarray) and value.ndim else 0
+        if size > self.left:
+            return False
+        self.left -= size
+        return True
 
 
 def _value(value: Any) -> Evaluator:
@@ -241,10 +267,11 @@ def _values(evaluate: Evaluator, env: Env) -> NDArray[np.float64]:
     return np.array(np.broadcast_to(values, shape), dtype=np.float64)
 
 
-def _node_closure(node: _Node, children: tuple[Evaluator, ...], known: tuple[bool, ...], fixed: Env) -> Evaluator:
+def _node_closure(node: _Node, children: tuple[Evaluator, ...], known: tuple[bool, ...], fixed: Env,
+                  budget: _Budget) -> Evaluator:
     """The closure of one node over its children's closures; ``known``: which children are
     computed already (their closures return their value), whose leading run in a chain is
-    folded here with the values ``fixed``."""
+    folded here with the values ``fixed`` (within ``budget``)."""
     if isinstance(node, _Number):
         return _value(node.value)
     if isinstance(node, _Variable):
@@ -263,7 +290,8 @@ def _node_closure(node: _Node, children: tuple[Evaluator, ...], known: tuple[boo
             value = first(fixed)
             for op, operand in steps[:lead]:
                 value = op(value, operand(fixed))
-            first, steps = _value(value), steps[lead:]
+            if budget.take(value):
+                first, steps = _value(value), steps[lead:]
         if len(steps) == 1:
             ((op, second),) = steps
             return lambda env: op(first(env), second(env))

@@ -107,14 +107,17 @@ class Field:
 
 
 class FieldAtPoints:
-    """A Field at fixed ``points`` (m, d), evaluated at many times: ``__call__(t)`` gives its
-    values there (as ``Field.at``), ``block(times)`` those at every time, (m, len(times)). An
-    expression's parts that do not depend on t are computed once (``Expression.bind``), and a
-    field constant in time once; either way the values are the bits of ``Field.at``."""
+    """A Field at fixed ``points`` (m, d; copied), evaluated at many times: ``__call__(t)`` gives
+    its values there at a scalar t (the bits of ``Field.at``), ``block(times)`` those at every
+    time, (m, len(times)). An expression's parts that do not depend on t are computed once
+    (``Expression.bind``), and a field constant in time once. A block's column k has the bits of
+    ``Field.at`` evaluated with an array of times, which equal those at the scalar times except
+    where t is in an exponent: numpy's power takes shortcuts for a scalar exponent of 2, 0.5 or
+    -1 (the forcing block has always computed with the array)."""
 
     def __init__(self, field: Field, points: np.ndarray):
         self.field = field
-        self.points = points = np.asarray(points, dtype=float)
+        self.points = points = np.array(points, dtype=float)
         d = points.shape[1]
         self._bound = self._own = None
         if isinstance(field.fn, Expression):  # columns: t broadcasts along the second axis
@@ -140,6 +143,8 @@ class FieldAtPoints:
         the field is evaluated once per time: its own ``at_points``, or Python functions that take
         a scalar t only, which raise TypeError or ValueError on an array)."""
         times = np.asarray(times, dtype=float)
+        if self.static is not None:
+            return np.repeat(self.static[:, None], len(times), axis=1)
         if self._bound is not None:
             return np.broadcast_to(self._bound(t=times[None, :]), (len(self.points), len(times))).copy()
         if self._own is not None:  # one row per time, seen as columns (no strided copy)

@@ -473,11 +473,16 @@ def test_near_twin_subtrees_are_not_merged(text):
     assert parse_expression(text)(x, y, 0.0).view(np.int64).tolist() == np.asarray(expected, float).view(np.int64).tolist()
 
 
+@pytest.mark.parametrize("budget", [None, 0, 2000])
 @pytest.mark.parametrize("seed", range(20))
-def test_a_bound_expression_has_the_bits_of_the_whole(seed):
-    """``bind`` computes the subtrees (and chains' leading operands) of the fixed variables once;
+def test_a_bound_expression_has_the_bits_of_the_whole(seed, budget, monkeypatch):
+    """``bind`` computes the subtrees (and chains' leading operands) of the fixed variables once,
+    within ``BIND_BYTES`` (the default; none kept; a few kept, then the rest computed at each call);
     the bound expression at any t gives the bits of the whole expression (20 random expressions
     over 30 points at three times; the mutation of folding a chain past a t operand fails this)."""
+    from sphfdm.core import expressions
+    if budget is not None:
+        monkeypatch.setattr(expressions, "BIND_BYTES", budget)
     rng = np.random.default_rng(100 + seed)
     text = _random_text(rng, ["sin(2/5)", "exp(-t/8000)", "(x*x + 1)", "(3*y*x*(t + 1)/10)"], depth=4)
     expr = parse_expression(text)
@@ -487,3 +492,23 @@ def test_a_bound_expression_has_the_bits_of_the_whole(seed):
         assert bound(t=t).view(np.int64).tolist() == expr(x, y, t).view(np.int64).tolist(), text
     times = np.array([[0.0, 0.7, 1234.5]])
     assert bound(t=times).view(np.int64).tolist() == expr(x, y, times).view(np.int64).tolist()
+
+
+def test_bind_keeps_no_more_than_its_budget(monkeypatch):
+    """A long source bound at many points keeps at most ``BIND_BYTES`` of folded arrays (here 1 MB
+    for 300 terms at 10 000 points, ~24 MB unbounded), with the same bits."""
+    import gc
+    import tracemalloc
+    from sphfdm.core import expressions
+    monkeypatch.setattr(expressions, "BIND_BYTES", 2 ** 20)
+    expr = parse_expression(" + ".join(f"{k}*sin({k}*x/7 + y)*exp(-t/{k + 1})" for k in range(1, 301)))
+    x, y = np.linspace(0.0, 1.0, 10_000)[:, None], np.linspace(1.0, 0.0, 10_000)[:, None]
+    gc.collect()
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    bound = expr.bind(x=x, y=y, z=0.0)
+    gc.collect()
+    kept = tracemalloc.get_traced_memory()[0] - before
+    tracemalloc.stop()
+    assert kept < 1.5 * 2 ** 20
+    assert bound(t=3.0).tolist() == expr(x, y, 3.0).tolist()

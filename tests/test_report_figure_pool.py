@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -108,15 +109,25 @@ def _titled(points: int, title: str) -> Figure:
     return fig
 
 
-def test_a_job_of_a_dead_worker_runs_here(monkeypatch):
-    """When a worker dies (the pool is broken), its jobs run in the main process."""
+@figures.drawn_in_pool
+def _slopes_after_a_wait_in_a_worker(parent: int, points: int):
+    """``_slopes``, after a long wait when run in another process than ``parent`` (a worker)."""
+    if os.getpid() != parent:
+        time.sleep(60)
+    return _slopes.__wrapped__(points)
+
+
+def test_a_job_of_a_dead_worker_runs_here():
+    """When a worker dies (the pool is broken) while drawing, its job runs in the main process."""
+    from concurrent.futures.process import BrokenProcessPool
     with figure_pool.rendering(2) as pool:
-        pic = _slopes(5)
+        pic = _slopes_after_a_wait_in_a_worker(os.getpid(), 5)
         if pool._workers < 2:
             pytest.skip("one core: no pool")
         for worker in list(pool._executor._processes.values()):
             os.kill(worker.pid, signal.SIGKILL)
         done = pool.resolve(_write([pic]))
+        assert isinstance(pool._jobs[0][2].exception(), BrokenProcessPool)  # the fallback ran
     assert done == _write([_slopes(5)])
 
 

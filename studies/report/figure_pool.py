@@ -9,8 +9,8 @@ here hands the figure itself, pickled. Either returns a ``Pending`` placeholder,
 tokens in the finished page by the elements of the finished figures (or the note of a figure
 function that had nothing to plot). A worker runs exactly what the main process would, so the
 page is the same byte for byte as a serial one. Where a pool cannot start or breaks (no
-semaphores, a worker killed), or a call's arguments cannot be pickled, the work is done in the
-main process.
+semaphores, a worker killed), a call's arguments cannot be pickled, or a job fails in a worker,
+the work is done in the main process (where a figure's own error raises as it would serially).
 
 A figure is unpickled with ``transforms_keyed_by_id``: matplotlib's own unpickling keeps the
 transforms' parent links keyed by the ids their parents had in the pickling process, so a
@@ -132,7 +132,7 @@ class FigurePool:
         if self._workers >= 2:
             try:
                 blob = pickle.dumps((function, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL)
-            except (pickle.PicklingError, TypeError, AttributeError):  # e.g. a closure among the arguments
+            except Exception:  # noqa: BLE001 - any argument pickle refuses (a closure, a custom reducer's error)
                 blob = None
             if blob is not None and (pending := self._submit(_draw, blob)) is not None:
                 return pending
@@ -144,12 +144,16 @@ class FigurePool:
         return f"\x00figure {index} {len(self._writers) - 1}\x00"
 
     def _result(self, index: int) -> Picture | None:
+        """Job ``index``'s figure; a job whose worker died, or that failed there (its arguments
+        would not unpickle), is run here, where a real error of the figure raises as it would
+        serially. The job's arguments are let go once it is done."""
         if index not in self._done:
             run, blob, future = self._jobs[index]
             try:
                 self._done[index] = future.result()
-            except BrokenProcessPool:  # a worker died: this job in the main process
+            except Exception:  # noqa: BLE001 - BrokenProcessPool, or the worker's own error
                 self._done[index] = run(blob)
+            self._jobs[index] = (run, b"", future)
         return self._done[index]
 
     def resolve(self, html: str) -> str:
