@@ -220,10 +220,12 @@ def _closures(tree: _Node, fixed: Env | None = None) -> Evaluator:
     return built[ids[id(tree)]]
 
 
-BIND_BYTES = 64 * 2 ** 20
+BIND_BYTES = 128 * 2 ** 20
 """The most memory the arrays that ``bind`` keeps may take, per bound expression (the subtrees of
 the fixed variables over many points: about one array per term of a long manufactured source).
-Past it, the other subtrees are computed at each evaluation, as without ``bind`` (the same bits)."""
+Past it, the other subtrees are computed at each evaluation, as without ``bind`` (the same bits).
+The paper's largest binding keeps 110 MB (mms-3d's fem-p2 source at n = 17, at the quadrature
+points); the next 75 MB."""
 
 
 class _Budget:
