@@ -119,11 +119,13 @@ class FieldAtPoints:
         self.field = field
         self.points = points = np.array(points, dtype=float)
         d = points.shape[1]
+        # x, y (0 in 1D) and z (None below 3D) as columns, so that times broadcast along axis 1
+        self._columns = (points[:, 0, None], points[:, 1, None] if d >= 2 else np.zeros((len(points), 1)),
+                         points[:, 2, None] if d == 3 else None)
         self._bound = self._own = None
-        if isinstance(field.fn, Expression):  # columns: t broadcasts along the second axis
-            self._bound = field.fn.bind(x=points[:, 0, None],
-                                        y=points[:, 1, None] if d >= 2 else np.zeros((len(points), 1)),
-                                        z=points[:, 2, None] if d == 3 else 0.0)
+        if isinstance(field.fn, Expression):
+            x, y, z = self._columns
+            self._bound = field.fn.bind(x=x, y=y, z=0.0 if z is None else z)
         elif field.at_points is not None:
             self._own = field.at_points(points)
         self.static = None if field.time_dependent else self._at(0.0)
@@ -147,15 +149,13 @@ class FieldAtPoints:
             return np.repeat(self.static[:, None], len(times), axis=1)
         if self._bound is not None:
             return np.broadcast_to(self._bound(t=times[None, :]), (len(self.points), len(times))).copy()
-        if self._own is not None:  # one row per time, seen as columns (no strided copy)
-            return np.stack([self._at(t) for t in times]).T
-        p = self.points
-        z = p[:, 2, None] if p.shape[1] == 3 else None
-        try:
-            return self.field(p[:, 0, None], p[:, 1, None] if p.shape[1] >= 2 else np.zeros((len(p), 1)),
-                              times[None, :], z)
-        except (TypeError, ValueError):
-            return np.stack([self.field.at(p, t) for t in times]).T
+        if self._own is None:
+            x, y, z = self._columns
+            try:
+                return self.field(x, y, times[None, :], z)
+            except (TypeError, ValueError):
+                pass
+        return np.stack([self._at(t) for t in times]).T  # one row per time, seen as columns
 
 
 @dataclass(frozen=True, eq=False)
