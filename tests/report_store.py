@@ -12,6 +12,7 @@ import numpy as np
 from sphfdm.core import registry
 from sphfdm.core.case import CaseTags
 from sphfdm.studies.manifest import write_manifest
+from sphfdm.studies.norms import REGIONS
 from sphfdm.studies.store import ResultStore
 from sphfdm.studies.suites import Study
 
@@ -38,6 +39,7 @@ def synthetic_store(path, study: Study, field_cap: int = 65) -> ResultStore:
     most ``field_cap`` nodes per axis, so that the store stays small), and the study's manifest."""
     store = ResultStore(path)
     rng = np.random.default_rng(1)
+    where = np.random.default_rng(2)  # its own stream, so that the errors' law draws as before
     problems = {}
     finest: dict[tuple, object] = {}
     for run in study.runs:
@@ -64,6 +66,10 @@ def synthetic_store(path, study: Study, field_cap: int = 65) -> ResultStore:
                   "l2": 0.5 * e, "l2_rel": e, "band_linf": 0.7 * e, "status": "ok",
                   "front_error": 0.1 * e if tags.get("phase_change") else None,
                   "reference_error_estimate": None if exact else e / 1e3}
+        if dim >= 2:  # where the largest error sits, and the box's regions (studies.norms), as a run stores them
+            record["linf_at"] = [float(v) for v in np.round(where.uniform(0, 1, dim) * np.asarray(problem.extent), 4)]
+            if problem.domain.fits_lattice:
+                record.update({f"{region}_linf": e * 10.0 ** -k for k, region in enumerate(REGIONS[dim][::-1])})
         key = store.put(record)
         keys[run] = key
         fam = (run.case, run.method, tuple(sorted(run.options_dict.items())))

@@ -93,3 +93,26 @@ def test_log_axis_labels_are_plain_text_with_superscripts():
     assert labels and not any("$" in t for t in labels), labels
     assert {"10⁻³", "10⁻¹"} <= set(labels) and any("×10⁻³" in t for t in labels), labels
     assert figures.PlainLogFormatter()(1e5) == "10⁵" and figures.PlainLogFormatter()(-1e-2) == "−10⁻²"
+
+
+@pytest.mark.parametrize("levels", [(9, 17, 25, 33, 49, 65), (5, 9, 17, 25, 33, 49, 65, 97, 129), (17, 33, 65, 129, 257, 513)])
+def test_x_tick_labels_at_the_levels_do_not_overlap(levels):
+    """The convergence figures' x ticks at the levels' dx (``_log_ticks``): on the two panels of a
+    7 in figure, no two labels overlap once drawn (a gap of at least 1 px), and the coarsest level
+    and at least two others keep theirs."""
+    dx = 1.0 / (np.array(levels, float) - 1)
+    fig = figures._figure(3.6)
+    axes = fig.subplots(1, 2)
+    for ax in axes:
+        ax.loglog(dx, dx ** 2, marker="o")
+        figures._log_ticks(ax, dx)
+        ax.set_xlabel("dx (m)")
+    figures.picture(fig)  # drawn, with the constrained layout
+    renderer = fig.canvas.get_renderer()
+    for ax in axes:
+        labels = sorted((t for t in ax.xaxis.get_ticklabels() if t.get_text()),
+                        key=lambda t: t.get_window_extent(renderer).x0)
+        boxes = [t.get_window_extent(renderer) for t in labels]
+        assert all(a.x1 + 1 <= b.x0 for a, b in zip(boxes, boxes[1:])), [t.get_text() for t in labels]
+        shown = {t.get_text() for t in labels}
+        assert figures._tick_text(dx[0]) in shown and len(shown) >= 3, shown

@@ -251,3 +251,38 @@ def test_the_paper_report_main_part_and_size():
     html_size = pdf.with_suffix(".html").stat().st_size
     print(f"paper report: main part {main} pages of {pages}; HTML {html_size / 1e6:.2f} MB")
     assert main <= MAIN_PAGES and html_size < HTML_LIMIT
+
+
+def _run_tables_page(html_text: str) -> str:
+    """One family table of every distinct header in ``html_text``, on a page of the report's own stylesheet."""
+    from sphfdm.studies.report.template import page
+    picked = {}
+    for m in re.finditer(r'<table class="runs">.*?</table>', html_text, re.S):
+        picked.setdefault(re.search(r"<thead>.*?</thead>", m.group(0), re.S).group(0), m.group(0))
+    return page("run tables", "".join(picked.values())), len(picked)
+
+
+def test_run_tables_fit_the_pdf_page(layout):
+    """Every family table of Appendix B (1D, 1D with a front, 2D and 3D with the largest-error point and the
+    regions) lays out within the A4 text width, and no cell's text runs past its cell: their columns are
+    sized for the widest stored number in print (``table.runs``, a fixed layout). Tolerance 0.5 px."""
+    weasyprint = pytest.importorskip("weasyprint")
+    from weasyprint.formatting_structure import boxes
+    text, kinds = _run_tables_page(layout["html"])
+    assert kinds >= 5, kinds  # 1D, 1D with a front, 2D and 3D with the regions, a curved domain (no regions)
+    doc = weasyprint.HTML(string=text).render()
+    widest, cells = 0.0, 0
+    for pg in doc.pages:
+        root = pg._page_box.children[0]           # the <html> box: its width is the page's text width
+        right = root.content_box_x() + root.width
+        for box in pg._page_box.descendants():
+            if isinstance(box, boxes.TableBox):
+                widest = max(widest, box.position_x + box.margin_width())
+                assert box.position_x + box.margin_width() <= right + 0.5, (box.position_x + box.margin_width(), right)
+            if isinstance(box, boxes.TableCellBox):
+                cells += 1
+                edge = box.content_box_x() + box.width
+                for inner in box.descendants():
+                    if isinstance(inner, boxes.TextBox):
+                        assert inner.position_x + inner.width <= edge + 0.5, (inner.text, inner.position_x + inner.width, edge)
+    assert cells > 100, cells

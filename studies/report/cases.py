@@ -325,6 +325,8 @@ def _family_table(f: Family) -> str:
             [f"L∞ {' / '.join(names)} (K)"] if regions else []) + [
             "L2 (K·√m)" if d == 1 else "L2 (K·m)", "band L∞ (K)", "p band"] + (
             ["front (m)", "p front"] if has_front else []) + ["wall (s)"]
+    cols = ["n", "sci", "sci", "steps", "sci", "p"] + (["at"] if where else []) + (["regions"] if regions else []) + [
+            "sci", "sci", "p"] + (["sci", "p"] if has_front else []) + ["wall"]
     rows = []
     for k in range(len(f.n)):
         rec = f.records[k]
@@ -352,7 +354,7 @@ def _family_table(f: Family) -> str:
     code = f'<p class="note">{escape(family_code(list(f.records))["text"])}</p>'
     return (f'<div class="family"><h4 id="{family_anchor(f.case, f.method, f.options)}">{escape(f.label)} '
             f'<span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
-            + table(head, rows, [not h.startswith(WRAPPED) for h in head])
+            + table(head, rows, [not h.startswith(WRAPPED) for h in head], cls="runs", cols=cols)
             + f'<p class="fit">{"; ".join(fits)}</p>{reason}{code}</div>')
 
 

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
-from matplotlib import rc_context
+from matplotlib import rc_context, rcParams
+from matplotlib.font_manager import FontProperties
 from matplotlib.axis import Axis
 from PIL import Image
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -272,14 +273,36 @@ def _tick_text(v: float, _pos=None) -> str:
     return f"{v:.3g}"
 
 
+TICK_GAP_PT = 4.0
+"""Least space (pt) between two x tick labels of a log axis (``_spaced``)."""
+
+
+def _spaced(ax, values: np.ndarray) -> np.ndarray:
+    """``values`` (positive, ascending) less each one whose label would come within ``TICK_GAP_PT``
+    of the label of the next coarser one kept, the coarsest kept first: on the axis' log scale
+    at its width before layout (the constrained layout widens a convergence figure's panels, so
+    this errs on the side of space), labels as ``_tick_text`` writes them, 0.6 em a character.
+    Levels that do not halve (n = 9, 17, 25, 33, 49, 65) crowd the fine end."""
+    lo, hi = ax.get_xlim()
+    width_pt = ax.get_position().width * ax.figure.get_figwidth() * 72.0
+    per_decade = width_pt / math.log10(hi / lo) if hi > lo > 0 else math.inf
+    size = FontProperties(size=rcParams["xtick.labelsize"]).get_size_in_points()
+
+    def half(v: float) -> float:
+        return 0.3 * size * len(_tick_text(v))
+    kept: list[float] = []
+    for v in values[::-1]:
+        if not kept or math.log10(kept[-1] / v) * per_decade >= half(kept[-1]) + half(v) + TICK_GAP_PT:
+            kept.append(float(v))
+    return np.array(kept[::-1])
+
+
 def _log_ticks(ax, x_values: Sequence[float] | None = None) -> None:
     """Few, non-overlapping ticks on log axes (call after plotting): x at the given values (e.g.
-    the levels' dx), else decades with unlabelled minor ticks; y over several decades: minor
+    the levels' dx) as far as their labels do not crowd (``_spaced``), else decades with unlabelled minor ticks; y over several decades: minor
     ticks at 2 and 5 only, unlabelled (many labelled minor ticks are slow and overlap)."""
     if x_values is not None and len(x_values):
-        vals = np.unique(np.asarray(x_values, float))
-        if vals.size > 8:
-            vals = vals[:: math.ceil(vals.size / 8)]
+        vals = _spaced(ax, np.unique(np.asarray(x_values, float)))
         ax.xaxis.set_major_locator(FixedLocator(vals))
         ax.xaxis.set_major_formatter(FuncFormatter(_tick_text))
         ax.xaxis.set_minor_locator(NullLocator())

@@ -72,8 +72,17 @@ nav.toc a { color: #1a3f7a; text-decoration: none; }
 @media print {
   body { max-width: none; margin: 0; padding: 0; font-size: 9.3pt; }
   a { color: inherit; text-decoration: none; }
-  nav.toc { break-before: page; columns: 2; column-gap: 1.2rem; }
+  nav.toc { break-before: page; }
   nav.toc li { break-inside: avoid; }
+  /* the run tables: a fixed layout (no pass over every cell for the columns' widths), each column as
+     wide as its widest number (sci 1.234e-05, n 1001, steps 1234567, p -1.23, wall 123.45), so that a 3D
+     table fits the A4 text width; the points and the regions wrap */
+  table.runs { table-layout: fixed; width: 100%; font-size: 7.4pt; }
+  table.runs th, table.runs td { padding: 2px 3px; }
+  table.runs th { white-space: normal; }
+  table.runs col.n { width: 3.4em; } table.runs col.sci { width: 6.6em; } table.runs col.steps { width: 5.2em; }
+  table.runs col.p { width: 4.0em; } table.runs col.wall { width: 4.8em; } table.runs col.at { width: 5.8em; }
+  table.runs col.regions { width: 7.6em; }
   nav.toc a::after { content: leader(".") target-counter(attr(href), page); }
   summary { font-weight: bold; }
 }
@@ -148,12 +157,14 @@ def details(summary: str, body: str, open_: bool = False) -> str:
 
 
 def table(head: Sequence[str], rows: Iterable[Sequence[str]], num: Sequence[bool] | None = None,
-          cls: str = "") -> str:
-    """``head`` plain text (escaped); ``rows`` cells already HTML."""
+          cls: str = "", cols: Sequence[str] | None = None) -> str:
+    """``head`` plain text (escaped); ``rows`` cells already HTML. ``cols``: one class per column
+    (a <colgroup>), for a stylesheet that sizes the columns (``CSS``: the run tables in print)."""
     num = num or [False] * len(head)
     h = "".join(f'<th class="num">{escape(c)}</th>' if n else f"<th>{escape(c)}</th>" for c, n in zip(head, num))
     body = []
     for row in rows:
         body.append("<tr>" + "".join(f'<td class="num">{c}</td>' if n else f"<td>{c}</td>"
                                      for c, n in zip(row, num)) + "</tr>")
-    return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    group = "<colgroup>" + "".join(f'<col class="{escape(c)}">' for c in cols) + "</colgroup>" if cols else ""
+    return f'<table class="{cls}">{group}<thead><tr>{h}</tr></thead><tbody>{"".join(body)}</tbody></table>'
