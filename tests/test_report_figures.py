@@ -11,6 +11,7 @@ from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from PIL import Image
 
 from sphfdm.studies.report import figures
 
@@ -23,7 +24,7 @@ def _both(fig: Figure) -> dict[str, int]:
         fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
         fig.savefig(png, format="png", dpi=figures.DPI, metadata={"Software": None})
     return {"image/svg+xml": len(figures._lean_svg(svg.getvalue().decode("utf-8"))),
-            "image/png": len(figures._lean_png(png.getvalue()))}
+            "image/png": len(figures._lean_png(Image.open(io.BytesIO(png.getvalue()))))}
 
 
 def _sparse() -> Figure:
@@ -116,3 +117,19 @@ def test_x_tick_labels_at_the_levels_do_not_overlap(levels):
         assert all(a.x1 + 1 <= b.x0 for a, b in zip(boxes, boxes[1:])), [t.get_text() for t in labels]
         shown = {t.get_text() for t in labels}
         assert figures._tick_text(dx[0]) in shown and len(shown) >= 3, shown
+
+
+@pytest.mark.parametrize("make", [_sparse, _dense, _image, _empty,
+                                  lambda: figures._figure(3.6 + 0.17 * 5)])  # 489.5 px high: the size's whole part
+def test_the_pixels_are_those_the_png_would_hold(make):
+    """``_pixels`` (the raw RGBA drawing that ``_lean_png`` quantises) equals the decoded PNG of
+    ``savefig(format="png")`` pixel for pixel, so skipping matplotlib's PNG changes no figure."""
+    fig = make()  # a figure of its own for each way: a second draw may lay a figure out anew
+    FigureCanvasAgg(fig)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=figures.DPI)
+    expected = np.asarray(Image.open(io.BytesIO(png.getvalue())).convert("RGBA"))
+    other = make()
+    FigureCanvasAgg(other)
+    got = np.asarray(figures._pixels(other))
+    assert got.shape == expected.shape and np.array_equal(got, expected)

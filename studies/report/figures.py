@@ -140,10 +140,20 @@ def _lean_svg(text: str) -> bytes:
     return text.encode("utf-8")
 
 
-def _lean_png(data: bytes) -> bytes:
-    """The PNG with a palette of at most 256 colours (no dithering): a third of the size of the
-    full-colour one for line plots and colour maps alike."""
-    image = Image.open(io.BytesIO(data)).convert("RGB")
+def _pixels(fig: Figure) -> Image.Image:
+    """The figure drawn at ``DPI`` as RGBA pixels: what ``savefig(format="png")`` would encode,
+    without the encoding that ``_lean_png`` would undo (the pixel size as matplotlib's canvas
+    takes it, the whole part of the figure's size times the dpi)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="rgba", dpi=DPI)
+    size = tuple(int(v * DPI) for v in fig.get_size_inches())
+    return Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+
+
+def _lean_png(image: Image.Image) -> bytes:
+    """The image as PNG with a palette of at most 256 colours (no dithering): a third of the size
+    of the full-colour one for line plots and colour maps alike."""
+    image = image.convert("RGB")
     out = io.BytesIO()
     image.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(out, "PNG",
                                                                                              optimize=True)
@@ -247,10 +257,9 @@ def encode(fig: Figure) -> Picture:
     plain_log_labels(fig)
     width = float(fig.get_figwidth())
     with rc_context(SVG_RC):
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+        pixels = _pixels(fig)
         text = smallest_text(fig)  # after drawing: the tick labels exist
-        raster = Picture(_lean_png(buf.getvalue()), "image/png", width, text)
+        raster = Picture(_lean_png(pixels), "image/png", width, text)
         if svg_estimate(fig) > len(raster.data):
             return raster
         buf = io.BytesIO()
