@@ -7,11 +7,13 @@ Two kinds of matrix, one rule each (``core.linear_solve.DimensionRule``), asked 
   It is well conditioned at the schemes' dt (theta dt lambda_max ~ 1/dx), so BiCGSTAB converges
   in a few iterations. SuperLU with its default ordering (COLAMD) in 1D and in 2D below
   ``KRYLOV_FROM_2D`` unknowns (the quick suite's n <= 65, bit for bit as before); from there
-  BiCGSTAB with an incomplete LU (drop 1e-2, fill 2) from the quadratic extrapolation of the last
-  three steps (``KRYLOV_2D``: 1.6-2.4 iterations per step at 2e5-2.6e5 unknowns): the 2D LU fills
-  in like N^1.3 (166e6 entries, 3.8 GB at 2.6e5 unknowns; over 8 GB at 1e6). In 3D BiCGSTAB +
-  Jacobi from the same quadratic extrapolation (``KRYLOV_3D``) on every lattice. The time
-  steppers give a Krylov solve the stencil split's product (``solver.stepping.shifted_product``).
+  BiCGSTAB with Jacobi from the quadratic extrapolation of the last three steps (``KRYLOV_2D``):
+  the 2D LU fills in like N^1.3 (166e6 entries, 3.8 GB at 2.6e5 unknowns; over 8 GB at 1e6). An
+  incomplete LU needs fewer iterations (1.6-2.4 per step against about 11), but since the
+  products go through the stencil split an ILU solve costs twenty of them (18 ms against
+  0.9 ms at n = 513), and a run with Jacobi takes about half the time (docs/solvers.md). In 3D
+  BiCGSTAB + Jacobi from the same quadratic extrapolation (``KRYLOV_3D``) on every lattice. The
+  time steppers give a Krylov solve the stencil split's product (``solver.stepping.shifted_product``).
 * ``STEADY``: the steady -A, whose condition number grows like n^2 (Jacobi-preconditioned
   iterations would need thousands of steps, pyamg's AMG preconditioners missed the accuracy of
   the superconvergent steady boxes at 1e-10). SuperLU as the step below ``ORDERED_FROM_2D``,
@@ -28,9 +30,9 @@ from ..core.linear_solve import DimensionRule, Direct, From, Krylov
 KRYLOV_3D = Krylov("bicgstab", "jacobi", start_order=2)
 """The 3D lattice's steps and steady solves (docs/solvers.md); a step starts from
 3T^n - 3T^{n-1} + T^{n-2} (20 -> 8.4 iterations per step at n = 65, mixed-3d CN)."""
-KRYLOV_2D = Krylov("bicgstab", "ilu", drop_tol=1e-2, fill_factor=2.0, start_order=2)
-"""The large 2D steps: incomplete LU (drop 1e-2, fill <= 2 nnz(M)), started from
-3T^n - 3T^{n-1} + T^{n-2} (``core.linear_solve.extrapolated``)."""
+KRYLOV_2D = Krylov("bicgstab", "jacobi", start_order=2)
+"""The large 2D steps: Jacobi, started from 3T^n - 3T^{n-1} + T^{n-2}
+(``core.linear_solve.extrapolated``); measured against the incomplete LU of before in docs/solvers.md."""
 KRYLOV_FROM_2D = 10_000
 """Unknowns from which the 2D steps use ``KRYLOV_2D``: above the quick suite's 2D lattices (n = 65,
 4225 nodes), below the paper suite's n = 129 (16 641), where BiCGSTAB already beats the LU."""

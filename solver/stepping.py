@@ -9,7 +9,7 @@ The scheme (``core.schemes``) sets dt and the number of steps; here it is applie
 * the theta-scheme (``be``: theta = 1, ``cn``: theta = 1/2),
   (I - theta dt A) T+ = (I + (1-theta) dt A) T + dt (theta b+ + (1-theta) b), its matrix set up
   once by ``core.linear_solve``, by the solver its caller picks from ``solver.linear_rule.STEP``
-  (SuperLU in 1D and in 2D below 10 000 unknowns; BiCGSTAB + ILU from an extrapolated start
+  (SuperLU in 1D and in 2D below 10 000 unknowns; BiCGSTAB + Jacobi from an extrapolated start
   above; BiCGSTAB + Jacobi from the previous T in 3D), a Krylov solve to the true relative
   residual ``core.linear_solve.RTOL`` = 1e-10. A Krylov step's products (each iteration's
   (I - theta dt A) x, the true residual's, and the explicit half (I + (1-theta) dt A) T) go

@@ -192,7 +192,7 @@ def test_the_particle_rules_switch_in_2d_and_3d():
     assert step.pick(2, linear_rule.KRYLOV_FROM_2D - 1) == Direct() == steady.pick(2, linear_rule.ORDERED_FROM_2D - 1)
     assert step.pick(2, linear_rule.KRYLOV_FROM_2D) is linear_rule.KRYLOV_2D
     assert linear_rule.KRYLOV_2D.start_order == 2 and linear_rule.KRYLOV_2D.rtol == linear_solve.RTOL
-    assert (linear_rule.KRYLOV_2D.preconditioner, linear_rule.KRYLOV_2D.drop_tol) == ("ilu", 1e-2)
+    assert linear_rule.KRYLOV_2D.method == "bicgstab" and linear_rule.KRYLOV_2D.preconditioner == "jacobi"
     assert steady.pick(2, linear_rule.ORDERED_FROM_2D) == Direct(permc_spec="MMD_AT_PLUS_A")
     assert step.pick(3, 1) is linear_rule.KRYLOV_3D is steady.pick(3, 1) and linear_rule.KRYLOV_3D.start_order == 2
     assert 65 ** 2 < linear_rule.KRYLOV_FROM_2D < 129 ** 2 and 65 ** 2 < linear_rule.ORDERED_FROM_2D < 129 ** 2
