@@ -253,8 +253,9 @@ def test_the_paper_report_main_part_and_size():
     assert main <= MAIN_PAGES and html_size < HTML_LIMIT
 
 
-def _run_tables_page(html_text: str) -> str:
-    """One family table of every distinct header in ``html_text``, on a page of the report's own stylesheet."""
+def _run_tables_page(html_text: str) -> tuple[str, int]:
+    """One family table of every distinct header in ``html_text``, on a page of the report's own
+    stylesheet, and how many distinct headers there are."""
     from sphfdm.studies.report.template import page
     picked = {}
     for m in re.finditer(r'<table class="runs">.*?</table>', html_text, re.S):

@@ -39,8 +39,9 @@ from .summary import short_options
 from .template import details, figure, order_cell, sci, table
 
 PROFILE_MAX = 6
-WRAPPED = ("largest error at", "L∞ corner")
-"""Family-table columns whose cells may wrap (so that a 2D table fits the PDF page width)."""
+WRAPPED = ("at", "regions")
+"""Kinds of family-table columns whose cells may wrap (so that a 2D or 3D table fits the PDF page
+width); the others are numbers, right-aligned and whole."""
 
 Field = dict  # a stored field: nodes, values, exact (or None), extra (ResultStore.load_field)
 
@@ -320,13 +321,12 @@ def _family_table(f: Family) -> str:
     where = d in (2, 3) and any(r.get("linf_at") for r in f.records)
     regions = d in (2, 3) and any(r.get("corner_linf") is not None for r in f.records)
     names = REGIONS[d][::-1] if regions else ()
-    head = ["n", "dx (m)", "dt (s)", "steps", "L∞ (K)", "p"] + (
-            [f"largest error at ({', '.join('xyz'[:d])})"] if where else []) + (
-            [f"L∞ {' / '.join(names)} (K)"] if regions else []) + [
-            "L2 (K·√m)" if d == 1 else "L2 (K·m)", "band L∞ (K)", "p band"] + (
-            ["front (m)", "p front"] if has_front else []) + ["wall (s)"]
-    cols = ["n", "sci", "sci", "steps", "sci", "p"] + (["at"] if where else []) + (["regions"] if regions else []) + [
-            "sci", "sci", "p"] + (["sci", "p"] if has_front else []) + ["wall"]
+    columns = [("n", "n"), ("dx (m)", "sci"), ("dt (s)", "sci"), ("steps", "steps"), ("L∞ (K)", "sci"), ("p", "p")] + (
+        [(f"largest error at ({', '.join('xyz'[:d])})", "at")] if where else []) + (
+        [(f"L∞ {' / '.join(names)} (K)", "regions")] if regions else []) + [
+        ("L2 (K·√m)" if d == 1 else "L2 (K·m)", "sci"), ("band L∞ (K)", "sci"), ("p band", "p")] + (
+        [("front (m)", "sci"), ("p front", "p")] if has_front else []) + [("wall (s)", "wall")]
+    head, cols = [h for h, _ in columns], [kind for _, kind in columns]
     rows = []
     for k in range(len(f.n)):
         rec = f.records[k]
@@ -354,7 +354,7 @@ def _family_table(f: Family) -> str:
     code = f'<p class="note">{escape(family_code(list(f.records))["text"])}</p>'
     return (f'<div class="family"><h4 id="{family_anchor(f.case, f.method, f.options)}">{escape(f.label)} '
             f'<span class="note">— resolved: {escape(_resolved(f))}</span></h4>'
-            + table(head, rows, [not h.startswith(WRAPPED) for h in head], cls="runs", cols=cols)
+            + table(head, rows, [kind not in WRAPPED for kind in cols], cls="runs", cols=cols)
             + f'<p class="fit">{"; ".join(fits)}</p>{reason}{code}</div>')
 
 
