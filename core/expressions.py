@@ -511,12 +511,7 @@ class Expression:
         expression evaluated at the same points at many times computes its spatial parts once.
         A call returns a new float64 array of the broadcast shape of all the variables, with the
         bits of ``of`` given every variable at once."""
-        arrays = {name: np.asarray(v, dtype=np.float64) for name, v in fixed.items()}
-        evaluate = _closures(self._tree, arrays)
-
-        def bound(**values: ArrayLike) -> NDArray[np.float64]:
-            return _values(evaluate, {**arrays, **{name: np.asarray(v, dtype=np.float64) for name, v in values.items()}})
-        return bound
+        return tree_function(self._tree, **fixed)
 
     @property
     def tree(self) -> "_Node":
@@ -531,6 +526,19 @@ class Expression:
     @property
     def is_constant(self) -> bool:
         return not self.names
+
+
+def tree_function(tree: "_Node", **fixed: ArrayLike) -> Callable[..., NDArray[np.float64]]:
+    """A syntax tree (parsed, or built of its nodes, as ``core.separable`` builds its factors) as
+    a function of its other variables by keyword, with the variables ``fixed`` given once (their
+    subtrees computed here: ``Expression.bind``). A call returns a new float64 array of the
+    broadcast shape of all the variables."""
+    arrays = {name: np.asarray(v, dtype=np.float64) for name, v in fixed.items()}
+    evaluate = _closures(tree, arrays)
+
+    def function(**values: ArrayLike) -> NDArray[np.float64]:
+        return _values(evaluate, {**arrays, **{name: np.asarray(v, dtype=np.float64) for name, v in values.items()}})
+    return function
 
 
 def parse_expression(text: str, variables: tuple[str, ...] = VARIABLES) -> Expression:

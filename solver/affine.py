@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.problem import Field, FieldAtPoints
+from ..core.separable import SeparatedField, TimeFactor
 
 
 Point = tuple[float, ...]
@@ -64,7 +65,8 @@ class Affine:
 class DataVector:
     """Evaluates d(t) = sum of weighted data terms per row, each field vectorised once per call.
 
-    Terms of fields constant in time are summed once at construction.
+    Terms of fields constant in time are summed once at construction. ``modes`` gives the same
+    data as products of space and time (``core.separable``), for the forcing of many step times.
     """
 
     def __init__(self, size: int, terms: list[tuple[int, float, Field, Point]]):
@@ -81,7 +83,7 @@ class DataVector:
             r, w, points = np.array(r, dtype=int), np.array(w), np.array(points, dtype=float)
             f = fields[key]
             if f.time_dependent:
-                self._dynamic.append((FieldAtPoints(f, points), r, w))
+                self._dynamic.append((f, points, r, w))
             else:
                 self._static += np.bincount(r, w * f.at(points, 0.0), minlength=size)
 
@@ -89,22 +91,27 @@ class DataVector:
     def time_dependent(self) -> bool:
         return bool(self._dynamic)
 
+    @cached_property
+    def _at_points(self) -> list[tuple[FieldAtPoints, np.ndarray, np.ndarray]]:
+        return [(FieldAtPoints(f, points), r, w) for f, points, r, w in self._dynamic]
+
     def __call__(self, t: float) -> np.ndarray:
         out = self._static.copy()
-        for at, r, w in self._dynamic:
+        for at, r, w in self._at_points:
             out += np.bincount(r, w * at(t), minlength=self.size)
         return out
 
-    def block(self, times: np.ndarray) -> np.ndarray:
-        """d(t) for every time of ``times`` at once: (len(times), size); each field is evaluated
-        once on (points x times) (``FieldAtPoints.block``), so the rows equal ``__call__``'s bit
-        for bit."""
-        out = np.tile(self._static, (len(times), 1))
-        for at, r, w in self._dynamic:
-            values = w[:, None] * at.block(times)
-            for k in range(len(times)):
-                out[k] += np.bincount(r, values[:, k], minlength=self.size)
-        return out
+    def modes(self) -> tuple[list[tuple[TimeFactor | None, np.ndarray]], list[tuple[SeparatedField, np.ndarray]]]:
+        """d(t) = sum_k c_k(t) v_k + the remainders: ([(c_k or None for 1, v_k (size,))], the static
+        data one mode with c = 1; [(a field's remainder, its rows)]) (``core.separable``)."""
+        modes: list[tuple[TimeFactor | None, np.ndarray]] = [(None, self._static)]
+        rests = []
+        for f, points, r, w in self._dynamic:
+            separated = SeparatedField(f, points, w)
+            modes += [(factor, np.bincount(r, space, minlength=self.size)) for factor, space in separated.modes]
+            if separated.has_rest:
+                rests.append((separated, r))
+        return modes, rests
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,36 +125,53 @@ class ReducedSystem:
     H: sp.csr_matrix
     K: sp.csr_matrix
     data: DataVector
-    source: object  # callable t -> array over free nodes, or None
+    source: SeparatedField | None  # q / rho_c over the free nodes (``sph.particle_source``)
 
     def forcing(self, t: float) -> np.ndarray:
-        b = self.K @ self.data(t) if self.K.nnz else np.zeros(len(self.free))
-        if self.source is not None:
-            b = b + self.source(t)
-        return b
+        """b(t) over the free nodes (K/s): ``forcing_block``'s row of the one time, to the bit."""
+        return self._forcing_rows(np.array([float(t)]))[0]
 
     @cached_property
-    def _forced_rows(self) -> tuple[np.ndarray, sp.csr_matrix]:
-        """(rows, K[rows]): the rows of K with entries (the band near data walls)."""
+    def _forced_rows(self) -> tuple[np.ndarray, list[tuple[TimeFactor | None, np.ndarray]], list, sp.csr_matrix]:
+        """(rows, [(c_k, K[rows] v_k)], the data's remainders, K[rows]): the rows of K with entries
+        (the band near data walls), the data's modes through them, and the terms that do not
+        separate (``DataVector.modes``)."""
         rows = np.flatnonzero(np.diff(self.K.indptr))
-        return rows, sp.csr_matrix(self.K[rows])
+        K = sp.csr_matrix(self.K[rows])
+        modes, rests = self.data.modes()
+        return rows, [(factor, K @ v) for factor, v in modes], rests, K
 
     def forcing_block(self, times: np.ndarray) -> np.ndarray:
-        """b(t) for every time of ``times``: (len(times), n_free), C-ordered, row k = b(times[k])
-        (``DataVector.block``). K is applied to its rows with entries only and the product
-        scattered into the rows, so no dense (n_free, len(times)) array is built or transposed;
-        each row's sum runs over the same entries in the same order as ``forcing``'s."""
+        """b(t) for every time of ``times``: (len(times), n_free), C-ordered, row k = b(times[k]).
+        The data enter as their modes through K's rows with entries, each a product of a time
+        factor and a vector over those rows (``core.separable``); the terms that do not separate
+        are evaluated at points x times and multiplied by K. Every row's operations are the same
+        whatever the number of times, so ``forcing`` of one time gives its row to the bit."""
+        return self._forcing_rows(np.asarray(times, dtype=float))
+
+    def _forcing_rows(self, times: np.ndarray) -> np.ndarray:
+        """``forcing_block``'s rows for the float array ``times``."""
         b = np.zeros((len(times), len(self.free)))
         if self.K.nnz:
-            rows, K = self._forced_rows
-            b[:, rows] = (K @ self.data.block(times).T).T
+            rows, modes, rests, K = self._forced_rows
+            part = np.zeros((len(times), len(rows)))
+            for factor, v in modes:
+                part += v if factor is None else np.broadcast_to(factor(t=times), times.shape)[:, None] * v
+            if rests:
+                d = np.zeros((len(times), self.data.size))
+                for separated, r in rests:
+                    values = separated.rest_rows(times)
+                    for k in range(len(times)):
+                        d[k] += np.bincount(r, values[k], minlength=self.data.size)
+                part += (K @ d.T).T
+            b[:, rows] = part
         if self.source is not None:
-            b += self.source.block(times)
+            b += self.source.rows(times)
         return b
 
     @property
     def forcing_time_dependent(self) -> bool:
-        src_dyn = self.source is not None and getattr(self.source, "time_dependent", True)
+        src_dyn = self.source is not None and self.source.time_dependent
         return (self.K.nnz > 0 and self.data.time_dependent) or src_dyn
 
     def full_field(self, T_free: np.ndarray, t: float, size: int) -> np.ndarray:

@@ -24,8 +24,9 @@ import numpy as np
 
 from ..core.band import near_line
 from ..core.lattice import Lattice, check_resolution
-from ..core.problem import FieldAtPoints, Problem, ProblemError, initial_values
+from ..core.problem import Problem, ProblemError, initial_values
 from ..core.schemes import scheme_for
+from ..core.separable import SeparatedField
 from ..core.solution import InterfaceFields, Solution
 from . import disorder, linear_rule, stepping
 from .affine import ReducedSystem, reduce_system
@@ -88,21 +89,11 @@ def assemble(problem: Problem, lattice: Lattice, variant: ParticleVariant, kappa
 
 
 def particle_source(problem: Problem, points: np.ndarray, rho_c: np.ndarray):
-    """q/rho_c at the particles ``points`` (m, d; rho_c per particle, J/(m^3 K)) as a callable of
-    t with a ``block`` of many times (None without a source)."""
+    """q/rho_c at the particles ``points`` (m, d; rho_c per particle, J/(m^3 K)), K/s, as modes of
+    space and time (``core.separable``: its ``rows`` of many times; None without a source)."""
     if problem.source is None:
         return None
-    q = FieldAtPoints(problem.source, points)
-
-    def source(t: float) -> np.ndarray:
-        return q(t) / rho_c
-
-    def block(times: np.ndarray) -> np.ndarray:
-        return (q.block(times) / rho_c[:, None]).T
-
-    source.time_dependent = problem.source.time_dependent
-    source.block = block
-    return source
+    return SeparatedField(problem.source, points, 1.0 / rho_c)
 
 
 def solve_particles(problem: Problem, n: int, variant: ParticleVariant, options: ParticleOptions) -> Solution:
