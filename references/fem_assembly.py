@@ -83,6 +83,7 @@ from skfem.helpers import dot, grad
 
 from ..core.lattice import INWARD
 from ..core.problem import SIGMA, Dirichlet, Field, FieldAtPoints, Neumann, Problem, ProblemError, Robin, TemperatureLaw, lattice_spacing
+from ..core.separable import SeparatedField
 from .mesh import project_to_wall, triangulate
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2,
@@ -300,7 +301,11 @@ class LoadTerm:
     Assembled as ``operator @ data(points, t)``: ``operator`` (dofs x quadrature points) holds
     phi_i(x_q) w_q |J_q| (what scikit-fem's LinearForm sums), so a time-dependent term costs one
     data evaluation and one sparse product per step; a ``Field``'s parts without t are computed
-    once at the quadrature points (``FieldAtPoints``, the same bits).
+    once at the quadrature points (``FieldAtPoints``, the same bits). A Field that separates into
+    modes of space and time (``core.separable``: a manufactured source) is assembled as
+    sum_k c_k(t) (operator @ S_k), each product once, plus its remainder through ``operator`` per
+    step: equal to the one product to rounding, and a manufactured source is no longer evaluated
+    at every quadrature point at every step.
     """
 
     basis: object
@@ -308,15 +313,31 @@ class LoadTerm:
     time_dependent: bool
 
     def assemble(self, t: float) -> np.ndarray:
-        at = self._field_at_points
-        return self.operator @ (at(t) if at is not None else np.ravel(evaluate(self.data, self.points, t)))
+        found = self._field_at_points
+        if found is None:
+            return self.operator @ np.ravel(evaluate(self.data, self.points, t))
+        at, modes = found
+        if not modes:
+            return self.operator @ at(t)
+        times = np.array([float(t)])
+        load = np.zeros(self.operator.shape[0])
+        for factor, vector in modes:
+            load += vector if factor is None else float(factor(t=times)[0]) * vector
+        rest = at.rest_rows(times)
+        return load if rest is None else load + self.operator @ rest[0]
 
     @cached_property
-    def _field_at_points(self) -> FieldAtPoints | None:
-        """The data at the quadrature points (raveled as ``assemble`` ravels them) if it is a Field."""
+    def _field_at_points(self) -> tuple[FieldAtPoints | SeparatedField, list] | None:
+        """For a Field: the data at the quadrature points (raveled as ``assemble`` ravels them),
+        as ``FieldAtPoints`` when they do not separate, else as a ``SeparatedField`` with its modes
+        through ``operator`` [(c_k or None for 1, operator @ S_k)]; None for other data."""
         if not isinstance(self.data, Field):
             return None
-        return FieldAtPoints(self.data, np.stack([np.ravel(c) for c in self.points], axis=1))
+        points = np.stack([np.ravel(c) for c in self.points], axis=1)
+        separated = SeparatedField(self.data, points)
+        if not separated.modes:
+            return FieldAtPoints(self.data, points), []
+        return separated, [(factor, self.operator @ space) for factor, space in separated.modes]
 
     @cached_property
     def points(self) -> np.ndarray:

@@ -97,3 +97,32 @@ def test_modes_in_every_dimension(dim):
     separated = SeparatedField(field, points)
     expected = np.stack([field.at(points, t) for t in TIMES])
     assert np.max(np.abs(separated.rows(TIMES) - expected)) <= ROUNDING * np.max(np.abs(expected))
+
+
+def _separable_sources():
+    """The registered cases on the box whose source separates (the FEM load terms that use modes)."""
+    out = []
+    for name in registry.cases():
+        problem = registry.get_case(name)
+        if problem.source is not None and problem.domain.fits_lattice and problem.interface is None:
+            if SeparatedField(problem.source, _points(problem, 4)).modes:
+                out.append(name)
+    return out
+
+
+@pytest.mark.parametrize("case", _separable_sources())
+def test_a_fem_load_term_of_modes_is_the_quadrature_product_to_rounding(case):
+    """``fem_assembly.LoadTerm`` of a separable source (sum_k c_k(t) operator S_k) against the product
+    of its operator with the source at the quadrature points, P1 and P2, at several times: to
+    ROUNDING of the largest |phi_i w_q q(x_q)| sum, the scale of the load's entries."""
+    from sphfdm.references.fem_assembly import LoadTerm, build_basis
+    problem = registry.get_case(case)
+    for order in (1, 2):
+        basis = build_basis(problem, 5 if problem.dim == 3 else 9, order)
+        term = LoadTerm(basis, problem.source, True)
+        points = np.stack([np.ravel(c) for c in term.points], axis=1)
+        at = FieldAtPoints(problem.source, points)
+        for t in TIMES:
+            expected = term.operator @ at(t)
+            scale = float(np.max(abs(term.operator) @ np.abs(at(t))))
+            assert np.max(np.abs(term.assemble(t) - expected)) <= ROUNDING * scale
