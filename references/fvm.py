@@ -163,12 +163,12 @@ from scipy.interpolate import RegularGridInterpolator
 from ..core.band import band_mask as nodes_in_band
 from ..core.band import near_line
 from ..core.lattice import Lattice, interface_column
-from ..core.linear_solve import KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError
+from ..core.linear_solve import EXTRAPOLATION, KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError
 from ..core.problem import (SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin, TemperatureLaw, check_span,
                             initial_values, lattice_spacing)
 from ..core.schemes import scheme_for
 from ..core.solution import InterfaceFields, Solution
-from .fvm_nonlinear import Sweeps, wall_temperature
+from .fvm_nonlinear import SWEEP_START_ORDER, Sweeps, wall_temperature
 from .fvm_rhs import WallFaces, probe_colours, probe_count, probe_rhs
 from .mesh import domain_length, triangulate, wall_band
 from .options import FVM_DISCRETISATION, ReferenceOptions
@@ -848,9 +848,14 @@ def _solve_nonlinear(problem: Problem, n: int, options: ReferenceOptions, scheme
                                 length=max(problem.extent), alpha_max=alpha_max)
         dt, steps = time_step.dt, time_step.steps
         span = problem.temperature_span() if material.variable else None
+        history: list[np.ndarray] = []  # the last steps' fields, newest first: the sweeps' start
         for step in range(steps):
             t = problem.t_start + step * dt
             T.updateOld()
+            history = [np.array(T.value, dtype=float), *history[:SWEEP_START_ORDER]]
+            if len(history) > 1:
+                order = len(history) - 1
+                T.setValue(sum(w * field for w, field in zip(EXTRAPOLATION[order], history)))
             equation.begin_step(t, t + dt)
             solve(t + dt, dt, step, f"step {step + 1}, t = {t + dt:.6g} s")
             if span is not None:

@@ -24,6 +24,12 @@ FiPy's system at that iterate's coefficients (what FiPy's ``sweep`` returns, rel
 solve is taken, with at least one LU correction (``CachedLU.step(refine=True)``: FiPy's rule
 alone keeps an iterate that already meets 1e-10, which left 5e-8 K on the radiating rod; with it
 1.5e-12 K), and its result is the answer; at most ``SWEEP_MAX`` sweeps (else ``SweepError``).
+
+Start: a time step's first sweep starts from the extrapolation of the last steps' fields
+(``SWEEP_START_ORDER``), whose residual is smaller than T^m's, so one sweep fewer is often
+enough (mms-kt-1d n = 81: 192 -> 134 sweeps for 64 steps; mms-radiation-2d n = 33: 72 -> 53 for
+26; mms-kt-2d n = 17: 56 -> 43 for 14), each answer within 1.7e-7 of its discretisation error of
+the one from T^m (both meet the same rule).
 """
 from __future__ import annotations
 
@@ -36,6 +42,10 @@ SWEEP_TOL = 1e-9
 """Relative residual of the swept iterate (module doc)."""
 SWEEP_MAX = 60
 """Sweeps per solve (measured: 4-9 steady, 2-7 per time step)."""
+SWEEP_START_ORDER = 2
+"""A time step's sweeps start from the polynomial through the last SWEEP_START_ORDER + 1 steps'
+fields (``core.linear_solve.EXTRAPOLATION``: 3T^m - 3T^{m-1} + T^{m-2}; lower orders on the first
+steps), not from T^m (module doc)."""
 WALL_NEWTON = 50
 
 

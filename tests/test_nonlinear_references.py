@@ -227,3 +227,22 @@ def test_nonlinear_path_on_a_linear_problem(case, method):
     with mock.patch.object(Problem, "nonlinear", property(lambda self: ("forced",))):
         forced = m.solve(problem, 9)
     assert np.max(np.abs(forced.values - linear.values)) <= 1e-12 * np.max(np.abs(linear.values))
+
+
+@pytest.mark.parametrize("case", [c for c in registry.cases() if "fvm" in registry.methods()
+                                  and registry.get_case(c).nonlinear and not registry.get_case(c).steady
+                                  and registry.get_case(c).exact is not None and registry.get_case(c).dim <= 2])
+def test_fvm_sweeps_from_the_extrapolated_start(case, monkeypatch):
+    """A time step's sweeps start from 3T^m - 3T^{m-1} + T^{m-2} (``fvm_nonlinear.SWEEP_START_ORDER``):
+    against sweeps from T^m, at n = 17, the answer moves by at most 1e-5 of its discretisation error
+    (both meet the same sweep rule; measured <= 5.6e-8, mms-kt-1d) and there are fewer sweeps
+    (measured: 51 -> 40 mms-kt-1d, 56 -> 43 mms-kt-2d, 39 -> 27 on both radiating cases)."""
+    from sphfdm.references import fvm
+    problem = registry.get_case(case)
+    method = registry.get_method("fvm")
+    extrapolated = method.solve(problem, 17)
+    monkeypatch.setattr(fvm, "SWEEP_START_ORDER", 0)
+    plain = method.solve(problem, 17)
+    error = problem_norms(problem, plain)["linf"]
+    assert np.max(np.abs(extrapolated.values - plain.values)) <= 1e-5 * error
+    assert extrapolated.diagnostics["sweeps"] < plain.diagnostics["sweeps"]
