@@ -20,7 +20,9 @@ the scheme is symmetric in time (U <-> P, dt <-> -dt), so it stays second order 
 error still expands in even powers of dt (fem-p2's Richardson step applies unchanged).
 
 Newton's method on the free dofs (the Dirichlet dofs set to g first): J δ = -G(U), U += δ, from
-the steady problem's ``initial`` field (its starting guess) or from T^m, until
+the steady problem's ``initial`` field (its starting guess) or, in a time step, from the
+extrapolation of the last steps' fields (``NEWTON_START_ORDER``: 3T^m - 3T^{m-1} + T^{m-2},
+whose first correction is smaller than T^m's, so one iteration fewer is often enough), until
 |δ|_inf <= ``NEWTON_TOL`` max|U| (the error left is then ~|δ|^2: Newton converges quadratically,
 ``tests/test_nonlinear_references.py``), at most ``NEWTON_MAX`` iterations (else a
 ``NewtonError``). The Jacobian is not symmetric with k(T) or rho_c(T): it is solved by the
@@ -37,12 +39,15 @@ import scipy.sparse as sp
 from skfem import BilinearForm, CellBasis, FacetBasis, LinearForm
 from skfem.helpers import dot, grad
 
-from ..core.linear_solve import SizeRule, SolveError
+from ..core.linear_solve import EXTRAPOLATION, SizeRule, SolveError
 from ..core.problem import SIGMA, Problem, ProblemError, Robin, TemperatureLaw, check_span
 from .fem_assembly import Discretisation, quadrature
 
 NEWTON_TOL = 1e-10
 """Converged when the last Newton correction is at most this fraction of max|U| (K/K)."""
+NEWTON_START_ORDER = 2
+"""A time step's Newton starts from the polynomial through the last NEWTON_START_ORDER + 1 steps'
+fields (``core.linear_solve.EXTRAPOLATION``; lower orders on the first steps), not from T^m."""
 NEWTON_MAX = 30
 """Newton iterations per solve (measured: 5-6 steady from T_inf, 13 on the disk of the tests, 2-5 per time step)."""
 
@@ -197,6 +202,7 @@ class NonlinearSystem:
         T[fixed] = disc.dirichlet_values(t0)
         F_old = disc.load(t0)
         span = self.problem.temperature_span() if self.material.variable else None
+        history: list[np.ndarray] = []  # the last steps' fields, newest first: Newton's start
         for m in range(1, steps + 1):
             t = t0 + m * dt
             F_new = disc.load(t) if disc.load_varies else F_old
@@ -211,7 +217,8 @@ class NonlinearSystem:
                 rho, dM = self.mass(U, P, theta, at)
                 return rho + theta * dt * (K @ U + N - F_new) + old, (dM + theta * dt * (K + dN)).tocsr()
 
-            U = P.copy()
+            history = [P, *history[:NEWTON_START_ORDER]]
+            U = sum(w * field for w, field in zip(EXTRAPOLATION[len(history) - 1], history))
             U[fixed] = disc.dirichlet_values(t) if disc.dirichlet_varies else P[fixed]
             T = self.newton(U, system, f"step {m}, t = {t:.6g} s")
             if span is not None:
