@@ -47,3 +47,17 @@ def nonlinear_cases(steady: bool | None = None) -> list[str]:
     """The builtin nonlinear cases (radiating walls, k(T), rho_c(T)), steady or transient if given."""
     return [c for c in builtin_cases(**({} if steady is None else {"steady": steady}))
             if registry.cases()[c].tags.nonlinear]
+
+
+def case_fields(keep) -> list[tuple]:
+    """(case, field name, Field) of every registered case's source and wall data (value, flux_in,
+    h, T_inf) for which ``keep(field)`` is true: the installed plugins' cases too, since a plugin's
+    fields go through the same evaluation."""
+    out = []
+    for name in registry.cases():
+        problem = registry.get_case(name)
+        fields = {"source": problem.source, **{f"{edge}.{attr}": getattr(cond, attr, None)
+                                              for edge, cond in problem.boundaries.items()
+                                              for attr in ("value", "flux_in", "h", "T_inf")}}
+        out += [(name, key, f) for key, f in fields.items() if f is not None and keep(f)]
+    return out

@@ -3,6 +3,7 @@ bit for bit, as one evaluation per step (the same times t0 + k dt, the same elem
 import numpy as np
 import pytest
 
+from registries import case_fields
 from sphfdm import registry
 from sphfdm.solver import affine
 
@@ -75,20 +76,7 @@ def test_a_field_of_python_functions_at_fixed_points():
     assert constant(5.0).tolist() == Field.expression("x + 2*y").at(points, 5.0).tolist()
 
 
-def _fields_with_their_own_at_points():
-    """(case, field name, Field) of every registered case's source and wall data that gives its
-    own ``at_points``."""
-    out = []
-    for name in registry.cases():
-        problem = registry.get_case(name)
-        fields = {"source": problem.source, **{f"{edge}.{attr}": getattr(cond, attr, None)
-                                              for edge, cond in problem.boundaries.items()
-                                              for attr in ("value", "flux_in", "h", "T_inf")}}
-        out += [(name, key, f) for key, f in fields.items() if getattr(f, "at_points", None) is not None]
-    return out
-
-
-@pytest.mark.parametrize("case, key, field", _fields_with_their_own_at_points(), ids=lambda v: str(v)[:30])
+@pytest.mark.parametrize("case, key, field", case_fields(lambda f: getattr(f, "at_points", None) is not None), ids=lambda v: str(v)[:30])
 def test_a_fields_own_at_points_has_the_bits_of_field_at(case, key, field):
     """A case's own ``at_points`` (its parts without t computed once) gives the bits of
     ``Field.at`` at every time, alone and in a block (exact equality)."""

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from registries import case_fields
 from sphfdm import registry
 from sphfdm.core.problem import Field, FieldAtPoints
 from sphfdm.core.separable import MAX_MODES, SeparatedField
@@ -27,19 +28,7 @@ def _points(problem_or_dim, count: int = 60) -> np.ndarray:
     return lo + (hi - lo) * np.random.default_rng(dim).uniform(0.05, 0.95, (count, dim))
 
 
-def _time_dependent_fields():
-    """(case, field name, Field) of every registered case's source and wall data that depends on t."""
-    out = []
-    for name in registry.cases():
-        problem = registry.get_case(name)
-        fields = {"source": problem.source, **{f"{edge}.{attr}": getattr(cond, attr, None)
-                                              for edge, cond in problem.boundaries.items()
-                                              for attr in ("value", "flux_in", "h", "T_inf")}}
-        out += [(name, key, f) for key, f in fields.items() if f is not None and f.time_dependent]
-    return out
-
-
-@pytest.mark.parametrize("case, key, field", _time_dependent_fields(), ids=lambda v: str(v)[:30])
+@pytest.mark.parametrize("case, key, field", case_fields(lambda f: f.time_dependent), ids=lambda v: str(v)[:30])
 def test_a_case_field_as_modes_is_field_at_to_rounding(case, key, field):
     """Every time-dependent source and wall datum of the registry, weighted, at points of its
     domain: ``rows`` is w Field.at to ROUNDING, and its rows are those of one time at a time to
