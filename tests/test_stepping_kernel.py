@@ -247,8 +247,9 @@ def test_forcing_varies_path_matches_constant_forcing():
 
 @pytest.mark.parametrize("case, n", [("neumann-2d", 33), ("mms-neumann-2d", 33), ("mms-robin-corners-2d", 17)])
 def test_forcing_block_rows_equal_the_forcing_at_each_time(case, n):
-    """Fields that take array times (neumann-2d's walls since ``separable._decay``) and any that
-    take scalar t only (``DataVector.block`` then calls them once per time)."""
+    """Fields that take array times (neumann-2d's walls since ``separable._decay``), any that take
+    scalar t only (their remainder is then ``FieldAtPoints.block``, once per time), and modes of
+    space and time (``core.separable``: mms-neumann-2d, mms-robin-corners-2d)."""
     system, _, dt = setup(case, n, 1.2)
     times = 0.01 + np.arange(9) * dt
     block = system.forcing_block(times)
