@@ -188,14 +188,20 @@ EXTRAPOLATION = {0: (1.0,), 1: (2.0, -1.0), 2: (3.0, -3.0, 1.0)}
 """Weights of T^n, T^{n-1}, ... in the polynomial extrapolation to T^{n+1}, by order."""
 
 
-def extrapolated(solver: LinearSolver, history: list[np.ndarray]) -> np.ndarray:
-    """The start of the next step's solve from the last fields (newest first, at least one):
-    ``solver.start_order``'s extrapolation where enough fields are known, the newest field
-    otherwise (and always for a direct solve, which ignores its start)."""
-    order = min(getattr(solver, "start_order", 0), len(history) - 1)
+def extrapolate(history: list[np.ndarray], order: int) -> np.ndarray:
+    """The polynomial of ``order`` through the last fields (newest first, at least one) at the next
+    step, of a lower order where fewer are known; order 0: the newest field itself (not a copy)."""
+    order = min(order, len(history) - 1)
     if order == 0:
         return history[0]
     return sum(w * T for w, T in zip(EXTRAPOLATION[order], history))
+
+
+def extrapolated(solver: LinearSolver, history: list[np.ndarray]) -> np.ndarray:
+    """The start of the next step's solve from the last fields (newest first, at least one):
+    ``solver.start_order``'s extrapolation (``extrapolate``; always the newest field for a direct
+    solve, which ignores its start)."""
+    return extrapolate(history, getattr(solver, "start_order", 0))
 
 
 @dataclass(frozen=True)

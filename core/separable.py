@@ -158,6 +158,24 @@ TimeFactor = Callable[..., np.ndarray]
 """A time factor c_k as a function of ``t=`` (an array of times)."""
 
 
+def combine(modes: list[tuple[TimeFactor | None, np.ndarray]], times: np.ndarray) -> np.ndarray:
+    """sum_k c_k(times) v_k for modes [(c_k or None for 1, v_k)] (at least one, the v_k of one
+    length): a new C-ordered array (len(times), len(v)), the modes added in order, so that each
+    row's operations are the same whatever the number of times."""
+    times = np.asarray(times, dtype=float)
+    out = np.empty((len(times), len(modes[0][1])))
+    scratch = np.empty_like(out) if len(modes) > 1 else None
+    for index, (factor, vector) in enumerate(modes):
+        term = out if index == 0 else scratch
+        if factor is None:
+            term[...] = vector
+        else:
+            np.multiply(np.broadcast_to(factor(t=times), times.shape)[:, None], vector, out=term)
+        if index:
+            out += term
+    return out
+
+
 class SeparatedField:
     """A Field at fixed ``points`` (m, d), times per-point ``weight`` (default 1), as modes
     (module doc): ``rows(times)`` is w f at every time, (len(times), m). ``modes`` are the
@@ -212,20 +230,10 @@ class SeparatedField:
     def rows(self, times: np.ndarray) -> np.ndarray:
         """w f at every time of ``times``: a new C-ordered array (len(times), m), the modes added
         in order and the remainder last (each row's operations the same whatever the times)."""
-        times = np.asarray(times, dtype=float)
         rest = self.rest_rows(times)
         if not self.modes:
             return rest
-        out = np.empty((len(times), self.size))
-        scratch = np.empty_like(out) if len(self.modes) > 1 else None
-        for index, (factor, space) in enumerate(self.modes):
-            term = out if index == 0 else scratch
-            if factor is None:
-                term[...] = space
-            else:
-                np.multiply(np.broadcast_to(factor(t=times), times.shape)[:, None], space, out=term)
-            if index:
-                out += term
+        out = combine(self.modes, times)
         if rest is not None:
             out += rest
         return out

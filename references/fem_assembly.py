@@ -83,7 +83,7 @@ from skfem.helpers import dot, grad
 
 from ..core.lattice import INWARD
 from ..core.problem import SIGMA, Dirichlet, Field, FieldAtPoints, Neumann, Problem, ProblemError, Robin, TemperatureLaw, lattice_spacing
-from ..core.separable import SeparatedField
+from ..core.separable import SeparatedField, combine
 from .mesh import project_to_wall, triangulate
 
 ELEMENTS = {(1, 1): ElementLineP1, (1, 2): ElementLineP2, (2, 1): ElementQuad1, (2, 2): ElementQuad2,
@@ -320,9 +320,7 @@ class LoadTerm:
         if not modes:
             return self.operator @ at(t)
         times = np.array([float(t)])
-        load = np.zeros(self.operator.shape[0])
-        for factor, vector in modes:
-            load += vector if factor is None else float(factor(t=times)[0]) * vector
+        load = combine(modes, times)[0]
         rest = at.rest_rows(times)
         return load if rest is None else load + self.operator @ rest[0]
 

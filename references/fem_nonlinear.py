@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from skfem import BilinearForm, CellBasis, FacetBasis, LinearForm
 from skfem.helpers import dot, grad
 
-from ..core.linear_solve import EXTRAPOLATION, SizeRule, SolveError
+from ..core.linear_solve import SizeRule, SolveError, extrapolate
 from ..core.problem import SIGMA, Problem, ProblemError, Robin, TemperatureLaw, check_span
 from .fem_assembly import Discretisation, quadrature
 
@@ -47,7 +47,7 @@ NEWTON_TOL = 1e-10
 """Converged when the last Newton correction is at most this fraction of max|U| (K/K)."""
 NEWTON_START_ORDER = 2
 """A time step's Newton starts from the polynomial through the last NEWTON_START_ORDER + 1 steps'
-fields (``core.linear_solve.EXTRAPOLATION``; lower orders on the first steps), not from T^m."""
+fields (``core.linear_solve.extrapolate``; lower orders on the first steps), not from T^m."""
 NEWTON_MAX = 30
 """Newton iterations per solve (measured: 5-6 steady from T_inf, 13 on the disk of the tests, 2-5 per time step)."""
 
@@ -218,7 +218,7 @@ class NonlinearSystem:
                 return rho + theta * dt * (K @ U + N - F_new) + old, (dM + theta * dt * (K + dN)).tocsr()
 
             history = [P, *history[:NEWTON_START_ORDER]]
-            U = sum(w * field for w, field in zip(EXTRAPOLATION[len(history) - 1], history))
+            U = np.array(extrapolate(history, NEWTON_START_ORDER))
             U[fixed] = disc.dirichlet_values(t) if disc.dirichlet_varies else P[fixed]
             T = self.newton(U, system, f"step {m}, t = {t:.6g} s")
             if span is not None:

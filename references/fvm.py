@@ -163,7 +163,7 @@ from scipy.interpolate import RegularGridInterpolator
 from ..core.band import band_mask as nodes_in_band
 from ..core.band import near_line
 from ..core.lattice import Lattice, interface_column
-from ..core.linear_solve import EXTRAPOLATION, KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError
+from ..core.linear_solve import KRYLOV_FROM_3D, Direct, Krylov, SizeRule, SolveError, extrapolate
 from ..core.problem import (SIGMA, Dirichlet, Neumann, Problem, ProblemError, Robin, TemperatureLaw, check_span,
                             initial_values, lattice_spacing)
 from ..core.schemes import scheme_for
@@ -853,9 +853,7 @@ def _solve_nonlinear(problem: Problem, n: int, options: ReferenceOptions, scheme
             t = problem.t_start + step * dt
             T.updateOld()
             history = [np.array(T.value, dtype=float), *history[:SWEEP_START_ORDER]]
-            if len(history) > 1:
-                order = len(history) - 1
-                T.setValue(sum(w * field for w, field in zip(EXTRAPOLATION[order], history)))
+            T.setValue(extrapolate(history, SWEEP_START_ORDER))
             equation.begin_step(t, t + dt)
             solve(t + dt, dt, step, f"step {step + 1}, t = {t + dt:.6g} s")
             if span is not None:

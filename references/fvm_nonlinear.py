@@ -44,7 +44,7 @@ SWEEP_MAX = 60
 """Sweeps per solve (measured: 4-9 steady, 2-7 per time step)."""
 SWEEP_START_ORDER = 2
 """A time step's sweeps start from the polynomial through the last SWEEP_START_ORDER + 1 steps'
-fields (``core.linear_solve.EXTRAPOLATION``: 3T^m - 3T^{m-1} + T^{m-2}; lower orders on the first
+fields (``core.linear_solve.extrapolate``: 3T^m - 3T^{m-1} + T^{m-2}; lower orders on the first
 steps), not from T^m (module doc)."""
 WALL_NEWTON = 50
 

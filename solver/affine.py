@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.problem import Field, FieldAtPoints
-from ..core.separable import SeparatedField, TimeFactor
+from ..core.separable import SeparatedField, TimeFactor, combine
 
 
 Point = tuple[float, ...]
@@ -154,9 +154,7 @@ class ReducedSystem:
         b = np.zeros((len(times), len(self.free)))
         if self.K.nnz:
             rows, modes, rests, K = self._forced_rows
-            part = np.zeros((len(times), len(rows)))
-            for factor, v in modes:
-                part += v if factor is None else np.broadcast_to(factor(t=times), times.shape)[:, None] * v
+            part = combine(modes, times)
             if rests:
                 d = np.zeros((len(times), self.data.size))
                 for separated, r in rests:
