@@ -87,7 +87,8 @@ def _search(points, radius, lo, cell, ncell, order, starts, capacity):
                 continue
             if pos + starts[key + 1] - starts[key] > indices.size:
                 grown = np.empty(2 * indices.size + starts[key + 1] - starts[key], dtype=np.int64)
-                grown[:pos] = indices[:pos]
+                for a in range(pos):  # a loop, not a slice copy: numba compiles a slice copy's shape-error
+                    grown[a] = indices[a]  # message (string formatting), 2.3 of this kernel's 3.7 s to compile
                 indices = grown
             for s in range(starts[key], starts[key + 1]):
                 j = order[s]
