@@ -10,9 +10,9 @@ solve ignores it).
   gets the same factors and the same numbers bit for bit (1D and 2D).
 * ``Krylov``: preconditioned CG (``cg``, symmetric positive definite M: the FEM and FVM steps)
   or BiCGSTAB / GMRES (``bicgstab``, ``gmres``: the non-symmetric sph-fdm step), with a Jacobi
-  (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``) or algebraic-multigrid (``amg``,
-  pyamg's smoothed aggregation, one V-cycle) preconditioner (``drop_tol``, ``fill_factor``: the
-  ILU's). Which one each method uses, per dimension and size, was measured: ``docs/solvers.md``.
+  (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``) or algebraic-multigrid preconditioner
+  (one V-cycle of pyamg's smoothed aggregation, ``amg``, or of its classical Ruge-Stüben AMG,
+  ``classical-amg``: the 2D particle steady solves) (``drop_tol``, ``fill_factor``: the ILU's). Which one each method uses, per dimension and size, was measured: ``docs/solvers.md``.
 * ``Krylov.factor(M, apply)``: a caller may give its own product x -> M x for the matrix it
   passes (the particle steps: their stencil split, ``solver.stepping.shifted_product``, which
   reads shared stencil weights instead of 57 CSR entries per row in 3D); the iterations and the
@@ -128,12 +128,25 @@ def _amg(M: sp.csr_matrix, symmetric: bool) -> spla.LinearOperator:
     return hierarchy.aspreconditioner(cycle="V")
 
 
+def _classical_amg(M: sp.csr_matrix) -> spla.LinearOperator:
+    """One V-cycle of pyamg's Ruge-Stüben hierarchy of M, with pyamg's defaults (classical
+    strength of connection and interpolation, symmetric Gauss-Seidel smoothing): the settings
+    measured in docs/solvers.md."""
+    import pyamg
+
+    return pyamg.ruge_stuben_solver(M).aspreconditioner(cycle="V")
+
+
+PRECONDITIONERS = ("jacobi", "ilu", "amg", "classical-amg")
+"""The preconditioners ``Krylov`` takes by name (module doc)."""
+
+
 @dataclass(frozen=True)
 class Krylov:
     """A preconditioned Krylov method to the true-residual rule of the module doc."""
 
     method: Literal["cg", "bicgstab", "gmres"]
-    preconditioner: Literal["jacobi", "ilu", "amg"] = "jacobi"
+    preconditioner: Literal["jacobi", "ilu", "amg", "classical-amg"] = "jacobi"
     rtol: float = RTOL
     start_order: int = 0
     """Order of the start a time stepper gives (``extrapolated``): 0 the previous field."""
@@ -143,8 +156,10 @@ class Krylov:
     """``ilu``: spilu's bound on the fill, relative to nnz(M)."""
 
     def __post_init__(self):
+        if self.preconditioner not in PRECONDITIONERS:
+            raise ValueError(f"unknown preconditioner {self.preconditioner!r} (one of {', '.join(PRECONDITIONERS)})")
         if self.method == "cg" and self.preconditioner == "ilu":
-            raise ValueError("cg needs a symmetric preconditioner (jacobi or amg), not ilu")
+            raise ValueError("cg needs a symmetric preconditioner (jacobi, amg or classical-amg), not ilu")
 
     def factor(self, M: sp.spmatrix, apply: Product | None = None) -> Solve:
         """Build the preconditioner of M once; the solve iterates from x0. ``apply``: the
@@ -159,6 +174,8 @@ class Krylov:
             P = _jacobi(M)
         elif self.preconditioner == "ilu":
             P = _ilu(M, self.drop_tol, self.fill_factor)
+        elif self.preconditioner == "classical-amg":
+            P = _classical_amg(M)
         else:
             P = _amg(M, symmetric=self.method == "cg")
         method = METHODS[self.method]

@@ -15,10 +15,12 @@ Two kinds of matrix, one rule each (``core.linear_solve.DimensionRule``), asked 
   BiCGSTAB + Jacobi from the same quadratic extrapolation (``KRYLOV_3D``) on every lattice. The
   time steppers give a Krylov solve the stencil split's product (``solver.stepping.shifted_product``).
 * ``STEADY``: the steady -A, whose condition number grows like n^2 (Jacobi-preconditioned
-  iterations would need thousands of steps, pyamg's AMG preconditioners missed the accuracy of
-  the superconvergent steady boxes at 1e-10). SuperLU as the step below ``ORDERED_FROM_2D``,
-  from there with the ``MMD_AT_PLUS_A`` ordering (half of COLAMD's factor time and 0.7 of its
-  memory at 2.6e5 unknowns); the 3D lattice as its step.
+  iterations would need thousands of steps). SuperLU as the step below ``STEADY_KRYLOV_FROM_2D``,
+  from there GMRES preconditioned by one V-cycle of classical (Ruge-Stüben) AMG to a true
+  relative residual of 1e-12 (``KRYLOV_STEADY_2D``): 9-12 iterations, 1.1 s against the
+  ``MMD_AT_PLUS_A`` LU's 11-12 s at 2.6e5 unknowns, within 6e-4 of the discretisation error of
+  the LU's result (pyamg's smoothed aggregation at 1e-10, tried before, missed the accuracy of the
+  superconvergent steady-dirichlet-2d: 0.047 of its error with GMRES); the 3D lattice as its step.
 
 Measured (tables, and the Krylov result against the LU result relative to the discretisation
 error): docs/solvers.md.
@@ -36,11 +38,13 @@ KRYLOV_2D = Krylov("bicgstab", "jacobi", start_order=2)
 KRYLOV_FROM_2D = 10_000
 """Unknowns from which the 2D steps use ``KRYLOV_2D``: above the quick suite's 2D lattices (n = 65,
 4225 nodes), below the paper suite's n = 129 (16 641), where BiCGSTAB already beats the LU."""
-ORDERED_FROM_2D = 10_000
-"""Unknowns from which the 2D steady solve orders SuperLU's columns by ``MMD_AT_PLUS_A``."""
+KRYLOV_STEADY_2D = Krylov("gmres", "classical-amg", rtol=1e-12)
+"""The large 2D steady solves (docs/solvers.md): 1e-12 keeps the solver's share of the
+superconvergent steady-dirichlet-2d's error at 6e-4 at n = 513 (1e-10: 5.5e-3)."""
+STEADY_KRYLOV_FROM_2D = 10_000
+"""Unknowns from which the 2D steady solve uses ``KRYLOV_STEADY_2D`` (above the quick suite's n = 65)."""
 
 STEP = DimensionRule(Direct(), (From(2, KRYLOV_FROM_2D, KRYLOV_2D), From(3, 0, KRYLOV_3D)))
 """The rule of the theta-scheme step matrices (module doc)."""
-STEADY = DimensionRule(Direct(), (From(2, ORDERED_FROM_2D, Direct(permc_spec="MMD_AT_PLUS_A")),
-                                  From(3, 0, KRYLOV_3D)))
+STEADY = DimensionRule(Direct(), (From(2, STEADY_KRYLOV_FROM_2D, KRYLOV_STEADY_2D), From(3, 0, KRYLOV_3D)))
 """The rule of the steady matrices (module doc)."""

@@ -2,10 +2,10 @@
 
 The semi-discrete system dT_F/dt = A T_F + b (closures, ghosts and Dirichlet particles folded
 into A and b) has the steady state A T_F + b = 0, i.e. the free values solve -A T_F = b by one
-sparse solve, chosen by ``solver.linear_rule.STEADY``: SuperLU in 1D and 2D (from
-``linear_rule.ORDERED_FROM_2D`` unknowns with the ``MMD_AT_PLUS_A`` ordering), BiCGSTAB with a
-Jacobi preconditioner from the starting guess on the 3D lattice (``core.linear_solve``, true
-relative residual 1e-10). The data are constant in time
+sparse solve, chosen by ``solver.linear_rule.STEADY``: SuperLU in 1D and in 2D below
+``linear_rule.STEADY_KRYLOV_FROM_2D`` unknowns, from there GMRES with a classical-AMG V-cycle
+(true relative residual 1e-12), and BiCGSTAB with a Jacobi preconditioner on the 3D lattice (1e-10),
+each Krylov solve from the starting guess (``core.linear_solve``). The data are constant in time
 (``Problem.steady``), so b is evaluated once, at t_start. A nonlinear steady problem can wrap
 this solve in a Newton iteration (the guess is its start).
 """

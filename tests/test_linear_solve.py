@@ -9,8 +9,8 @@ with an exact solution, with CN (fem-p2: its Richardson-extrapolated CN). Measur
 1.2e-5 of the discretisation error (fem-p2 at its tolerance 1e-13: 2e-6; docs/solvers.md); the
 test fails if a solver stops early (``test_the_bound_detects_a_loose_tolerance``).
 
-The 2D particle rule switches at ``KRYLOV_FROM_2D`` / ``ORDERED_FROM_2D`` unknowns (n = 101 on the
-box); the tests force its large-size solvers at n = 33 (thresholds 0) and hold the same 1 % bound
+The 2D particle rule switches at ``KRYLOV_FROM_2D`` / ``STEADY_KRYLOV_FROM_2D`` unknowns (n = 101 on
+the box); the tests force its large-size solvers at n = 33 (thresholds 0) and hold the same 1 % bound
 against the LU of before on the time-stepping and steady 2D cases of the paper's long runs.
 """
 from __future__ import annotations
@@ -127,9 +127,14 @@ def poisson_3d(m: int, shift: float, drift: float = 0.0) -> sp.csr_matrix:
     return sp.csr_matrix(lap + shift * sp.identity(m ** 3))
 
 
+SYMMETRIC = {"jacobi", "amg", "classical-amg"}
+"""The preconditioners CG takes (symmetric for a symmetric M: the AMG V-cycles smooth by symmetric
+Gauss-Seidel or Jacobi); ILU is not."""
+
+
 @pytest.mark.parametrize("method, symmetric, preconditioner",
-                         [("cg", True, "jacobi"), ("cg", True, "amg")] +
-                         [(m, False, p) for m in ("bicgstab", "gmres") for p in ("jacobi", "ilu", "amg")])
+                         [("cg", True, p) for p in linear_solve.PRECONDITIONERS if p in SYMMETRIC] +
+                         [(m, False, p) for m in ("bicgstab", "gmres") for p in linear_solve.PRECONDITIONERS])
 def test_krylov_meets_its_true_residual(method, symmetric, preconditioner):
     M = poisson_3d(12, 0.5, drift=0.0 if symmetric else 0.4)
     rhs = np.random.default_rng(1).standard_normal(M.shape[0])
@@ -156,9 +161,15 @@ def test_the_callers_product_drives_the_iterations_and_the_true_residual():
     assert np.array_equal(Direct().factor(M, apply=apply)(rhs, None), Direct().factor(M)(rhs, None))
 
 
-def test_cg_refuses_the_nonsymmetric_ilu():
+@pytest.mark.parametrize("preconditioner", sorted(set(linear_solve.PRECONDITIONERS) - SYMMETRIC))
+def test_cg_refuses_a_nonsymmetric_preconditioner(preconditioner):
     with pytest.raises(ValueError, match="symmetric preconditioner"):
-        Krylov("cg", "ilu")
+        Krylov("cg", preconditioner)
+
+
+def test_an_unknown_preconditioner_is_refused():
+    with pytest.raises(ValueError, match="unknown preconditioner 'multigrid'"):
+        Krylov("gmres", "multigrid")
 
 
 def test_direct_is_superlu_with_the_same_options():
@@ -186,16 +197,18 @@ def test_the_size_rule_keeps_1d_and_2d_direct():
 
 def test_the_particle_rules_switch_in_2d_and_3d():
     """1D and small 2D systems keep SuperLU's defaults (the quick suite bit for bit); large 2D steps
-    go to BiCGSTAB from the extrapolated start, large 2D steady solves to the MMD ordering."""
+    go to BiCGSTAB from the extrapolated start, large 2D steady solves to GMRES with classical AMG."""
     step, steady = linear_rule.STEP, linear_rule.STEADY
     assert step.pick(1, 10 ** 6) == Direct() and steady.pick(1, 10 ** 6) == Direct()
-    assert step.pick(2, linear_rule.KRYLOV_FROM_2D - 1) == Direct() == steady.pick(2, linear_rule.ORDERED_FROM_2D - 1)
+    assert step.pick(2, linear_rule.KRYLOV_FROM_2D - 1) == Direct() == steady.pick(2, linear_rule.STEADY_KRYLOV_FROM_2D - 1)
     assert step.pick(2, linear_rule.KRYLOV_FROM_2D) is linear_rule.KRYLOV_2D
     assert linear_rule.KRYLOV_2D.start_order == 2 and linear_rule.KRYLOV_2D.rtol == linear_solve.RTOL
     assert linear_rule.KRYLOV_2D.method == "bicgstab" and linear_rule.KRYLOV_2D.preconditioner == "jacobi"
-    assert steady.pick(2, linear_rule.ORDERED_FROM_2D) == Direct(permc_spec="MMD_AT_PLUS_A")
+    assert steady.pick(2, linear_rule.STEADY_KRYLOV_FROM_2D) is linear_rule.KRYLOV_STEADY_2D
+    assert (linear_rule.KRYLOV_STEADY_2D.method, linear_rule.KRYLOV_STEADY_2D.preconditioner) == ("gmres", "classical-amg")
+    assert linear_rule.KRYLOV_STEADY_2D.rtol == 1e-12
     assert step.pick(3, 1) is linear_rule.KRYLOV_3D is steady.pick(3, 1) and linear_rule.KRYLOV_3D.start_order == 2
-    assert 65 ** 2 < linear_rule.KRYLOV_FROM_2D < 129 ** 2 and 65 ** 2 < linear_rule.ORDERED_FROM_2D < 129 ** 2
+    assert 65 ** 2 < linear_rule.KRYLOV_FROM_2D < 129 ** 2 and 65 ** 2 < linear_rule.STEADY_KRYLOV_FROM_2D < 129 ** 2
 
 
 def test_a_dimension_rule_takes_the_largest_matching_threshold():
@@ -221,13 +234,14 @@ RUNS_2D = [("neumann-2d", "cn"), ("disk-dirichlet-2d", "cn"), ("robin-2d", "cn")
 boxes to n = 513), compared at n = 33 with the large-size solvers forced."""
 
 
-def run_2d(monkeypatch, case: str, scheme: str | None, forced: bool, step_solver=None):
+def run_2d(monkeypatch, case: str, scheme: str | None, forced: bool, solver=None):
     """sph-fdm on ``case`` at n = 33: with ``forced`` the 2D rule's large-size solvers (or
-    ``step_solver``) at every size, else the LU of before (SuperLU's defaults)."""
+    ``solver`` for the steps and the steady solve) at every size, else the LU of before (SuperLU's
+    defaults)."""
     with monkeypatch.context() as patch:
         if forced:
-            patch.setattr(linear_rule, "STEP", DimensionRule(Direct(), (From(2, 0, step_solver or linear_rule.KRYLOV_2D),)))
-            patch.setattr(linear_rule, "STEADY", DimensionRule(Direct(), (From(2, 0, Direct(permc_spec="MMD_AT_PLUS_A")),)))
+            patch.setattr(linear_rule, "STEP", DimensionRule(Direct(), (From(2, 0, solver or linear_rule.KRYLOV_2D),)))
+            patch.setattr(linear_rule, "STEADY", DimensionRule(Direct(), (From(2, 0, solver or linear_rule.KRYLOV_STEADY_2D),)))
         else:
             patch.setattr(linear_rule, "STEP", DimensionRule(Direct()))
             patch.setattr(linear_rule, "STEADY", DimensionRule(Direct()))
@@ -246,8 +260,11 @@ def test_the_2d_rule_is_the_lu_result_within_one_percent_of_the_discretisation_e
     assert np.max(np.abs(ours.values - lu.values)) <= 0.01 * nodal_error_2d(lu, get_case(case))
 
 
-def test_the_2d_bound_detects_a_loose_tolerance(monkeypatch):
-    """The 2D bound can fail: BiCGSTAB stopped at a relative residual of LOOSE misses it."""
-    loose = dataclasses.replace(linear_rule.KRYLOV_2D, rtol=LOOSE)
-    lu, ours = (run_2d(monkeypatch, "neumann-2d", "cn", forced, loose) for forced in (False, True))
-    assert np.max(np.abs(ours.values - lu.values)) > 0.01 * nodal_error_2d(lu, get_case("neumann-2d"))
+@pytest.mark.parametrize("solver, case, scheme", [("KRYLOV_2D", "neumann-2d", "cn"),
+                                                   ("KRYLOV_STEADY_2D", "steady-dirichlet-2d", None)])
+def test_the_2d_bound_detects_a_loose_tolerance(monkeypatch, solver, case, scheme):
+    """The 2D bound can fail: the step's BiCGSTAB, or the steady GMRES, stopped at a relative
+    residual of LOOSE misses it."""
+    loose = dataclasses.replace(getattr(linear_rule, solver), rtol=LOOSE)
+    lu, ours = (run_2d(monkeypatch, case, scheme, forced, loose) for forced in (False, True))
+    assert np.max(np.abs(ours.values - lu.values)) > 0.01 * nodal_error_2d(lu, get_case(case))

@@ -85,7 +85,7 @@ def _rtol(run: dict) -> float:
     problem = load_case(run["case"])
     implicit = problem.steady or run["options"].get("scheme") in ("be", "cn")
     particle = get_method(run["method"]).kind == "particle"
-    large = run["n"] ** 2 >= min(linear_rule.KRYLOV_FROM_2D, linear_rule.ORDERED_FROM_2D)
+    large = run["n"] ** 2 >= min(linear_rule.KRYLOV_FROM_2D, linear_rule.STEADY_KRYLOV_FROM_2D)
     return SOLVER_RTOL if particle and problem.dim == 2 and implicit and large else RTOL
 
 
