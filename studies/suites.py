@@ -281,7 +281,7 @@ def paper_suite() -> Study:
         "families that decide C2 and C3 in 3D; n = 129 (2.1e6 particles) is left out: about 16x the time of "
         "n = 65, past the 60 s per run of the paper's budget; sph (claim C1) also at n = 65 on the 3D cases of C1",
         "steady cases (claims C2, C3): every applicable method at the main levels, and sph-fdm on the 2D "
-        "steady boxes also at n = 257 and 513 (one sparse solve, 19 s at 513): on steady-dirichlet-2d its "
+        "steady boxes also at n = 257 and 513 (one sparse solve, 2 s at 513): on steady-dirichlet-2d its "
         "pairwise orders fall from 3.4 to 2.0 over n = 17..513, and n = 17..129 leave C2's rule undecided",
         "nonlinear cases (radiating walls, k(T), rho_c(T); the report's extensions, no claim): every applicable "
         "method at n = 21..321 in 1D and 17, 33, 65 in 2D (fem-p2: 9, 17, 33); n = 129 is left out in 2D: the "
