@@ -10,9 +10,11 @@ solve ignores it).
   gets the same factors and the same numbers bit for bit (1D and 2D).
 * ``Krylov``: preconditioned CG (``cg``, symmetric positive definite M: the FEM and FVM steps)
   or BiCGSTAB / GMRES (``bicgstab``, ``gmres``: the non-symmetric sph-fdm step), with a Jacobi
-  (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``) or algebraic-multigrid preconditioner
-  (one V-cycle of pyamg's smoothed aggregation, ``amg``, or of its classical Ruge-Stüben AMG,
-  ``classical-amg``: the 2D particle steady solves) (``drop_tol``, ``fill_factor``: the ILU's). Which one each method uses, per dimension and size, was measured: ``docs/solvers.md``.
+  (``jacobi``), incomplete-LU (``ilu``, scipy's ``spilu``; ``drop_tol``, ``fill_factor``) or
+  algebraic-multigrid preconditioner (one V-cycle of pyamg's smoothed aggregation, ``amg``, or of
+  its classical Ruge-Stüben AMG, ``classical-amg``: the 2D particle steady solves), by name in
+  ``PRECONDITIONERS``. Which one each method uses, per dimension and size, was measured:
+  ``docs/solvers.md``.
 * ``Krylov.factor(M, apply)``: a caller may give its own product x -> M x for the matrix it
   passes (the particle steps: their stencil split, ``solver.stepping.shifted_product``, which
   reads shared stencil weights instead of 57 CSR entries per row in 3D); the iterations and the
@@ -137,8 +139,14 @@ def _classical_amg(M: sp.csr_matrix) -> spla.LinearOperator:
     return pyamg.ruge_stuben_solver(M).aspreconditioner(cycle="V")
 
 
-PRECONDITIONERS = ("jacobi", "ilu", "amg", "classical-amg")
-"""The preconditioners ``Krylov`` takes by name (module doc)."""
+PRECONDITIONERS: dict[str, Callable[[sp.csr_matrix, "Krylov"], spla.LinearOperator]] = {
+    "jacobi": lambda M, krylov: _jacobi(M),
+    "ilu": lambda M, krylov: _ilu(M, krylov.drop_tol, krylov.fill_factor),
+    "amg": lambda M, krylov: _amg(M, symmetric=krylov.method == "cg"),
+    "classical-amg": lambda M, krylov: _classical_amg(M),
+}
+"""The preconditioners ``Krylov`` takes, by name: each builds its operator from M and the
+Krylov's settings (module doc)."""
 
 
 @dataclass(frozen=True)
@@ -170,14 +178,7 @@ class Krylov:
 
         blas = ThreadpoolController()
         M = sp.csr_matrix(M)
-        if self.preconditioner == "jacobi":
-            P = _jacobi(M)
-        elif self.preconditioner == "ilu":
-            P = _ilu(M, self.drop_tol, self.fill_factor)
-        elif self.preconditioner == "classical-amg":
-            P = _classical_amg(M)
-        else:
-            P = _amg(M, symmetric=self.method == "cg")
+        P = PRECONDITIONERS[self.preconditioner](M, self)
         method = METHODS[self.method]
         op = M if apply is None else spla.LinearOperator(M.shape, matvec=apply, dtype=float)
 
